@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.22)
+project(iaknn VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(IAKNN_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(IAKNN_BUILD_BENCH "Build the benchmarks" ON)
+
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(Threads REQUIRED)
+
+# SUMO's own CMake config (Debian ships it in /usr/share/sumo/cmake) is not
+# on the default search path; the libraries and headers are, so locate them
+# directly.
+find_path(SUMO_INCLUDE_DIR libsumo/libsumo.h REQUIRED)
+find_library(SUMO_LIBSUMO libsumocpp.so REQUIRED)
+find_library(SUMO_LIBTRACI libtracicpp.so REQUIRED)
+find_program(SUMO_BINARY sumo REQUIRED)
+get_filename_component(SUMO_HOME_DIR "${SUMO_BINARY}" DIRECTORY)
+set(SUMO_HOME_DIR /usr/share/sumo CACHE PATH "SUMO_HOME used at run time")
+
+# Version string recorded in every output.
+execute_process(COMMAND git describe --always --dirty --tags
+                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE IAKNN_GIT_DESCRIBE OUTPUT_STRIP_TRAILING_WHITESPACE
+                ERROR_QUIET)
+if(NOT IAKNN_GIT_DESCRIBE)
+  set(IAKNN_GIT_DESCRIBE "unknown")
+endif()
+
+add_subdirectory(networks)
+set(IAKNN_SCENARIO_DIR ${CMAKE_SOURCE_DIR}/scenarios)
+configure_file(core/build_config.h.in ${CMAKE_BINARY_DIR}/generated/core/build_config.h @ONLY)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(core)
+add_subdirectory(sim)
+add_subdirectory(predictor)
+add_subdirectory(eval)
+add_subdirectory(apps)
+
+if(IAKNN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(IAKNN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,8 @@
+add_executable(iaknn
+  main.cpp
+  inspect_command.cpp
+  simulate_command.cpp
+  version_command.cpp
+)
+target_link_libraries(iaknn PRIVATE iaknn_core iaknn_sim iaknn_predictor iaknn_eval
+                      CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)

@@ -1,0 +1,19 @@
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace iaknn::apps {
+
+// Each subcommand registers itself on the app and returns the action that
+// runs it; the action returns the process exit code.
+struct Command {
+  CLI::App* app;
+  std::function<int()> run;
+};
+
+Command addSimulateCommand(CLI::App& app);
+Command addInspectCommand(CLI::App& app);
+Command addVersionCommand(CLI::App& app);
+
+}  // namespace iaknn::apps

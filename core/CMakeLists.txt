@@ -1,0 +1,8 @@
+add_library(iaknn_core
+  atomic_file.cpp
+  ngsim.cpp
+  progress.cpp
+  vehicle_state.cpp
+)
+target_include_directories(iaknn_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen)

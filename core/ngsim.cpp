@@ -1,0 +1,233 @@
+#include "core/ngsim.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+
+namespace iaknn::ngsim {
+namespace {
+
+enum Col {
+  kVehicleId, kFrameId, kTotalFrames, kGlobalTime, kLocalX, kLocalY, kGlobalX, kGlobalY,
+  kLength, kWidth, kClass, kVel, kAcc, kLane, kPreceding, kFollowing, kSpaceHeadway,
+  kTimeHeadway, kNumCols
+};
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r\n");
+  return s.substr(b, e - b + 1);
+}
+
+// Header aliases seen in the wild, lower-cased.
+int columnForHeader(const std::string& name) {
+  static const std::map<std::string, int> kAliases = {
+      {"vehicle_id", kVehicleId},   {"frame_id", kFrameId},
+      {"total_frames", kTotalFrames}, {"global_time", kGlobalTime},
+      {"local_x", kLocalX},         {"local_y", kLocalY},
+      {"global_x", kGlobalX},       {"global_y", kGlobalY},
+      {"v_length", kLength},        {"v_width", kWidth},
+      {"v_class", kClass},          {"v_vel", kVel},
+      {"v_acc", kAcc},              {"lane_id", kLane},
+      {"preceding", kPreceding},    {"preceeding", kPreceding},
+      {"following", kFollowing},    {"space_headway", kSpaceHeadway},
+      {"space_hdwy", kSpaceHeadway}, {"time_headway", kTimeHeadway},
+      {"time_hdwy", kTimeHeadway}};
+  const auto it = kAliases.find(lower(trim(name)));
+  return it == kAliases.end() ? -1 : it->second;
+}
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : line) {
+    if (c == ',') {
+      out.push_back(trim(cur));
+      cur.clear();
+    } else {
+      cur.push_back(c);
+    }
+  }
+  out.push_back(trim(cur));
+  return out;
+}
+
+std::vector<std::string> splitWhitespace(const std::string& line) {
+  std::istringstream in(line);
+  std::vector<std::string> out;
+  std::string tok;
+  while (in >> tok) out.push_back(tok);
+  return out;
+}
+
+struct Ctx {
+  const std::filesystem::path& path;
+  std::size_t line;
+};
+
+[[noreturn]] void fail(const Ctx& ctx, const std::string& column, const std::string& what) {
+  throw InputError(ctx.path.string() + ":" + std::to_string(ctx.line) + ": column '" + column +
+                   "': " + what);
+}
+
+double parseDouble(const Ctx& ctx, const std::string& col, const std::string& s, bool required) {
+  if (s.empty()) {
+    if (required) fail(ctx, col, "is empty; a number is required");
+    return 0.0;
+  }
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (end == s.c_str() || *end != '\0' || errno == ERANGE || !std::isfinite(v)) {
+    fail(ctx, col, "value '" + s + "' is not a finite number");
+  }
+  return v;
+}
+
+std::int64_t parseInt(const Ctx& ctx, const std::string& col, const std::string& s,
+                      bool required) {
+  const double v = parseDouble(ctx, col, s, required);
+  if (std::floor(v) != v) fail(ctx, col, "value '" + s + "' is not an integer");
+  return static_cast<std::int64_t>(v);
+}
+
+}  // namespace
+
+const std::vector<std::string>& columnNames() {
+  static const std::vector<std::string> kNames = {
+      "Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",
+      "Global_X",   "Global_Y", "v_length",     "v_Width",     "v_Class", "v_Vel",
+      "v_Acc",      "Lane_ID",  "Preceding",    "Following",   "Space_Headway", "Time_Headway"};
+  return kNames;
+}
+
+void writeCsv(const std::filesystem::path& path, const std::vector<Row>& rows) {
+  AtomicFile file(path);
+  auto& out = file.stream();
+  const auto& names = columnNames();
+  for (std::size_t i = 0; i < names.size(); ++i) out << (i ? "," : "") << names[i];
+  out << '\n';
+  out << std::fixed;
+  for (const Row& r : rows) {
+    out << r.vehicle_id << ',' << r.frame_id << ',' << r.total_frames << ',' << r.global_time_ms
+        << ',' << std::setprecision(3) << r.local_x_ft << ',' << r.local_y_ft << ','
+        << r.global_x_ft << ',' << r.global_y_ft << ',' << std::setprecision(1) << r.length_ft
+        << ',' << r.width_ft << ',' << r.vclass << ',' << std::setprecision(2) << r.vel_ftps
+        << ',' << r.acc_ftps2 << ',' << r.lane_id << ',' << r.preceding << ',' << r.following
+        << ',' << r.space_headway_ft << ',' << r.time_headway_s << '\n';
+  }
+  file.commit();
+}
+
+std::vector<Row> read(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError("cannot open NGSIM file '" + path.string() + "'");
+  std::string line;
+  std::size_t line_no = 0;
+  std::vector<int> col_of_field;  // field index -> Col, or -1
+  bool csv = false;
+  std::vector<Row> rows;
+
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (trim(line).empty()) continue;
+    const Ctx ctx{path, line_no};
+    if (col_of_field.empty()) {
+      // First non-empty line decides the layout.
+      csv = line.find(',') != std::string::npos;
+      const auto fields = csv ? splitCsv(line) : splitWhitespace(line);
+      bool header = false;
+      for (const auto& f : fields) {
+        if (!f.empty() && std::isalpha(static_cast<unsigned char>(f[0]))) header = true;
+      }
+      if (header) {
+        col_of_field.assign(fields.size(), -1);
+        std::vector<bool> seen(kNumCols, false);
+        for (std::size_t i = 0; i < fields.size(); ++i) {
+          const int c = columnForHeader(fields[i]);
+          if (c >= 0 && !seen[c]) {
+            col_of_field[i] = c;
+            seen[c] = true;
+          }
+        }
+        for (int c = 0; c < kNumCols; ++c) {
+          // Headway and neighbour columns are optional; the rest are not.
+          const bool optional = c >= kPreceding;
+          if (!seen[c] && !optional) {
+            throw InputError(path.string() + ":1: missing required NGSIM column '" +
+                             columnNames()[c] + "' (expected columns: Vehicle_ID, Frame_ID, "
+                             "Total_Frames, Global_Time, Local_X, Local_Y, Global_X, Global_Y, "
+                             "v_length, v_Width, v_Class, v_Vel, v_Acc, Lane_ID)");
+          }
+        }
+        continue;
+      }
+      // Original .txt layout: positional.
+      col_of_field.resize(kNumCols);
+      for (int c = 0; c < kNumCols; ++c) col_of_field[c] = c;
+    }
+    const auto fields = csv ? splitCsv(line) : splitWhitespace(line);
+    if (!csv && fields.size() < static_cast<std::size_t>(kNumCols)) {
+      fail(ctx, columnNames()[fields.size()], "row has " + std::to_string(fields.size()) +
+                                                  " fields, the NGSIM .txt layout needs 18");
+    }
+    if (csv && fields.size() < col_of_field.size()) {
+      fail(ctx, "(row)", "row has " + std::to_string(fields.size()) + " fields, header has " +
+                             std::to_string(col_of_field.size()));
+    }
+    Row r;
+    for (std::size_t i = 0; i < col_of_field.size(); ++i) {
+      const int c = col_of_field[i];
+      if (c < 0) continue;
+      const std::string& name = columnNames()[c];
+      const std::string& v = fields[i];
+      const bool required = c < kPreceding;
+      switch (c) {
+        case kVehicleId: r.vehicle_id = parseInt(ctx, name, v, required); break;
+        case kFrameId: r.frame_id = parseInt(ctx, name, v, required); break;
+        case kTotalFrames: r.total_frames = parseInt(ctx, name, v, required); break;
+        case kGlobalTime: r.global_time_ms = parseInt(ctx, name, v, required); break;
+        case kLocalX: r.local_x_ft = parseDouble(ctx, name, v, required); break;
+        case kLocalY: r.local_y_ft = parseDouble(ctx, name, v, required); break;
+        case kGlobalX: r.global_x_ft = parseDouble(ctx, name, v, required); break;
+        case kGlobalY: r.global_y_ft = parseDouble(ctx, name, v, required); break;
+        case kLength: r.length_ft = parseDouble(ctx, name, v, required); break;
+        case kWidth: r.width_ft = parseDouble(ctx, name, v, required); break;
+        case kClass: {
+          r.vclass = static_cast<int>(parseInt(ctx, name, v, required));
+          if (r.vclass < 1 || r.vclass > 3) {
+            fail(ctx, name, "value '" + v + "' is not an NGSIM class (1 motorcycle, 2 auto, 3 truck)");
+          }
+          break;
+        }
+        case kVel: r.vel_ftps = parseDouble(ctx, name, v, required); break;
+        case kAcc: r.acc_ftps2 = parseDouble(ctx, name, v, required); break;
+        case kLane: r.lane_id = static_cast<int>(parseInt(ctx, name, v, required)); break;
+        case kPreceding: r.preceding = parseInt(ctx, name, v, false); break;
+        case kFollowing: r.following = parseInt(ctx, name, v, false); break;
+        case kSpaceHeadway: r.space_headway_ft = parseDouble(ctx, name, v, false); break;
+        case kTimeHeadway: r.time_headway_s = parseDouble(ctx, name, v, false); break;
+      }
+    }
+    rows.push_back(r);
+  }
+  if (col_of_field.empty()) throw InputError("NGSIM file '" + path.string() + "' is empty");
+  return rows;
+}
+
+}  // namespace iaknn::ngsim

@@ -1,0 +1,47 @@
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace iaknn {
+
+// NGSIM v_Class numbering.
+enum class VehicleClass : int { kMotorcycle = 1, kCar = 2, kTruck = 3 };
+
+const char* toString(VehicleClass c);
+
+// Ground truth (or an observation of it) for one vehicle at one instant.
+// Positions are the front-bumper centre in the network frame: x along the
+// direction of travel, y to the left, as SUMO reports them and as NGSIM
+// defines Local_Y (front centre of the vehicle).
+struct VehicleState {
+  std::string sumo_id;
+  std::int64_t id = -1;  // stable integer id, assigned in order of first appearance
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double heading_rad = 0.0;  // CCW from +x
+  double speed_mps = 0.0;
+  double accel_mps2 = 0.0;   // longitudinal
+  std::string lane_id;       // SUMO lane id ("study_3"); empty off-lane
+  int lane_index = -1;       // SUMO index, 0 = rightmost
+  int ngsim_lane = 0;        // NGSIM Lane_ID, 1 = leftmost; 0 where unmapped
+  double lateral_offset_m = 0.0;  // from the lane centre, + left
+  double length_m = 0.0;
+  double width_m = 0.0;
+  VehicleClass vclass = VehicleClass::kCar;
+  bool hov = false;
+  bool in_study_area = false;
+};
+
+struct WorldSnapshot {
+  std::int64_t step = 0;
+  double time_s = 0.0;
+  std::vector<VehicleState> vehicles;  // sorted by id
+  // Events during the step that produced this snapshot (SUMO ids).
+  std::vector<std::string> departed;
+  std::vector<std::string> arrived;
+  std::vector<std::string> teleported;
+  std::vector<std::string> collided;
+};
+
+}  // namespace iaknn

@@ -1,0 +1,12 @@
+add_library(iaknn_sim
+  libsumo_simulation.cpp
+  network.cpp
+  scenario.cpp
+  simulation.cpp
+  sumo_inputs.cpp
+  traci_simulation.cpp
+  trajectory_recorder.cpp
+)
+target_include_directories(iaknn_sim PUBLIC ${SUMO_INCLUDE_DIR})
+target_link_libraries(iaknn_sim PUBLIC iaknn_core yaml-cpp PRIVATE ${SUMO_LIBSUMO} ${SUMO_LIBTRACI})
+add_dependencies(iaknn_sim networks)

@@ -1,0 +1,383 @@
+#include "sim/scenario.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <sstream>
+
+#include "core/build_config.h"
+#include "core/error.h"
+#include "sim/network.h"
+
+namespace iaknn::sim {
+namespace {
+
+std::string join(const std::vector<std::string>& v) {
+  std::string out;
+  for (std::size_t i = 0; i < v.size(); ++i) out += (i ? ", " : "") + v[i];
+  return out;
+}
+
+// Walks a YAML document keeping the file and dotted field path, so that every
+// error says where it is. The one place scenario fields are checked.
+class Reader {
+ public:
+  explicit Reader(std::filesystem::path file) : file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw InputError(file_.string() + ": field '" + field + "': " + what);
+  }
+
+  std::string render(const YAML::Node& n) const {
+    if (!n.IsDefined() || n.IsNull()) return "(empty)";
+    if (n.IsScalar()) return "'" + n.Scalar() + "'";
+    YAML::Emitter e;
+    e << YAML::Flow << n;
+    return e.c_str();
+  }
+
+  void requireMap(const YAML::Node& n, const std::string& field) const {
+    if (!n.IsMap()) fail(field, "value " + render(n) + " must be a mapping of keys to values");
+  }
+
+  void checkKeys(const YAML::Node& n, const std::string& field,
+                 const std::vector<std::string>& allowed) const {
+    requireMap(n, field);
+    for (const auto& kv : n) {
+      const std::string key = kv.first.as<std::string>();
+      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
+        fail(sub(field, key), "unknown key; allowed keys here are: " + join(allowed));
+      }
+    }
+  }
+
+  static std::string sub(const std::string& field, const std::string& key) {
+    return field.empty() ? key : field + "." + key;
+  }
+
+  double number(const YAML::Node& n, const std::string& field, double lo, double hi,
+                bool lo_open = false) const {
+    double v = 0.0;
+    const std::string range = (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + "]";
+    if (!n.IsScalar()) fail(field, "value " + render(n) + " is not a number; allowed: " + range);
+    try {
+      v = n.as<double>();
+    } catch (const YAML::Exception&) {
+      fail(field, "value " + render(n) + " is not a number; allowed: " + range);
+    }
+    if (!std::isfinite(v) || v < lo || v > hi || (lo_open && v == lo)) {
+      fail(field, "value " + render(n) + " is out of range; allowed: " + range);
+    }
+    return v;
+  }
+
+  double optNumber(const YAML::Node& parent, const std::string& field, const std::string& key,
+                   double def, double lo, double hi, bool lo_open = false) const {
+    const YAML::Node n = parent[key];
+    return n.IsDefined() ? number(n, sub(field, key), lo, hi, lo_open) : def;
+  }
+
+  std::string string(const YAML::Node& n, const std::string& field) const {
+    if (!n.IsScalar()) fail(field, "value " + render(n) + " must be a string");
+    return n.Scalar();
+  }
+
+  std::string choice(const YAML::Node& n, const std::string& field,
+                     const std::vector<std::string>& allowed) const {
+    const std::string v = string(n, field);
+    if (std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
+      fail(field, "value '" + v + "' is not allowed; allowed values: " + join(allowed));
+    }
+    return v;
+  }
+
+  Distribution distribution(const YAML::Node& parent, const std::string& field,
+                            const std::string& key, Distribution def, double lo,
+                            double hi) const {
+    const YAML::Node n = parent[key];
+    if (!n.IsDefined()) return def;
+    const std::string f = sub(field, key);
+    checkKeys(n, f, {"mean", "std", "min", "max"});
+    Distribution d = def;
+    d.mean = optNumber(n, f, "mean", def.mean, lo, hi);
+    d.std = optNumber(n, f, "std", def.std, 0.0, hi - lo);
+    d.min = optNumber(n, f, "min", std::min(def.min, d.mean), lo, hi);
+    d.max = optNumber(n, f, "max", std::max(def.max, d.mean), lo, hi);
+    if (!(d.min <= d.mean && d.mean <= d.max)) {
+      fail(f, "needs min <= mean <= max, got min " + fmt(d.min) + ", mean " + fmt(d.mean) +
+                  ", max " + fmt(d.max));
+    }
+    return d;
+  }
+
+  static std::string fmt(double v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+  }
+
+ private:
+  std::filesystem::path file_;
+};
+
+VehicleClassMix defaultMix(VehicleClass c) {
+  // NGSIM-like sizes (US-101/I-80 v_length, v_Width distributions).
+  switch (c) {
+    case VehicleClass::kMotorcycle:
+      return {c, 0.01, {2.2, 0.2, 1.8, 2.7}, {0.8, 0.1, 0.6, 1.0}, 40.0};
+    case VehicleClass::kTruck:
+      return {c, 0.04, {13.0, 3.0, 7.0, 22.0}, {2.5, 0.1, 2.3, 2.6}, 29.0};
+    case VehicleClass::kCar:
+      break;
+  }
+  return {c, 0.95, {4.6, 0.5, 3.6, 6.2}, {1.85, 0.12, 1.5, 2.2}, 45.0};
+}
+
+}  // namespace
+
+Scenario loadScenario(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) {
+    throw InputError("scenario file '" + path.string() + "' does not exist");
+  }
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path.string());
+  } catch (const YAML::Exception& e) {
+    throw InputError(path.string() + ": not valid YAML at line " + std::to_string(e.mark.line + 1) +
+                     ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
+  }
+  const Reader r(path);
+  if (!root.IsMap()) r.fail("(top level)", "a scenario file must be a YAML mapping");
+  r.checkKeys(root, "",
+              {"name", "description", "network", "seed", "duration_s", "warmup_s",
+               "step_length_s", "demand", "bottleneck_speed_mps", "hov_share", "vehicle_mix",
+               "drivers", "study_area", "sensor", "hosts", "prediction", "sumo"});
+
+  Scenario s;
+  s.source = path;
+  for (const char* key : {"name", "network", "seed", "demand"}) {
+    if (!root[key].IsDefined()) r.fail(key, "is required");
+  }
+  s.name = r.string(root["name"], "name");
+  if (s.name.empty()) r.fail("name", "must not be empty");
+  if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
+  s.network = r.choice(root["network"], "network", networkNames());
+  const Network& net = network(s.network);
+  const double seed = r.number(root["seed"], "seed", 0, 4294967295.0);
+  if (std::floor(seed) != seed) {
+    r.fail("seed", "value " + r.render(root["seed"]) + " must be a whole number in [0, 4294967295]");
+  }
+  s.seed = static_cast<std::uint64_t>(seed);
+  s.step_length_s = r.optNumber(root, "", "step_length_s", 0.1, 0.01, 1.0);
+  s.duration_s = r.optNumber(root, "", "duration_s", 600.0, 0.0, 86400.0, true);
+  s.warmup_s = r.optNumber(root, "", "warmup_s", 180.0, 0.0, 3600.0);
+
+  {
+    const YAML::Node d = root["demand"];
+    r.checkKeys(d, "demand", {"mainline_vph", "onramp_vph", "offramp_share"});
+    if (!d["mainline_vph"].IsDefined()) r.fail("demand.mainline_vph", "is required");
+    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, 20000.0);
+    s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
+    if (s.demand.onramp_vph > 0 && !net.has_onramp) {
+      r.fail("demand.onramp_vph", "network '" + s.network + "' has no on-ramp; allowed: 0");
+    }
+    s.demand.offramp_share = r.optNumber(d, "demand", "offramp_share", 0.0, 0.0, 1.0);
+    if (s.demand.offramp_share > 0 && !net.has_offramp) {
+      r.fail("demand.offramp_share", "network '" + s.network + "' has no off-ramp; allowed: 0");
+    }
+  }
+  s.bottleneck_speed_mps = r.optNumber(root, "", "bottleneck_speed_mps", 0.0, 0.0, 50.0);
+  s.hov_share = r.optNumber(root, "", "hov_share", 0.0, 0.0, 1.0);
+  if (s.hov_share > 0 && !net.has_hov_lane) {
+    r.fail("hov_share", "network '" + s.network + "' has no HOV lane; allowed: 0");
+  }
+
+  // Vehicle mix: a mapping class -> {share, length_m, width_m, max_speed_mps}.
+  const std::vector<std::pair<std::string, VehicleClass>> classes = {
+      {"car", VehicleClass::kCar}, {"truck", VehicleClass::kTruck},
+      {"motorcycle", VehicleClass::kMotorcycle}};
+  if (root["vehicle_mix"].IsDefined()) {
+    const YAML::Node mix = root["vehicle_mix"];
+    r.checkKeys(mix, "vehicle_mix", {"car", "truck", "motorcycle"});
+    for (const auto& [key, cls] : classes) {
+      const YAML::Node n = mix[key];
+      if (!n.IsDefined()) continue;
+      const std::string f = "vehicle_mix." + key;
+      r.checkKeys(n, f, {"share", "length_m", "width_m", "max_speed_mps"});
+      VehicleClassMix m = defaultMix(cls);
+      if (!n["share"].IsDefined()) r.fail(f + ".share", "is required");
+      m.share = r.number(n["share"], f + ".share", 0.0, 1.0);
+      m.length_m = r.distribution(n, f, "length_m", m.length_m, 1.0, 30.0);
+      m.width_m = r.distribution(n, f, "width_m", m.width_m, 0.5, 3.5);
+      m.max_speed_mps = r.optNumber(n, f, "max_speed_mps", m.max_speed_mps, 5.0, 70.0);
+      if (m.share > 0) s.vehicle_mix.push_back(m);
+    }
+  } else {
+    for (const auto& kv : classes) s.vehicle_mix.push_back(defaultMix(kv.second));
+  }
+  double total_share = 0.0;
+  for (const auto& m : s.vehicle_mix) total_share += m.share;
+  if (std::abs(total_share - 1.0) > 1e-6) {
+    r.fail("vehicle_mix", "shares add up to " + Reader::fmt(total_share) + "; they must add up to 1");
+  }
+
+  if (root["drivers"].IsDefined()) {
+    const YAML::Node n = root["drivers"];
+    const std::string f = "drivers";
+    r.checkKeys(n, f,
+                {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s",
+                 "min_gap_m", "idm_delta", "lc_keep_right", "lc_assertive", "lc_cooperative",
+                 "lc_speed_gain", "lane_change_duration_s"});
+    DriverParams& d = s.drivers;
+    const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
+    if (std::floor(types) != types) r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
+    d.types_per_class = static_cast<int>(types);
+    d.speed_factor = r.distribution(n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
+    d.accel_mps2 = r.distribution(n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
+    d.decel_mps2 = r.distribution(n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
+    d.headway_s = r.distribution(n, f, "headway_s", d.headway_s, 0.3, 4.0);
+    d.min_gap_m = r.distribution(n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
+    d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
+    d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
+    d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
+    d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
+    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
+    d.lane_change_duration_s =
+        r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
+  }
+
+  s.study_area = {net.study_start_m, net.study_end_m};
+  if (root["study_area"].IsDefined()) {
+    const YAML::Node n = root["study_area"];
+    r.checkKeys(n, "study_area", {"start_m", "end_m"});
+    s.study_area.start_m =
+        r.optNumber(n, "study_area", "start_m", s.study_area.start_m, net.min_x_m, net.max_x_m);
+    s.study_area.end_m =
+        r.optNumber(n, "study_area", "end_m", s.study_area.end_m, net.min_x_m, net.max_x_m);
+    if (s.study_area.end_m - s.study_area.start_m < 50.0) {
+      r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
+                               Reader::fmt(s.study_area.start_m) + " .. " +
+                               Reader::fmt(s.study_area.end_m) + ")");
+    }
+  }
+
+  if (root["sensor"].IsDefined()) {
+    const YAML::Node n = root["sensor"];
+    r.checkKeys(n, "sensor", {"profile", "noise_scale"});
+    if (n["profile"].IsDefined()) s.sensor.profile = r.choice(n["profile"], "sensor.profile", sensorProfiles());
+    s.sensor.noise_scale = r.optNumber(n, "sensor", "noise_scale", 1.0, 0.0, 100.0);
+  }
+  if (root["hosts"].IsDefined()) {
+    const YAML::Node n = root["hosts"];
+    r.checkKeys(n, "hosts", {"history_s", "horizon_s"});
+    s.hosts.history_s = r.optNumber(n, "hosts", "history_s", s.hosts.history_s, 0.1, 30.0);
+    s.hosts.horizon_s = r.optNumber(n, "hosts", "horizon_s", s.hosts.horizon_s, 0.1, 30.0);
+  }
+  if (root["prediction"].IsDefined()) {
+    const YAML::Node n = root["prediction"];
+    r.checkKeys(n, "prediction", {"cadence_s"});
+    s.prediction.cadence_s =
+        r.optNumber(n, "prediction", "cadence_s", s.prediction.cadence_s, s.step_length_s, 60.0);
+  }
+  if (root["sumo"].IsDefined()) {
+    const YAML::Node n = root["sumo"];
+    r.checkKeys(n, "sumo", {"collision_action", "time_to_teleport_s"});
+    if (n["collision_action"].IsDefined()) {
+      s.sumo.collision_action = r.choice(n["collision_action"], "sumo.collision_action",
+                                         {"none", "warn", "teleport", "remove"});
+    }
+    s.sumo.time_to_teleport_s =
+        r.optNumber(n, "sumo", "time_to_teleport_s", s.sumo.time_to_teleport_s, -1.0, 3600.0);
+  }
+  // Cross-field checks.
+  const double steps = s.prediction.cadence_s / s.step_length_s;
+  if (std::abs(steps - std::round(steps)) > 1e-6) {
+    r.fail("prediction.cadence_s", "value " + Reader::fmt(s.prediction.cadence_s) +
+                                       " must be a whole multiple of step_length_s (" +
+                                       Reader::fmt(s.step_length_s) + ")");
+  }
+  return s;
+}
+
+std::filesystem::path resolveScenarioPath(const std::string& name_or_path) {
+  const std::filesystem::path p(name_or_path);
+  if (std::filesystem::exists(p)) return p;
+  const std::filesystem::path preset = std::filesystem::path(kScenarioDir) / (name_or_path + ".yaml");
+  if (p.extension().empty() && std::filesystem::exists(preset)) return preset;
+  std::string names;
+  if (std::filesystem::is_directory(kScenarioDir)) {
+    std::set<std::string> found;
+    for (const auto& e : std::filesystem::directory_iterator(kScenarioDir)) {
+      if (e.path().extension() == ".yaml") found.insert(e.path().stem().string());
+    }
+    for (const auto& n : found) names += (names.empty() ? "" : ", ") + n;
+  }
+  throw InputError("scenario '" + name_or_path + "' is neither a file nor a preset; presets: " + names);
+}
+
+std::string toYaml(const Scenario& s) {
+  YAML::Emitter e;
+  auto dist = [&e](const char* key, const Distribution& d) {
+    e << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "mean"
+      << YAML::Value << d.mean << YAML::Key << "std" << YAML::Value << d.std << YAML::Key << "min"
+      << YAML::Value << d.min << YAML::Key << "max" << YAML::Value << d.max << YAML::EndMap;
+  };
+  e << YAML::BeginMap;
+  e << YAML::Key << "name" << YAML::Value << s.name;
+  if (!s.description.empty()) e << YAML::Key << "description" << YAML::Value << s.description;
+  e << YAML::Key << "network" << YAML::Value << s.network;
+  e << YAML::Key << "seed" << YAML::Value << s.seed;
+  e << YAML::Key << "duration_s" << YAML::Value << s.duration_s;
+  e << YAML::Key << "warmup_s" << YAML::Value << s.warmup_s;
+  e << YAML::Key << "step_length_s" << YAML::Value << s.step_length_s;
+  e << YAML::Key << "demand" << YAML::Value << YAML::BeginMap << YAML::Key << "mainline_vph"
+    << YAML::Value << s.demand.mainline_vph << YAML::Key << "onramp_vph" << YAML::Value
+    << s.demand.onramp_vph << YAML::Key << "offramp_share" << YAML::Value << s.demand.offramp_share
+    << YAML::EndMap;
+  e << YAML::Key << "bottleneck_speed_mps" << YAML::Value << s.bottleneck_speed_mps;
+  e << YAML::Key << "hov_share" << YAML::Value << s.hov_share;
+  e << YAML::Key << "vehicle_mix" << YAML::Value << YAML::BeginMap;
+  for (const auto& m : s.vehicle_mix) {
+    e << YAML::Key << toString(m.vclass) << YAML::Value << YAML::BeginMap << YAML::Key << "share"
+      << YAML::Value << m.share;
+    dist("length_m", m.length_m);
+    dist("width_m", m.width_m);
+    e << YAML::Key << "max_speed_mps" << YAML::Value << m.max_speed_mps << YAML::EndMap;
+  }
+  e << YAML::EndMap;
+  const DriverParams& d = s.drivers;
+  e << YAML::Key << "drivers" << YAML::Value << YAML::BeginMap;
+  e << YAML::Key << "types_per_class" << YAML::Value << d.types_per_class;
+  dist("speed_factor", d.speed_factor);
+  dist("accel_mps2", d.accel_mps2);
+  dist("decel_mps2", d.decel_mps2);
+  dist("headway_s", d.headway_s);
+  dist("min_gap_m", d.min_gap_m);
+  e << YAML::Key << "idm_delta" << YAML::Value << d.idm_delta;
+  e << YAML::Key << "lc_keep_right" << YAML::Value << d.lc_keep_right;
+  e << YAML::Key << "lc_assertive" << YAML::Value << d.lc_assertive;
+  e << YAML::Key << "lc_cooperative" << YAML::Value << d.lc_cooperative;
+  e << YAML::Key << "lc_speed_gain" << YAML::Value << d.lc_speed_gain;
+  e << YAML::Key << "lane_change_duration_s" << YAML::Value << d.lane_change_duration_s;
+  e << YAML::EndMap;
+  e << YAML::Key << "study_area" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+    << "start_m" << YAML::Value << s.study_area.start_m << YAML::Key << "end_m" << YAML::Value
+    << s.study_area.end_m << YAML::EndMap;
+  e << YAML::Key << "sensor" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+    << "profile" << YAML::Value << s.sensor.profile << YAML::Key << "noise_scale" << YAML::Value
+    << s.sensor.noise_scale << YAML::EndMap;
+  e << YAML::Key << "hosts" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+    << "history_s" << YAML::Value << s.hosts.history_s << YAML::Key << "horizon_s" << YAML::Value
+    << s.hosts.horizon_s << YAML::EndMap;
+  e << YAML::Key << "prediction" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+    << "cadence_s" << YAML::Value << s.prediction.cadence_s << YAML::EndMap;
+  e << YAML::Key << "sumo" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+    << "collision_action" << YAML::Value << s.sumo.collision_action << YAML::Key
+    << "time_to_teleport_s" << YAML::Value << s.sumo.time_to_teleport_s << YAML::EndMap;
+  e << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
+}  // namespace iaknn::sim

@@ -1,0 +1,112 @@
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/vehicle_state.h"
+
+namespace iaknn::sim {
+
+// A truncated normal: draws outside [min, max] are redrawn.
+struct Distribution {
+  double mean = 0.0;
+  double std = 0.0;
+  double min = 0.0;
+  double max = 0.0;
+};
+
+struct VehicleClassMix {
+  VehicleClass vclass = VehicleClass::kCar;
+  double share = 0.0;  // of all vehicles
+  Distribution length_m;
+  Distribution width_m;
+  double max_speed_mps = 40.0;
+};
+
+struct DriverParams {
+  int types_per_class = 8;  // SUMO fixes size per vType, so we sample this many per class
+  Distribution speed_factor{1.0, 0.1, 0.7, 1.3};
+  Distribution accel_mps2{1.3, 0.2, 0.8, 2.0};
+  Distribution decel_mps2{2.5, 0.3, 1.5, 3.5};
+  Distribution headway_s{1.3, 0.25, 0.8, 2.2};  // IDM tau
+  Distribution min_gap_m{2.0, 0.3, 1.0, 3.0};
+  double idm_delta = 4.0;
+  double lc_keep_right = 0.0;  // US freeways: no keep-right rule
+  double lc_assertive = 1.5;
+  double lc_cooperative = 1.0;
+  double lc_speed_gain = 1.0;
+  double lane_change_duration_s = 3.0;  // NGSIM lane changes take seconds
+};
+
+struct Demand {
+  double mainline_vph = 0.0;
+  double onramp_vph = 0.0;
+  double offramp_share = 0.0;  // share of mainline vehicles that take the off-ramp
+};
+
+struct StudyArea {
+  double start_m = 0.0;  // network x
+  double end_m = 0.0;
+};
+
+struct SensorConfig {
+  std::string profile = "none";  // none | gps | ngsim-like
+  double noise_scale = 1.0;
+};
+
+struct HostSelection {
+  double history_s = 2.0;
+  double horizon_s = 5.0;
+};
+
+struct PredictionConfig {
+  double cadence_s = 1.0;
+};
+
+struct SumoConfig {
+  std::string collision_action = "warn";  // none | warn | teleport | remove
+  double time_to_teleport_s = 300.0;
+};
+
+// A parsed and validated scenario file. Build with loadScenario(); every
+// field has been checked against its allowed range.
+struct Scenario {
+  std::filesystem::path source;  // file it came from
+  std::string name;
+  std::string description;
+  std::string network;  // a name known to networks() (us101, i80, ...)
+  std::uint64_t seed = 0;
+  double duration_s = 600.0;  // recorded time, after warm-up
+  double warmup_s = 180.0;
+  double step_length_s = 0.1;
+  Demand demand;
+  double bottleneck_speed_mps = 0.0;  // 0 = leave the network's limit
+  double hov_share = 0.0;             // of cars, where the network has an HOV lane
+  std::vector<VehicleClassMix> vehicle_mix;
+  DriverParams drivers;
+  StudyArea study_area;
+  SensorConfig sensor;
+  HostSelection hosts;
+  PredictionConfig prediction;
+  SumoConfig sumo;
+};
+
+// Parses and validates. Throws InputError whose message names the file, the
+// field (a dotted path), the value and what is allowed. Unknown keys are
+// errors.
+Scenario loadScenario(const std::filesystem::path& path);
+
+// Resolves a scenario argument: an existing path, or a preset name looked
+// up in the scenarios/ directory ("us101-moderate").
+std::filesystem::path resolveScenarioPath(const std::string& name_or_path);
+
+// The resolved scenario as YAML text (recorded in run outputs).
+std::string toYaml(const Scenario& s);
+
+inline const std::vector<std::string>& sensorProfiles() {
+  static const std::vector<std::string> kProfiles = {"none", "gps", "ngsim-like"};
+  return kProfiles;
+}
+
+}  // namespace iaknn::sim

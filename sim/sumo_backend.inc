@@ -1,0 +1,233 @@
+// Shared body of the libsumo and TraCI backends. libsumo and libtraci expose
+// the same API in two namespaces, from the same headers, so they cannot be
+// included in one translation unit: each backend .cpp defines
+// IAKNN_SUMO_NS and IAKNN_BACKEND_CLASS and includes this file.
+// (Not a header: no include guard on purpose.)
+
+#include <cmath>
+#include <map>
+#include <memory>
+
+#include "core/error.h"
+#include "core/units.h"
+#include "sim/simulation.h"
+#include "sim/sumo_inputs.h"
+
+namespace iaknn::sim {
+namespace {
+
+namespace api = IAKNN_SUMO_NS;
+
+const std::vector<int>& subscribedVars() {
+  static const std::vector<int> kVars = {
+      libsumo::VAR_POSITION,     libsumo::VAR_ANGLE,         libsumo::VAR_SPEED,
+      libsumo::VAR_ACCELERATION, libsumo::VAR_LANE_ID,       libsumo::VAR_LANE_INDEX,
+      libsumo::VAR_LANEPOSITION_LAT};
+  return kVars;
+}
+
+template <class T>
+const T* as(const libsumo::TraCIResults& r, int var) {
+  const auto it = r.find(var);
+  if (it == r.end()) return nullptr;
+  return dynamic_cast<const T*>(it->second.get());
+}
+
+}  // namespace
+
+class IAKNN_BACKEND_CLASS : public Simulation {
+ public:
+  explicit IAKNN_BACKEND_CLASS(SimulationOptions options) : options_(std::move(options)) {}
+  ~IAKNN_BACKEND_CLASS() override { close(); }
+
+  void start(const Scenario& scenario) override {
+    scenario_ = scenario;
+    network_ = &network(scenario.network);
+    if (!std::filesystem::exists(network_->netFile())) {
+      throw InputError("network file '" + network_->netFile().string() + "' for network '" +
+                       network_->name + "' is missing; build the 'networks' target (cmake --build build)");
+    }
+    const auto dir = options_.work_dir.empty() ? std::filesystem::temp_directory_path() /
+                                                     ("iaknn-sumo-" + std::to_string(::getpid()))
+                                               : options_.work_dir;
+    inputs_ = writeSumoInputs(scenario, dir / "sumo");
+    std::vector<std::string> args = inputs_.args();
+    args.push_back("--log");
+    args.push_back((dir / "sumo" / "sumo.log").string());
+    try {
+      connect(args, dir / "sumo");
+      open_ = true;
+      readGeometry();
+    } catch (const libsumo::TraCIException& e) {
+      throw RuntimeFailure(std::string("SUMO failed to start (") + toString(backend()) +
+                           "): " + e.what() + "; see " + (dir / "sumo" / "sumo.log").string());
+    } catch (const std::exception& e) {
+      throw RuntimeFailure(std::string("SUMO failed to start (") + toString(backend()) +
+                           "): " + e.what() + "; see " + (dir / "sumo" / "sumo.log").string());
+    }
+    snapshot_ = WorldSnapshot{};
+    end_step_ = static_cast<std::int64_t>(std::llround(inputs_.end_time_s / scenario.step_length_s));
+  }
+
+  bool step() override {
+    if (!open_) throw RuntimeFailure("Simulation::step() called before start()");
+    if (snapshot_.step >= end_step_) return false;
+    try {
+      api::Simulation::step();
+      WorldSnapshot next;
+      next.step = snapshot_.step + 1;
+      next.time_s = api::Simulation::getTime();
+      next.departed = api::Simulation::getDepartedIDList();
+      next.arrived = api::Simulation::getArrivedIDList();
+      next.teleported = api::Simulation::getStartingTeleportIDList();
+      next.collided = api::Simulation::getCollidingVehiclesIDList();
+      for (const auto& id : next.departed) admit(id);
+      for (const auto& id : next.arrived) {
+        const auto it = by_sumo_id_.find(id);
+        if (it != by_sumo_id_.end()) {
+          active_.erase(it->second);
+          by_sumo_id_.erase(it);
+        }
+      }
+      const libsumo::SubscriptionResults results = api::Vehicle::getAllSubscriptionResults();
+      next.vehicles.reserve(active_.size());
+      for (auto& [stable_id, v] : active_) {
+        const auto it = results.find(v.state.sumo_id);
+        if (it == results.end()) continue;
+        if (!fill(it->second, &v)) continue;  // teleporting: off the network
+        next.vehicles.push_back(v.state);
+      }
+      snapshot_ = std::move(next);
+    } catch (const libsumo::TraCIException& e) {
+      throw RuntimeFailure(std::string("SUMO failed at t = ") + std::to_string(snapshot_.time_s) +
+                           " s: " + e.what());
+    } catch (const std::runtime_error& e) {
+      // libtraci reports a dead server as tcpip::SocketException.
+      throw RuntimeFailure(std::string("SUMO failed at t = ") + std::to_string(snapshot_.time_s) +
+                           " s: " + e.what());
+    }
+    return true;
+  }
+
+  const WorldSnapshot& snapshot() const override { return snapshot_; }
+  const LaneGeometry& laneGeometry() const override { return geometry_; }
+  Backend backend() const override;
+
+  void close() override {
+    if (open_) {
+      open_ = false;
+      try {
+        api::Simulation::close();
+      } catch (const std::exception&) {
+        // Closing a simulation whose server already died is not an error.
+      }
+    }
+    afterClose();
+  }
+
+ private:
+  struct Tracked {
+    VehicleState state;
+    int last_ngsim_lane = 0;
+  };
+
+  void connect(const std::vector<std::string>& args, const std::filesystem::path& dir);
+  void afterClose();
+
+  void admit(const std::string& sumo_id) {
+    if (by_sumo_id_.count(sumo_id)) return;
+    Tracked t;
+    t.state.sumo_id = sumo_id;
+    t.state.id = next_id_++;
+    t.state.length_m = api::Vehicle::getLength(sumo_id);
+    t.state.width_m = api::Vehicle::getWidth(sumo_id);
+    const std::string vclass = api::Vehicle::getVehicleClass(sumo_id);
+    t.state.vclass = vclass == "truck" || vclass == "trailer" || vclass == "bus"
+                         ? VehicleClass::kTruck
+                         : (vclass == "motorcycle" || vclass == "moped") ? VehicleClass::kMotorcycle
+                                                                          : VehicleClass::kCar;
+    t.state.hov = vclass == "hov";
+    api::Vehicle::subscribe(sumo_id, subscribedVars());
+    by_sumo_id_[sumo_id] = t.state.id;
+    active_.emplace(t.state.id, std::move(t));
+  }
+
+  bool fill(const libsumo::TraCIResults& r, Tracked* t) {
+    const auto* pos = as<libsumo::TraCIPosition>(r, libsumo::VAR_POSITION);
+    const auto* lane = as<libsumo::TraCIString>(r, libsumo::VAR_LANE_ID);
+    if (pos == nullptr || lane == nullptr || lane->value.empty() ||
+        pos->x == libsumo::INVALID_DOUBLE_VALUE) {
+      return false;
+    }
+    VehicleState& s = t->state;
+    s.x_m = pos->x;
+    s.y_m = pos->y;
+    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ANGLE)) {
+      s.heading_rad = units::sumoAngleToHeadingRad(a->value);
+    }
+    if (const auto* v = as<libsumo::TraCIDouble>(r, libsumo::VAR_SPEED)) s.speed_mps = v->value;
+    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ACCELERATION)) {
+      s.accel_mps2 = a->value;
+    }
+    if (const auto* i = as<libsumo::TraCIInt>(r, libsumo::VAR_LANE_INDEX)) s.lane_index = i->value;
+    if (const auto* l = as<libsumo::TraCIDouble>(r, libsumo::VAR_LANEPOSITION_LAT)) {
+      s.lateral_offset_m = l->value;
+    }
+    s.lane_id = lane->value;
+    std::string edge;
+    int index = 0;
+    int ngsim = 0;
+    if (lane->value[0] != ':' && splitLaneId(lane->value, &edge, &index)) {
+      ngsim = network_->ngsimLane(edge, index);
+    }
+    // On a junction-internal lane keep the lane the vehicle came from, so the
+    // NGSIM lane id does not flicker to 0 at edge boundaries.
+    if (ngsim == 0) ngsim = t->last_ngsim_lane;
+    t->last_ngsim_lane = ngsim;
+    s.ngsim_lane = ngsim;
+    s.in_study_area = ngsim != 0 && s.x_m >= scenario_.study_area.start_m &&
+                      s.x_m <= scenario_.study_area.end_m;
+    return true;
+  }
+
+  void readGeometry() {
+    geometry_ = LaneGeometry{};
+    double left_edge = -1e300;
+    for (const std::string& id : api::Lane::getIDList()) {
+      if (id.empty() || id[0] == ':') continue;
+      LaneShape ls;
+      ls.lane_id = id;
+      splitLaneId(id, &ls.edge_id, &ls.index);
+      ls.ngsim_lane = network_->ngsimLane(ls.edge_id, ls.index);
+      ls.width_m = api::Lane::getWidth(id);
+      for (const auto& p : api::Lane::getShape(id).value) ls.shape.push_back({p.x, p.y});
+      ls.allowed = api::Lane::getAllowed(id);
+      if (ls.ngsim_lane == 1) {
+        for (const auto& p : ls.shape) {
+          if (p.x_m >= scenario_.study_area.start_m && p.x_m <= scenario_.study_area.end_m) {
+            left_edge = std::max(left_edge, p.y_m + ls.width_m / 2.0);
+          }
+        }
+      }
+      geometry_.lanes.push_back(std::move(ls));
+    }
+    std::sort(geometry_.lanes.begin(), geometry_.lanes.end(),
+              [](const LaneShape& a, const LaneShape& b) { return a.lane_id < b.lane_id; });
+    geometry_.left_edge_y_m = left_edge > -1e299 ? left_edge : 0.0;
+  }
+
+  SimulationOptions options_;
+  Scenario scenario_;
+  const Network* network_ = nullptr;
+  SumoInputs inputs_;
+  bool open_ = false;
+  std::int64_t end_step_ = 0;
+  std::int64_t next_id_ = 1;
+  std::map<std::int64_t, Tracked> active_;            // by stable id: deterministic order
+  std::map<std::string, std::int64_t> by_sumo_id_;
+  WorldSnapshot snapshot_;
+  LaneGeometry geometry_;
+  int server_pid_ = -1;  // TraCI: the sumo we launched
+};
+
+}  // namespace iaknn::sim

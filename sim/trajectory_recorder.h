@@ -1,0 +1,33 @@
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <vector>
+
+#include "core/ngsim.h"
+#include "core/vehicle_state.h"
+#include "sim/network.h"
+#include "sim/simulation.h"
+
+namespace iaknn::sim {
+
+// Turns ground-truth snapshots into NGSIM rows for the vehicles inside the
+// study area: real column layout and units, Preceding/Following and headways
+// computed per lane as NGSIM defines them (front-to-front).
+class TrajectoryRecorder {
+ public:
+  TrajectoryRecorder(const Network& net, const LaneGeometry& geometry, double study_start_m);
+
+  void record(const WorldSnapshot& snapshot);
+  // Rows in (Frame_ID, Vehicle_ID) order with Total_Frames filled in.
+  std::vector<ngsim::Row> rows() const;
+  void writeCsv(const std::filesystem::path& path) const;
+
+ private:
+  const Network& net_;
+  double left_edge_y_m_;
+  double study_start_m_;
+  std::vector<ngsim::Row> rows_;
+};
+
+}  // namespace iaknn::sim

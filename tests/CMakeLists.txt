@@ -1,0 +1,20 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One gtest binary per library, mirroring the tree.
+function(iaknn_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    IAKNN_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
+    IAKNN_BINARY="$<TARGET_FILE:iaknn>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo")
+endfunction()
+
+iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp LIBS iaknn_core)
+iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp
+           LIBS iaknn_sim iaknn_eval)
+iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp LIBS iaknn_eval)
+iaknn_test(apps_tests SOURCES apps/cli_test.cpp LIBS iaknn_core iaknn_sim)
+add_dependencies(apps_tests iaknn)
