@@ -1,6 +1,8 @@
 add_executable(iaknn
   main.cpp
+  generate_command.cpp
   inspect_command.cpp
+  ngsim_windows_command.cpp
   simulate_command.cpp
   version_command.cpp
 )

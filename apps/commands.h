@@ -14,6 +14,9 @@ struct Command {
 
 Command addSimulateCommand(CLI::App& app);
 Command addInspectCommand(CLI::App& app);
+Command addGenerateCommand(CLI::App& app);
+Command addGenerateCellCommand(CLI::App& app);
+Command addNgsimWindowsCommand(CLI::App& app);
 Command addVersionCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

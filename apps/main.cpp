@@ -12,7 +12,10 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", [] { return std::string("iaknn"); });
   const std::vector<iaknn::apps::Command> commands = {
       iaknn::apps::addSimulateCommand(app),
+      iaknn::apps::addGenerateCommand(app),
+      iaknn::apps::addGenerateCellCommand(app),
       iaknn::apps::addInspectCommand(app),
+      iaknn::apps::addNgsimWindowsCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

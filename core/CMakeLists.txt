@@ -1,8 +1,10 @@
 add_library(iaknn_core
   atomic_file.cpp
+  dataset.cpp
   ngsim.cpp
   progress.cpp
+  scene_window.cpp
   vehicle_state.cpp
 )
 target_include_directories(iaknn_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen)
+target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen yaml-cpp PRIVATE hdf5::hdf5)

@@ -169,7 +169,7 @@ std::vector<Row> read(const std::filesystem::path& path) {
           // Headway and neighbour columns are optional; the rest are not.
           const bool optional = c >= kPreceding;
           if (!seen[c] && !optional) {
-            throw InputError(path.string() + ":1: missing required NGSIM column '" +
+            throw InputError(path.string() + ":" + std::to_string(line_no) + ": missing required NGSIM column '" +
                              columnNames()[c] + "' (expected columns: Vehicle_ID, Frame_ID, "
                              "Total_Frames, Global_Time, Local_X, Local_Y, Global_X, Global_Y, "
                              "v_length, v_Width, v_Class, v_Vel, v_Acc, Lane_ID)");

@@ -9,118 +9,31 @@
 
 #include "core/build_config.h"
 #include "core/error.h"
+#include "core/yaml_reader.h"
 #include "sim/network.h"
 
 namespace iaknn::sim {
 namespace {
 
-std::string join(const std::vector<std::string>& v) {
-  std::string out;
-  for (std::size_t i = 0; i < v.size(); ++i) out += (i ? ", " : "") + v[i];
-  return out;
-}
-
-// Walks a YAML document keeping the file and dotted field path, so that every
-// error says where it is. The one place scenario fields are checked.
-class Reader {
- public:
-  explicit Reader(std::filesystem::path file) : file_(std::move(file)) {}
-
-  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
-    throw InputError(file_.string() + ": field '" + field + "': " + what);
-  }
-
-  std::string render(const YAML::Node& n) const {
-    if (!n.IsDefined() || n.IsNull()) return "(empty)";
-    if (n.IsScalar()) return "'" + n.Scalar() + "'";
-    YAML::Emitter e;
-    e << YAML::Flow << n;
-    return e.c_str();
-  }
-
-  void requireMap(const YAML::Node& n, const std::string& field) const {
-    if (!n.IsMap()) fail(field, "value " + render(n) + " must be a mapping of keys to values");
-  }
-
-  void checkKeys(const YAML::Node& n, const std::string& field,
-                 const std::vector<std::string>& allowed) const {
-    requireMap(n, field);
-    for (const auto& kv : n) {
-      const std::string key = kv.first.as<std::string>();
-      if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
-        fail(sub(field, key), "unknown key; allowed keys here are: " + join(allowed));
-      }
-    }
-  }
-
-  static std::string sub(const std::string& field, const std::string& key) {
-    return field.empty() ? key : field + "." + key;
-  }
-
-  double number(const YAML::Node& n, const std::string& field, double lo, double hi,
-                bool lo_open = false) const {
-    double v = 0.0;
-    const std::string range = (lo_open ? "(" : "[") + fmt(lo) + ", " + fmt(hi) + "]";
-    if (!n.IsScalar()) fail(field, "value " + render(n) + " is not a number; allowed: " + range);
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(field, "value " + render(n) + " is not a number; allowed: " + range);
-    }
-    if (!std::isfinite(v) || v < lo || v > hi || (lo_open && v == lo)) {
-      fail(field, "value " + render(n) + " is out of range; allowed: " + range);
-    }
-    return v;
-  }
-
-  double optNumber(const YAML::Node& parent, const std::string& field, const std::string& key,
-                   double def, double lo, double hi, bool lo_open = false) const {
-    const YAML::Node n = parent[key];
-    return n.IsDefined() ? number(n, sub(field, key), lo, hi, lo_open) : def;
-  }
-
-  std::string string(const YAML::Node& n, const std::string& field) const {
-    if (!n.IsScalar()) fail(field, "value " + render(n) + " must be a string");
-    return n.Scalar();
-  }
-
-  std::string choice(const YAML::Node& n, const std::string& field,
-                     const std::vector<std::string>& allowed) const {
-    const std::string v = string(n, field);
-    if (std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
-      fail(field, "value '" + v + "' is not allowed; allowed values: " + join(allowed));
-    }
-    return v;
-  }
-
-  Distribution distribution(const YAML::Node& parent, const std::string& field,
+Distribution distribution(const YamlReader& r, const YAML::Node& parent, const std::string& field,
                             const std::string& key, Distribution def, double lo,
-                            double hi) const {
+                            double hi) {
     const YAML::Node n = parent[key];
     if (!n.IsDefined()) return def;
-    const std::string f = sub(field, key);
-    checkKeys(n, f, {"mean", "std", "min", "max"});
+    const std::string f = YamlReader::sub(field, key);
+    r.checkKeys(n, f, {"mean", "std", "min", "max"});
     Distribution d = def;
-    d.mean = optNumber(n, f, "mean", def.mean, lo, hi);
-    d.std = optNumber(n, f, "std", def.std, 0.0, hi - lo);
-    d.min = optNumber(n, f, "min", std::min(def.min, d.mean), lo, hi);
-    d.max = optNumber(n, f, "max", std::max(def.max, d.mean), lo, hi);
+    d.mean = r.optNumber(n, f, "mean", def.mean, lo, hi);
+    d.std = r.optNumber(n, f, "std", def.std, 0.0, hi - lo);
+    d.min = r.optNumber(n, f, "min", std::min(def.min, d.mean), lo, hi);
+    d.max = r.optNumber(n, f, "max", std::max(def.max, d.mean), lo, hi);
     if (!(d.min <= d.mean && d.mean <= d.max)) {
-      fail(f, "needs min <= mean <= max, got min " + fmt(d.min) + ", mean " + fmt(d.mean) +
-                  ", max " + fmt(d.max));
+      r.fail(f, "needs min <= mean <= max, got min " + YamlReader::fmt(d.min) + ", mean " + YamlReader::fmt(d.mean) +
+                  ", max " + YamlReader::fmt(d.max));
     }
     return d;
   }
 
-  static std::string fmt(double v) {
-    std::ostringstream o;
-    o << v;
-    return o.str();
-  }
-
- private:
-  std::filesystem::path file_;
-};
 
 VehicleClassMix defaultMix(VehicleClass c) {
   // NGSIM-like sizes (US-101/I-80 v_length, v_Width distributions).
@@ -138,17 +51,8 @@ VehicleClassMix defaultMix(VehicleClass c) {
 }  // namespace
 
 Scenario loadScenario(const std::filesystem::path& path) {
-  if (!std::filesystem::exists(path)) {
-    throw InputError("scenario file '" + path.string() + "' does not exist");
-  }
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path.string());
-  } catch (const YAML::Exception& e) {
-    throw InputError(path.string() + ": not valid YAML at line " + std::to_string(e.mark.line + 1) +
-                     ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
-  }
-  const Reader r(path);
+  const YAML::Node root = YamlReader::load(path, "scenario");
+  const YamlReader r(path);
   if (!root.IsMap()) r.fail("(top level)", "a scenario file must be a YAML mapping");
   r.checkKeys(root, "",
               {"name", "description", "network", "seed", "duration_s", "warmup_s",
@@ -209,8 +113,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
       VehicleClassMix m = defaultMix(cls);
       if (!n["share"].IsDefined()) r.fail(f + ".share", "is required");
       m.share = r.number(n["share"], f + ".share", 0.0, 1.0);
-      m.length_m = r.distribution(n, f, "length_m", m.length_m, 1.0, 30.0);
-      m.width_m = r.distribution(n, f, "width_m", m.width_m, 0.5, 3.5);
+      m.length_m = distribution(r, n, f, "length_m", m.length_m, 1.0, 30.0);
+      m.width_m = distribution(r, n, f, "width_m", m.width_m, 0.5, 3.5);
       m.max_speed_mps = r.optNumber(n, f, "max_speed_mps", m.max_speed_mps, 5.0, 70.0);
       if (m.share > 0) s.vehicle_mix.push_back(m);
     }
@@ -220,7 +124,7 @@ Scenario loadScenario(const std::filesystem::path& path) {
   double total_share = 0.0;
   for (const auto& m : s.vehicle_mix) total_share += m.share;
   if (std::abs(total_share - 1.0) > 1e-6) {
-    r.fail("vehicle_mix", "shares add up to " + Reader::fmt(total_share) + "; they must add up to 1");
+    r.fail("vehicle_mix", "shares add up to " + YamlReader::fmt(total_share) + "; they must add up to 1");
   }
 
   if (root["drivers"].IsDefined()) {
@@ -234,11 +138,11 @@ Scenario loadScenario(const std::filesystem::path& path) {
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
     if (std::floor(types) != types) r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
     d.types_per_class = static_cast<int>(types);
-    d.speed_factor = r.distribution(n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
-    d.accel_mps2 = r.distribution(n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
-    d.decel_mps2 = r.distribution(n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
-    d.headway_s = r.distribution(n, f, "headway_s", d.headway_s, 0.3, 4.0);
-    d.min_gap_m = r.distribution(n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
+    d.speed_factor = distribution(r, n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
+    d.accel_mps2 = distribution(r, n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
+    d.decel_mps2 = distribution(r, n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
+    d.headway_s = distribution(r, n, f, "headway_s", d.headway_s, 0.3, 4.0);
+    d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
     d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
     d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
@@ -258,8 +162,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
         r.optNumber(n, "study_area", "end_m", s.study_area.end_m, net.min_x_m, net.max_x_m);
     if (s.study_area.end_m - s.study_area.start_m < 50.0) {
       r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
-                               Reader::fmt(s.study_area.start_m) + " .. " +
-                               Reader::fmt(s.study_area.end_m) + ")");
+                               YamlReader::fmt(s.study_area.start_m) + " .. " +
+                               YamlReader::fmt(s.study_area.end_m) + ")");
     }
   }
 
@@ -294,9 +198,9 @@ Scenario loadScenario(const std::filesystem::path& path) {
   // Cross-field checks.
   const double steps = s.prediction.cadence_s / s.step_length_s;
   if (std::abs(steps - std::round(steps)) > 1e-6) {
-    r.fail("prediction.cadence_s", "value " + Reader::fmt(s.prediction.cadence_s) +
+    r.fail("prediction.cadence_s", "value " + YamlReader::fmt(s.prediction.cadence_s) +
                                        " must be a whole multiple of step_length_s (" +
-                                       Reader::fmt(s.step_length_s) + ")");
+                                       YamlReader::fmt(s.step_length_s) + ")");
   }
   return s;
 }

@@ -5,7 +5,7 @@ include(GoogleTest)
 function(iaknn_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
-  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gmock GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     IAKNN_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
     IAKNN_BINARY="$<TARGET_FILE:iaknn>")

@@ -1,0 +1,207 @@
+// iaknn generate: a suite of runs -> train/val/test HDF5 windows + a card.
+// Each run is a separate process (libsumo is one simulation per process),
+// --jobs at a time; finished runs are files under DIR/runs/ and are reused
+// when the command is run again.
+#include <spdlog/spdlog.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <sstream>
+#include <nlohmann/json.hpp>
+
+#include "apps/commands.h"
+#include "core/atomic_file.h"
+#include "core/build_config.h"
+#include "core/dataset.h"
+#include "core/error.h"
+#include "core/progress.h"
+#include "sim/suite.h"
+#include "sim/window_export.h"
+
+namespace iaknn::apps {
+namespace {
+
+struct CellArgs {
+  std::string scenario;
+  std::uint64_t seed = 0;
+  std::string profile = "ngsim-like";
+  double noise_scale = 1.0;
+  double duration_s = 0.0;
+  double warmup_s = -1.0;
+  double cadence_s = 1.0;
+  std::string out;
+};
+
+int runCell(const CellArgs& a) {
+  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(a.scenario));
+  s.seed = a.seed;
+  if (a.duration_s > 0) s.duration_s = a.duration_s;
+  if (a.warmup_s >= 0) s.warmup_s = a.warmup_s;
+  sim::ExportOptions o;
+  o.sensor_profile = a.profile;
+  o.noise_scale = a.noise_scale;
+  o.cadence_s = a.cadence_s;
+  o.spec.dt_s = s.step_length_s;
+  o.spec.history_frames = static_cast<int>(std::lround(s.hosts.history_s / s.step_length_s));
+  o.spec.horizon_frames = static_cast<int>(std::lround(s.hosts.horizon_s / s.step_length_s));
+  sim::SimulationOptions so;
+  const std::filesystem::path out(a.out);
+  so.work_dir = out.parent_path() / (out.stem().string() + ".work");
+  const auto windows = sim::collectWindows(s, so, o);
+  writeDataset(out, windows, o.spec,
+               {{"software_version", kVersion}, {"scenario_config", sim::toYaml(s)},
+                {"sensor_profile", a.profile}});
+  std::filesystem::remove_all(so.work_dir);
+  return kExitOk;
+}
+
+struct GenerateArgs {
+  std::string suite;
+  std::string out;
+  int jobs = 2;
+};
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+int runGenerate(const GenerateArgs& a) {
+  const sim::Suite suite = sim::loadSuite(a.suite);
+  const std::filesystem::path out(a.out);
+  std::filesystem::create_directories(out / "runs");
+  const auto cells = suite.cells();
+  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    if (!std::filesystem::exists(out / "runs" / (cells[i].key() + ".h5"))) todo.push_back(i);
+  }
+  spdlog::info("suite {}: {} runs, {} already done, {} to run with {} jobs", suite.name, cells.size(),
+               cells.size() - todo.size(), todo.size(), a.jobs);
+  const auto t0 = std::chrono::steady_clock::now();
+  Progress progress("generate " + suite.name, static_cast<double>(todo.size()), "runs");
+  std::map<pid_t, std::size_t> running;
+  std::size_t next = 0, done = 0;
+  std::vector<std::string> failures;
+  while (next < todo.size() || !running.empty()) {
+    while (next < todo.size() && static_cast<int>(running.size()) < std::max(1, a.jobs)) {
+      const sim::SuiteCell& c = cells[todo[next]];
+      std::vector<std::string> args = {self, "generate-cell", "--scenario", c.scenario_path.string(),
+                                       "--seed", std::to_string(c.seed), "--sensor", c.sensor_profile,
+                                       "--noise-scale", fmt(c.noise_scale), "--cadence",
+                                       fmt(suite.cadence_s), "--out",
+                                       (out / "runs" / (c.key() + ".h5")).string()};
+      if (suite.duration_s > 0) args.insert(args.end(), {"--duration", fmt(suite.duration_s)});
+      if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", fmt(suite.warmup_s)});
+      std::vector<char*> argv;
+      for (auto& s : args) argv.push_back(s.data());
+      argv.push_back(nullptr);
+      const pid_t pid = ::fork();
+      if (pid < 0) throw RuntimeFailure("fork failed");
+      if (pid == 0) {
+        ::execv(self.c_str(), argv.data());
+        ::_exit(127);
+      }
+      running[pid] = todo[next++];
+    }
+    int status = 0;
+    const pid_t pid = ::wait(&status);
+    if (pid < 0) break;
+    const auto it = running.find(pid);
+    if (it == running.end()) continue;
+    const sim::SuiteCell& c = cells[it->second];
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+      failures.push_back(c.key());
+      spdlog::error("run {} failed (exit {})", c.key(), WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+    }
+    running.erase(it);
+    progress.update(static_cast<double>(++done));
+  }
+  progress.finish();
+  if (!failures.empty()) {
+    throw RuntimeFailure(std::to_string(failures.size()) + " of " + std::to_string(todo.size()) +
+                         " runs failed (first: " + failures.front() +
+                         "); finished runs are kept in " + (out / "runs").string() +
+                         " and are reused on the next call");
+  }
+  const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // Merge runs into splits and write the card.
+  std::map<std::string, std::vector<SceneWindow>> splits = {{"train", {}}, {"val", {}}, {"test", {}}};
+  nlohmann::json card;
+  card["suite"] = suite.name;
+  card["suite_file"] = suite.source.string();
+  card["software_version"] = kVersion;
+  card["generated_s"] = gen_s;
+  nlohmann::json counts = nlohmann::json::object();
+  WindowSpec spec;
+  bool have_spec = false;
+  for (const auto& c : cells) {
+    DatasetInfo info;
+    auto windows = readDataset(out / "runs" / (c.key() + ".h5"), &info);
+    if (!have_spec) {
+      spec.dt_s = info.dt_s;
+      spec.history_frames = info.history;
+      spec.horizon_frames = info.horizon;
+      spec.agents = info.agents;
+      have_spec = true;
+    } else if (info.history != spec.history_frames || info.horizon != spec.horizon_frames ||
+               info.agents != spec.agents) {
+      throw InputError("run " + c.key() + " has a different window shape from the first run");
+    }
+    nlohmann::json& e = counts[c.split][c.scenario][c.sensor_profile][fmt(c.noise_scale)];
+    const std::int64_t before = e.contains("windows") ? e["windows"].get<std::int64_t>() : 0;
+    e["windows"] = before + static_cast<std::int64_t>(windows.size());
+    nlohmann::json& seeds = e["seeds"];
+    seeds.push_back(c.seed);
+    auto& dst = splits[c.split];
+    dst.insert(dst.end(), std::make_move_iterator(windows.begin()), std::make_move_iterator(windows.end()));
+  }
+  card["counts"] = counts;
+  for (auto& [name, windows] : splits) card["windows"][name] = windows.size();
+  card["window"] = {{"dt_s", spec.dt_s}, {"history_frames", spec.history_frames},
+                    {"horizon_frames", spec.horizon_frames}, {"agents", spec.agents},
+                    {"features", featureNames(spec.agents)}};
+  const std::string card_text = card.dump(2);
+  for (auto& [name, windows] : splits) {
+    writeDataset(out / (name + ".h5"), windows, spec,
+                 {{"software_version", kVersion}, {"card", card_text}, {"suite", suite.name}});
+  }
+  writeFileAtomically(out / "dataset.json", card_text + "\n");
+  std::printf("wrote %s: train %zu, val %zu, test %zu windows (%.1f s)\n", out.c_str(),
+              splits["train"].size(), splits["val"].size(), splits["test"].size(), gen_s);
+  return kExitOk;
+}
+
+}  // namespace
+
+Command addGenerateCommand(CLI::App& app) {
+  auto a = std::make_shared<GenerateArgs>();
+  CLI::App* cmd = app.add_subcommand("generate", "Generate train/val/test HDF5 windows from a suite");
+  cmd->add_option("--suite", a->suite, "Suite YAML file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--out", a->out, "Output directory")->required();
+  cmd->add_option("--jobs", a->jobs, "Runs in parallel (processes)")->check(CLI::Range(1, 256));
+  return {cmd, [a] { return runGenerate(*a); }};
+}
+
+Command addGenerateCellCommand(CLI::App& app) {
+  auto a = std::make_shared<CellArgs>();
+  CLI::App* cmd = app.add_subcommand("generate-cell", "One run of a suite (used by generate)");
+  cmd->group("");  // hidden from --help
+  cmd->add_option("--scenario", a->scenario)->required();
+  cmd->add_option("--seed", a->seed)->required();
+  cmd->add_option("--sensor", a->profile)->check(CLI::IsMember({"none", "gps", "ngsim-like"}));
+  cmd->add_option("--noise-scale", a->noise_scale)->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--duration", a->duration_s);
+  cmd->add_option("--warmup", a->warmup_s);
+  cmd->add_option("--cadence", a->cadence_s)->check(CLI::PositiveNumber);
+  cmd->add_option("--out", a->out)->required();
+  return {cmd, [a] { return runCell(*a); }};
+}
+
+}  // namespace iaknn::apps

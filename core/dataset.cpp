@@ -1,0 +1,362 @@
+#include "core/dataset.h"
+
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+
+namespace iaknn {
+namespace {
+
+constexpr std::size_t kStringLen = 48;
+
+// RAII for HDF5 ids.
+struct Id {
+  hid_t id = -1;
+  herr_t (*close)(hid_t) = nullptr;
+  Id(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
+  ~Id() {
+    if (id >= 0 && close) close(id);
+  }
+  Id(const Id&) = delete;
+  Id& operator=(const Id&) = delete;
+  operator hid_t() const { return id; }
+};
+
+// Silences HDF5's own stack printing; we report errors ourselves.
+struct QuietHdf5 {
+  H5E_auto2_t func = nullptr;
+  void* data = nullptr;
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func, &data);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func, data); }
+};
+
+void check(herr_t rc, const std::string& what) {
+  if (rc < 0) throw RuntimeFailure("HDF5: " + what);
+}
+
+template <class T>
+void writeArray(hid_t file, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                const std::vector<T>& data) {
+  Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
+  Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  hsize_t total = 1;
+  for (auto d : dims) total *= d;
+  if (total > 0) {
+    std::vector<hsize_t> chunk = dims;
+    chunk[0] = std::min<hsize_t>(dims[0], 256);
+    H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
+    H5Pset_deflate(plist, 4);
+  }
+  Id ds(H5Dcreate2(file, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT), H5Dclose);
+  if (ds < 0) throw RuntimeFailure(std::string("HDF5: cannot create dataset ") + name);
+  if (total > 0) check(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()), name);
+}
+
+void writeStrings(hid_t file, const char* name, const std::vector<std::string>& values) {
+  Id type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(type, kStringLen);
+  H5Tset_strpad(type, H5T_STR_NULLPAD);
+  std::vector<char> buf(values.size() * kStringLen, '\0');
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    std::memcpy(&buf[i * kStringLen], values[i].data(), std::min(kStringLen, values[i].size()));
+  }
+  writeArray(file, name, type, {static_cast<hsize_t>(values.size())}, buf);
+}
+
+void writeAttr(hid_t obj, const char* name, const std::string& value) {
+  Id type(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(type, std::max<std::size_t>(1, value.size()));
+  Id space(H5Screate(H5S_SCALAR), H5Sclose);
+  Id attr(H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  check(H5Awrite(attr, type, value.data()), name);
+}
+
+void writeAttr(hid_t obj, const char* name, double value) {
+  Id space(H5Screate(H5S_SCALAR), H5Sclose);
+  Id attr(H5Acreate2(obj, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  check(H5Awrite(attr, H5T_NATIVE_DOUBLE, &value), name);
+}
+
+void writeAttr(hid_t obj, const char* name, std::int64_t value) {
+  Id space(H5Screate(H5S_SCALAR), H5Sclose);
+  Id attr(H5Acreate2(obj, name, H5T_NATIVE_INT64, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  check(H5Awrite(attr, H5T_NATIVE_INT64, &value), name);
+}
+
+struct Reader {
+  const std::filesystem::path& path;
+  hid_t file;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw InputError("dataset '" + path.string() + "': " + what);
+  }
+
+  bool hasAttr(const char* name) const { return H5Aexists(file, name) > 0; }
+
+  std::string strAttr(const char* name) const {
+    if (!hasAttr(name)) fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
+    Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
+    Id type(H5Aget_type(attr), H5Tclose);
+    if (H5Tget_class(type) != H5T_STRING) fail(std::string("attribute '") + name + "' is not a string");
+    const std::size_t n = H5Tget_size(type);
+    std::string s(n, '\0');
+    Id mem(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(mem, n);
+    if (H5Aread(attr, mem, s.data()) < 0) fail(std::string("cannot read attribute '") + name + "'");
+    s.resize(std::strlen(s.c_str()));
+    return s;
+  }
+
+  template <class T>
+  T numAttr(const char* name, hid_t type) const {
+    if (!hasAttr(name)) fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
+    Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
+    T v{};
+    if (H5Aread(attr, type, &v) < 0) fail(std::string("cannot read attribute '") + name + "'");
+    return v;
+  }
+
+  template <class T>
+  std::vector<T> array(const char* name, hid_t type, const std::vector<hsize_t>& expect) const {
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
+    Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    Id space(H5Dget_space(ds), H5Sclose);
+    const int rank = H5Sget_simple_extent_ndims(space);
+    std::vector<hsize_t> dims(rank > 0 ? rank : 0);
+    if (rank > 0) H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+    if (dims != expect) {
+      std::string got, want;
+      for (auto d : dims) got += (got.empty() ? "" : "x") + std::to_string(d);
+      for (auto d : expect) want += (want.empty() ? "" : "x") + std::to_string(d);
+      fail(std::string("dataset '") + name + "' has shape " + got + ", expected " + want);
+    }
+    hsize_t total = 1;
+    for (auto d : dims) total *= d;
+    std::vector<T> out(total);
+    if (total > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
+      fail(std::string("cannot read dataset '") + name + "' (file truncated or corrupt?)");
+    }
+    return out;
+  }
+
+  std::vector<std::string> strings(const char* name, hsize_t n) const {
+    Id type(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(type, kStringLen);
+    H5Tset_strpad(type, H5T_STR_NULLPAD);
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
+    Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    std::vector<char> raw(n * kStringLen + 1, '\0');
+    if (n > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0) {
+      fail(std::string("cannot read dataset '") + name + "'");
+    }
+    std::vector<std::string> out(n);
+    for (hsize_t i = 0; i < n; ++i) {
+      out[i] = std::string(&raw[i * kStringLen], strnlen(&raw[i * kStringLen], kStringLen));
+    }
+    return out;
+  }
+};
+
+}  // namespace
+
+void writeDataset(const std::filesystem::path& path, const std::vector<SceneWindow>& windows,
+                  const WindowSpec& spec, const std::map<std::string, std::string>& attributes) {
+  const QuietHdf5 quiet;
+  const hsize_t W = windows.size(), H = spec.history_frames, L = spec.horizon_frames,
+                N = spec.agents, F = featureCount(spec.agents);
+  const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
+  {
+    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    if (file < 0) {
+      throw InputError("cannot create '" + path.string() + "': directory missing or not writable");
+    }
+    std::vector<float> inputs, history_truth, targets;
+    std::vector<std::uint8_t> input_mask, target_mask;
+    std::vector<std::int64_t> agent_ids, host_id, frame;
+    std::vector<double> time_s, noise_scale, origin;
+    std::vector<std::uint64_t> seed;
+    std::vector<std::string> scenario, profile;
+    inputs.reserve(W * H * N * F);
+    for (const SceneWindow& w : windows) {
+      if (w.history != static_cast<int>(H) || w.horizon != static_cast<int>(L) ||
+          w.agents != static_cast<int>(N) || w.features != static_cast<int>(F)) {
+        throw RuntimeFailure("writeDataset: a window's shape does not match the WindowSpec");
+      }
+      inputs.insert(inputs.end(), w.inputs.begin(), w.inputs.end());
+      input_mask.insert(input_mask.end(), w.input_mask.begin(), w.input_mask.end());
+      history_truth.insert(history_truth.end(), w.history_truth.begin(), w.history_truth.end());
+      targets.insert(targets.end(), w.targets.begin(), w.targets.end());
+      target_mask.insert(target_mask.end(), w.target_mask.begin(), w.target_mask.end());
+      agent_ids.insert(agent_ids.end(), w.agent_ids.begin(), w.agent_ids.end());
+      host_id.push_back(w.host_id);
+      frame.push_back(w.frame);
+      time_s.push_back(w.time_s);
+      noise_scale.push_back(w.noise_scale);
+      origin.push_back(w.origin_x_m);
+      origin.push_back(w.origin_y_m);
+      seed.push_back(w.seed);
+      scenario.push_back(w.scenario);
+      profile.push_back(w.sensor_profile);
+    }
+    writeArray(file, "inputs", H5T_NATIVE_FLOAT, {W, H, N, F}, inputs);
+    writeArray(file, "input_mask", H5T_NATIVE_UINT8, {W, H, N}, input_mask);
+    writeArray(file, "history_truth", H5T_NATIVE_FLOAT, {W, H, N, 2}, history_truth);
+    writeArray(file, "targets", H5T_NATIVE_FLOAT, {W, L, N, 2}, targets);
+    writeArray(file, "target_mask", H5T_NATIVE_UINT8, {W, L, N}, target_mask);
+    writeArray(file, "agent_ids", H5T_NATIVE_INT64, {W, N}, agent_ids);
+    writeArray(file, "host_id", H5T_NATIVE_INT64, {W}, host_id);
+    writeArray(file, "frame", H5T_NATIVE_INT64, {W}, frame);
+    writeArray(file, "time_s", H5T_NATIVE_DOUBLE, {W}, time_s);
+    writeArray(file, "noise_scale", H5T_NATIVE_DOUBLE, {W}, noise_scale);
+    writeArray(file, "origin", H5T_NATIVE_DOUBLE, {W, 2}, origin);
+    writeArray(file, "seed", H5T_NATIVE_UINT64, {W}, seed);
+    writeStrings(file, "scenario", scenario);
+    writeStrings(file, "sensor_profile", profile);
+
+    writeAttr(file, "format", std::string("iaknn-windows"));
+    writeAttr(file, "dt_s", spec.dt_s);
+    writeAttr(file, "history_s", spec.dt_s * spec.history_frames);
+    writeAttr(file, "horizon_s", spec.dt_s * spec.horizon_frames);
+    writeAttr(file, "history_frames", static_cast<std::int64_t>(H));
+    writeAttr(file, "horizon_frames", static_cast<std::int64_t>(L));
+    writeAttr(file, "agents", static_cast<std::int64_t>(N));
+    writeAttr(file, "features", static_cast<std::int64_t>(F));
+    writeAttr(file, "feature_layout_version", static_cast<std::int64_t>(kFeatureLayoutVersion));
+    std::string names;
+    for (const auto& n : featureNames(spec.agents)) names += (names.empty() ? "" : ",") + n;
+    writeAttr(file, "feature_names", names);
+    for (const auto& [k, v] : attributes) writeAttr(file, k.c_str(), v);
+    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+namespace {
+
+DatasetInfo readInfo(const Reader& r) {
+  if (!r.hasAttr("format") || r.strAttr("format") != "iaknn-windows") {
+    r.fail("not an iaknn windows file (attribute 'format' is missing or not 'iaknn-windows')");
+  }
+  DatasetInfo info;
+  info.dt_s = r.numAttr<double>("dt_s", H5T_NATIVE_DOUBLE);
+  info.history = static_cast<int>(r.numAttr<std::int64_t>("history_frames", H5T_NATIVE_INT64));
+  info.horizon = static_cast<int>(r.numAttr<std::int64_t>("horizon_frames", H5T_NATIVE_INT64));
+  info.agents = static_cast<int>(r.numAttr<std::int64_t>("agents", H5T_NATIVE_INT64));
+  info.features = static_cast<int>(r.numAttr<std::int64_t>("features", H5T_NATIVE_INT64));
+  info.feature_layout_version =
+      static_cast<int>(r.numAttr<std::int64_t>("feature_layout_version", H5T_NATIVE_INT64));
+  if (info.feature_layout_version != kFeatureLayoutVersion) {
+    r.fail("feature_layout_version " + std::to_string(info.feature_layout_version) +
+           " is not supported; this build reads version " + std::to_string(kFeatureLayoutVersion));
+  }
+  if (info.agents < 1 || info.history < 1 || info.horizon < 1 ||
+      info.features != featureCount(info.agents)) {
+    r.fail("inconsistent shape attributes (agents " + std::to_string(info.agents) + ", features " +
+           std::to_string(info.features) + ")");
+  }
+  const std::string names = r.strAttr("feature_names");
+  std::size_t start = 0;
+  while (start <= names.size()) {
+    const auto comma = names.find(',', start);
+    info.feature_names.push_back(names.substr(start, comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  for (const char* key : {"software_version", "card", "suite"}) {
+    if (r.hasAttr(key)) info.attributes[key] = r.strAttr(key);
+  }
+  if (H5Lexists(r.file, "host_id", H5P_DEFAULT) <= 0) r.fail("missing dataset 'host_id'");
+  Id ds(H5Dopen2(r.file, "host_id", H5P_DEFAULT), H5Dclose);
+  Id space(H5Dget_space(ds), H5Sclose);
+  hsize_t n = 0;
+  if (H5Sget_simple_extent_ndims(space) != 1) r.fail("dataset 'host_id' must be one-dimensional");
+  H5Sget_simple_extent_dims(space, &n, nullptr);
+  info.windows = static_cast<std::int64_t>(n);
+  return info;
+}
+
+hid_t openOrFail(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) throw InputError("dataset '" + path.string() + "' does not exist");
+  if (H5Fis_hdf5(path.c_str()) <= 0) {
+    throw InputError("dataset '" + path.string() + "' is not an HDF5 file (truncated or another format)");
+  }
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) throw InputError("dataset '" + path.string() + "' cannot be opened (truncated or corrupt)");
+  return f;
+}
+
+}  // namespace
+
+DatasetInfo readDatasetInfo(const std::filesystem::path& path) {
+  const QuietHdf5 quiet;
+  Id file(openOrFail(path), H5Fclose);
+  return readInfo(Reader{path, file});
+}
+
+std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out) {
+  const QuietHdf5 quiet;
+  Id file(openOrFail(path), H5Fclose);
+  const Reader r{path, file};
+  const DatasetInfo info = readInfo(r);
+  const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
+                F = info.features;
+  const auto inputs = r.array<float>("inputs", H5T_NATIVE_FLOAT, {W, H, N, F});
+  const auto input_mask = r.array<std::uint8_t>("input_mask", H5T_NATIVE_UINT8, {W, H, N});
+  const auto history_truth = r.array<float>("history_truth", H5T_NATIVE_FLOAT, {W, H, N, 2});
+  const auto targets = r.array<float>("targets", H5T_NATIVE_FLOAT, {W, L, N, 2});
+  const auto target_mask = r.array<std::uint8_t>("target_mask", H5T_NATIVE_UINT8, {W, L, N});
+  const auto agent_ids = r.array<std::int64_t>("agent_ids", H5T_NATIVE_INT64, {W, N});
+  const auto host_id = r.array<std::int64_t>("host_id", H5T_NATIVE_INT64, {W});
+  const auto frame = r.array<std::int64_t>("frame", H5T_NATIVE_INT64, {W});
+  const auto time_s = r.array<double>("time_s", H5T_NATIVE_DOUBLE, {W});
+  const auto noise = r.array<double>("noise_scale", H5T_NATIVE_DOUBLE, {W});
+  const auto origin = r.array<double>("origin", H5T_NATIVE_DOUBLE, {W, 2});
+  const auto seed = r.array<std::uint64_t>("seed", H5T_NATIVE_UINT64, {W});
+  const auto scenario = r.strings("scenario", W);
+  const auto profile = r.strings("sensor_profile", W);
+
+  std::vector<SceneWindow> out(W);
+  for (hsize_t i = 0; i < W; ++i) {
+    SceneWindow& w = out[i];
+    w.history = static_cast<int>(H);
+    w.horizon = static_cast<int>(L);
+    w.agents = static_cast<int>(N);
+    w.features = static_cast<int>(F);
+    auto slice = [i](const auto& v, hsize_t per) {
+      using T = typename std::decay_t<decltype(v)>::value_type;
+      return std::vector<T>(v.begin() + static_cast<std::ptrdiff_t>(i * per),
+                            v.begin() + static_cast<std::ptrdiff_t>((i + 1) * per));
+    };
+    w.inputs = slice(inputs, H * N * F);
+    w.input_mask = slice(input_mask, H * N);
+    w.history_truth = slice(history_truth, H * N * 2);
+    w.targets = slice(targets, L * N * 2);
+    w.target_mask = slice(target_mask, L * N);
+    w.agent_ids = slice(agent_ids, N);
+    w.agent_mask.resize(N);
+    for (hsize_t n = 0; n < N; ++n) w.agent_mask[n] = w.agent_ids[n] >= 0;
+    w.host_id = host_id[i];
+    w.frame = frame[i];
+    w.time_s = time_s[i];
+    w.noise_scale = noise[i];
+    w.origin_x_m = origin[2 * i];
+    w.origin_y_m = origin[2 * i + 1];
+    w.seed = seed[i];
+    w.scenario = scenario[i];
+    w.sensor_profile = profile[i];
+    for (float v : w.inputs) {
+      if (!std::isfinite(v)) r.fail("window " + std::to_string(i) + " has a non-finite input (NaN/inf)");
+    }
+  }
+  if (info_out) *info_out = info;
+  return out;
+}
+
+}  // namespace iaknn

@@ -1,0 +1,22 @@
+#pragma once
+#include <vector>
+
+#include "core/ngsim.h"
+#include "core/scene_window.h"
+#include "core/vehicle_state.h"
+
+namespace iaknn::sim {
+
+// Real NGSIM rows as a sequence of snapshots, one per Frame_ID (10 Hz), in
+// the network frame the simulator uses: x = Local_Y (along the road), y =
+// -Local_X (left positive), metres. Headings come from successive positions
+// (NGSIM has none). Every vehicle is in the study area.
+std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& rows);
+
+// Windows from real NGSIM data through the same WindowBuilder as generate
+// and run. NGSIM is already noisy, so observation and "truth" are the same
+// rows.
+std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
+                                          int cadence_frames, const std::string& name);
+
+}  // namespace iaknn::sim

@@ -1,0 +1,120 @@
+#include "sim/suite.h"
+
+#include <cmath>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#include "core/yaml_reader.h"
+#include "sim/scenario.h"
+
+namespace iaknn::sim {
+
+std::string SuiteCell::key() const {
+  std::ostringstream o;
+  o << scenario << "-s" << seed << "-" << sensor_profile << "-x" << std::fixed
+    << std::setprecision(2) << noise_scale;
+  return o.str();
+}
+
+std::vector<SuiteCell> Suite::cells() const {
+  std::vector<SuiteCell> out;
+  for (const auto& sc : scenarios) {
+    const std::string name = loadScenario(sc).name;
+    // Split this scenario's seeds: first train, then val, then test.
+    const int n = static_cast<int>(seeds.size());
+    int n_test = test_share > 0 ? std::max(1, static_cast<int>(std::lround(n * test_share))) : 0;
+    int n_val = val_share > 0 ? std::max(1, static_cast<int>(std::lround(n * val_share))) : 0;
+    if (n_test + n_val >= n) {  // too few seeds: everything trains
+      n_test = n_val = 0;
+    }
+    for (int i = 0; i < n; ++i) {
+      const std::string split = i < n - n_val - n_test ? "train" : i < n - n_test ? "val" : "test";
+      for (const auto& profile : sensor_profiles) {
+        for (double scale : noise_scales) {
+          out.push_back({sc, name, seeds[i], profile, scale, split});
+        }
+      }
+    }
+  }
+  return out;
+}
+
+Suite loadSuite(const std::filesystem::path& path) {
+  const YAML::Node root = YamlReader::load(path, "suite");
+  const YamlReader r(path);
+  if (!root.IsMap()) r.fail("(top level)", "a suite file must be a YAML mapping");
+  r.checkKeys(root, "", {"name", "description", "scenarios", "seeds", "sensor_profiles",
+                         "noise_scales", "duration_s", "warmup_s", "cadence_s", "splits"});
+  Suite s;
+  s.source = path;
+  for (const char* key : {"name", "scenarios", "seeds"}) {
+    if (!root[key].IsDefined()) r.fail(key, "is required");
+  }
+  s.name = r.string(root["name"], "name");
+  if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
+  auto list = [&](const char* key) {
+    const YAML::Node n = root[key];
+    if (!n.IsSequence() || n.size() == 0) r.fail(key, "must be a non-empty list");
+    return n;
+  };
+  {
+    const YAML::Node n = list("scenarios");
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const std::string field = "scenarios[" + std::to_string(i) + "]";
+      const std::string v = r.string(n[i], field);
+      std::filesystem::path rel = path.parent_path() / v;
+      try {
+        s.scenarios.push_back(std::filesystem::exists(rel) && !std::filesystem::is_directory(rel)
+                                  ? rel
+                                  : resolveScenarioPath(v));
+      } catch (const InputError& e) {
+        r.fail(field, e.what());
+      }
+      loadScenario(s.scenarios.back());  // validate now, not in a worker
+    }
+  }
+  {
+    const YAML::Node n = list("seeds");
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const std::string field = "seeds[" + std::to_string(i) + "]";
+      const double v = r.number(n[i], field, 0, 4294967295.0);
+      if (std::floor(v) != v) r.fail(field, "must be a whole number in [0, 4294967295]");
+      for (auto prev : s.seeds) {
+        if (prev == static_cast<std::uint64_t>(v)) r.fail(field, "seed " + YamlReader::fmt(v) + " is listed twice");
+      }
+      s.seeds.push_back(static_cast<std::uint64_t>(v));
+    }
+  }
+  if (root["sensor_profiles"].IsDefined()) {
+    const YAML::Node n = list("sensor_profiles");
+    s.sensor_profiles.clear();
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      s.sensor_profiles.push_back(
+          r.choice(n[i], "sensor_profiles[" + std::to_string(i) + "]", sensorProfiles()));
+    }
+  }
+  if (root["noise_scales"].IsDefined()) {
+    const YAML::Node n = list("noise_scales");
+    s.noise_scales.clear();
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      s.noise_scales.push_back(r.number(n[i], "noise_scales[" + std::to_string(i) + "]", 0.0, 100.0));
+    }
+  }
+  s.duration_s = r.optNumber(root, "", "duration_s", 0.0, 0.0, 86400.0);
+  s.warmup_s = r.optNumber(root, "", "warmup_s", -1.0, -1.0, 3600.0);
+  s.cadence_s = r.optNumber(root, "", "cadence_s", 1.0, 0.1, 60.0);
+  if (root["splits"].IsDefined()) {
+    const YAML::Node n = root["splits"];
+    r.checkKeys(n, "splits", {"train", "val", "test"});
+    s.train_share = r.optNumber(n, "splits", "train", 0.7, 0.0, 1.0);
+    s.val_share = r.optNumber(n, "splits", "val", 0.15, 0.0, 1.0);
+    s.test_share = r.optNumber(n, "splits", "test", 0.15, 0.0, 1.0);
+    if (std::abs(s.train_share + s.val_share + s.test_share - 1.0) > 1e-6) {
+      r.fail("splits", "train + val + test must add up to 1");
+    }
+  }
+  return s;
+}
+
+}  // namespace iaknn::sim

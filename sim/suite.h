@@ -1,0 +1,44 @@
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace iaknn::sim {
+
+// One cell of a suite: a scenario run with one seed through one sensor
+// setting.
+struct SuiteCell {
+  std::filesystem::path scenario_path;
+  std::string scenario;  // name
+  std::uint64_t seed = 0;
+  std::string sensor_profile;
+  double noise_scale = 1.0;
+  std::string split;  // train | val | test
+  std::string key() const;  // file-name safe, unique within a suite
+};
+
+struct Suite {
+  std::filesystem::path source;
+  std::string name;
+  std::string description;
+  std::vector<std::filesystem::path> scenarios;
+  std::vector<std::uint64_t> seeds;
+  std::vector<std::string> sensor_profiles = {"ngsim-like"};
+  std::vector<double> noise_scales = {1.0};
+  double duration_s = 0.0;  // 0 = each scenario's own
+  double warmup_s = -1.0;   // < 0 = each scenario's own
+  double cadence_s = 1.0;
+  double train_share = 0.7, val_share = 0.15, test_share = 0.15;
+
+  // Cells in a fixed order (scenario, seed, profile, scale). Splits are by
+  // simulation run (scenario + seed): every profile and noise scale of one
+  // run lands in the same split, so no traffic is seen by two splits.
+  std::vector<SuiteCell> cells() const;
+};
+
+// Parses and validates; InputError names the file, field and allowed values.
+// Scenarios are preset names or paths relative to the suite file.
+Suite loadSuite(const std::filesystem::path& path);
+
+}  // namespace iaknn::sim

@@ -1,0 +1,60 @@
+#pragma once
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <unordered_map>
+#include <vector>
+
+#include "core/scene_window.h"
+#include "core/vehicle_state.h"
+
+namespace iaknn::sim {
+
+// The ONE feature path: dataset export (generate) and online inference (run)
+// both push every step's truth and observation here and cut windows with the
+// same code, so training and serving cannot drift.
+class WindowBuilder {
+ public:
+  explicit WindowBuilder(WindowSpec spec);
+
+  // Appends one frame; keeps the last history + horizon + 1 frames.
+  void push(const WorldSnapshot& truth, const WorldSnapshot& observed);
+
+  std::size_t frames() const { return frames_.size(); }
+  // Step of the newest frame, or -1.
+  std::int64_t latestStep() const { return frames_.empty() ? -1 : frames_.back().truth.step; }
+
+  // Hosts eligible with their last observed frame at `step`: observed in
+  // every one of the history frames, inside the study area throughout.
+  std::vector<std::int64_t> eligibleHosts(std::int64_t step) const;
+
+  // Builds the window for `host` ending at `step` (the host must be
+  // eligible). Targets are filled from the frames after `step` that are
+  // already buffered (all of them for export, none yet online).
+  std::optional<SceneWindow> build(std::int64_t host, std::int64_t step) const;
+
+  // Ground-truth centre of a vehicle in a window's scene frame at a buffered
+  // step; nullopt when the vehicle is not in that frame.
+  std::optional<std::pair<double, double>> truthInScene(const SceneWindow& w, std::int64_t id,
+                                                        std::int64_t step) const;
+
+  const WindowSpec& spec() const { return spec_; }
+
+ private:
+  struct Frame {
+    WorldSnapshot truth;
+    WorldSnapshot observed;
+    std::unordered_map<std::int64_t, int> truth_index;
+    std::unordered_map<std::int64_t, int> observed_index;
+  };
+  const Frame* frameAt(std::int64_t step) const;
+  std::vector<std::int64_t> selectNeighbours(const Frame& f, const VehicleState& host) const;
+
+  WindowSpec spec_;
+  std::deque<Frame> frames_;
+};
+
+// Vehicle centre from its front-bumper position, heading and length.
+std::pair<double, double> centreOf(const VehicleState& v);
+
+}  // namespace iaknn::sim

@@ -1,0 +1,47 @@
+#include "sim/window_export.h"
+
+#include <cmath>
+
+#include "sim/window_builder.h"
+
+namespace iaknn::sim {
+
+std::uint64_t sensorSeed(const Scenario& s) { return s.seed * 0x2545F4914F6CDD1DULL + 0x51ED; }
+
+std::vector<SceneWindow> collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+                                        const ExportOptions& o,
+                                        const std::function<void(double)>& on_step) {
+  auto simulation = makeSimulation(sim_options);
+  simulation->start(scenario);
+  Sensor sensor(sensorPreset(o.sensor_profile, o.noise_scale), scenario.step_length_s,
+                sensorSeed(scenario));
+  WindowBuilder builder(o.spec);
+  const auto cadence_steps = static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
+  const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
+  std::vector<SceneWindow> windows;
+  while (simulation->step()) {
+    const WorldSnapshot& truth = simulation->snapshot();
+    builder.push(truth, sensor.observe(truth));
+    if (on_step) on_step(truth.time_s);
+    // Export: cut the windows whose last observed frame is horizon steps
+    // back, now that their future is buffered.
+    const std::int64_t step = truth.step - o.spec.horizon_frames;
+    if (step <= warmup_steps || step % cadence_steps != 0) continue;
+    for (std::int64_t host : builder.eligibleHosts(step)) {
+      auto w = builder.build(host, step);
+      if (!w) continue;
+      bool host_future = true;
+      for (int k = 0; k < o.spec.horizon_frames; ++k) host_future &= w->target_mask[k * o.spec.agents] != 0;
+      if (!host_future) continue;  // host left the network before its horizon
+      w->scenario = scenario.name;
+      w->seed = scenario.seed;
+      w->sensor_profile = o.sensor_profile;
+      w->noise_scale = o.noise_scale;
+      windows.push_back(std::move(*w));
+    }
+  }
+  simulation->close();
+  return windows;
+}
+
+}  // namespace iaknn::sim

@@ -1,0 +1,31 @@
+#pragma once
+#include <functional>
+#include <vector>
+
+#include "core/scene_window.h"
+#include "sim/scenario.h"
+#include "sim/sensor.h"
+#include "sim/simulation.h"
+
+namespace iaknn::sim {
+
+struct ExportOptions {
+  std::string sensor_profile = "ngsim-like";
+  double noise_scale = 1.0;
+  double cadence_s = 1.0;  // one window per eligible host every cadence_s
+  WindowSpec spec;
+};
+
+// Runs one scenario through the sensor and the window builder and returns
+// every window whose history and full-horizon ground truth lie inside the
+// run. The online loop uses the same Sensor and WindowBuilder calls.
+// on_step(time_s) is called after every step (progress).
+std::vector<SceneWindow> collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+                                        const ExportOptions& options,
+                                        const std::function<void(double)>& on_step = {});
+
+// Seed of the sensor's random stream for a run: derived from the scenario
+// seed, so that noise differs between runs but repeats for a run.
+std::uint64_t sensorSeed(const Scenario& scenario);
+
+}  // namespace iaknn::sim

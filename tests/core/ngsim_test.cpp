@@ -1,0 +1,375 @@
+#include "core/ngsim.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "core/error.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn::ngsim {
+namespace {
+
+using test::inputErrorOf;
+using test::TempDir;
+using ::testing::HasSubstr;
+
+const std::filesystem::path kSample =
+    std::filesystem::path(IAKNN_TEST_DATA_DIR) / "ngsim" / "us101-0750am-sample.csv";
+
+const std::string kHeader =
+    "Vehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,Global_X,Global_Y,v_length,"
+    "v_Width,v_Class,v_Vel,v_Acc,Lane_ID,Preceding,Following,Space_Headway,Time_Headway\n";
+const std::string kGoodRow =
+    "8,129,448,1118846991800,39.973,441.395,6451408.651,1873038.558,15.5,5.4,2,35.38,-4.61,4,5,21,"
+    "58.17,1.64\n";
+
+TEST(NgsimColumns, AreTheEighteenOriginalColumnsInOrder) {
+  const std::vector<std::string> expected = {
+      "Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X",  "Local_Y",
+      "Global_X",   "Global_Y", "v_length",     "v_Width",     "v_Class",  "v_Vel",
+      "v_Acc",      "Lane_ID",  "Preceding",    "Following",   "Space_Headway", "Time_Headway"};
+  EXPECT_EQ(columnNames(), expected);
+}
+
+TEST(NgsimRoundTrip, WriterOutputReadsBackWithinPrintedPrecision) {
+  TempDir dir;
+  std::vector<Row> rows;
+  for (int i = 0; i < 25; ++i) {
+    Row r;
+    r.vehicle_id = 100 + i / 5;
+    r.frame_id = 1000 + i;
+    r.total_frames = 5;
+    r.global_time_ms = 1118847000000 + 100 * i;
+    r.local_x_ft = 6.123456 + 0.37 * i;
+    r.local_y_ft = -3.98765 + 11.111 * i;  // negative values too
+    r.global_x_ft = 6451408.65149 + i;
+    r.global_y_ft = 1873038.55851 - i;
+    r.length_ft = 15.46 + 0.03 * i;
+    r.width_ft = 5.44;
+    r.vclass = 1 + i % 3;
+    r.vel_ftps = 35.377 + 0.1 * i;
+    r.acc_ftps2 = -11.2 + 0.9 * i;
+    r.lane_id = 1 + i % 8;
+    r.preceding = i % 4 == 0 ? 0 : 99;
+    r.following = i % 3 == 0 ? 0 : 77;
+    r.space_headway_ft = 58.1749 * i;
+    r.time_headway_s = i % 5 == 0 ? 9999.99 : 1.6449;
+    rows.push_back(r);
+  }
+  const auto file = dir / "out.csv";
+  writeCsv(file, rows);
+
+  // The header is the original column order.
+  const std::string text = test::readFile(file);
+  EXPECT_EQ(text.substr(0, kHeader.size()), kHeader);
+
+  const std::vector<Row> back = read(file);
+  ASSERT_EQ(back.size(), rows.size());
+  // writeCsv prints positions with 3 decimals, sizes with 1, kinematics and
+  // headways with 2: a value may move by at most half a unit in the last place.
+  const double p3 = 0.0005 + 1e-9, p1 = 0.05 + 1e-9, p2 = 0.005 + 1e-9;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    SCOPED_TRACE("row " + std::to_string(i));
+    const Row& a = rows[i];
+    const Row& b = back[i];
+    EXPECT_EQ(b.vehicle_id, a.vehicle_id);
+    EXPECT_EQ(b.frame_id, a.frame_id);
+    EXPECT_EQ(b.total_frames, a.total_frames);
+    EXPECT_EQ(b.global_time_ms, a.global_time_ms);
+    EXPECT_NEAR(b.local_x_ft, a.local_x_ft, p3);
+    EXPECT_NEAR(b.local_y_ft, a.local_y_ft, p3);
+    EXPECT_NEAR(b.global_x_ft, a.global_x_ft, p3);
+    EXPECT_NEAR(b.global_y_ft, a.global_y_ft, p3);
+    EXPECT_NEAR(b.length_ft, a.length_ft, p1);
+    EXPECT_NEAR(b.width_ft, a.width_ft, p1);
+    EXPECT_EQ(b.vclass, a.vclass);
+    EXPECT_NEAR(b.vel_ftps, a.vel_ftps, p2);
+    EXPECT_NEAR(b.acc_ftps2, a.acc_ftps2, p2);
+    EXPECT_EQ(b.lane_id, a.lane_id);
+    EXPECT_EQ(b.preceding, a.preceding);
+    EXPECT_EQ(b.following, a.following);
+    EXPECT_NEAR(b.space_headway_ft, a.space_headway_ft, p2);
+    EXPECT_NEAR(b.time_headway_s, a.time_headway_s, p2);
+  }
+}
+
+TEST(NgsimRoundTrip, EmptyRowListWritesHeaderOnlyAndReadsBackEmpty) {
+  TempDir dir;
+  const auto file = dir / "empty-rows.csv";
+  writeCsv(file, {});
+  EXPECT_EQ(test::readFile(file), kHeader);
+  EXPECT_TRUE(read(file).empty());
+}
+
+TEST(NgsimRealSample, ReadsAllRowsVehiclesAndFrames) {
+  ASSERT_TRUE(std::filesystem::exists(kSample)) << kSample;
+  const std::vector<Row> rows = read(kSample);
+  EXPECT_EQ(rows.size(), 150u);
+  std::set<std::int64_t> vehicles;
+  std::int64_t fmin = INT64_MAX, fmax = INT64_MIN;
+  for (const Row& r : rows) {
+    vehicles.insert(r.vehicle_id);
+    fmin = std::min(fmin, r.frame_id);
+    fmax = std::max(fmax, r.frame_id);
+    EXPECT_EQ(r.vclass, 2);
+    EXPECT_GE(r.lane_id, 3);
+    EXPECT_LE(r.lane_id, 5);
+    // Global_Time is Frame_ID-locked at 10 Hz in this period.
+    EXPECT_EQ(r.global_time_ms, 1118846991800 + (r.frame_id - 129) * 100);
+  }
+  EXPECT_EQ(vehicles, (std::set<std::int64_t>{8, 18, 20, 21, 25, 31}));
+  EXPECT_EQ(fmin, 129);
+  EXPECT_EQ(fmax, 158);
+}
+
+TEST(NgsimRealSample, SpotCheckRowsMatchTheFile) {
+  const std::vector<Row> rows = read(kSample);
+  auto find = [&](std::int64_t vid, std::int64_t frame) -> const Row* {
+    for (const Row& r : rows) {
+      if (r.vehicle_id == vid && r.frame_id == frame) return &r;
+    }
+    return nullptr;
+  };
+  // Line 2 of the file:
+  // 1921239,8,129,448,1118846991800,39.973,441.395,6451408.651,1873038.558,15.5,5.4,2,35.38,
+  // -4.61,4,,,,,,,5,21,58.17,1.64,us-101,72.09328591484784
+  const Row* a = find(8, 129);
+  ASSERT_NE(a, nullptr);
+  EXPECT_EQ(a->total_frames, 448);
+  EXPECT_EQ(a->global_time_ms, 1118846991800);
+  EXPECT_DOUBLE_EQ(a->local_x_ft, 39.973);
+  EXPECT_DOUBLE_EQ(a->local_y_ft, 441.395);
+  EXPECT_DOUBLE_EQ(a->global_x_ft, 6451408.651);
+  EXPECT_DOUBLE_EQ(a->global_y_ft, 1873038.558);
+  EXPECT_DOUBLE_EQ(a->length_ft, 15.5);
+  EXPECT_DOUBLE_EQ(a->width_ft, 5.4);
+  EXPECT_EQ(a->vclass, 2);
+  EXPECT_DOUBLE_EQ(a->vel_ftps, 35.38);
+  EXPECT_DOUBLE_EQ(a->acc_ftps2, -4.61);
+  EXPECT_EQ(a->lane_id, 4);
+  EXPECT_EQ(a->preceding, 5);
+  EXPECT_EQ(a->following, 21);
+  EXPECT_DOUBLE_EQ(a->space_headway_ft, 58.17);
+  EXPECT_DOUBLE_EQ(a->time_headway_s, 1.64);
+
+  // Last line (151):
+  // 6824130,31,158,465,1118846994700,52.77,384.633,6451358.232,1873067.62,15.5,6.9,2,39.99,0.0,5,
+  // ,,,,,,18,35,64.22,1.61,us-101,102.54005590499749
+  const Row* b = find(31, 158);
+  ASSERT_NE(b, nullptr);
+  EXPECT_EQ(b->total_frames, 465);
+  EXPECT_EQ(b->global_time_ms, 1118846994700);
+  EXPECT_DOUBLE_EQ(b->local_x_ft, 52.77);
+  EXPECT_DOUBLE_EQ(b->local_y_ft, 384.633);
+  EXPECT_DOUBLE_EQ(b->width_ft, 6.9);
+  EXPECT_DOUBLE_EQ(b->vel_ftps, 39.99);
+  EXPECT_DOUBLE_EQ(b->acc_ftps2, 0.0);
+  EXPECT_EQ(b->lane_id, 5);
+  EXPECT_EQ(b->preceding, 18);
+  EXPECT_EQ(b->following, 35);
+  EXPECT_DOUBLE_EQ(b->space_headway_ft, 64.22);
+  EXPECT_DOUBLE_EQ(b->time_headway_s, 1.61);
+}
+
+TEST(NgsimCsv, ExtraColumnsAnyOrderAliasesCaseAndBlankOptionalFields) {
+  TempDir dir;
+  // Columns shuffled, lower/upper case mixed, aliases (Space_Hdwy,
+  // Time_Hdwy, v_Length), extra text columns, blank optional fields and
+  // CRLF line endings.
+  const auto file = dir.write(
+      "shuffled.csv",
+      "extra,LANE_ID,vehicle_id,Frame_ID,Total_Frames,Global_Time,Local_Y,Local_X,Global_X,"
+      "Global_Y,v_Length,V_WIDTH,v_Class,v_Vel,v_Acc,Space_Hdwy,Time_Hdwy,Preceding,Following,"
+      "Location\r\n"
+      "abc,3,17,5,9,1000,12.5,2.25,1.0,2.0,14.0,6.0,3,20.5,-1.5,,,,,i-80\r\n"
+      "\r\n"
+      "xyz,7,18,6,9,1100,13.5,3.25,1.5,2.5,15.0,6.5,1,21.5,1.5,40.0,1.9,17,0,i-80\r\n");
+  const auto rows = read(file);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].vehicle_id, 17);
+  EXPECT_EQ(rows[0].lane_id, 3);
+  EXPECT_DOUBLE_EQ(rows[0].local_y_ft, 12.5);
+  EXPECT_DOUBLE_EQ(rows[0].local_x_ft, 2.25);
+  EXPECT_DOUBLE_EQ(rows[0].length_ft, 14.0);
+  EXPECT_DOUBLE_EQ(rows[0].width_ft, 6.0);
+  EXPECT_EQ(rows[0].vclass, 3);
+  EXPECT_EQ(rows[0].preceding, 0);
+  EXPECT_EQ(rows[0].following, 0);
+  EXPECT_DOUBLE_EQ(rows[0].space_headway_ft, 0.0);
+  EXPECT_DOUBLE_EQ(rows[0].time_headway_s, 0.0);
+  EXPECT_EQ(rows[1].vehicle_id, 18);
+  EXPECT_EQ(rows[1].lane_id, 7);
+  EXPECT_EQ(rows[1].vclass, 1);
+  EXPECT_DOUBLE_EQ(rows[1].space_headway_ft, 40.0);
+  EXPECT_DOUBLE_EQ(rows[1].time_headway_s, 1.9);
+  EXPECT_EQ(rows[1].preceding, 17);
+}
+
+TEST(NgsimCsv, OptionalColumnsMayBeAbsent) {
+  TempDir dir;
+  const auto file = dir.write(
+      "no-optional.csv",
+      "Vehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,Global_X,Global_Y,v_length,"
+      "v_Width,v_Class,v_Vel,v_Acc,Lane_ID\n"
+      "1,2,3,4,5.5,6.5,7.5,8.5,9.5,5.5,2,11.5,-0.5,2\n");
+  const auto rows = read(file);
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0].lane_id, 2);
+  EXPECT_DOUBLE_EQ(rows[0].acc_ftps2, -0.5);
+  EXPECT_EQ(rows[0].preceding, 0);
+}
+
+TEST(NgsimTxt, OriginalWhitespaceLayoutParses) {
+  TempDir dir;
+  // The original trajectories-0750am-0805am.txt layout: 18 columns, no
+  // header, runs of spaces (and a tab) between fields.
+  const auto file = dir.write(
+      "trajectories.txt",
+      "    8   129   448 1118846991800   39.973  441.395 6451408.651 1873038.558  15.5   5.4  2  "
+      "35.38  -4.61  4     5    21    58.17     1.64\n"
+      "   31   158   465 1118846994700\t52.770  384.633 6451358.232 1873067.620  15.5   6.9  2  "
+      "39.99   0.00  5    18    35    64.22     1.61\n"
+      "\n"
+      "   40   158    10 1118846994700   12.000  100.000 1.0 2.0  12.0   6.0  3  "
+      "0.00   0.00  7     0     0     0.00  9999.99\n");
+  const auto rows = read(file);
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[0].vehicle_id, 8);
+  EXPECT_EQ(rows[0].frame_id, 129);
+  EXPECT_EQ(rows[0].total_frames, 448);
+  EXPECT_EQ(rows[0].global_time_ms, 1118846991800);
+  EXPECT_DOUBLE_EQ(rows[0].local_x_ft, 39.973);
+  EXPECT_DOUBLE_EQ(rows[0].local_y_ft, 441.395);
+  EXPECT_DOUBLE_EQ(rows[0].acc_ftps2, -4.61);
+  EXPECT_EQ(rows[0].lane_id, 4);
+  EXPECT_EQ(rows[0].following, 21);
+  EXPECT_DOUBLE_EQ(rows[0].time_headway_s, 1.64);
+  EXPECT_EQ(rows[1].vehicle_id, 31);
+  EXPECT_DOUBLE_EQ(rows[1].local_x_ft, 52.77);
+  EXPECT_EQ(rows[1].preceding, 18);
+  EXPECT_EQ(rows[2].vclass, 3);
+  EXPECT_EQ(rows[2].lane_id, 7);
+  EXPECT_DOUBLE_EQ(rows[2].time_headway_s, 9999.99);
+}
+
+// ---- malformed input ----
+
+TEST(NgsimErrors, NonNumericFieldNamesFileLineAndColumn) {
+  TempDir dir;
+  const auto file = dir.write(
+      "bad-number.csv",
+      kHeader + kGoodRow +
+          "8,130,448,1118846991900,39.973,4x1.3,6451408.651,1873038.558,15.5,5.4,2,35.38,-4.61,4,5,"
+          "21,58.17,1.64\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":3:"));
+  EXPECT_THAT(msg, HasSubstr("Local_Y"));
+  EXPECT_THAT(msg, HasSubstr("4x1.3"));
+}
+
+TEST(NgsimErrors, NonIntegerIdIsRejected) {
+  TempDir dir;
+  const auto file = dir.write(
+      "bad-int.csv", kHeader + "8.5,129,448,1118846991800,1,2,3,4,15.5,5.4,2,35.38,-4.61,4,5,21,58.17,1.64\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":2:"));
+  EXPECT_THAT(msg, HasSubstr("Vehicle_ID"));
+}
+
+TEST(NgsimErrors, BlankRequiredFieldIsRejected) {
+  TempDir dir;
+  const auto file = dir.write(
+      "blank-required.csv",
+      kHeader + "8,129,448,1118846991800,39.973,,6451408.651,1873038.558,15.5,5.4,2,35.38,-4.61,4,5,21,"
+                "58.17,1.64\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":2:"));
+  EXPECT_THAT(msg, HasSubstr("Local_Y"));
+}
+
+TEST(NgsimErrors, MissingRequiredColumnNamesFileAndColumn) {
+  TempDir dir;
+  // Header without Local_Y.
+  const auto file = dir.write(
+      "no-local-y.csv",
+      "Vehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Global_X,Global_Y,v_length,v_Width,"
+      "v_Class,v_Vel,v_Acc,Lane_ID\n"
+      "1,2,3,4,5,7,8,9,5,2,11,0,2\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":1:"));
+  EXPECT_THAT(msg, HasSubstr("'Local_Y'"));
+}
+
+TEST(NgsimErrors, MissingColumnReportsTheHeaderLineAfterBlankLines) {
+  TempDir dir;
+  // Leading blank lines are skipped; the error must point at the header's
+  // real line (3), not line 1.
+  const auto file = dir.write("late-header.csv",
+                              "\n\nVehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,"
+                              "Global_X,Global_Y,v_length,v_Width,v_Class,v_Vel,v_Acc\n"
+                              "1,2,3,4,5,6,7,8,9,5,2,11,0\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":3:"));
+  EXPECT_THAT(msg, HasSubstr("'Lane_ID'"));
+}
+
+TEST(NgsimErrors, CsvRowWithTooFewFields) {
+  TempDir dir;
+  const auto file = dir.write("short-row.csv",
+                              kHeader + kGoodRow + kGoodRow + "8,131,448,1118846992000,39.9,441.3\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":4:"));
+  EXPECT_THAT(msg, HasSubstr("6 fields"));
+  EXPECT_THAT(msg, HasSubstr("header has 18"));
+}
+
+TEST(NgsimErrors, TxtRowWithTooFewFieldsNamesFirstMissingColumn) {
+  TempDir dir;
+  const auto file = dir.write(
+      "short.txt",
+      "8 129 448 1118846991800 39.973 441.395 6451408.651 1873038.558 15.5 5.4 2 35.38 -4.61 4 5 21 "
+      "58.17 1.64\n"
+      "8 130 448 1118846991900 39.973 441.395 6451408.651 1873038.558 15.5 5.4\n");
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":2:"));
+  EXPECT_THAT(msg, HasSubstr("'v_Class'"));  // field 11 of 18 is the first missing one
+  EXPECT_THAT(msg, HasSubstr("10 fields"));
+}
+
+TEST(NgsimErrors, BadVehicleClass) {
+  TempDir dir;
+  for (const std::string cls : {"0", "4", "-1"}) {
+    SCOPED_TRACE("v_Class " + cls);
+    const auto file = dir.write(
+        "bad-class.csv",
+        kHeader + kGoodRow + "8,130,448,1118846991900,39.973,441.3,6451408.651,1873038.558,15.5,5.4," +
+            cls + ",35.38,-4.61,4,5,21,58.17,1.64\n");
+    const std::string msg = inputErrorOf([&] { read(file); });
+    EXPECT_THAT(msg, HasSubstr(file.string() + ":3:"));
+    EXPECT_THAT(msg, HasSubstr("v_Class"));
+    EXPECT_THAT(msg, HasSubstr("'" + cls + "'"));
+  }
+}
+
+TEST(NgsimErrors, MissingFileNamesTheFile) {
+  TempDir dir;
+  const auto file = dir / "does-not-exist.csv";
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string()));
+}
+
+TEST(NgsimErrors, EmptyFileNamesTheFile) {
+  TempDir dir;
+  for (const std::string content : {"", "\n\n  \n"}) {
+    const auto file = dir.write("empty.csv", content);
+    const std::string msg = inputErrorOf([&] { read(file); });
+    EXPECT_THAT(msg, HasSubstr(file.string()));
+    EXPECT_THAT(msg, HasSubstr("empty"));
+  }
+}
+
+}  // namespace
+}  // namespace iaknn::ngsim
