@@ -2,7 +2,8 @@
 // (default us101-congested) it measures, in one process:
 //   1. `iaknn simulate` against the plain `sumo` binary writing its own full
 //      trajectory dump (--fcd-output) of the same scenario;
-//   2. the libsumo backend against the TraCI backend, in steps per second.
+//   2. the libsumo backend against the TraCI backend, in steps per second;
+//   3. `iaknn generate` of one run against `iaknn simulate`, and windows/s.
 // Usage: harness_bench [--scenario NAME] [--duration S] [--iaknn PATH]
 #include <chrono>
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <string>
 
 #include "core/build_config.h"
+#include "core/dataset.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
 #include "sim/sumo_inputs.h"
@@ -98,6 +100,17 @@ int main(int argc, char** argv) {
               sps_libsumo, 1e6 / (sps_libsumo * vs / steps), vs / steps);
   std::printf("traci (subscriptions)   %8.0f steps/s\n", sps_traci);
   std::printf("ratio libsumo / traci   %8.2f\n", sps_libsumo / sps_traci);
+
+  // 3. generate (sensor + window builder + HDF5) against simulate, same
+  // scenario and seed; windows per second.
+  const std::string cell = dir.string() + "/cell.h5";
+  const double t_gen = timeCommand(iaknn_bin + " generate-cell --scenario " + s.source.string() +
+                                   " --seed " + std::to_string(s.seed) + " --sensor ngsim-like --duration " +
+                                   std::to_string(duration) + " --out " + cell + " > /dev/null 2>&1");
+  const auto windows = readDatasetInfo(cell).windows;
+  std::printf("\niaknn generate (1 run)  %8.2f s, %lld windows, %.0f windows/s\n", t_gen,
+              static_cast<long long>(windows), windows / t_gen);
+  std::printf("ratio generate / simulate %6.2f  (target <= 1.5)\n", t_gen / t_sim);
   fs::remove_all(dir);
   return 0;
 }

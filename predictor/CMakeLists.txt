@@ -1,5 +1,14 @@
 find_package(Torch REQUIRED)
+# Torch-free: interface, baselines. Torch TUs: layers, models, checkpoint,
+# factory, trainer, runtime (each costs ~20 s to compile).
 add_library(iaknn_predictor
+  baselines.cpp
+  checkpoint.cpp
+  factory.cpp
+  layers.cpp
+  model_config.cpp
+  models.cpp
   runtime.cpp
+  trainer.cpp
 )
-target_link_libraries(iaknn_predictor PUBLIC iaknn_core PRIVATE ${TORCH_LIBRARIES})
+target_link_libraries(iaknn_predictor PUBLIC iaknn_core ${TORCH_LIBRARIES} PRIVATE nlohmann_json::nlohmann_json)

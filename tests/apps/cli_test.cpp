@@ -1,1 +1,266 @@
-// placeholder
+// End-to-end tests of the `iaknn` command line, run as a subprocess.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "core/build_config.h"
+#include "core/ngsim.h"
+#include "core/units.h"
+#include "sim/scenario.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn {
+namespace {
+
+using test::readFile;
+using test::TempDir;
+using ::testing::HasSubstr;
+
+struct Result {
+  int code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Runs `iaknn ARGS` in dir, capturing stdout and stderr.
+Result iaknn(const TempDir& dir, const std::string& args, const std::string& env = "") {
+  const auto out = dir / "cli.stdout";
+  const auto err = dir / "cli.stderr";
+  const std::string cmd = "cd " + quote(dir.path().string()) + " && env SUMO_HOME=/usr/share/sumo " + env +
+                          " " + quote(IAKNN_BINARY) + " " + args + " >" + quote(out.string()) + " 2>" +
+                          quote(err.string());
+  const int rc = std::system(cmd.c_str());
+  Result r;
+  r.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  r.out = readFile(out);
+  r.err = readFile(err);
+  return r;
+}
+
+const std::string kScenario =
+    "name: cli-small\n"
+    "network: us101\n"
+    "seed: 21\n"
+    "warmup_s: 40\n"
+    "duration_s: 15\n"
+    "demand: {mainline_vph: 2500, onramp_vph: 400, offramp_share: 0.1}\n";
+
+std::string simulate(const std::filesystem::path& scenario, const std::string& out,
+                     const std::string& extra = "") {
+  return "simulate --scenario " + quote(scenario.string()) + " --out " + quote(out) + " " + extra;
+}
+
+TEST(Cli, SimulateWritesNgsimTrajectoriesAndSummary) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  const Result r = iaknn(dir, simulate(scenario, "out"));
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  const auto csv = dir / "out/trajectories.csv";
+  ASSERT_TRUE(std::filesystem::exists(csv));
+
+  // Header: the 18 NGSIM columns in the original order.
+  const std::string text = readFile(csv);
+  const std::string header = text.substr(0, text.find('\n'));
+  std::string expected;
+  for (const auto& c : ngsim::columnNames()) expected += (expected.empty() ? "" : ",") + c;
+  EXPECT_EQ(header, expected);
+
+  const std::vector<ngsim::Row> rows = ngsim::read(csv);
+  ASSERT_GT(rows.size(), 500u);
+  const double max_local_y_ft = 640.0 / units::kMetresPerFoot;
+  std::map<std::int64_t, std::int64_t> frames_of;
+  std::map<std::pair<std::int64_t, std::int64_t>, const ngsim::Row*> by_frame_vehicle;
+  std::int64_t fmin = INT64_MAX, fmax = INT64_MIN;
+  for (const auto& row : rows) {
+    EXPECT_GE(row.local_y_ft, 0.0) << row.vehicle_id << "@" << row.frame_id;
+    EXPECT_LE(row.local_y_ft, max_local_y_ft) << row.vehicle_id << "@" << row.frame_id;
+    EXPECT_GE(row.lane_id, 1);
+    EXPECT_LE(row.lane_id, 8);
+    EXPECT_GE(row.vclass, 1);
+    EXPECT_LE(row.vclass, 3);
+    EXPECT_GE(row.vel_ftps, 0.0);
+    // Local_X: lateral from the left edge of the road, inside 8 lanes' width.
+    EXPECT_GE(row.local_x_ft, 0.0);
+    EXPECT_LE(row.local_x_ft, 8 * 3.7 / units::kMetresPerFoot);
+    // Frames are 0.1 s steps after the 40 s warm-up, Global_Time in ms on the
+    // us101 epoch.
+    EXPECT_EQ(row.global_time_ms, 1118847000000 + row.frame_id * 100);
+    ++frames_of[row.vehicle_id];
+    by_frame_vehicle[{row.frame_id, row.vehicle_id}] = &row;
+    fmin = std::min(fmin, row.frame_id);
+    fmax = std::max(fmax, row.frame_id);
+  }
+  EXPECT_EQ(fmin, 401);
+  EXPECT_EQ(fmax, 550);
+  for (const auto& row : rows) EXPECT_EQ(row.total_frames, frames_of[row.vehicle_id]);
+  // Preceding / Following / Space_Headway agree with the rows themselves.
+  std::size_t with_leader = 0;
+  for (const auto& row : rows) {
+    if (row.preceding != 0) {
+      const auto it = by_frame_vehicle.find({row.frame_id, row.preceding});
+      ASSERT_NE(it, by_frame_vehicle.end()) << "leader of " << row.vehicle_id << " not in frame";
+      const ngsim::Row& lead = *it->second;
+      EXPECT_EQ(lead.lane_id, row.lane_id);
+      EXPECT_GT(lead.local_y_ft, row.local_y_ft);
+      EXPECT_NEAR(row.space_headway_ft, lead.local_y_ft - row.local_y_ft, 0.006);
+      EXPECT_EQ(lead.following, row.vehicle_id);
+      ++with_leader;
+    } else {
+      EXPECT_EQ(row.time_headway_s, 9999.99);
+    }
+  }
+  EXPECT_GT(with_leader, 100u);
+
+  const auto summary_path = dir / "out/summary.json";
+  ASSERT_TRUE(std::filesystem::exists(summary_path));
+  const nlohmann::json j = nlohmann::json::parse(readFile(summary_path));
+  for (const char* key : {"seed", "software_version", "configuration", "mean_speed_mps",
+                          "flow_per_lane_vph", "density_per_lane_vpkm", "lane_changes_per_vehicle_km",
+                          "collisions", "teleports"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_EQ(j.at("seed").get<std::uint64_t>(), 21u);
+  EXPECT_EQ(j.at("software_version").get<std::string>(), kVersion);
+  EXPECT_GT(j.at("mean_speed_mps").get<double>(), 5.0);
+  EXPECT_LT(j.at("mean_speed_mps").get<double>(), 45.0);
+  EXPECT_GT(j.at("flow_per_lane_vph").get<double>(), 0.0);
+  EXPECT_GT(j.at("density_per_lane_vpkm").get<double>(), 0.0);
+  EXPECT_GE(j.at("lane_changes_per_vehicle_km").get<double>(), 0.0);
+  EXPECT_GE(j.at("collisions").get<std::int64_t>(), 0);
+  EXPECT_GE(j.at("teleports").get<std::int64_t>(), 0);
+  // The recorded configuration is a loadable scenario equal to the input.
+  const auto cfg = dir.write("recorded.yaml", j.at("configuration").get<std::string>());
+  const sim::Scenario recorded = sim::loadScenario(cfg);
+  const sim::Scenario original = sim::loadScenario(scenario);
+  EXPECT_EQ(recorded.name, "cli-small");
+  EXPECT_EQ(recorded.seed, 21u);
+  EXPECT_EQ(recorded.duration_s, original.duration_s);
+  EXPECT_EQ(recorded.demand.mainline_vph, original.demand.mainline_vph);
+  EXPECT_EQ(recorded.demand.offramp_share, original.demand.offramp_share);
+  EXPECT_TRUE(std::filesystem::exists(dir / "out/scenario.resolved.yaml"));
+  EXPECT_THAT(r.out, HasSubstr("cli-small:"));
+}
+
+TEST(Cli, SameSeedIsByteIdenticalOtherSeedDiffers) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  ASSERT_EQ(iaknn(dir, simulate(scenario, "a")).code, 0);
+  ASSERT_EQ(iaknn(dir, simulate(scenario, "b")).code, 0);
+  const Result c = iaknn(dir, simulate(scenario, "c", "--seed 22"));
+  ASSERT_EQ(c.code, 0) << c.err;
+  const std::string a = readFile(dir / "a/trajectories.csv");
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_TRUE(a == readFile(dir / "b/trajectories.csv")) << "same seed, different trajectories";
+  EXPECT_FALSE(a == readFile(dir / "c/trajectories.csv")) << "--seed 22 gave seed 21's trajectories";
+  const nlohmann::json j = nlohmann::json::parse(readFile(dir / "c/summary.json"));
+  EXPECT_EQ(j.at("seed").get<std::uint64_t>(), 22u);
+}
+
+TEST(Cli, TraciBackendIsByteIdenticalToLibsumo) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  const Result a = iaknn(dir, simulate(scenario, "lib", "--backend libsumo"));
+  ASSERT_EQ(a.code, 0) << a.err;
+  const Result b = iaknn(dir, simulate(scenario, "traci", "--backend traci"));
+  ASSERT_EQ(b.code, 0) << b.err;
+  const std::string lib = readFile(dir / "lib/trajectories.csv");
+  ASSERT_GT(lib.size(), 1000u);
+  EXPECT_TRUE(lib == readFile(dir / "traci/trajectories.csv"));
+  const nlohmann::json j = nlohmann::json::parse(readFile(dir / "traci/summary.json"));
+  EXPECT_EQ(j.at("backend").get<std::string>(), "traci");
+}
+
+TEST(Cli, DurationOverrideShortensTheRecording) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  const Result r = iaknn(dir, simulate(scenario, "out", "--duration 3"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::int64_t fmax = 0;
+  for (const auto& row : ngsim::read(dir / "out/trajectories.csv")) fmax = std::max(fmax, row.frame_id);
+  EXPECT_EQ(fmax, 430);  // 40 s warm-up + 3 s at 10 Hz
+}
+
+TEST(Cli, BadScenarioExitsTwoNamingFileAndFieldAndWritesNothing) {
+  TempDir dir;
+  const auto scenario = dir.write("bad.yaml", kScenario + "step_length_s: 5\n");
+  const Result r = iaknn(dir, simulate(scenario, "out"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr(scenario.string()));
+  EXPECT_THAT(r.err, HasSubstr("step_length_s"));
+  EXPECT_THAT(r.err, HasSubstr("[0.01, 1]"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/summary.json"));
+}
+
+TEST(Cli, UnknownPresetExitsTwoListingPresets) {
+  TempDir dir;
+  const Result r = iaknn(dir, "simulate --scenario no-such-preset --out out");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("no-such-preset"));
+  EXPECT_THAT(r.err, HasSubstr("presets:"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
+}
+
+TEST(Cli, MissingNetworkFileExitsTwoAndWritesNoTrajectories) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  std::filesystem::create_directories(dir / "no-nets");
+  const Result r =
+      iaknn(dir, simulate(scenario, "out"), "IAKNN_NETWORK_DIR=" + quote((dir / "no-nets").string()));
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_THAT(r.err, HasSubstr((dir / "no-nets" / "us101.net.xml").string()));
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
+}
+
+TEST(Cli, UnknownSubcommandOrFlagExitsNonZero) {
+  TempDir dir;
+  const auto scenario = dir.write("s.yaml", kScenario);
+  const Result a = iaknn(dir, "frobnicate");
+  EXPECT_NE(a.code, 0);
+  EXPECT_EQ(a.code, 2);
+  const Result b = iaknn(dir, simulate(scenario, "out", "--no-such-flag"));
+  EXPECT_EQ(b.code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
+  const Result c = iaknn(dir, "simulate --out out");  // --scenario is required
+  EXPECT_EQ(c.code, 2);
+  EXPECT_THAT(c.err + c.out, HasSubstr("--scenario"));
+  const Result d = iaknn(dir, simulate(scenario, "out", "--backend sumo-gui"));
+  EXPECT_EQ(d.code, 2);
+  const Result e = iaknn(dir, "");  // a subcommand is required
+  EXPECT_EQ(e.code, 2);
+}
+
+TEST(Cli, InspectRealNgsimSample) {
+  TempDir dir;
+  const std::string sample = std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv";
+  const Result r = iaknn(dir, "inspect " + quote(sample));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("rows 150"));
+  EXPECT_THAT(r.out, HasSubstr("vehicles 6"));
+  EXPECT_THAT(r.out, HasSubstr("frames 129..158"));
+  EXPECT_THAT(r.out, HasSubstr("3:30 4:90 5:30"));  // rows per Lane_ID
+}
+
+TEST(Cli, InspectMissingOrMalformedFileExitsTwo) {
+  TempDir dir;
+  const Result a = iaknn(dir, "inspect " + quote((dir / "missing.csv").string()));
+  EXPECT_EQ(a.code, 2);
+  EXPECT_THAT(a.err, HasSubstr("missing.csv"));
+  const auto bad = dir.write("bad.csv", "Vehicle_ID,Frame_ID\n1,2\n");
+  const Result b = iaknn(dir, "inspect " + quote(bad.string()));
+  EXPECT_EQ(b.code, 2);
+  EXPECT_THAT(b.err, HasSubstr(bad.string() + ":1:"));
+}
+
+}  // namespace
+}  // namespace iaknn

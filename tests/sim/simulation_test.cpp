@@ -10,10 +10,13 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 #include <regex>
 #include <set>
+#include <sstream>
 
 #include "core/build_config.h"
 #include "core/error.h"
@@ -184,12 +187,11 @@ TEST_P(SimulationKinematics, LateralMotionIsGradualAndLaneChangesHappen) {
   double max_dy = 0.0;
   int lane_changes = 0;
   for (std::size_t i = 1; i < run_.snapshots.size(); ++i) {
+    const std::set<std::string> tele(run_.snapshots[i].teleported.begin(),
+                                     run_.snapshots[i].teleported.end());
     for (const VehicleState& v : run_.snapshots[i].vehicles) {
       const VehicleState* p = findById(run_.snapshots[i - 1], v.id);
-      if (p == nullptr) continue;
-      const std::set<std::string> tele(run_.snapshots[i].teleported.begin(),
-                                       run_.snapshots[i].teleported.end());
-      if (tele.count(v.sumo_id)) continue;
+      if (p == nullptr || tele.count(v.sumo_id)) continue;
       const double dy = std::abs(v.y_m - p->y_m);
       max_dy = std::max(max_dy, dy);
       EXPECT_LE(dy, 0.5) << v.sumo_id << " jumped sideways at t=" << run_.snapshots[i].time_s
@@ -410,6 +412,25 @@ int freePort() {
   return ntohs(addr.sin_port);
 }
 
+// Whether some process listens on the local TCP port (from /proc, without
+// connecting: a sumo server accepts exactly one client).
+bool listening(int port) {
+  char hex[8];
+  std::snprintf(hex, sizeof hex, ":%04X", port);
+  for (const char* table : {"/proc/net/tcp", "/proc/net/tcp6"}) {
+    std::ifstream in(table);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::istringstream f(line);
+      std::string slot, local, remote, state;
+      f >> slot >> local >> remote >> state;
+      if (local.size() > 5 && local.substr(local.size() - 5) == hex && state == "0A") return true;
+    }
+  }
+  return false;
+}
+
 TEST(SimulationBackends, TraciConnectsToAServerStartedByTheUser) {
   TempDir dir;
   SmallScenario sc;
@@ -434,6 +455,10 @@ TEST(SimulationBackends, TraciConnectsToAServerStartedByTheUser) {
     ::execl(kSumoBinary, kSumoBinary, "-c", cfg.c_str(), "--remote-port", port_s.c_str(),
             static_cast<char*>(nullptr));
     ::_exit(127);
+  }
+  for (int i = 0; i < 3000 && !listening(port); ++i) {
+    if (::waitpid(pid, nullptr, WNOHANG) == pid) FAIL() << "sumo exited:\n" << test::readFile(log);
+    ::usleep(10000);
   }
   SimulationOptions opts = optionsIn(dir, Backend::kTraci);
   opts.traci_host = "localhost";

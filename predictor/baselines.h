@@ -1,0 +1,52 @@
+#pragma once
+#include <string>
+
+#include "predictor/predictor.h"
+
+namespace iaknn::predictor {
+
+// Constant velocity from the last observed state of each agent.
+class ConstantVelocity : public Predictor {
+ public:
+  std::string name() const override { return "cv"; }
+  Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+};
+
+// Constant velocity from a least-squares line through the last k observed
+// positions (per axis), which averages out white position noise.
+class LeastSquaresCv : public Predictor {
+ public:
+  explicit LeastSquaresCv(int k = 10) : k_(k) {}
+  std::string name() const override { return "cv-ls"; }
+  Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+
+ private:
+  int k_;
+};
+
+// Classic constant-velocity Kalman filter per agent and axis on the observed
+// positions: white-acceleration process noise of spectral density q
+// [m²/s³], position measurement variance r [m²]. fit() chooses (q, r) on
+// training windows by maximising the likelihood of the 1-5 s futures.
+struct CvKfParams {
+  double q_m2ps3 = 1.0;
+  double r_m2 = 0.5;
+};
+
+class CvKalman : public Predictor {
+ public:
+  explicit CvKalman(CvKfParams p = {}) : p_(p) {}
+  std::string name() const override { return "cv-kf"; }
+  Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+  const CvKfParams& params() const { return p_; }
+  static CvKfParams fit(const std::vector<const SceneWindow*>& train);
+
+ private:
+  CvKfParams p_;
+};
+
+// Reads / writes the fitted CV-KF parameters (a small JSON checkpoint).
+CvKfParams loadCvKf(const std::string& path);
+void saveCvKf(const std::string& path, const CvKfParams& p, const std::string& data_card);
+
+}  // namespace iaknn::predictor

@@ -1,0 +1,68 @@
+// makePredictor: baseline names or checkpoints, behind one interface.
+#include <filesystem>
+
+#include "core/error.h"
+#include "predictor/baselines.h"
+#include "predictor/checkpoint.h"
+#include "predictor/predictor.h"
+
+namespace iaknn::predictor {
+namespace {
+
+// A learned model from a checkpoint, run in eval mode without gradients.
+class LearnedPredictor : public Predictor {
+ public:
+  LearnedPredictor(Checkpoint c, std::string name) : c_(std::move(c)), name_(std::move(name)) {}
+  std::string name() const override { return name_; }
+  Predictions predict(const std::vector<const SceneWindow*>& batch) override {
+    Predictions p;
+    p.batch = static_cast<int>(batch.size());
+    p.horizon = c_.config.horizon;
+    p.agents = c_.config.agents;
+    if (batch.empty()) return p;
+    torch::NoGradGuard no_grad;
+    c_.model->eval();
+    const BatchTensors t = toTensors(batch, c_.config);
+    const ModelOutput o = c_.model->predict(t);
+    const torch::Tensor mean = o.mean.contiguous();
+    p.mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
+    if (o.cov.defined()) {
+      const torch::Tensor cov = o.cov.contiguous();
+      p.cov.assign(cov.data_ptr<float>(), cov.data_ptr<float>() + cov.numel());
+    }
+    return p;
+  }
+
+ private:
+  Checkpoint c_;
+  std::string name_;
+};
+
+}  // namespace
+
+const std::vector<std::string>& baselineNames() {
+  static const std::vector<std::string> k = {"cv", "cv-ls", "cv-kf"};
+  return k;
+}
+
+const std::vector<std::string>& learnedModelNames() {
+  static const std::vector<std::string> k = {"iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"};
+  return k;
+}
+
+std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
+  if (spec == "cv") return std::make_unique<ConstantVelocity>();
+  if (spec == "cv-ls") return std::make_unique<LeastSquaresCv>();
+  if (spec == "cv-kf") return std::make_unique<CvKalman>();
+  const std::filesystem::path p(spec);
+  if (std::filesystem::exists(p)) {
+    if (p.extension() == ".json") return std::make_unique<CvKalman>(loadCvKf(spec));
+    Checkpoint c = loadCheckpoint(spec);
+    const std::string name = c.config.model;
+    return std::make_unique<LearnedPredictor>(std::move(c), name);
+  }
+  throw InputError("--model: '" + spec +
+                   "' is neither a baseline (cv, cv-ls, cv-kf) nor an existing checkpoint file (.pt, or .json for cv-kf)");
+}
+
+}  // namespace iaknn::predictor

@@ -1,0 +1,179 @@
+#include "predictor/layers.h"
+
+namespace iaknn::predictor {
+
+using torch::Tensor;
+namespace F = torch::nn::functional;
+
+// ---------------------------------------------------------------- interaction
+InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : options(o) {
+  const int in_ch = o.features() + 1;  // + mask channel
+  conv1_ = register_module("conv1", torch::nn::Conv1d(torch::nn::Conv1dOptions(in_ch, o.conv_channels(), 3).padding(1)));
+  conv2_ = register_module("conv2", torch::nn::Conv1d(
+                                        torch::nn::Conv1dOptions(o.conv_channels(), o.conv_channels(), 3).padding(1)));
+  mixer_ = register_module("mixer", torch::nn::Linear(o.conv_channels() * o.agents(), o.mixer_size()));
+  mixer_bn_ = register_module("mixer_bn", torch::nn::BatchNorm1d(o.mixer_size()));
+  dropout_ = register_module("dropout", torch::nn::Dropout(o.dropout()));
+  encoder_ = register_module("encoder", torch::nn::LSTMCell(o.mixer_size(), o.encoder_hidden()));
+  decoder_ = register_module("decoder", torch::nn::LSTMCell(o.encoder_hidden(), o.decoder_hidden()));
+  decoder_bn_ = register_module("decoder_bn", torch::nn::BatchNorm1d(o.decoder_hidden()));
+  head_ = register_module("head", torch::nn::Linear(o.decoder_hidden(), o.agents() * 2));
+}
+
+Tensor InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
+  const auto B = x.size(0), H = x.size(1), N = x.size(2), Fe = x.size(3);
+  const auto L = options.horizon();
+  TORCH_CHECK(N == options.agents() && Fe == options.features(), "interaction layer: bad input shape");
+  // Social tensor per frame: agents along the convolution axis, features
+  // (plus the mask) as channels. All frames at once.
+  Tensor s = torch::cat({x, mask.unsqueeze(-1)}, -1).reshape({B * H, N, Fe + 1}).transpose(1, 2);
+  s = torch::relu(conv1_(s));
+  s = torch::relu(conv2_(s));
+  s = mixer_(s.flatten(1));
+  s = dropout_(torch::relu(mixer_bn_(s)));  // BN on the vertical connection
+  s = s.reshape({B, H, -1});
+  // Encoder: one frame at a time; keep every state for the decoders.
+  std::vector<Tensor> hs, cs;
+  c10::optional<std::tuple<Tensor, Tensor>> state;
+  for (int64_t t = 0; t < H; ++t) {
+    auto [h, c] = encoder_(s.select(1, t), state);
+    hs.push_back(h);
+    cs.push_back(c);
+    state = std::make_tuple(h, c);
+  }
+  // Decoders for all filter steps in one batch [B*H, hidden], unrolled L steps.
+  Tensor h = torch::stack(hs, 1).reshape({B * H, -1});
+  Tensor c = torch::stack(cs, 1).reshape({B * H, -1});
+  const Tensor context = h;
+  std::vector<Tensor> outs;
+  std::tuple<Tensor, Tensor> dstate{h, c};
+  for (int64_t k = 0; k < L; ++k) {
+    dstate = decoder_(context, dstate);
+    outs.push_back(std::get<0>(dstate));
+  }
+  Tensor d = torch::stack(outs, 1).reshape({B * H * L, -1});
+  d = decoder_bn_(d);
+  return head_(d).reshape({B, H, L, N, 2});
+}
+
+// ---------------------------------------------------------------- motion
+std::pair<Tensor, Tensor> integrateMotion(const Tensor& p0, const Tensor& v0, const Tensor& a, double dt) {
+  // a: [..., L, N, 2]; p0, v0: [..., N, 2].
+  const int64_t ldim = a.dim() - 3;
+  const Tensor v = v0.unsqueeze(ldim) + dt * torch::cumsum(a, ldim);  // v_1..v_L
+  const Tensor v_before = torch::cat({v0.unsqueeze(ldim), v.narrow(ldim, 0, a.size(ldim) - 1)}, ldim);
+  const Tensor p = p0.unsqueeze(ldim) + torch::cumsum(v_before * dt + 0.5 * dt * dt * a, ldim);
+  return {p, v};
+}
+
+std::pair<Tensor, Tensor> bicycleVelocity(const Tensor& v_long, const Tensor& v_lat, const Tensor& theta) {
+  const Tensor c = torch::cos(theta), s = torch::sin(theta);
+  return {v_long * c - v_lat * s, v_long * s + v_lat * c};
+}
+
+// ---------------------------------------------------------------- filter
+FilterState kalmanPredict(const FilterState& s, const Tensor& u, const Tensor& q11, const Tensor& q12,
+                          const Tensor& q22, double dt) {
+  FilterState o;
+  o.p = s.p + dt * s.v + 0.5 * dt * dt * u;
+  o.v = s.v + dt * u;
+  // F P Fᵀ with F = [1 dt; 0 1].
+  o.Ppp = s.Ppp + 2.0 * dt * s.Ppv + dt * dt * s.Pvv + q11;
+  o.Ppv = s.Ppv + dt * s.Pvv + q12;
+  o.Pvv = s.Pvv + q22;
+  return o;
+}
+
+FilterState kalmanUpdate(const FilterState& pr, const Tensor& tp, const Tensor& tv, const Tensor& r11,
+                         const Tensor& r12, const Tensor& r22) {
+  // Innovation covariance S = P⁻ + R (H = I) and its inverse.
+  const Tensor s11 = pr.Ppp + r11, s12 = pr.Ppv + r12, s22 = pr.Pvv + r22;
+  const Tensor det = s11 * s22 - s12 * s12;
+  const Tensor i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
+  // K = P⁻ S⁻¹ (not symmetric).
+  const Tensor k11 = pr.Ppp * i11 + pr.Ppv * i12;
+  const Tensor k12 = pr.Ppp * i12 + pr.Ppv * i22;
+  const Tensor k21 = pr.Ppv * i11 + pr.Pvv * i12;
+  const Tensor k22 = pr.Ppv * i12 + pr.Pvv * i22;
+  const Tensor yp = tp - pr.p, yv = tv - pr.v;
+  FilterState o;
+  o.p = pr.p + k11 * yp + k12 * yv;
+  o.v = pr.v + k21 * yp + k22 * yv;
+  // Joseph form: (I-K) P⁻ (I-K)ᵀ + K R Kᵀ.
+  const Tensor a11 = 1.0 - k11, a12 = -k12, a21 = -k21, a22 = 1.0 - k22;
+  // M = (I-K) P⁻
+  const Tensor m11 = a11 * pr.Ppp + a12 * pr.Ppv, m12 = a11 * pr.Ppv + a12 * pr.Pvv;
+  const Tensor m21 = a21 * pr.Ppp + a22 * pr.Ppv, m22 = a21 * pr.Ppv + a22 * pr.Pvv;
+  // N = K R
+  const Tensor n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
+  const Tensor n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
+  const Tensor pp = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
+  const Tensor pv1 = m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22;
+  const Tensor pv2 = m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12;
+  const Tensor vv = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
+  o.Ppp = pp;
+  o.Ppv = 0.5 * (pv1 + pv2);  // symmetrised
+  o.Pvv = vv;
+  return o;
+}
+
+std::pair<Tensor, Tensor> denseKalmanStep(const Tensor& s, const Tensor& P, const Tensor& u, const Tensor& Q,
+                                          const Tensor& R, const Tensor& t, double dt) {
+  const int64_t n = s.size(0);  // 4 N L, order (agent, k, axis, [p, v])
+  const auto opts = s.options();
+  Tensor Fm = torch::eye(n, opts);
+  Tensor Bm = torch::zeros({n, n / 2}, opts);  // control per (agent, k, axis)
+  for (int64_t i = 0; i < n / 2; ++i) {
+    Fm.index_put_({2 * i, 2 * i + 1}, dt);
+    Bm.index_put_({2 * i, i}, 0.5 * dt * dt);
+    Bm.index_put_({2 * i + 1, i}, dt);
+  }
+  const Tensor s_prior = Fm.matmul(s) + Bm.matmul(u.reshape({-1}));
+  const Tensor P_prior = Fm.matmul(P).matmul(Fm.t()) + Q;
+  const Tensor K = P_prior.matmul(torch::inverse(P_prior + R));
+  const Tensor s_post = s_prior + K.matmul(t - s_prior);
+  const Tensor I = torch::eye(n, opts);
+  Tensor P_post = (I - K).matmul(P_prior).matmul((I - K).t()) + K.matmul(R).matmul(K.t());
+  P_post = 0.5 * (P_post + P_post.t());
+  return {s_post, P_post};
+}
+
+std::tuple<Tensor, Tensor, Tensor> choleskyToCov(const Tensor& l11_raw, const Tensor& l21, const Tensor& l22_raw,
+                                                 double eps) {
+  const Tensor l11 = F::softplus(l11_raw) + eps;
+  const Tensor l22 = F::softplus(l22_raw) + eps;
+  // [l11 0; l21 l22] [l11 l21; 0 l22]
+  return {l11 * l11, l11 * l21, l21 * l21 + l22 * l22};
+}
+
+NoiseLstmImpl::NoiseLstmImpl(const NoiseLstmOptions& o) : options(o) {
+  cell_ = register_module("cell", torch::nn::LSTMCell(o.input(), o.hidden()));
+  head_ = register_module("head", torch::nn::Linear(o.hidden(), o.agents() * o.horizon() * 2 * 3));
+}
+
+std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
+  state_ = cell_(x, state_);
+  const auto B = x.size(0);
+  const Tensor raw = head_(std::get<0>(*state_)).reshape({B, options.agents(), options.horizon(), 2, 3});
+  return choleskyToCov(raw.select(-1, 0), raw.select(-1, 1), raw.select(-1, 2), options.eps());
+}
+
+void initIaknnWeights(torch::nn::Module& root) {
+  torch::NoGradGuard guard;
+  for (auto& m : root.modules(/*include_self=*/true)) {
+    const bool lstm = m->as<torch::nn::LSTMCell>() != nullptr || m->as<torch::nn::LSTM>() != nullptr;
+    for (auto& p : m->named_parameters(/*recurse=*/false)) {
+      const std::string& name = p.key();
+      torch::Tensor& t = p.value();
+      if (name.find("bias") != std::string::npos) {
+        t.zero_();
+      } else if (lstm) {
+        t.uniform_(-0.001, 0.001);
+      } else if (t.dim() >= 2) {
+        torch::nn::init::xavier_uniform_(t);
+      }
+    }
+  }
+}
+
+}  // namespace iaknn::predictor

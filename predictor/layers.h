@@ -1,0 +1,121 @@
+#pragma once
+// IaKNN's three layers as Options + Impl + TORCH_MODULE. Included only by
+// predictor/*.cpp (torch headers are expensive to compile).
+#include <torch/torch.h>
+
+namespace iaknn::predictor {
+
+// ---- Interaction layer: O_{t0:t} -> A^S_t for every filter step t --------
+struct InteractionLayerOptions {
+  InteractionLayerOptions(int agents, int features, int horizon)
+      : agents_(agents), features_(features), horizon_(horizon) {}
+  TORCH_ARG(int, agents);
+  TORCH_ARG(int, features);  // per agent, without the mask channel
+  TORCH_ARG(int, horizon);
+  TORCH_ARG(int, conv_channels) = 32;
+  TORCH_ARG(int, mixer_size) = 64;
+  TORCH_ARG(int, encoder_hidden) = 32;
+  TORCH_ARG(int, decoder_hidden) = 32;
+  TORCH_ARG(double, dropout) = 0.5;
+};
+
+class InteractionLayerImpl : public torch::nn::Module {
+ public:
+  explicit InteractionLayerImpl(const InteractionLayerOptions& o);
+  // x: normalised observations [B, H, N, F]; mask [B, H, N] (float).
+  // Returns accelerations [B, H, L, N, 2]: at every history frame t the
+  // decoder is unrolled L steps from the encoder state after frame t.
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& mask);
+  InteractionLayerOptions options;
+
+ private:
+  torch::nn::Conv1d conv1_{nullptr}, conv2_{nullptr};
+  torch::nn::Linear mixer_{nullptr};
+  torch::nn::BatchNorm1d mixer_bn_{nullptr};
+  torch::nn::Dropout dropout_{nullptr};
+  torch::nn::LSTMCell encoder_{nullptr}, decoder_{nullptr};
+  torch::nn::BatchNorm1d decoder_bn_{nullptr};
+  torch::nn::Linear head_{nullptr};
+};
+TORCH_MODULE(InteractionLayer);
+
+// ---- Motion layer: A^S_t -> T_t (no parameters) --------------------------
+// Exact integration of piecewise-constant accelerations:
+// v_{k+1} = v_k + a_k dt, p_{k+1} = p_k + v_k dt + ½ a_k dt².
+// p0, v0: [..., N, 2]; a: [..., L, N, 2] -> (p, v) each [..., L, N, 2]
+// holding frames 1..L.
+std::pair<torch::Tensor, torch::Tensor> integrateMotion(const torch::Tensor& p0,
+                                                        const torch::Tensor& v0,
+                                                        const torch::Tensor& a, double dt);
+
+// Scene-frame velocity from speed along the heading plus yaw (the kinematic
+// bicycle transform ẋ = v_x cosθ − v_y sinθ, ẏ = v_x sinθ + v_y cosθ).
+std::pair<torch::Tensor, torch::Tensor> bicycleVelocity(const torch::Tensor& v_long,
+                                                        const torch::Tensor& v_lat,
+                                                        const torch::Tensor& theta);
+
+// ---- Filter layer --------------------------------------------------------
+// The state of all N·L·2 independent 2x2 (position, velocity) filters:
+// every tensor is [B, N, L, 2(axis)].
+struct FilterState {
+  torch::Tensor p, v;           // mean
+  torch::Tensor Ppp, Ppv, Pvv;  // covariance
+};
+
+// One structured Kalman step (closed-form 2x2 algebra), batched.
+// Predict: S⁻ = F Ŝ + B U, P⁻ = F P̂ Fᵀ + Q  with F = [1 dt; 0 1], B = [dt²/2; dt].
+// Update:  K = P⁻ (P⁻ + R)⁻¹, Ŝ = S⁻ + K (T − S⁻),
+//          P̂ = (I − K) P⁻ (I − K)ᵀ + K R Kᵀ (Joseph form), symmetrised.
+// Q, R: (q11, q12, q22) each [B, N, L, 2]; u: [B, N, 1 or L, 2].
+FilterState kalmanPredict(const FilterState& s, const torch::Tensor& u, const torch::Tensor& q11,
+                          const torch::Tensor& q12, const torch::Tensor& q22, double dt);
+FilterState kalmanUpdate(const FilterState& prior, const torch::Tensor& tp, const torch::Tensor& tv,
+                         const torch::Tensor& r11, const torch::Tensor& r12, const torch::Tensor& r22);
+
+// Reference: the same step on the dense (4·N·L)-dimensional state of one
+// scene, with explicit matrices (tests and the benchmark). State order
+// (n, k, axis, [p, v]). s: [4NL], P: [4NL, 4NL], Q, R: [4NL, 4NL], u:
+// [N, L, 2], t: [4NL].
+std::pair<torch::Tensor, torch::Tensor> denseKalmanStep(const torch::Tensor& s, const torch::Tensor& P,
+                                                        const torch::Tensor& u, const torch::Tensor& Q,
+                                                        const torch::Tensor& R, const torch::Tensor& t,
+                                                        double dt);
+
+// LSTM that emits, per agent, future index and axis, a PSD 2x2 covariance
+// from a lower-triangular Cholesky factor with softplus diagonal (+eps).
+struct NoiseLstmOptions {
+  NoiseLstmOptions(int input, int agents, int horizon) : input_(input), agents_(agents), horizon_(horizon) {}
+  TORCH_ARG(int, input);
+  TORCH_ARG(int, agents);
+  TORCH_ARG(int, horizon);
+  TORCH_ARG(int, hidden) = 32;
+  TORCH_ARG(double, eps) = 1e-4;
+};
+
+class NoiseLstmImpl : public torch::nn::Module {
+ public:
+  explicit NoiseLstmImpl(const NoiseLstmOptions& o);
+  // One step: x [B, input] -> (c11, c12, c22) each [B, N, L, 2]; carries
+  // its own (h, c) between calls; reset() before each sequence.
+  std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> forward(const torch::Tensor& x);
+  void reset() { state_.reset(); }
+  NoiseLstmOptions options;
+
+ private:
+  torch::nn::LSTMCell cell_{nullptr};
+  torch::nn::Linear head_{nullptr};
+  c10::optional<std::tuple<torch::Tensor, torch::Tensor>> state_;
+};
+TORCH_MODULE(NoiseLstm);
+
+// Symmetric PSD 2x2 from the three raw numbers of a Cholesky factor.
+std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> choleskyToCov(const torch::Tensor& l11_raw,
+                                                                      const torch::Tensor& l21,
+                                                                      const torch::Tensor& l22_raw,
+                                                                      double eps);
+
+// IaKNN initialisation: LSTM weights U[-0.001, 0.001], other weights Xavier,
+// biases 0.
+void initIaknnWeights(torch::nn::Module& m);
+
+}  // namespace iaknn::predictor

@@ -1,0 +1,58 @@
+#include "predictor/model_config.h"
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+
+namespace iaknn::predictor {
+
+std::string toJson(const ModelConfig& c) {
+  nlohmann::json j = {{"model", c.model},
+                      {"history", c.history},
+                      {"horizon", c.horizon},
+                      {"agents", c.agents},
+                      {"features", c.features},
+                      {"dt_s", c.dt_s},
+                      {"feature_layout_version", c.feature_layout_version},
+                      {"feature_mean", c.feature_mean},
+                      {"feature_std", c.feature_std},
+                      {"conv_channels", c.conv_channels},
+                      {"mixer_size", c.mixer_size},
+                      {"encoder_hidden", c.encoder_hidden},
+                      {"decoder_hidden", c.decoder_hidden},
+                      {"noise_hidden", c.noise_hidden},
+                      {"dropout", c.dropout},
+                      {"nll_weight", c.nll_weight}};
+  return j.dump();
+}
+
+ModelConfig modelConfigFromJson(const std::string& text) {
+  ModelConfig c;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    c.model = j.at("model").get<std::string>();
+    c.history = j.at("history").get<int>();
+    c.horizon = j.at("horizon").get<int>();
+    c.agents = j.at("agents").get<int>();
+    c.features = j.at("features").get<int>();
+    c.dt_s = j.at("dt_s").get<double>();
+    c.feature_layout_version = j.at("feature_layout_version").get<int>();
+    c.feature_mean = j.at("feature_mean").get<std::vector<float>>();
+    c.feature_std = j.at("feature_std").get<std::vector<float>>();
+    c.conv_channels = j.at("conv_channels").get<int>();
+    c.mixer_size = j.at("mixer_size").get<int>();
+    c.encoder_hidden = j.at("encoder_hidden").get<int>();
+    c.decoder_hidden = j.at("decoder_hidden").get<int>();
+    c.noise_hidden = j.at("noise_hidden").get<int>();
+    c.dropout = j.at("dropout").get<double>();
+    c.nll_weight = j.at("nll_weight").get<double>();
+  } catch (const std::exception& e) {
+    throw InputError(std::string("model config is not valid: ") + e.what());
+  }
+  if (static_cast<int>(c.feature_mean.size()) != c.features || static_cast<int>(c.feature_std.size()) != c.features) {
+    throw InputError("model config: feature normalisation has the wrong length");
+  }
+  return c;
+}
+
+}  // namespace iaknn::predictor

@@ -1,0 +1,30 @@
+#pragma once
+#include <string>
+#include <vector>
+
+namespace iaknn::predictor {
+
+// Everything needed to rebuild a learned model from a checkpoint. Stored as
+// JSON inside the checkpoint.
+struct ModelConfig {
+  std::string model;  // iaknn | iaknn-nofl | v-lstm | s-lstm | cs-lstm
+  int history = 20, horizon = 50, agents = 6, features = 18;
+  double dt_s = 0.1;
+  int feature_layout_version = 1;
+  // Feature normalisation (per feature, over observed agent-frames of the
+  // training split).
+  std::vector<float> feature_mean, feature_std;
+  // Sizes (IaKNN defaults from IAKNN.md; baselines from their papers).
+  int conv_channels = 32;
+  int mixer_size = 64;
+  int encoder_hidden = 32;
+  int decoder_hidden = 32;
+  int noise_hidden = 32;  // LSTM_Q, LSTM_R
+  double dropout = 0.5;
+  double nll_weight = 0.0;  // optional Gaussian NLL term (IaKNN)
+};
+
+std::string toJson(const ModelConfig& c);
+ModelConfig modelConfigFromJson(const std::string& json);  // InputError on bad JSON
+
+}  // namespace iaknn::predictor

@@ -1,0 +1,43 @@
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/scene_window.h"
+
+namespace iaknn::predictor {
+
+// Predicted future of every agent of a batch of windows, in each window's
+// scene frame. mean: [B][L][N][2] metres. cov: [B][L][N][3] = (σxx, σxy, σyy)
+// in m², present where the model has a covariance.
+struct Predictions {
+  int batch = 0, horizon = 0, agents = 0;
+  std::vector<float> mean;
+  std::vector<float> cov;
+  bool has_cov() const { return !cov.empty(); }
+  float meanAt(int b, int k, int n, int axis) const {
+    return mean[((static_cast<std::size_t>(b) * horizon + k) * agents + n) * 2 + axis];
+  }
+  float covAt(int b, int k, int n, int c) const {
+    return cov[((static_cast<std::size_t>(b) * horizon + k) * agents + n) * 3 + c];
+  }
+};
+
+// Every model, learned or not, behind one interface. Torch stays inside
+// predictor/*.cpp.
+class Predictor {
+ public:
+  virtual ~Predictor() = default;
+  virtual std::string name() const = 0;
+  // All windows must share one shape. Forward pass only (eval mode).
+  virtual Predictions predict(const std::vector<const SceneWindow*>& batch) = 0;
+};
+
+// A baseline name that needs no weights (cv, cv-ls, cv-kf) or a checkpoint
+// path (.pt written by `iaknn train`). InputError otherwise, listing names.
+std::unique_ptr<Predictor> makePredictor(const std::string& name_or_checkpoint);
+
+const std::vector<std::string>& baselineNames();
+const std::vector<std::string>& learnedModelNames();  // iaknn, iaknn-nofl, v-lstm, s-lstm, cs-lstm
+
+}  // namespace iaknn::predictor

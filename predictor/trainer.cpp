@@ -1,0 +1,215 @@
+#include "predictor/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
+#include <sstream>
+
+#include "core/build_config.h"
+#include "core/dataset.h"
+#include "core/error.h"
+#include "core/progress.h"
+#include "predictor/baselines.h"
+#include "predictor/checkpoint.h"
+#include "predictor/runtime.h"
+
+namespace iaknn::predictor {
+namespace {
+
+std::string readText(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Per-feature mean and std over observed agent-frames.
+void fitNormalisation(const std::vector<SceneWindow>& train, ModelConfig* cfg) {
+  const int F = cfg->features;
+  std::vector<double> sum(F, 0), sq(F, 0);
+  double n = 0;
+  for (const auto& w : train) {
+    for (int h = 0; h < w.history; ++h) {
+      for (int a = 0; a < w.agents; ++a) {
+        if (!w.input_mask[h * w.agents + a]) continue;
+        for (int f = 0; f < F; ++f) {
+          const double v = w.input(h, a, f);
+          sum[f] += v;
+          sq[f] += v * v;
+        }
+        n += 1;
+      }
+    }
+  }
+  cfg->feature_mean.assign(F, 0.0f);
+  cfg->feature_std.assign(F, 1.0f);
+  for (int f = 0; f < F && n > 0; ++f) {
+    const double m = sum[f] / n;
+    cfg->feature_mean[f] = static_cast<float>(m);
+    cfg->feature_std[f] = static_cast<float>(std::max(1e-3, std::sqrt(std::max(0.0, sq[f] / n - m * m))));
+  }
+}
+
+std::vector<const SceneWindow*> pointers(const std::vector<SceneWindow>& v) {
+  std::vector<const SceneWindow*> p;
+  p.reserve(v.size());
+  for (const auto& w : v) p.push_back(&w);
+  return p;
+}
+
+double evaluateLoss(LearnedModel& model, const std::vector<SceneWindow>& data, const ModelConfig& cfg, int batch,
+                    int epoch) {
+  torch::NoGradGuard no_grad;
+  model.eval();
+  double total = 0;
+  std::int64_t count = 0;
+  const auto ptrs = pointers(data);
+  for (std::size_t i = 0; i < ptrs.size(); i += batch) {
+    const std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + std::min(ptrs.size(), i + batch));
+    const BatchTensors t = toTensors(b, cfg);
+    total += model.loss(t, epoch).item<double>() * b.size();
+    count += static_cast<std::int64_t>(b.size());
+  }
+  return count ? total / count : 0.0;
+}
+
+}  // namespace
+
+TrainReport train(const TrainOptions& o) {
+  const std::filesystem::path dir(o.data_dir);
+  const auto train_path = dir / "train.h5", val_path = dir / "val.h5";
+  DatasetInfo info;
+  std::vector<SceneWindow> train_set = readDataset(train_path, &info);
+  std::vector<SceneWindow> val_set = readDataset(val_path);
+  if (train_set.empty()) throw InputError("dataset '" + train_path.string() + "' has no windows");
+  if (o.max_train_windows > 0 && static_cast<std::int64_t>(train_set.size()) > o.max_train_windows) {
+    // A deterministic subsample, spread over the whole split.
+    std::vector<SceneWindow> sub;
+    const double stride = static_cast<double>(train_set.size()) / o.max_train_windows;
+    for (std::int64_t i = 0; i < o.max_train_windows; ++i) sub.push_back(std::move(train_set[static_cast<std::size_t>(i * stride)]));
+    train_set = std::move(sub);
+  }
+  const std::string card = std::filesystem::exists(dir / "dataset.json") ? readText(dir / "dataset.json")
+                                                                         : info.attributes["card"];
+  TrainReport report;
+  report.train_windows = static_cast<std::int64_t>(train_set.size());
+  report.val_windows = static_cast<std::int64_t>(val_set.size());
+
+  if (o.model == "cv-kf") {
+    const CvKfParams p = CvKalman::fit(pointers(train_set));
+    saveCvKf(o.out, p, card);
+    report.epochs_run = 1;
+    return report;
+  }
+
+  setThreads(o.threads);
+  torch::manual_seed(o.seed);
+  Checkpoint ck;
+  if (!o.resume.empty()) {
+    ck = loadCheckpoint(o.resume);
+    if (ck.config.model != o.model) {
+      throw InputError("--resume: checkpoint '" + o.resume + "' holds a " + ck.config.model + ", not a " + o.model);
+    }
+  } else {
+    ck.config.model = o.model;
+    ck.config.history = info.history;
+    ck.config.horizon = info.horizon;
+    ck.config.agents = info.agents;
+    ck.config.features = info.features;
+    ck.config.dt_s = info.dt_s;
+    ck.config.feature_layout_version = kFeatureLayoutVersion;
+    ck.config.nll_weight = o.nll_weight;
+    fitNormalisation(train_set, &ck.config);
+    ck.model = makeLearnedModel(ck.config);
+  }
+  if (ck.config.history != info.history || ck.config.horizon != info.horizon || ck.config.agents != info.agents) {
+    throw InputError("--resume: checkpoint window shape does not match the dataset '" + train_path.string() + "'");
+  }
+  ck.data_card = card;
+  LearnedModel& model = *ck.model;
+  torch::optim::Adam opt(model.parameters(), torch::optim::AdamOptions(o.lr).betas({0.9, 0.99}));
+
+  std::mt19937_64 rng(o.seed);
+  std::vector<std::size_t> order(train_set.size());
+  std::iota(order.begin(), order.end(), 0);
+  double best = 1e300;
+  int since_best = 0;
+  std::stringstream best_state;
+  nlohmann::json history = nlohmann::json::array();
+  const auto t_start = std::chrono::steady_clock::now();
+  double train_seconds = 0;
+  std::int64_t trained = 0;
+  for (int epoch = 0; epoch < o.epochs; ++epoch) {
+    std::shuffle(order.begin(), order.end(), rng);
+    model.train();
+    double loss_sum = 0;
+    std::int64_t seen = 0;
+    Progress progress(o.model + " epoch " + std::to_string(epoch + 1) + "/" + std::to_string(o.epochs),
+                      static_cast<double>(order.size()), "windows");
+    const auto t0 = std::chrono::steady_clock::now();
+    for (std::size_t i = 0; i + 1 < order.size(); i += o.batch_size) {
+      std::vector<const SceneWindow*> b;
+      for (std::size_t j = i; j < std::min(order.size(), i + o.batch_size); ++j) b.push_back(&train_set[order[j]]);
+      if (b.size() < 2) break;  // batch norm needs two
+      const BatchTensors t = toTensors(b, ck.config);
+      opt.zero_grad();
+      torch::Tensor loss = model.loss(t, epoch);
+      if (!std::isfinite(loss.item<double>())) {
+        throw RuntimeFailure("training diverged (loss is not finite) at epoch " + std::to_string(epoch + 1));
+      }
+      loss.backward();
+      torch::nn::utils::clip_grad_norm_(model.parameters(), 5.0);
+      opt.step();
+      loss_sum += loss.item<double>() * b.size();
+      seen += static_cast<std::int64_t>(b.size());
+      progress.update(static_cast<double>(seen));
+    }
+    progress.finish();
+    train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    trained += seen;
+    const double val = evaluateLoss(model, val_set, ck.config, 256, epoch);
+    history.push_back({{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
+    std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n", o.model.c_str(), epoch + 1,
+                 seen ? loss_sum / seen : 0.0, val, trained / std::max(1e-9, train_seconds));
+    report.epochs_run = epoch + 1;
+    // CS-LSTM switches loss (MSE -> NLL): restart the early-stopping record.
+    if (o.model == "cs-lstm" && epoch == 2) best = 1e300;
+    if (val < best) {
+      best = val;
+      since_best = 0;
+      best_state.str("");
+      torch::serialize::OutputArchive a;
+      model.save(a);
+      a.save_to(best_state);
+    } else if (++since_best >= o.patience) {
+      break;
+    }
+  }
+  if (best_state.tellp() > 0) {
+    torch::serialize::InputArchive a;
+    a.load_from(best_state);
+    model.load(a);
+  }
+  report.best_val_loss = best;
+  report.windows_per_s = trained / std::max(1e-9, train_seconds);
+  ck.train_info = nlohmann::json({{"seed", o.seed},
+                                  {"epochs_run", report.epochs_run},
+                                  {"batch_size", o.batch_size},
+                                  {"lr", o.lr},
+                                  {"threads", threads()},
+                                  {"history", history},
+                                  {"best_val_loss", best},
+                                  {"train_windows", report.train_windows},
+                                  {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count()},
+                                  {"software_version", kVersion}})
+                      .dump();
+  saveCheckpoint(o.out, ck);
+  return report;
+}
+
+}  // namespace iaknn::predictor

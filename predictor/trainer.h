@@ -1,0 +1,33 @@
+#pragma once
+#include <cstdint>
+#include <string>
+
+namespace iaknn::predictor {
+
+struct TrainOptions {
+  std::string model;     // iaknn | iaknn-nofl | v-lstm | s-lstm | cs-lstm | cv-kf
+  std::string data_dir;  // holds train.h5, val.h5 (and dataset.json)
+  std::string out;       // checkpoint path
+  int epochs = 10;
+  std::uint64_t seed = 1;
+  std::string resume;    // checkpoint to continue from
+  int batch_size = 128;
+  int patience = 3;      // early stopping: epochs without val improvement
+  int threads = 0;       // 0 = all cores; 1 for bit-reproducible runs
+  double lr = 1e-3;
+  std::int64_t max_train_windows = 0;  // 0 = all
+  double nll_weight = 0.0;
+};
+
+struct TrainReport {
+  int epochs_run = 0;
+  double best_val_loss = 0.0;
+  double windows_per_s = 0.0;
+  std::int64_t train_windows = 0, val_windows = 0;
+};
+
+// Adam β = (0.9, 0.99), lr 1e-3, gradient-norm clip 5 (the paper's);
+// validation every epoch, early stopping, best weights kept.
+TrainReport train(const TrainOptions& options);
+
+}  // namespace iaknn::predictor
