@@ -1,9 +1,11 @@
 add_executable(iaknn
   main.cpp
   generate_command.cpp
+  evaluate_command.cpp
   inspect_command.cpp
   ngsim_windows_command.cpp
   simulate_command.cpp
+  train_command.cpp
   version_command.cpp
 )
 target_link_libraries(iaknn PRIVATE iaknn_core iaknn_sim iaknn_predictor iaknn_eval

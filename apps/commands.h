@@ -17,6 +17,8 @@ Command addInspectCommand(CLI::App& app);
 Command addGenerateCommand(CLI::App& app);
 Command addGenerateCellCommand(CLI::App& app);
 Command addNgsimWindowsCommand(CLI::App& app);
+Command addTrainCommand(CLI::App& app);
+Command addEvaluateCommand(CLI::App& app);
 Command addVersionCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

@@ -1,3 +1,4 @@
+#include <malloc.h>
 #include <spdlog/spdlog.h>
 
 #include <iostream>
@@ -7,6 +8,13 @@
 #include "core/error.h"
 
 int main(int argc, char** argv) {
+  // Keep freed tensor buffers in the heap instead of returning them to the
+  // kernel: glibc's default mmap threshold makes every mid-sized torch
+  // allocation a fresh mmap + page-fault storm (training 2-3x slower,
+  // measured).
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, 64 << 20);
   CLI::App app{"iaknn: interaction-aware trajectory prediction on simulated highways"};
   app.require_subcommand(1);
   app.set_version_flag("--version", [] { return std::string("iaknn"); });
@@ -16,6 +24,8 @@ int main(int argc, char** argv) {
       iaknn::apps::addGenerateCellCommand(app),
       iaknn::apps::addInspectCommand(app),
       iaknn::apps::addNgsimWindowsCommand(app),
+      iaknn::apps::addTrainCommand(app),
+      iaknn::apps::addEvaluateCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

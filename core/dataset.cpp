@@ -172,7 +172,7 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
   const hsize_t W = windows.size(), H = spec.history_frames, L = spec.horizon_frames,
                 N = spec.agents, F = featureCount(spec.agents);
   const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
-  {
+  try {  // a failed write leaves no temp file behind
     Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
     if (file < 0) {
       throw InputError("cannot create '" + path.string() + "': directory missing or not writable");
@@ -234,6 +234,10 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
     writeAttr(file, "feature_names", names);
     for (const auto& [k, v] : attributes) writeAttr(file, k.c_str(), v);
     check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw;
   }
   std::filesystem::rename(tmp, path);
 }

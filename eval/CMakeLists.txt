@@ -1,4 +1,10 @@
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 add_library(iaknn_eval
+  metrics.cpp
+  plot.cpp
   traffic_stats.cpp
+  window_scoring.cpp
 )
-target_link_libraries(iaknn_eval PUBLIC iaknn_core iaknn_sim nlohmann_json::nlohmann_json)
+target_include_directories(iaknn_eval PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(iaknn_eval PUBLIC iaknn_core iaknn_sim iaknn_predictor nlohmann_json::nlohmann_json
+                      PRIVATE ${OpenCV_LIBS})

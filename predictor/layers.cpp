@@ -15,7 +15,10 @@ InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : o
   mixer_bn_ = register_module("mixer_bn", torch::nn::BatchNorm1d(o.mixer_size()));
   dropout_ = register_module("dropout", torch::nn::Dropout(o.dropout()));
   encoder_ = register_module("encoder", torch::nn::LSTMCell(o.mixer_size(), o.encoder_hidden()));
-  decoder_ = register_module("decoder", torch::nn::LSTMCell(o.encoder_hidden(), o.decoder_hidden()));
+  // The decoder runs as one fused LSTM over the L steps (input: the encoder
+  // state as context at every step), far cheaper than L LSTMCell calls.
+  decoder_ = register_module(
+      "decoder", torch::nn::LSTM(torch::nn::LSTMOptions(o.encoder_hidden(), o.decoder_hidden()).batch_first(true)));
   decoder_bn_ = register_module("decoder_bn", torch::nn::BatchNorm1d(o.decoder_hidden()));
   head_ = register_module("head", torch::nn::Linear(o.decoder_hidden(), o.agents() * 2));
 }
@@ -44,14 +47,10 @@ Tensor InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
   // Decoders for all filter steps in one batch [B*H, hidden], unrolled L steps.
   Tensor h = torch::stack(hs, 1).reshape({B * H, -1});
   Tensor c = torch::stack(cs, 1).reshape({B * H, -1});
-  const Tensor context = h;
-  std::vector<Tensor> outs;
-  std::tuple<Tensor, Tensor> dstate{h, c};
-  for (int64_t k = 0; k < L; ++k) {
-    dstate = decoder_(context, dstate);
-    outs.push_back(std::get<0>(dstate));
-  }
-  Tensor d = torch::stack(outs, 1).reshape({B * H * L, -1});
+  TORCH_CHECK(options.encoder_hidden() == options.decoder_hidden(), "decoder starts from the encoder state");
+  const Tensor context = h.unsqueeze(1).expand({B * H, L, h.size(1)});
+  Tensor d = std::get<0>(decoder_(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
+  d = d.reshape({B * H * L, -1});
   d = decoder_bn_(d);
   return head_(d).reshape({B, H, L, N, 2});
 }
@@ -154,13 +153,14 @@ NoiseLstmImpl::NoiseLstmImpl(const NoiseLstmOptions& o) : options(o) {
 std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
   state_ = cell_(x, state_);
   const auto B = x.size(0);
-  const Tensor raw = head_(std::get<0>(*state_)).reshape({B, options.agents(), options.horizon(), 2, 3});
-  return choleskyToCov(raw.select(-1, 0), raw.select(-1, 1), raw.select(-1, 2), options.eps());
+  // Component-major so each factor is a contiguous [B, N, L, 2] block.
+  const Tensor raw = head_(std::get<0>(*state_)).reshape({B, 3, options.agents(), options.horizon(), 2});
+  return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
 }
 
 void initIaknnWeights(torch::nn::Module& root) {
   torch::NoGradGuard guard;
-  for (auto& m : root.modules(/*include_self=*/true)) {
+  for (auto& m : root.modules(/*include_self=*/false)) {  // called from constructors: no shared_from_this
     const bool lstm = m->as<torch::nn::LSTMCell>() != nullptr || m->as<torch::nn::LSTM>() != nullptr;
     for (auto& p : m->named_parameters(/*recurse=*/false)) {
       const std::string& name = p.key();

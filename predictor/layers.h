@@ -33,7 +33,8 @@ class InteractionLayerImpl : public torch::nn::Module {
   torch::nn::Linear mixer_{nullptr};
   torch::nn::BatchNorm1d mixer_bn_{nullptr};
   torch::nn::Dropout dropout_{nullptr};
-  torch::nn::LSTMCell encoder_{nullptr}, decoder_{nullptr};
+  torch::nn::LSTMCell encoder_{nullptr};
+  torch::nn::LSTM decoder_{nullptr};
   torch::nn::BatchNorm1d decoder_bn_{nullptr};
   torch::nn::Linear head_{nullptr};
 };

@@ -108,13 +108,17 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
   FilterState s;
   const Tensor p0 = p_meas.select(1, 0).unsqueeze(2), v0 = v_meas.select(1, 0).unsqueeze(2);
   s.p = p0 + v0 * k * dt;
-  s.v = v0.expand({B, N, L, 2});
+  s.v = v0.expand({B, N, L, 2}).contiguous();
   const Tensor pvar = F::softplus(p0_raw_);
-  s.Ppp = pvar[0].expand({B, N, L, 2}) + 1e-4;
+  const Tensor ones = torch::ones({B, N, L, 2});
+  s.Ppp = ones * (pvar[0] + 1e-4);
   s.Ppv = torch::zeros({B, N, L, 2});
-  s.Pvv = pvar[1].expand({B, N, L, 2}) + 1e-4;
+  s.Pvv = ones * (pvar[1] + 1e-4);
   lstm_q_->reset();
   lstm_r_->reset();
+  // T in the filter's layout [B, H, N, L, 2], contiguous.
+  const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
+  const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
   std::vector<Tensor> ps, vars;
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
   for (int64_t h = 0; h < H; ++h) {
@@ -125,15 +129,15 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
     auto [q11, q12, q22] =
         lstm_q_(torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1}));
     const FilterState prior = kalmanPredict(s, u, q11, q12, q22, dt);
-    const Tensor obs_p = tp.select(1, h).permute({0, 2, 1, 3});  // T_t as [B, N, L, 2]
-    const Tensor obs_v = tv.select(1, h).permute({0, 2, 1, 3});
+    const Tensor obs_p = tp_f.select(1, h);  // T_t as [B, N, L, 2]
+    const Tensor obs_v = tv_f.select(1, h);
     auto [r11, r12, r22] = lstm_r_(torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1}));
     s = kalmanUpdate(prior, obs_p, obs_v, r11, r12, r22);
-    ps.push_back(s.p.permute({0, 2, 1, 3}));
-    vars.push_back(s.Ppp.permute({0, 2, 1, 3}));
+    ps.push_back(s.p);
+    vars.push_back(s.Ppp);
   }
-  r.filt_p = torch::stack(ps, 1);
-  r.filt_var = torch::stack(vars, 1);
+  r.filt_p = torch::stack(ps, 1).permute({0, 1, 3, 2, 4});  // back to [B, H, L, N, 2]
+  r.filt_var = torch::stack(vars, 1).permute({0, 1, 3, 2, 4});
   return r;
 }
 
@@ -172,7 +176,7 @@ class VLstm : public LearnedModel {
   explicit VLstm(const ModelConfig& cfg) : cfg_(cfg) {
     embed_ = register_module("embed", torch::nn::Linear(7, 32));
     encoder_ = register_module("encoder", torch::nn::LSTM(torch::nn::LSTMOptions(32, 64).batch_first(true)));
-    decoder_ = register_module("decoder", torch::nn::LSTMCell(64, 64));
+    decoder_ = register_module("decoder", torch::nn::LSTM(torch::nn::LSTMOptions(64, 64).batch_first(true)));
     head_ = register_module("head", torch::nn::Linear(64, 2));
   }
   ModelOutput predict(const BatchTensors& b) override {
@@ -189,22 +193,16 @@ class VLstm : public LearnedModel {
     Tensor x = torch::cat({b.x_norm.narrow(-1, 0, 6), b.in_mask.unsqueeze(-1)}, -1).permute({0, 2, 1, 3});
     x = F::leaky_relu(embed_(x.reshape({B * N, H, 7})));
     auto [out, state] = encoder_(x);
-    Tensor h = std::get<0>(state).squeeze(0), c = std::get<1>(state).squeeze(0);
-    const Tensor context = h;
-    std::vector<Tensor> steps;
-    std::tuple<Tensor, Tensor> s{h, c};
-    for (int k = 0; k < cfg_.horizon; ++k) {
-      s = decoder_(context, s);
-      steps.push_back(head_(std::get<0>(s)));
-    }
+    const Tensor h = std::get<0>(state);  // [1, B*N, 64]
+    const Tensor context = h.squeeze(0).unsqueeze(1).expand({B * N, cfg_.horizon, 64});
+    const Tensor dec = std::get<0>(decoder_(context, state));
     // Per-step displacements, summed onto the last observed position.
-    const Tensor disp = torch::cumsum(torch::stack(steps, 1), 1).reshape({B, N, cfg_.horizon, 2});
+    const Tensor disp = torch::cumsum(head_(dec), 1).reshape({B, N, cfg_.horizon, 2});
     return lastObservedPosition(b).unsqueeze(2).add(disp).permute({0, 2, 1, 3});
   }
   ModelConfig cfg_;
   torch::nn::Linear embed_{nullptr}, head_{nullptr};
-  torch::nn::LSTM encoder_{nullptr};
-  torch::nn::LSTMCell decoder_{nullptr};
+  torch::nn::LSTM encoder_{nullptr}, decoder_{nullptr};
 };
 
 // One-hot grid cell of every other agent relative to each agent, from
@@ -230,7 +228,7 @@ class SLstm : public LearnedModel {
     embed_ = register_module("embed", torch::nn::Linear(7, 32));
     pool_ = register_module("pool", torch::nn::Linear(kLong * kLat * kHidden, 64));
     encoder_ = register_module("encoder", torch::nn::LSTMCell(32 + 64, kHidden));
-    decoder_ = register_module("decoder", torch::nn::LSTMCell(kHidden, kHidden));
+    decoder_ = register_module("decoder", torch::nn::LSTM(torch::nn::LSTMOptions(kHidden, kHidden).batch_first(true)));
     head_ = register_module("head", torch::nn::Linear(kHidden, 2));
   }
   ModelOutput predict(const BatchTensors& b) override {
@@ -255,19 +253,15 @@ class SLstm : public LearnedModel {
       const Tensor pe = F::leaky_relu(pool_(pooled.reshape({B * N, -1})));
       std::tie(h, c) = encoder_(torch::cat({e, pe}, -1), std::make_tuple(h, c));
     }
-    const Tensor context = h;
-    std::vector<Tensor> steps;
-    std::tuple<Tensor, Tensor> s{h, c};
-    for (int k = 0; k < cfg_.horizon; ++k) {
-      s = decoder_(context, s);
-      steps.push_back(head_(std::get<0>(s)));
-    }
-    const Tensor disp = torch::cumsum(torch::stack(steps, 1), 1).reshape({B, N, cfg_.horizon, 2});
+    const Tensor context = h.unsqueeze(1).expand({B * N, cfg_.horizon, kHidden});
+    const Tensor dec = std::get<0>(decoder_(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
+    const Tensor disp = torch::cumsum(head_(dec), 1).reshape({B, N, cfg_.horizon, 2});
     return lastObservedPosition(b).unsqueeze(2).add(disp).permute({0, 2, 1, 3});
   }
   ModelConfig cfg_;
   torch::nn::Linear embed_{nullptr}, pool_{nullptr}, head_{nullptr};
-  torch::nn::LSTMCell encoder_{nullptr}, decoder_{nullptr};
+  torch::nn::LSTMCell encoder_{nullptr};
+  torch::nn::LSTM decoder_{nullptr};
 };
 
 class CsLstm : public LearnedModel {
@@ -282,7 +276,7 @@ class CsLstm : public LearnedModel {
     conv1_ = register_module("conv1", torch::nn::Conv2d(torch::nn::Conv2dOptions(kEnc, 64, 3)));
     conv2_ = register_module("conv2", torch::nn::Conv2d(torch::nn::Conv2dOptions(64, 16, {3, 1})));
     pool_ = register_module("pool", torch::nn::MaxPool2d(torch::nn::MaxPool2dOptions({2, 1}).padding({1, 0})));
-    decoder_ = register_module("decoder", torch::nn::LSTMCell(16 * 5 + 32, kDec));
+    decoder_ = register_module("decoder", torch::nn::LSTM(torch::nn::LSTMOptions(16 * 5 + 32, kDec).batch_first(true)));
     head_ = register_module("head", torch::nn::Linear(kDec, 5));
   }
   ModelOutput predict(const BatchTensors& b) override {
@@ -323,13 +317,8 @@ class CsLstm : public LearnedModel {
     social = pool_(social).flatten(1);
     const Tensor dyn = F::leaky_relu(dyn_(henc.reshape({B * N, kEnc})), F::LeakyReLUFuncOptions().negative_slope(0.1));
     const Tensor enc = torch::cat({social, dyn}, -1);
-    std::vector<Tensor> steps;
-    c10::optional<std::tuple<Tensor, Tensor>> s;
-    for (int k = 0; k < cfg_.horizon; ++k) {
-      s = decoder_(enc, s);
-      steps.push_back(head_(std::get<0>(*s)));
-    }
-    const Tensor o = torch::stack(steps, 1).reshape({B, N, cfg_.horizon, 5});
+    const Tensor dec = std::get<0>(decoder_(enc.unsqueeze(1).expand({B * N, cfg_.horizon, enc.size(1)})));
+    const Tensor o = head_(dec).reshape({B, N, cfg_.horizon, 5});
     const Tensor mu = pos.unsqueeze(2) + torch::cumsum(o.narrow(-1, 0, 2), 2);
     const Tensor sx = torch::exp(o.select(-1, 2).clamp(-6, 6)) + 1e-3;
     const Tensor sy = torch::exp(o.select(-1, 3).clamp(-6, 6)) + 1e-3;
@@ -341,7 +330,7 @@ class CsLstm : public LearnedModel {
   torch::nn::LSTM encoder_{nullptr};
   torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr};
   torch::nn::MaxPool2d pool_{nullptr};
-  torch::nn::LSTMCell decoder_{nullptr};
+  torch::nn::LSTM decoder_{nullptr};
 };
 
 }  // namespace

@@ -133,7 +133,7 @@ Scenario loadScenario(const std::filesystem::path& path) {
     r.checkKeys(n, f,
                 {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s",
                  "min_gap_m", "idm_delta", "lc_keep_right", "lc_assertive", "lc_cooperative",
-                 "lc_speed_gain", "lane_change_duration_s"});
+                 "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
     DriverParams& d = s.drivers;
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
     if (std::floor(types) != types) r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
@@ -148,6 +148,7 @@ Scenario loadScenario(const std::filesystem::path& path) {
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
     d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
     d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
+    d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
     d.lane_change_duration_s =
         r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
   }
@@ -264,6 +265,7 @@ std::string toYaml(const Scenario& s) {
   e << YAML::Key << "lc_assertive" << YAML::Value << d.lc_assertive;
   e << YAML::Key << "lc_cooperative" << YAML::Value << d.lc_cooperative;
   e << YAML::Key << "lc_speed_gain" << YAML::Value << d.lc_speed_gain;
+  e << YAML::Key << "lc_overtake_right" << YAML::Value << d.lc_overtake_right;
   e << YAML::Key << "lane_change_duration_s" << YAML::Value << d.lane_change_duration_s;
   e << YAML::EndMap;
   e << YAML::Key << "study_area" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key

@@ -36,6 +36,9 @@ struct DriverParams {
   double lc_assertive = 1.5;
   double lc_cooperative = 1.0;
   double lc_speed_gain = 1.0;
+  // Without overtaking on the right, drivers pile into the leftmost lane
+  // (US practice allows it; measured: 43 % of traffic in lane 1 otherwise).
+  double lc_overtake_right = 1.0;
   double lane_change_duration_s = 3.0;  // NGSIM lane changes take seconds
 };
 

@@ -108,7 +108,7 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
           << num(d.idm_delta, 2) << "\" laneChangeModel=\"LC2013\" lcKeepRight=\""
           << num(d.lc_keep_right, 3) << "\" lcAssertive=\"" << num(d.lc_assertive, 3)
           << "\" lcCooperative=\"" << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\""
-          << num(d.lc_speed_gain, 3) << "\"/>\n";
+          << num(d.lc_speed_gain, 3) << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
       }
     }
   }
@@ -126,10 +126,14 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
   }
   for (const auto& [route, vph] : flows) {
     if (vph <= 0.0) continue;
-    // Random (Poisson) arrivals: real demand is not a metronome.
+    // Random (Poisson) arrivals: real demand is not a metronome. Mainline
+    // vehicles enter at 22 m/s: "max"/"desired" insertion caps inflow near
+    // 1350 veh/h/lane (measured), too little for the moderate and congested
+    // demands.
     r << "  <flow id=\"" << route->id << "\" type=\"mix\" route=\"" << route->id
       << "\" begin=\"0\" end=\"" << num(in.end_time_s, 1) << "\" period=\"exp("
-      << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departSpeed=\"max\"/>\n";
+      << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
+      << (route->edges.front() == "onramp" ? "desired" : "22") << "\"/>\n";
   }
   r << "</routes>\n";
   writeFileAtomically(in.routes_file, r.str());

@@ -12,9 +12,13 @@ function(iaknn_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo")
 endfunction()
 
-iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp LIBS iaknn_core)
+iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp core/dataset_test.cpp
+           LIBS iaknn_core hdf5::hdf5 nlohmann_json::nlohmann_json)
+add_dependencies(core_tests iaknn)  # dataset_test runs `iaknn generate`
 iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp
+           sim/sensor_test.cpp sim/window_builder_test.cpp sim/window_export_test.cpp
+           sim/suite_test.cpp sim/ngsim_replay_test.cpp
            LIBS iaknn_sim iaknn_eval)
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp LIBS iaknn_eval)
-iaknn_test(apps_tests SOURCES apps/cli_test.cpp LIBS iaknn_core iaknn_sim)
+iaknn_test(apps_tests SOURCES apps/cli_test.cpp LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json)
 add_dependencies(apps_tests iaknn)

@@ -1,0 +1,36 @@
+// iaknn train: fit a model on generate's train/val splits.
+#include <cstdio>
+
+#include "apps/commands.h"
+#include "core/error.h"
+#include "predictor/trainer.h"
+
+namespace iaknn::apps {
+
+Command addTrainCommand(CLI::App& app) {
+  auto o = std::make_shared<predictor::TrainOptions>();
+  CLI::App* cmd = app.add_subcommand("train", "Train a model on a generated dataset (train.h5 + val.h5)");
+  cmd->add_option("--model", o->model, "iaknn, iaknn-nofl, v-lstm, s-lstm, cs-lstm or cv-kf")
+      ->required()
+      ->check(CLI::IsMember({"iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm", "cv-kf"}));
+  cmd->add_option("--data", o->data_dir, "Dataset directory written by `iaknn generate`")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--out", o->out, "Checkpoint to write (.pt; .json for cv-kf)")->required();
+  cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(CLI::Range(1, 10000));
+  cmd->add_option("--seed", o->seed, "Seed (weights, shuffling)");
+  cmd->add_option("--resume", o->resume, "Continue from this checkpoint")->check(CLI::ExistingFile);
+  cmd->add_option("--batch-size", o->batch_size, "Windows per batch")->check(CLI::Range(2, 65536));
+  cmd->add_option("--patience", o->patience, "Early stopping: epochs without improvement")->check(CLI::Range(1, 1000));
+  cmd->add_option("--threads", o->threads, "Torch threads (0 = all cores; 1 = bit-reproducible)")->check(CLI::Range(0, 256));
+  cmd->add_option("--lr", o->lr, "Adam learning rate")->check(CLI::PositiveNumber);
+  cmd->add_option("--max-train-windows", o->max_train_windows, "Use at most this many training windows (0 = all)");
+  cmd->add_option("--nll-weight", o->nll_weight, "IaKNN: weight of the Gaussian NLL term")->check(CLI::Range(0.0, 100.0));
+  return {cmd, [o] {
+            const auto r = predictor::train(*o);
+            std::printf("%s: %d epochs, best val loss %.4f, %.0f windows/s (%lld train, %lld val windows); wrote %s\n",
+                        o->model.c_str(), r.epochs_run, r.best_val_loss, r.windows_per_s,
+                        static_cast<long long>(r.train_windows), static_cast<long long>(r.val_windows), o->out.c_str());
+            return 0;
+          }};
+}
+
+}  // namespace iaknn::apps

@@ -1,0 +1,100 @@
+#include "eval/plot.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+
+namespace iaknn::eval {
+namespace {
+
+const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
+                               {189, 103, 148}, {75, 86, 140}, {194, 119, 227}, {127, 127, 127}};
+
+std::string tick(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, std::abs(v) >= 10 || v == std::floor(v) ? "%.0f" : "%.1f", v);
+  return b;
+}
+
+double niceStep(double range) {
+  const double raw = range / 6.0;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0}) {
+    if (raw <= m * mag) return m * mag;
+  }
+  return 10 * mag;
+}
+
+}  // namespace
+
+void writeLinePlot(const std::filesystem::path& path, const std::string& title, const std::string& x_label,
+                   const std::string& y_label, const std::vector<Series>& series, int W, int H) {
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 80, right = 190, top = 50, bottom = 60;
+  double x0 = 1e300, x1 = -1e300, y1 = 0;
+  for (const auto& s : series) {
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.y[i])) continue;
+      x0 = std::min(x0, s.x[i]);
+      x1 = std::max(x1, s.x[i]);
+      y1 = std::max(y1, s.y[i]);
+    }
+  }
+  if (x0 >= x1) {
+    x0 = 0;
+    x1 = 1;
+  }
+  if (y1 <= 0) y1 = 1;
+  const double ystep = niceStep(y1);
+  y1 = std::ceil(y1 * 1.05 / ystep) * ystep;
+  const double y0 = 0;
+  auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * (W - left - right); };
+  auto py = [&](double y) { return H - bottom - (y - y0) / (y1 - y0) * (H - top - bottom); };
+  const auto font = cv::FONT_HERSHEY_SIMPLEX;
+  // Grid and ticks.
+  for (double y = y0; y <= y1 + 1e-9; y += ystep) {
+    cv::line(img, {left, static_cast<int>(py(y))}, {W - right, static_cast<int>(py(y))}, {230, 230, 230}, 1);
+    cv::putText(img, tick(y), {left - 45, static_cast<int>(py(y)) + 5}, font, 0.45, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+  const double xstep = niceStep(x1 - x0);
+  for (double x = std::ceil(x0 / xstep) * xstep; x <= x1 + 1e-9; x += xstep) {
+    cv::line(img, {static_cast<int>(px(x)), top}, {static_cast<int>(px(x)), H - bottom}, {235, 235, 235}, 1);
+    cv::putText(img, tick(x), {static_cast<int>(px(x)) - 8, H - bottom + 20}, font, 0.45, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+  cv::rectangle(img, {left, top}, {W - right, H - bottom}, {80, 80, 80}, 1);
+  cv::putText(img, title, {left, top - 18}, font, 0.6, {20, 20, 20}, 1, cv::LINE_AA);
+  cv::putText(img, x_label, {(left + W - right) / 2 - 40, H - 15}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
+  cv::putText(img, y_label, {8, top - 18 + 0}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
+  // Series and legend.
+  for (std::size_t si = 0; si < series.size(); ++si) {
+    const auto& s = series[si];
+    const cv::Scalar col = kPalette[si % 8];
+    cv::Point prev(-1, -1);
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.y[i])) {
+        prev = {-1, -1};
+        continue;
+      }
+      const cv::Point p(static_cast<int>(px(s.x[i])), static_cast<int>(py(s.y[i])));
+      if (prev.x >= 0 && (!s.dashed || i % 2 == 0)) cv::line(img, prev, p, col, 2, cv::LINE_AA);
+      cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
+      prev = p;
+    }
+    const int ly = top + 20 + static_cast<int>(si) * 24;
+    cv::line(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, 2, cv::LINE_AA);
+    cv::putText(img, s.name, {W - right + 52, ly}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
+  }
+  const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid()) + ".png";
+  if (!cv::imwrite(tmp.string(), img)) {
+    throw InputError("cannot write plot '" + path.string() + "' (directory missing or not writable)");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+}  // namespace iaknn::eval

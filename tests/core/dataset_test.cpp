@@ -1,0 +1,354 @@
+// HDF5 window datasets: round trip, damaged and foreign files, and the
+// `iaknn generate` pipeline on the smoke suite.
+#include "core/dataset.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <hdf5.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+
+#include "core/build_config.h"
+#include "core/error.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn {
+namespace {
+
+using test::inputErrorOf;
+using test::readFile;
+using test::TempDir;
+using ::testing::HasSubstr;
+
+WindowSpec tinySpec() {
+  WindowSpec s;
+  s.dt_s = 0.1;
+  s.history_frames = 3;
+  s.horizon_frames = 4;
+  s.agents = 3;
+  return s;
+}
+
+std::vector<SceneWindow> randomWindows(const WindowSpec& spec, int count, std::uint64_t seed = 1) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
+  const int H = spec.history_frames, L = spec.horizon_frames, N = spec.agents, F = featureCount(N);
+  std::vector<SceneWindow> out;
+  for (int i = 0; i < count; ++i) {
+    SceneWindow w;
+    w.scenario = "scenario-" + std::to_string(i % 3);
+    w.seed = i == 0 ? std::numeric_limits<std::uint64_t>::max() - 7 : 1000 + i;  // full 64-bit range
+    w.sensor_profile = i % 2 ? "ngsim-like" : "gps";
+    w.noise_scale = 0.25 * i;
+    w.frame = 600 + 10 * i;
+    w.time_s = 60.0 + i + 1.0 / 3.0;
+    w.host_id = 42 + i;
+    w.origin_x_m = 123.456789012345 + i;
+    w.origin_y_m = -7.4 - i;
+    w.history = H;
+    w.horizon = L;
+    w.agents = N;
+    w.features = F;
+    w.agent_ids = {42 + i, i % 2 ? -1 : 7 + i, 9000000000LL + i};
+    for (auto id : w.agent_ids) w.agent_mask.push_back(id >= 0);
+    for (int k = 0; k < H * N * F; ++k) w.inputs.push_back(u(rng));
+    for (int k = 0; k < H * N; ++k) w.input_mask.push_back(static_cast<std::uint8_t>(rng() % 2));
+    for (int k = 0; k < H * N * 2; ++k) w.history_truth.push_back(u(rng));
+    for (int k = 0; k < L * N * 2; ++k) w.targets.push_back(u(rng));
+    for (int k = 0; k < L * N; ++k) w.target_mask.push_back(static_cast<std::uint8_t>(rng() % 2));
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
+void expectSame(const SceneWindow& a, const SceneWindow& b) {
+  EXPECT_EQ(a.scenario, b.scenario);
+  EXPECT_EQ(a.seed, b.seed);
+  EXPECT_EQ(a.sensor_profile, b.sensor_profile);
+  EXPECT_EQ(a.noise_scale, b.noise_scale);
+  EXPECT_EQ(a.frame, b.frame);
+  EXPECT_EQ(a.time_s, b.time_s);
+  EXPECT_EQ(a.host_id, b.host_id);
+  EXPECT_EQ(a.origin_x_m, b.origin_x_m);
+  EXPECT_EQ(a.origin_y_m, b.origin_y_m);
+  EXPECT_EQ(a.history, b.history);
+  EXPECT_EQ(a.horizon, b.horizon);
+  EXPECT_EQ(a.agents, b.agents);
+  EXPECT_EQ(a.features, b.features);
+  EXPECT_EQ(a.agent_ids, b.agent_ids);
+  EXPECT_EQ(a.agent_mask, b.agent_mask);
+  EXPECT_EQ(a.inputs, b.inputs);
+  EXPECT_EQ(a.input_mask, b.input_mask);
+  EXPECT_EQ(a.history_truth, b.history_truth);
+  EXPECT_EQ(a.targets, b.targets);
+  EXPECT_EQ(a.target_mask, b.target_mask);
+}
+
+TEST(Dataset, RoundTripKeepsEveryFieldAndTheAttributes) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto windows = randomWindows(spec, 5);
+  const auto path = dir / "windows.h5";
+  writeDataset(path, windows, spec, {{"software_version", "9.9.9-test"}, {"card", "{\"a\": 1}"}});
+  ASSERT_TRUE(std::filesystem::exists(path));
+  // Written atomically: no temp file left next to it.
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+    EXPECT_EQ(e.path().filename(), "windows.h5");
+  }
+
+  DatasetInfo info;
+  const auto back = readDataset(path, &info);
+  ASSERT_EQ(back.size(), windows.size());
+  for (std::size_t i = 0; i < back.size(); ++i) {
+    SCOPED_TRACE("window " + std::to_string(i));
+    expectSame(back[i], windows[i]);
+  }
+  EXPECT_DOUBLE_EQ(info.dt_s, 0.1);
+  EXPECT_EQ(info.history, 3);
+  EXPECT_EQ(info.horizon, 4);
+  EXPECT_EQ(info.agents, 3);
+  EXPECT_EQ(info.features, 8 + 2 * 2);
+  EXPECT_EQ(info.feature_layout_version, kFeatureLayoutVersion);
+  EXPECT_EQ(info.windows, 5);
+  EXPECT_EQ(info.feature_names,
+            (std::vector<std::string>{"px", "py", "vx", "vy", "ax", "ay", "w", "l", "d1", "d2", "e1", "e2"}));
+  EXPECT_EQ(info.attributes.at("software_version"), "9.9.9-test");
+  EXPECT_EQ(info.attributes.at("card"), "{\"a\": 1}");
+
+  const DatasetInfo only = readDatasetInfo(path);
+  EXPECT_EQ(only.windows, 5);
+  EXPECT_EQ(only.feature_names, info.feature_names);
+}
+
+TEST(Dataset, DefaultSpecFeatureNamesFollowTheLayout) {
+  // N = 6: px py vx vy ax ay w l d1..d5 e1..e5.
+  const auto names = featureNames(6);
+  ASSERT_EQ(names.size(), 18u);
+  EXPECT_EQ(static_cast<int>(names.size()), featureCount(6));
+  EXPECT_EQ(names[kPx], "px");
+  EXPECT_EQ(names[kLength], "l");
+  EXPECT_EQ(names[kFirstDistance], "d1");
+  EXPECT_EQ(names[kFirstDistance + 4], "d5");
+  EXPECT_EQ(names[kFirstDistance + 5], "e1");
+  EXPECT_EQ(names[17], "e5");
+}
+
+TEST(Dataset, EmptyDatasetRoundTrips) {
+  TempDir dir;
+  const auto path = dir / "empty.h5";
+  writeDataset(path, {}, tinySpec(), {{"software_version", "x"}});
+  DatasetInfo info;
+  EXPECT_TRUE(readDataset(path, &info).empty());
+  EXPECT_EQ(info.windows, 0);
+  EXPECT_EQ(info.history, 3);
+}
+
+TEST(Dataset, MissingFileIsAnInputError) {
+  TempDir dir;
+  const auto path = dir / "missing.h5";
+  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  EXPECT_THAT(msg, HasSubstr(path.string()));
+  EXPECT_THAT(msg, HasSubstr("does not exist"));
+  EXPECT_THAT(inputErrorOf([&] { readDatasetInfo(path); }), HasSubstr("does not exist"));
+}
+
+TEST(Dataset, TruncatedFileIsAnInputErrorNamingTheFile) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto full = dir / "full.h5";
+  writeDataset(full, randomWindows(spec, 400), spec, {{"software_version", "x"}});
+  const std::string bytes = readFile(full);
+  ASSERT_GT(bytes.size(), 10000u);
+  for (double keep : {0.5, 0.9, 0.01}) {
+    SCOPED_TRACE("keep " + std::to_string(keep));
+    const auto cut = dir.write("cut.h5", bytes.substr(0, static_cast<std::size_t>(bytes.size() * keep)));
+    const std::string msg = inputErrorOf([&] { readDataset(cut); });
+    EXPECT_THAT(msg, HasSubstr(cut.string()));
+  }
+}
+
+TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
+  TempDir dir;
+  const auto path = dir / "foreign.h5";
+  {
+    const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    const hsize_t dims[1] = {4};
+    const hid_t space = H5Screate_simple(1, dims, nullptr);
+    const hid_t ds = H5Dcreate2(f, "temperature", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    const double v[4] = {1, 2, 3, 4};
+    ASSERT_GE(H5Dwrite(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v), 0);
+    H5Dclose(ds);
+    H5Sclose(space);
+    H5Fclose(f);
+  }
+  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  EXPECT_THAT(msg, HasSubstr(path.string()));
+  EXPECT_THAT(msg, HasSubstr("not an iaknn"));
+  EXPECT_THAT(inputErrorOf([&] { readDatasetInfo(path); }), HasSubstr("not an iaknn"));
+}
+
+TEST(Dataset, TextFileIsNotAnHdf5File) {
+  TempDir dir;
+  const auto path = dir.write("windows.h5", "px,py\n1,2\n");
+  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  EXPECT_THAT(msg, HasSubstr(path.string()));
+  EXPECT_THAT(msg, HasSubstr("not an HDF5"));
+}
+
+TEST(Dataset, NonFiniteInputIsRejected) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  auto windows = randomWindows(spec, 2);
+  windows[1].inputs[5] = std::numeric_limits<float>::quiet_NaN();
+  const auto path = dir / "nan.h5";
+  writeDataset(path, windows, spec, {});
+  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  EXPECT_THAT(msg, HasSubstr("window 1"));
+  EXPECT_THAT(msg, HasSubstr("non-finite"));
+}
+
+TEST(Dataset, WindowShapeMustMatchTheSpec) {
+  TempDir dir;
+  WindowSpec other = tinySpec();
+  other.agents = 4;
+  EXPECT_THROW(writeDataset(dir / "x.h5", randomWindows(tinySpec(), 1), other, {}), RuntimeFailure);
+  // Nothing is left behind, not even the temp file.
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(Dataset, UnwritableDirectoryIsAnInputError) {
+  TempDir dir;
+  const auto path = dir / "no" / "such" / "dir" / "x.h5";
+  const std::string msg = inputErrorOf([&] { writeDataset(path, {}, tinySpec(), {}); });
+  EXPECT_THAT(msg, HasSubstr(path.string()));
+}
+
+// ---------------------------------------------------------------------------
+// iaknn generate on the smoke suite (three short SUMO runs).
+
+struct Cmd {
+  int rc = -1;
+  std::string out;
+};
+
+Cmd runCmd(const std::string& cmd) {
+  Cmd r;
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  if (p == nullptr) return r;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int status = ::pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::map<std::filesystem::path, std::int64_t> mtimesNs(const std::filesystem::path& dir) {
+  std::map<std::filesystem::path, std::int64_t> out;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    struct stat st {};
+    if (::stat(e.path().c_str(), &st) == 0) {
+      out[e.path().filename()] = static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+    }
+  }
+  return out;
+}
+
+TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
+  TempDir dir;
+  const std::filesystem::path suite = std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "smoke.yaml";
+  const auto out = dir / "smoke";
+  const std::string cmd = std::string("SUMO_HOME=/usr/share/sumo '") + IAKNN_BINARY + "' generate --suite '" +
+                          suite.string() + "' --out '" + out.string() + "' --jobs 2";
+  const auto t0 = std::chrono::steady_clock::now();
+  const Cmd first = runCmd(cmd);
+  const double first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(first.rc, 0) << first.out;
+  EXPECT_THAT(first.out, HasSubstr("0 already done"));
+
+  for (const char* f : {"train.h5", "val.h5", "test.h5", "dataset.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
+  }
+  // One file per run, no leftovers (work directories, temp files).
+  std::set<std::string> run_files;
+  for (const auto& e : std::filesystem::directory_iterator(out / "runs")) run_files.insert(e.path().filename());
+  EXPECT_EQ(run_files.size(), 3u) << testing::PrintToString(run_files);
+
+  // No run (scenario + seed) in two splits.
+  std::map<std::string, std::set<std::pair<std::string, std::uint64_t>>> runs;
+  std::map<std::string, std::int64_t> windows;
+  for (const char* split : {"train", "val", "test"}) {
+    DatasetInfo info;
+    const auto ws = readDataset(out / (std::string(split) + ".h5"), &info);
+    windows[split] = static_cast<std::int64_t>(ws.size());
+    EXPECT_GT(ws.size(), 0u) << split;
+    EXPECT_EQ(info.history, 20);
+    EXPECT_EQ(info.horizon, 50);
+    EXPECT_EQ(info.agents, 6);
+    EXPECT_EQ(info.attributes.at("suite"), "smoke");
+    EXPECT_EQ(info.attributes.at("software_version"), kVersion);
+    for (const auto& w : ws) {
+      runs[split].insert({w.scenario, w.seed});
+      EXPECT_EQ(w.sensor_profile, "ngsim-like");
+      // Windows after the 120 s warm-up, horizon inside the 150 s run.
+      EXPECT_GT(w.frame, 1200);
+      EXPECT_LE(w.frame + 50, 1500);
+      EXPECT_EQ(w.agent_ids[0], w.host_id);
+    }
+  }
+  std::map<std::pair<std::string, std::uint64_t>, std::string> split_of;
+  for (const auto& [split, set] : runs) {
+    EXPECT_EQ(set.size(), 1u) << split;  // three seeds, one per split
+    for (const auto& r : set) {
+      const auto [it, fresh] = split_of.emplace(r, split);
+      EXPECT_TRUE(fresh) << r.first << " seed " << r.second << " in " << it->second << " and " << split;
+    }
+  }
+  EXPECT_EQ(split_of.size(), 3u);
+
+  // The card's counts add up to the windows in the files.
+  const auto card = nlohmann::json::parse(readFile(out / "dataset.json"));
+  EXPECT_EQ(card["suite"], "smoke");
+  std::int64_t card_total = 0;
+  for (const auto& [split, by_scenario] : card["counts"].items()) {
+    std::int64_t split_total = 0;
+    for (const auto& [scenario, by_profile] : by_scenario.items()) {
+      for (const auto& [profile, by_scale] : by_profile.items()) {
+        for (const auto& [scale, e] : by_scale.items()) split_total += e["windows"].get<std::int64_t>();
+      }
+    }
+    EXPECT_EQ(split_total, windows[split]) << split;
+    EXPECT_EQ(card["windows"][split].get<std::int64_t>(), windows[split]) << split;
+    card_total += split_total;
+  }
+  EXPECT_EQ(card_total, windows["train"] + windows["val"] + windows["test"]);
+  // The same card is stored in every split file.
+  EXPECT_EQ(nlohmann::json::parse(readDatasetInfo(out / "train.h5").attributes.at("card")), card);
+
+  // Second call: every run is reused, nothing is simulated again.
+  const auto before = mtimesNs(out / "runs");
+  const auto t1 = std::chrono::steady_clock::now();
+  const Cmd second = runCmd(cmd);
+  const double second_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  ASSERT_EQ(second.rc, 0) << second.out;
+  EXPECT_THAT(second.out, HasSubstr("3 already done"));
+  EXPECT_EQ(mtimesNs(out / "runs"), before);
+  EXPECT_LT(second_s, 0.5 * first_s) << "first " << first_s << " s, second " << second_s << " s";
+  for (const char* split : {"train", "val", "test"}) {
+    EXPECT_EQ(readDatasetInfo(out / (std::string(split) + ".h5")).windows, windows[split]) << split;
+  }
+}
+
+}  // namespace
+}  // namespace iaknn

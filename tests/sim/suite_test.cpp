@@ -1,0 +1,155 @@
+// Suite files: loading, splitting by simulation run, and validation errors.
+#include "sim/suite.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "core/build_config.h"
+#include "core/error.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn::sim {
+namespace {
+
+using test::inputErrorOf;
+using test::TempDir;
+using ::testing::HasSubstr;
+
+std::filesystem::path smokeSuite() {
+  return std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "smoke.yaml";
+}
+
+TEST(Suite, SmokeSuiteLoads) {
+  const Suite s = loadSuite(smokeSuite());
+  EXPECT_EQ(s.name, "smoke");
+  ASSERT_EQ(s.scenarios.size(), 1u);
+  EXPECT_EQ(s.scenarios[0].filename(), "us101-moderate.yaml");
+  EXPECT_EQ(s.seeds, (std::vector<std::uint64_t>{1, 2, 3}));
+  EXPECT_EQ(s.sensor_profiles, (std::vector<std::string>{"ngsim-like"}));
+  EXPECT_EQ(s.noise_scales, (std::vector<double>{1.0}));
+  EXPECT_DOUBLE_EQ(s.warmup_s, 120.0);
+  EXPECT_DOUBLE_EQ(s.duration_s, 30.0);
+  EXPECT_DOUBLE_EQ(s.cadence_s, 1.0);
+  EXPECT_DOUBLE_EQ(s.train_share, 0.34);
+  EXPECT_DOUBLE_EQ(s.val_share, 0.33);
+  EXPECT_DOUBLE_EQ(s.test_share, 0.33);
+
+  // Three seeds at 0.34/0.33/0.33: one run per split.
+  const auto cells = s.cells();
+  ASSERT_EQ(cells.size(), 3u);
+  std::map<std::string, std::uint64_t> by_split;
+  std::set<std::string> keys;
+  for (const auto& c : cells) {
+    EXPECT_EQ(c.scenario, "us101-moderate");
+    EXPECT_EQ(c.sensor_profile, "ngsim-like");
+    EXPECT_EQ(c.noise_scale, 1.0);
+    EXPECT_TRUE(by_split.emplace(c.split, c.seed).second) << "two runs in split " << c.split;
+    keys.insert(c.key());
+  }
+  EXPECT_EQ(by_split.size(), 3u);
+  EXPECT_TRUE(by_split.count("train") && by_split.count("val") && by_split.count("test"));
+  EXPECT_EQ(keys.size(), 3u);
+}
+
+void splitByRun() {
+  TempDir dir;
+  std::string seeds;
+  for (int i = 0; i < 20; ++i) seeds += (i ? ", " : "") + std::to_string(100 + i);
+  const auto path = dir.write("suite.yaml",
+                              "name: by-run\n"
+                              "scenarios: [us101-moderate]\n"
+                              "seeds: [" + seeds + "]\n"
+                              "sensor_profiles: [none, ngsim-like]\n"
+                              "noise_scales: [0.5, 1.0, 2.0]\n");
+  const Suite s = loadSuite(path);
+  const auto cells = s.cells();
+  ASSERT_EQ(cells.size(), 20u * 2 * 3);
+  std::map<std::uint64_t, std::set<std::string>> splits_of_seed;
+  std::map<std::uint64_t, int> cells_of_seed;
+  std::set<std::string> keys;
+  for (const auto& c : cells) {
+    splits_of_seed[c.seed].insert(c.split);
+    ++cells_of_seed[c.seed];
+    EXPECT_TRUE(keys.insert(c.key()).second) << "duplicate key " << c.key();
+  }
+  std::map<std::string, int> seeds_per_split;
+  for (const auto& [seed, splits] : splits_of_seed) {
+    ASSERT_EQ(splits.size(), 1u) << "seed " << seed << " is in several splits";
+    EXPECT_EQ(cells_of_seed[seed], 6) << "seed " << seed;
+    ++seeds_per_split[*splits.begin()];
+  }
+  // Default shares 0.7 / 0.15 / 0.15 of 20 runs: 14 / 3 / 3.
+  EXPECT_EQ(seeds_per_split["train"], 14);
+  EXPECT_EQ(seeds_per_split["val"], 3);
+  EXPECT_EQ(seeds_per_split["test"], 3);
+}
+
+void relativeScenarioPath() {
+  TempDir dir;
+  dir.write("sc/mine.yaml", "name: mine\nnetwork: us101\nseed: 1\ndemand: {mainline_vph: 1000}\n");
+  const auto path = dir.write("suite.yaml", "name: rel\nscenarios: [sc/mine.yaml]\nseeds: [1]\n");
+  const Suite s = loadSuite(path);
+  ASSERT_EQ(s.scenarios.size(), 1u);
+  EXPECT_EQ(s.scenarios[0], dir / "sc/mine.yaml");
+  ASSERT_EQ(s.cells().size(), 1u);
+  EXPECT_EQ(s.cells()[0].scenario, "mine");
+  EXPECT_EQ(s.cells()[0].split, "train");  // one run: everything trains
+}
+
+TEST(Suite, CellsAreSplitByRunAndScenariosResolveRelativeToTheSuite) {
+  {
+    SCOPED_TRACE("split by run");
+    splitByRun();
+  }
+  {
+    SCOPED_TRACE("relative scenario path");
+    relativeScenarioPath();
+  }
+}
+
+struct BadSuite {
+  const char* what;
+  std::string body;
+  std::string field;
+  std::string says;
+};
+
+TEST(Suite, BadFilesAreInputErrorsNamingFileAndField) {
+  const std::string head = "name: bad\nscenarios: [us101-moderate]\n";
+  const std::vector<BadSuite> cases = {
+      {"unknown key", head + "seeds: [1]\nsedes: [2]\n", "sedes", "unknown key"},
+      {"unknown split key", head + "seeds: [1]\nsplits: {train: 1.0, dev: 0}\n", "splits.dev", "unknown key"},
+      {"duplicate seed", head + "seeds: [1, 2, 1]\n", "seeds[2]", "listed twice"},
+      {"bad profile", head + "seeds: [1]\nsensor_profiles: [ngsim-like, lidar]\n", "sensor_profiles[1]",
+       "lidar"},
+      {"empty seeds", head + "seeds: []\n", "seeds", "non-empty list"},
+      {"empty profiles", head + "seeds: [1]\nsensor_profiles: []\n", "sensor_profiles", "non-empty list"},
+      {"missing seeds", head, "seeds", "required"},
+      {"shares not 1", head + "seeds: [1, 2, 3]\nsplits: {train: 0.5, val: 0.2, test: 0.2}\n", "splits",
+       "add up to 1"},
+      {"unknown scenario", "name: bad\nscenarios: [no-such-scenario]\nseeds: [1]\n", "scenarios[0]",
+       "no-such-scenario"},
+      {"fractional seed", head + "seeds: [1.5]\n", "seeds[0]", "whole number"},
+      {"negative noise scale", head + "seeds: [1]\nnoise_scales: [-1]\n", "noise_scales[0]", "-1"},
+  };
+  TempDir dir;
+  int i = 0;
+  for (const BadSuite& c : cases) {
+    SCOPED_TRACE(c.what);
+    const auto path = dir.write("bad" + std::to_string(i++) + ".yaml", c.body);
+    const std::string msg = inputErrorOf([&] { loadSuite(path); });
+    EXPECT_THAT(msg, HasSubstr(path.string()));
+    EXPECT_THAT(msg, HasSubstr("'" + c.field + "'"));
+    EXPECT_THAT(msg, HasSubstr(c.says));
+  }
+  // A missing file.
+  const std::string msg = inputErrorOf([&] { loadSuite(dir / "nope.yaml"); });
+  EXPECT_THAT(msg, HasSubstr("nope.yaml"));
+  EXPECT_THAT(msg, HasSubstr("does not exist"));
+}
+
+}  // namespace
+}  // namespace iaknn::sim
