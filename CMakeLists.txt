@@ -24,6 +24,9 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
+# Torch targets are imported here so every directory that links the predictor
+# sees them.
+find_package(Torch REQUIRED)
 
 # SUMO's own CMake config (Debian ships it in /usr/share/sumo/cmake) is not
 # on the default search path; the libraries and headers are, so locate them

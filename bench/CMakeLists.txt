@@ -2,3 +2,8 @@
 add_executable(harness_bench harness_bench.cpp)
 target_link_libraries(harness_bench PRIVATE iaknn_sim)
 add_dependencies(harness_bench iaknn)
+
+# Predictor micro-benchmarks (Google Benchmark).
+find_package(benchmark REQUIRED)
+add_executable(model_bench model_bench.cpp)
+target_link_libraries(model_bench PRIVATE iaknn_predictor benchmark::benchmark)

@@ -1,4 +1,3 @@
-find_package(Torch REQUIRED)
 # Torch-free: interface, baselines. Torch TUs: layers, models, checkpoint,
 # factory, trainer, runtime (each costs ~20 s to compile).
 add_library(iaknn_predictor

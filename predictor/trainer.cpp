@@ -94,6 +94,15 @@ TrainReport train(const TrainOptions& o) {
     for (std::int64_t i = 0; i < o.max_train_windows; ++i) sub.push_back(std::move(train_set[static_cast<std::size_t>(i * stride)]));
     train_set = std::move(sub);
   }
+  // Validation every epoch on a bounded, deterministic subsample when the
+  // training set is capped too (keeps an epoch's validation under a minute).
+  const std::int64_t max_val = o.max_train_windows > 0 ? std::max<std::int64_t>(2000, o.max_train_windows / 3) : 0;
+  if (max_val > 0 && static_cast<std::int64_t>(val_set.size()) > max_val) {
+    std::vector<SceneWindow> sub;
+    const double stride = static_cast<double>(val_set.size()) / max_val;
+    for (std::int64_t i = 0; i < max_val; ++i) sub.push_back(std::move(val_set[static_cast<std::size_t>(i * stride)]));
+    val_set = std::move(sub);
+  }
   const std::string card = std::filesystem::exists(dir / "dataset.json") ? readText(dir / "dataset.json")
                                                                          : info.attributes["card"];
   TrainReport report;

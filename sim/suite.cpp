@@ -25,9 +25,11 @@ std::vector<SuiteCell> Suite::cells() const {
     const int n = static_cast<int>(seeds.size());
     int n_test = test_share > 0 ? std::max(1, static_cast<int>(std::lround(n * test_share))) : 0;
     int n_val = val_share > 0 ? std::max(1, static_cast<int>(std::lround(n * val_share))) : 0;
-    if (n_test + n_val >= n) {  // too few seeds: everything trains
+    if (train_share > 0 && n_test + n_val >= n) {  // too few seeds for three splits: all train
       n_test = n_val = 0;
     }
+    n_test = std::min(n_test, n);
+    n_val = std::min(n_val, n - n_test);
     for (int i = 0; i < n; ++i) {
       const std::string split = i < n - n_val - n_test ? "train" : i < n - n_test ? "val" : "test";
       for (const auto& profile : sensor_profiles) {

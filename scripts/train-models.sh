@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Reproduces the shipped weights in models/: generates the default suite,
+# trains every model on one thread each (bit-reproducible for the seed; two
+# trainings run side by side on a 2-core machine), fits CV-KF, and evaluates
+# all of them on the default test split into models/metrics.{json,md}.
+# About an hour on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=build/apps/iaknn
+DATA=${DATA:-runs/data-default}
+SEED=${SEED:-1}
+MAXW=${MAXW:-12000}      # training windows per model (deterministic subsample of train.h5)
+EPOCHS=${EPOCHS:-8}
+mkdir -p models
+[ -f "$DATA/train.h5" ] || $B generate --suite scenarios/suites/default.yaml --out "$DATA" --jobs 2
+train() {  # model epochs
+  $B train --model "$1" --data "$DATA" --out "models/$1.pt" --seed "$SEED" --epochs "$2" \
+    --threads 1 --max-train-windows "$MAXW" --patience 3 > "models/$1.train.log" 2>&1
+}
+train iaknn "$EPOCHS" & train cs-lstm "$EPOCHS" & wait
+train iaknn-nofl "$EPOCHS" & train v-lstm "$EPOCHS" & wait
+train s-lstm "$EPOCHS"
+$B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
+$B evaluate --data "$DATA/test.h5" --out models/eval-default-test \
+  --model models/iaknn.pt --model models/iaknn-nofl.pt --model models/cs-lstm.pt \
+  --model models/s-lstm.pt --model models/v-lstm.pt --model models/cv-kf.json --model cv-ls --model cv

@@ -1,0 +1,203 @@
+// Motion layer exactness, structured vs dense Kalman filter, PSD invariants,
+// and gradients through the filter into LSTM_Q / LSTM_R.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <random>
+
+#include "predictor/layers.h"
+#include "predictor/models.h"
+
+namespace iaknn::predictor {
+namespace {
+
+const auto kD = torch::TensorOptions().dtype(torch::kDouble);
+
+TEST(MotionLayer, ExactOnConstantAcceleration) {
+  const double dt = 0.1;
+  const int L = 50;
+  const torch::Tensor p0 = torch::tensor({{1.5, -2.0}, {0.0, 10.0}}, kD);   // [N=2, 2]
+  const torch::Tensor v0 = torch::tensor({{0.3, 25.0}, {-0.2, 12.0}}, kD);
+  const torch::Tensor a1 = torch::tensor({{0.05, -1.5}, {0.0, 2.0}}, kD);
+  const torch::Tensor a = a1.unsqueeze(0).expand({L, 2, 2});  // [L, N, 2]
+  auto [p, v] = integrateMotion(p0, v0, a, dt);
+  for (int k = 1; k <= L; ++k) {
+    const double t = k * dt;
+    const torch::Tensor p_exact = p0 + v0 * t + 0.5 * a1 * t * t;
+    const torch::Tensor v_exact = v0 + a1 * t;
+    EXPECT_LT((p[k - 1] - p_exact).abs().max().item<double>(), 1e-10) << "k=" << k;
+    EXPECT_LT((v[k - 1] - v_exact).abs().max().item<double>(), 1e-10) << "k=" << k;
+  }
+}
+
+TEST(MotionLayer, BicycleTransformRotatesBodyVelocity) {
+  const torch::Tensor th = torch::tensor({0.0, M_PI / 2, M_PI / 6}, kD);
+  auto [vx, vy] = bicycleVelocity(torch::tensor({10.0, 10.0, 2.0}, kD), torch::tensor({0.0, 1.0, 0.0}, kD), th);
+  EXPECT_NEAR(vx[0].item<double>(), 10.0, 1e-12);
+  EXPECT_NEAR(vy[0].item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(vx[1].item<double>(), -1.0, 1e-12);  // v_x cos θ − v_y sin θ
+  EXPECT_NEAR(vy[1].item<double>(), 10.0, 1e-12);
+  EXPECT_NEAR(vx[2].item<double>(), 2.0 * std::cos(M_PI / 6), 1e-12);
+  EXPECT_NEAR(vy[2].item<double>(), 2.0 * std::sin(M_PI / 6), 1e-12);
+}
+
+// Random symmetric PSD 2x2 blocks (a, b, c) with a c - b² > 0.
+std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> randomPsd(std::vector<int64_t> shape, double scale) {
+  const torch::Tensor l11 = torch::rand(shape, kD) * scale + 0.05;
+  const torch::Tensor l21 = (torch::rand(shape, kD) - 0.5) * scale;
+  const torch::Tensor l22 = torch::rand(shape, kD) * scale + 0.05;
+  return {l11 * l11, l11 * l21, l21 * l21 + l22 * l22};
+}
+
+// Dense index of (agent n, future k, axis) and component (0 = p, 1 = v).
+int64_t idx(int64_t n, int64_t k, int64_t axis, int64_t comp, int64_t L) { return ((n * L + k) * 2 + axis) * 2 + comp; }
+
+torch::Tensor denseFromBlocks(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& c, int64_t N, int64_t L) {
+  torch::Tensor M = torch::zeros({4 * N * L, 4 * N * L}, kD);
+  for (int64_t n = 0; n < N; ++n)
+    for (int64_t k = 0; k < L; ++k)
+      for (int64_t ax = 0; ax < 2; ++ax) {
+        const int64_t i = idx(n, k, ax, 0, L), j = idx(n, k, ax, 1, L);
+        M.index_put_({i, i}, a[0][n][k][ax]);
+        M.index_put_({i, j}, b[0][n][k][ax]);
+        M.index_put_({j, i}, b[0][n][k][ax]);
+        M.index_put_({j, j}, c[0][n][k][ax]);
+      }
+  return M;
+}
+
+torch::Tensor denseVector(const torch::Tensor& p, const torch::Tensor& v, int64_t N, int64_t L) {
+  // [1, N, L, 2] x2 -> [4NL] in (n, k, axis, [p, v]) order.
+  return torch::stack({p[0], v[0]}, -1).reshape({4 * N * L});
+}
+
+TEST(FilterLayer, StructuredEqualsDenseInDouble) {
+  torch::manual_seed(7);
+  const int64_t N = 3, L = 4;
+  const double dt = 0.1;
+  const std::vector<int64_t> shape = {1, N, L, 2};
+  auto [p11, p12, p22] = randomPsd(shape, 1.0);
+  FilterState s{torch::randn(shape, kD) * 10, torch::randn(shape, kD) * 5, p11, p12, p22};
+  torch::Tensor sd = denseVector(s.p, s.v, N, L);
+  torch::Tensor Pd = denseFromBlocks(p11, p12, p22, N, L);
+  for (int step = 0; step < 5; ++step) {
+    auto [q11, q12, q22] = randomPsd(shape, 0.3);
+    auto [r11, r12, r22] = randomPsd(shape, 0.8);
+    const torch::Tensor u = torch::randn({1, N, 1, 2}, kD);
+    const torch::Tensor tp = torch::randn(shape, kD) * 10, tv = torch::randn(shape, kD) * 5;
+    s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), tp, tv, r11, r12, r22);
+    auto [sd2, Pd2] = denseKalmanStep(sd, Pd, u[0].expand({N, L, 2}), denseFromBlocks(q11, q12, q22, N, L),
+                                      denseFromBlocks(r11, r12, r22, N, L), denseVector(tp, tv, N, L), dt);
+    sd = sd2;
+    Pd = Pd2;
+    EXPECT_LT((denseVector(s.p, s.v, N, L) - sd).abs().max().item<double>(), 1e-6) << "step " << step;
+    EXPECT_LT((denseFromBlocks(s.Ppp, s.Ppv, s.Pvv, N, L) - Pd).abs().max().item<double>(), 1e-6) << "step " << step;
+  }
+  // The dense filter keeps the block structure (independent 2x2 filters).
+  const torch::Tensor off = Pd - denseFromBlocks(s.Ppp, s.Ppv, s.Pvv, N, L);
+  EXPECT_LT(off.abs().max().item<double>(), 1e-6);
+}
+
+TEST(FilterLayer, CovariancesStaySymmetricPsdForRandomInputs) {
+  torch::manual_seed(11);
+  const std::vector<int64_t> shape = {16, 6, 50, 2};
+  for (int trial = 0; trial < 20; ++trial) {
+    // Q and R straight from raw network outputs of any size.
+    const double spread = 0.1 + trial;
+    auto [q11, q12, q22] = choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
+                                         torch::randn(shape, kD) * spread, 1e-4);
+    auto [r11, r12, r22] = choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
+                                         torch::randn(shape, kD) * spread, 1e-4);
+    for (const auto& [a, b, c] : {std::make_tuple(q11, q12, q22), std::make_tuple(r11, r12, r22)}) {
+      EXPECT_GT(a.min().item<double>(), 0.0);
+      EXPECT_GE((a * c - b * b).min().item<double>(), 0.0);
+    }
+    auto [p11, p12, p22] = randomPsd(shape, spread);
+    FilterState s{torch::randn(shape, kD), torch::randn(shape, kD), p11, p12, p22};
+    for (int step = 0; step < 5; ++step) {
+      s = kalmanUpdate(kalmanPredict(s, torch::randn({16, 6, 1, 2}, kD), q11, q12, q22, 0.1), torch::randn(shape, kD),
+                       torch::randn(shape, kD), r11, r12, r22);
+      EXPECT_GT(s.Ppp.min().item<double>(), 0.0) << "trial " << trial;
+      EXPECT_GT(s.Pvv.min().item<double>(), 0.0) << "trial " << trial;
+      const double rel = ((s.Ppp * s.Pvv - s.Ppv * s.Ppv) / (s.Ppp * s.Pvv)).min().item<double>();
+      EXPECT_GE(rel, -1e-9) << "trial " << trial;  // det >= 0 (symmetric by construction)
+    }
+  }
+}
+
+ModelConfig tinyConfig() {
+  ModelConfig c;
+  c.model = "iaknn";
+  c.history = 4;
+  c.horizon = 3;
+  c.agents = 2;
+  c.features = featureCount(2);
+  c.feature_mean.assign(c.features, 0.0f);
+  c.feature_std.assign(c.features, 1.0f);
+  c.conv_channels = 4;
+  c.mixer_size = 6;
+  c.encoder_hidden = 5;
+  c.decoder_hidden = 5;
+  c.noise_hidden = 4;
+  return c;
+}
+
+BatchTensors tinyBatch(const ModelConfig& c, int64_t B) {
+  BatchTensors b;
+  b.x_raw = torch::randn({B, c.history, c.agents, c.features}, kD);
+  b.x_norm = b.x_raw.clone();
+  b.in_mask = torch::ones({B, c.history, c.agents}, kD);
+  b.hist_truth = torch::randn({B, c.history, c.agents, 2}, kD);
+  b.targets = torch::randn({B, c.horizon, c.agents, 2}, kD);
+  b.t_mask = torch::ones({B, c.horizon, c.agents}, kD);
+  return b;
+}
+
+TEST(FilterLayer, GradientsReachLstmQAndLstmRAndMatchFiniteDifferences) {
+  torch::manual_seed(3);
+  const ModelConfig c = tinyConfig();
+  auto model = std::make_shared<IaknnModel>(c, true);
+  model->to(torch::kDouble);
+  model->eval();  // dropout off, batch norm fixed: a deterministic function
+  // Spread the tiny initial LSTM weights so the check is not trivially 0.
+  {
+    torch::NoGradGuard g;
+    for (auto& p : model->named_parameters()) {
+      if (p.key().find("lstm_") != std::string::npos) p.value().normal_(0.0, 0.3);
+    }
+  }
+  const BatchTensors b = tinyBatch(c, 3);
+  torch::Tensor loss = model->loss(b, 0);
+  loss.backward();
+  int checked = 0;
+  for (auto& p : model->named_parameters()) {
+    const std::string& name = p.key();
+    if (name.find("lstm_q") == std::string::npos && name.find("lstm_r") == std::string::npos) continue;
+    torch::Tensor w = p.value();
+    ASSERT_TRUE(w.grad().defined()) << name;
+    EXPECT_GT(w.grad().abs().sum().item<double>(), 0.0) << name << " gets no gradient";
+    // Central differences on a few entries.
+    torch::Tensor flat = w.view(-1);
+    for (int64_t i : {int64_t{0}, flat.numel() / 2, flat.numel() - 1}) {
+      const double h = 1e-6;
+      double up, down;
+      {
+        torch::NoGradGuard g;
+        const double orig = flat[i].item<double>();
+        flat[i].fill_(orig + h);
+        up = model->loss(b, 0).item<double>();
+        flat[i].fill_(orig - h);
+        down = model->loss(b, 0).item<double>();
+        flat[i].fill_(orig);
+      }
+      const double numeric = (up - down) / (2 * h);
+      const double analytic = w.grad().view(-1)[i].item<double>();
+      EXPECT_NEAR(analytic, numeric, 1e-6 + 1e-4 * std::abs(numeric)) << name << "[" << i << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 12);
+}
+
+}  // namespace
+}  // namespace iaknn::predictor

@@ -1,0 +1,182 @@
+// Baselines against closed-form motion, the factory, and checkpoints.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+#include "predictor/baselines.h"
+#include "predictor/checkpoint.h"
+#include "predictor/predictor.h"
+
+namespace iaknn::predictor {
+namespace {
+
+// A noise-free window: every agent moves at constant velocity (vx, vy)
+// (agent n: vx = 0.1 n, vy = 20 + n) from (3.7 n, 10 n) at the last frame.
+SceneWindow constantVelocityWindow(int H = 20, int L = 50, int N = 6) {
+  SceneWindow w;
+  w.history = H;
+  w.horizon = L;
+  w.agents = N;
+  w.features = featureCount(N);
+  w.agent_ids.resize(N);
+  w.agent_mask.assign(N, 1);
+  w.inputs.assign(static_cast<std::size_t>(H) * N * w.features, 0.0f);
+  w.input_mask.assign(static_cast<std::size_t>(H) * N, 1);
+  w.history_truth.assign(static_cast<std::size_t>(H) * N * 2, 0.0f);
+  w.targets.assign(static_cast<std::size_t>(L) * N * 2, 0.0f);
+  w.target_mask.assign(static_cast<std::size_t>(L) * N, 1);
+  for (int n = 0; n < N; ++n) {
+    w.agent_ids[n] = n + 1;
+    const double vx = 0.1 * n, vy = 20.0 + n, x0 = 3.7 * n, y0 = 10.0 * n;
+    for (int h = 0; h < H; ++h) {
+      const double t = (h - (H - 1)) * 0.1;
+      w.input(h, n, kPx) = static_cast<float>(x0 + vx * t);
+      w.input(h, n, kPy) = static_cast<float>(y0 + vy * t);
+      w.input(h, n, kVx) = static_cast<float>(vx);
+      w.input(h, n, kVy) = static_cast<float>(vy);
+    }
+    for (int k = 0; k < L; ++k) {
+      const double t = (k + 1) * 0.1;
+      w.target(k, n, 0) = static_cast<float>(x0 + vx * t);
+      w.target(k, n, 1) = static_cast<float>(y0 + vy * t);
+    }
+  }
+  return w;
+}
+
+double maxError(const Predictions& p, const SceneWindow& w) {
+  double e = 0;
+  for (int k = 0; k < w.horizon; ++k)
+    for (int n = 0; n < w.agents; ++n)
+      for (int a = 0; a < 2; ++a) e = std::max(e, static_cast<double>(std::abs(p.meanAt(0, k, n, a) - w.target(k, n, a))));
+  return e;
+}
+
+TEST(Baselines, ConstantVelocityIsExactOnConstantVelocityMotion) {
+  const SceneWindow w = constantVelocityWindow();
+  EXPECT_LT(maxError(ConstantVelocity().predict({&w}), w), 1e-4);
+  EXPECT_LT(maxError(LeastSquaresCv().predict({&w}), w), 1e-3);
+}
+
+TEST(Baselines, ConstantVelocityExtrapolatesFromTheLastObservedFrame) {
+  SceneWindow w = constantVelocityWindow();
+  // Agent 2 missed in the last three frames: CV must extrapolate over the gap.
+  for (int h = 17; h < 20; ++h) w.input_mask[h * w.agents + 2] = 0;
+  EXPECT_LT(maxError(ConstantVelocity().predict({&w}), w), 1e-4);
+}
+
+TEST(Baselines, LeastSquaresUsesPositionsNotVelocityReadings) {
+  SceneWindow w = constantVelocityWindow();
+  // Velocity readings biased by +2 m/s along the road (positions exact): CV
+  // from the last state is off by 2 m/s x t, the line through the positions
+  // is exact.
+  for (int h = 0; h < w.history; ++h)
+    for (int n = 0; n < w.agents; ++n) w.input(h, n, kVy) += 2.0f;
+  EXPECT_NEAR(maxError(ConstantVelocity().predict({&w}), w), 2.0 * 5.0, 1e-3);
+  EXPECT_LT(maxError(LeastSquaresCv().predict({&w}), w), 1e-3);
+}
+
+TEST(Baselines, CvKalmanTracksConstantVelocityAndGrowsItsCovariance) {
+  const SceneWindow w = constantVelocityWindow();
+  const Predictions p = CvKalman({0.01, 0.01}).predict({&w});
+  ASSERT_TRUE(p.has_cov());
+  EXPECT_LT(maxError(p, w), 0.05);
+  double prev = 0;
+  for (int k = 0; k < w.horizon; ++k) {
+    const double var = p.covAt(0, k, 0, 0);
+    EXPECT_GT(var, prev);
+    prev = var;
+  }
+}
+
+TEST(Baselines, CvKalmanFitPrefersSmallNoiseOnCleanData) {
+  const SceneWindow w = constantVelocityWindow();
+  const CvKfParams fitted = CvKalman::fit({&w, &w});
+  EXPECT_LE(fitted.q_m2ps3, 0.03);
+}
+
+TEST(Factory, NamesAndErrors) {
+  EXPECT_EQ(makePredictor("cv")->name(), "cv");
+  EXPECT_EQ(makePredictor("cv-ls")->name(), "cv-ls");
+  EXPECT_EQ(makePredictor("cv-kf")->name(), "cv-kf");
+  try {
+    makePredictor("no-such-model.pt");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cv, cv-ls, cv-kf"), std::string::npos);
+  }
+}
+
+ModelConfig smallConfig(const std::string& model) {
+  ModelConfig c;
+  c.model = model;
+  c.history = 20;
+  c.horizon = 50;
+  c.agents = 6;
+  c.features = featureCount(6);
+  c.feature_mean.assign(c.features, 0.0f);
+  c.feature_std.assign(c.features, 10.0f);
+  return c;
+}
+
+class CheckpointTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
+  torch::manual_seed(5);
+  const auto dir = std::filesystem::temp_directory_path() / ("iaknn-ckpt-" + GetParam());
+  std::filesystem::create_directories(dir);
+  Checkpoint c;
+  c.config = smallConfig(GetParam());
+  c.model = makeLearnedModel(c.config);
+  c.data_card = "{\"suite\": \"test\"}";
+  const std::string path = (dir / "m.pt").string();
+  saveCheckpoint(path, c);
+  const SceneWindow w = constantVelocityWindow();
+  auto loaded = makePredictor(path);
+  EXPECT_EQ(loaded->name(), GetParam());
+  c.model->eval();
+  torch::NoGradGuard g;
+  const ModelOutput direct = c.model->predict(toTensors({&w}, c.config));
+  const Predictions p = loaded->predict({&w});
+  ASSERT_EQ(p.mean.size(), static_cast<std::size_t>(direct.mean.numel()));
+  const torch::Tensor m = direct.mean.contiguous();
+  // Same weights; the loaded LSTM may pack its weights differently, so allow
+  // float rounding.
+  for (std::size_t i = 0; i < p.mean.size(); ++i) ASSERT_NEAR(p.mean[i], m.data_ptr<float>()[i], 1e-4);
+  EXPECT_EQ(loadCheckpoint(path).data_card, c.data_card);
+  std::filesystem::remove_all(dir);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllLearnedModels, CheckpointTest,
+                         ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"));
+
+TEST(Checkpoint, CorruptOrForeignFilesGiveClearErrors) {
+  const auto dir = std::filesystem::temp_directory_path() / "iaknn-ckpt-bad";
+  std::filesystem::create_directories(dir);
+  const std::string junk = (dir / "junk.pt").string();
+  std::ofstream(junk) << "this is not a checkpoint";
+  for (const std::string& path : {junk, (dir / "missing.pt").string()}) {
+    try {
+      loadCheckpoint(path);
+      FAIL() << "expected InputError for " << path;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+  // Truncated real checkpoint.
+  Checkpoint c;
+  c.config = smallConfig("v-lstm");
+  c.model = makeLearnedModel(c.config);
+  const std::string good = (dir / "good.pt").string();
+  saveCheckpoint(good, c);
+  const auto size = std::filesystem::file_size(good);
+  std::filesystem::resize_file(good, size / 2);
+  EXPECT_THROW(loadCheckpoint(good), InputError);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace iaknn::predictor
