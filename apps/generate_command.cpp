@@ -33,6 +33,7 @@ struct CellArgs {
   double warmup_s = -1.0;
   double cadence_s = 1.0;
   std::string out;
+  bool ngsim_csv = false;
 };
 
 int runCell(const CellArgs& a) {
@@ -50,6 +51,11 @@ int runCell(const CellArgs& a) {
   sim::SimulationOptions so;
   const std::filesystem::path out(a.out);
   so.work_dir = out.parent_path() / (out.stem().string() + ".work");
+  if (a.ngsim_csv) {
+    const std::string base = (out.parent_path() / out.stem()).string();
+    o.ngsim_truth_csv = base + ".truth.csv";
+    o.ngsim_observed_csv = base + ".observed.csv";
+  }
   const auto windows = sim::collectWindows(s, so, o);
   writeDataset(out, windows, o.spec,
                {{"software_version", kVersion}, {"scenario_config", sim::toYaml(s)},
@@ -62,6 +68,7 @@ struct GenerateArgs {
   std::string suite;
   std::string out;
   int jobs = 2;
+  bool ngsim_csv = false;
 };
 
 std::string fmt(double v) {
@@ -79,7 +86,11 @@ int runGenerate(const GenerateArgs& a) {
 
   std::vector<std::size_t> todo;
   for (std::size_t i = 0; i < cells.size(); ++i) {
-    if (!std::filesystem::exists(out / "runs" / (cells[i].key() + ".h5"))) todo.push_back(i);
+    // The .h5 is written last, so its presence marks a finished run.
+    const auto base = out / "runs" / cells[i].key();
+    const bool done = std::filesystem::exists(base.string() + ".h5") &&
+                      (!a.ngsim_csv || std::filesystem::exists(base.string() + ".truth.csv"));
+    if (!done) todo.push_back(i);
   }
   spdlog::info("suite {}: {} runs, {} already done, {} to run with {} jobs", suite.name, cells.size(),
                cells.size() - todo.size(), todo.size(), a.jobs);
@@ -98,6 +109,7 @@ int runGenerate(const GenerateArgs& a) {
                                        (out / "runs" / (c.key() + ".h5")).string()};
       if (suite.duration_s > 0) args.insert(args.end(), {"--duration", fmt(suite.duration_s)});
       if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", fmt(suite.warmup_s)});
+      if (a.ngsim_csv) args.push_back("--ngsim-csv");
       std::vector<char*> argv;
       for (auto& s : args) argv.push_back(s.data());
       argv.push_back(nullptr);
@@ -186,6 +198,8 @@ Command addGenerateCommand(CLI::App& app) {
   cmd->add_option("--suite", a->suite, "Suite YAML file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--jobs", a->jobs, "Runs in parallel (processes)")->check(CLI::Range(1, 256));
+  cmd->add_flag("--ngsim-csv", a->ngsim_csv,
+                "Also write each run's study area as NGSIM CSV: runs/KEY.truth.csv and runs/KEY.observed.csv");
   return {cmd, [a] { return runGenerate(*a); }};
 }
 
@@ -201,6 +215,7 @@ Command addGenerateCellCommand(CLI::App& app) {
   cmd->add_option("--warmup", a->warmup_s);
   cmd->add_option("--cadence", a->cadence_s)->check(CLI::PositiveNumber);
   cmd->add_option("--out", a->out)->required();
+  cmd->add_flag("--ngsim-csv", a->ngsim_csv);
   return {cmd, [a] { return runCell(*a); }};
 }
 

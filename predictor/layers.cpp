@@ -158,6 +158,54 @@ std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
   return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
 }
 
+FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
+  const int state = o.agents() * o.horizon() * 4;
+  lstm_q_ = register_module("lstm_q", NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
+  lstm_r_ = register_module("lstm_r", NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
+  p0_raw_ = register_parameter("p0_raw", torch::zeros({2}));
+}
+
+FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const Tensor& p_meas, const Tensor& v_meas,
+                                      const Tensor& a_meas) {
+  const double dt = options.dt_s();
+  const auto B = p_meas.size(0), H = p_meas.size(1), N = p_meas.size(2);
+  const int64_t L = options.horizon();
+  const auto opts = p_meas.options();
+  // Filter tensors are [B, N, L, 2]. Initial Ŝ: constant velocity from the
+  // first observed state, for the frames t0-1+k.
+  const Tensor k = torch::arange(L, opts).reshape({1, 1, L, 1});
+  FilterState s;
+  const Tensor p0 = p_meas.select(1, 0).unsqueeze(2), v0 = v_meas.select(1, 0).unsqueeze(2);
+  s.p = p0 + v0 * k * dt;
+  s.v = v0.expand({B, N, L, 2}).contiguous();
+  const Tensor pvar = F::softplus(p0_raw_);
+  const Tensor ones = torch::ones({B, N, L, 2}, opts);
+  s.Ppp = ones * (pvar[0] + 1e-4);
+  s.Ppv = torch::zeros({B, N, L, 2}, opts);
+  s.Pvv = ones * (pvar[1] + 1e-4);
+  lstm_q_->reset();
+  lstm_r_->reset();
+  // T in the filter's layout [B, H, N, L, 2], contiguous.
+  const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
+  const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
+  std::vector<Tensor> ps, vars;
+  const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
+  for (int64_t h = 0; h < H; ++h) {
+    const Tensor u = a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2);  // U_{t-1}, held
+    // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
+    const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
+    const Tensor prior_v = s.v + dt * u;
+    auto [q11, q12, q22] = lstm_q_(torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1}));
+    const FilterState prior = kalmanPredict(s, u, q11, q12, q22, dt);
+    const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
+    auto [r11, r12, r22] = lstm_r_(torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1}));
+    s = kalmanUpdate(prior, obs_p, obs_v, r11, r12, r22);
+    ps.push_back(s.p);
+    vars.push_back(s.Ppp);
+  }
+  return {torch::stack(ps, 1).permute({0, 1, 3, 2, 4}), torch::stack(vars, 1).permute({0, 1, 3, 2, 4})};
+}
+
 void initIaknnWeights(torch::nn::Module& root) {
   torch::NoGradGuard guard;
   for (auto& m : root.modules(/*include_self=*/false)) {  // called from constructors: no shared_from_this

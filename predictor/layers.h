@@ -49,6 +49,24 @@ std::pair<torch::Tensor, torch::Tensor> integrateMotion(const torch::Tensor& p0,
                                                         const torch::Tensor& v0,
                                                         const torch::Tensor& a, double dt);
 
+// The motion layer as a module (no parameters), so the model reads as its
+// three layers.
+struct MotionLayerOptions {
+  explicit MotionLayerOptions(double dt_s) : dt_s_(dt_s) {}
+  TORCH_ARG(double, dt_s);
+};
+
+class MotionLayerImpl : public torch::nn::Module {
+ public:
+  explicit MotionLayerImpl(const MotionLayerOptions& o) : options(o) {}
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& p0, const torch::Tensor& v0,
+                                                  const torch::Tensor& a) {
+    return integrateMotion(p0, v0, a, options.dt_s());
+  }
+  MotionLayerOptions options;
+};
+TORCH_MODULE(MotionLayer);
+
 // Scene-frame velocity from speed along the heading plus yaw (the kinematic
 // bicycle transform ẋ = v_x cosθ − v_y sinθ, ẏ = v_x sinθ + v_y cosθ).
 std::pair<torch::Tensor, torch::Tensor> bicycleVelocity(const torch::Tensor& v_long,
@@ -114,6 +132,37 @@ std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> choleskyToCov(const torc
                                                                       const torch::Tensor& l21,
                                                                       const torch::Tensor& l22_raw,
                                                                       double eps);
+
+// ---- Filter layer as a module: {Ŝ_{t-1}, T_t, U_{t-1}} -> Ŝ_t over every
+// frame of the observation window, with Q_t = LSTM_Q(S⁻_{t0:t}) and
+// R_t = LSTM_R(T_{t0:t}).
+struct FilterLayerOptions {
+  FilterLayerOptions(int agents, int horizon, double dt_s) : agents_(agents), horizon_(horizon), dt_s_(dt_s) {}
+  TORCH_ARG(int, agents);
+  TORCH_ARG(int, horizon);
+  TORCH_ARG(double, dt_s);
+  TORCH_ARG(int, noise_hidden) = 32;
+};
+
+struct FilterOutput {
+  torch::Tensor p;    // Ŝ positions per filter step [B, H, L, N, 2]
+  torch::Tensor var;  // position variance per axis   [B, H, L, N, 2]
+};
+
+class FilterLayerImpl : public torch::nn::Module {
+ public:
+  explicit FilterLayerImpl(const FilterLayerOptions& o);
+  // tp, tv: interaction-aware trajectories T per filter step [B, H, L, N, 2];
+  // p_meas, v_meas, a_meas: measured states [B, H, N, 2].
+  FilterOutput forward(const torch::Tensor& tp, const torch::Tensor& tv, const torch::Tensor& p_meas,
+                       const torch::Tensor& v_meas, const torch::Tensor& a_meas);
+  FilterLayerOptions options;
+
+ private:
+  NoiseLstm lstm_q_{nullptr}, lstm_r_{nullptr};
+  torch::Tensor p0_raw_;  // learned initial P̂ diagonal (position, velocity), softplus
+};
+TORCH_MODULE(FilterLayer);
 
 // IaKNN initialisation: LSTM weights U[-0.001, 0.001], other weights Xavier,
 // biases 0.

@@ -80,64 +80,26 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter) : cfg_(cfg), use
   io.conv_channels(cfg.conv_channels).mixer_size(cfg.mixer_size).encoder_hidden(cfg.encoder_hidden)
       .decoder_hidden(cfg.decoder_hidden).dropout(cfg.dropout);
   interaction_ = register_module("interaction", InteractionLayer(io));
+  motion_ = register_module("motion", MotionLayer(MotionLayerOptions(cfg.dt_s)));
   if (use_filter_) {
-    const int state = cfg.agents * cfg.horizon * 4;
-    lstm_q_ = register_module("lstm_q", NoiseLstm(NoiseLstmOptions(state, cfg.agents, cfg.horizon).hidden(cfg.noise_hidden)));
-    lstm_r_ = register_module("lstm_r", NoiseLstm(NoiseLstmOptions(state, cfg.agents, cfg.horizon).hidden(cfg.noise_hidden)));
-    p0_raw_ = register_parameter("p0_raw", torch::zeros({2}));
+    filter_ = register_module(
+        "filter", FilterLayer(FilterLayerOptions(cfg.agents, cfg.horizon, cfg.dt_s).noise_hidden(cfg.noise_hidden)));
   }
   initIaknnWeights(*this);
 }
 
 IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
-  const double dt = cfg_.dt_s;
-  const auto B = b.x_raw.size(0), H = b.x_raw.size(1), N = b.x_raw.size(2);
-  const int64_t L = cfg_.horizon;
-  const Tensor acc = interaction_(b.x_norm, b.in_mask);  // [B, H, L, N, 2]
+  const Tensor acc = interaction_(b.x_norm, b.in_mask);  // A^S: [B, H, L, N, 2]
   const Tensor p_meas = b.x_raw.narrow(-1, kPx, 2);      // [B, H, N, 2]
   const Tensor v_meas = b.x_raw.narrow(-1, kVx, 2);
   const Tensor a_meas = b.x_raw.narrow(-1, kAx, 2);
-  auto [tp, tv] = integrateMotion(p_meas, v_meas, acc, dt);  // [B, H, L, N, 2]
+  auto [tp, tv] = motion_(p_meas, v_meas, acc);          // T: [B, H, L, N, 2]
   Run r;
   r.traj_p = tp;
   if (!use_filter_) return r;
-
-  // Filter tensors are [B, N, L, 2]. Initial Ŝ: constant velocity from the
-  // first observed state, for the frames t0-1+k.
-  const Tensor k = torch::arange(L, torch::kFloat).reshape({1, 1, L, 1});
-  FilterState s;
-  const Tensor p0 = p_meas.select(1, 0).unsqueeze(2), v0 = v_meas.select(1, 0).unsqueeze(2);
-  s.p = p0 + v0 * k * dt;
-  s.v = v0.expand({B, N, L, 2}).contiguous();
-  const Tensor pvar = F::softplus(p0_raw_);
-  const Tensor ones = torch::ones({B, N, L, 2});
-  s.Ppp = ones * (pvar[0] + 1e-4);
-  s.Ppv = torch::zeros({B, N, L, 2});
-  s.Pvv = ones * (pvar[1] + 1e-4);
-  lstm_q_->reset();
-  lstm_r_->reset();
-  // T in the filter's layout [B, H, N, L, 2], contiguous.
-  const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
-  const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
-  std::vector<Tensor> ps, vars;
-  const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
-  for (int64_t h = 0; h < H; ++h) {
-    const Tensor u = a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2);  // U_{t-1} held
-    // Q_t = LSTM_Q(S⁻_{t0:t}): the prior mean does not depend on Q.
-    const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
-    const Tensor prior_v = s.v + dt * u;
-    auto [q11, q12, q22] =
-        lstm_q_(torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1}));
-    const FilterState prior = kalmanPredict(s, u, q11, q12, q22, dt);
-    const Tensor obs_p = tp_f.select(1, h);  // T_t as [B, N, L, 2]
-    const Tensor obs_v = tv_f.select(1, h);
-    auto [r11, r12, r22] = lstm_r_(torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1}));
-    s = kalmanUpdate(prior, obs_p, obs_v, r11, r12, r22);
-    ps.push_back(s.p);
-    vars.push_back(s.Ppp);
-  }
-  r.filt_p = torch::stack(ps, 1).permute({0, 1, 3, 2, 4});  // back to [B, H, L, N, 2]
-  r.filt_var = torch::stack(vars, 1).permute({0, 1, 3, 2, 4});
+  const FilterOutput f = filter_(tp, tv, p_meas, v_meas, a_meas);
+  r.filt_p = f.p;
+  r.filt_var = f.var;
   return r;
 }
 

@@ -52,8 +52,8 @@ class IaknnModel : public LearnedModel {
   ModelConfig cfg_;
   bool use_filter_;
   InteractionLayer interaction_{nullptr};
-  NoiseLstm lstm_q_{nullptr}, lstm_r_{nullptr};
-  torch::Tensor p0_raw_;  // learned initial P̂ diagonal (pos, vel), softplus
+  MotionLayer motion_{nullptr};
+  FilterLayer filter_{nullptr};
 };
 
 // V-LSTM: per-agent sequence-to-sequence LSTM, no interaction.

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "sim/trajectory_recorder.h"
 #include "sim/window_builder.h"
 
 namespace iaknn::sim {
@@ -19,9 +20,18 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
   const auto cadence_steps = static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
   const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
   std::vector<SceneWindow> windows;
+  const bool csv = !o.ngsim_truth_csv.empty() || !o.ngsim_observed_csv.empty();
+  const Network& net = network(scenario.network);
+  TrajectoryRecorder truth_rec(net, simulation->laneGeometry(), scenario.study_area.start_m);
+  TrajectoryRecorder obs_rec(net, simulation->laneGeometry(), scenario.study_area.start_m);
   while (simulation->step()) {
     const WorldSnapshot& truth = simulation->snapshot();
-    builder.push(truth, sensor.observe(truth));
+    WorldSnapshot observed = sensor.observe(truth);
+    if (csv && truth.step > warmup_steps) {
+      truth_rec.record(truth);
+      obs_rec.record(observed);
+    }
+    builder.push(truth, observed);
     if (on_step) on_step(truth.time_s);
     // Export: cut the windows whose last observed frame is horizon steps
     // back, now that their future is buffered.
@@ -41,6 +51,8 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
     }
   }
   simulation->close();
+  if (!o.ngsim_truth_csv.empty()) truth_rec.writeCsv(o.ngsim_truth_csv);
+  if (!o.ngsim_observed_csv.empty()) obs_rec.writeCsv(o.ngsim_observed_csv);
   return windows;
 }
 

@@ -1,4 +1,5 @@
 #pragma once
+#include <filesystem>
 #include <functional>
 #include <vector>
 
@@ -14,6 +15,10 @@ struct ExportOptions {
   double noise_scale = 1.0;
   double cadence_s = 1.0;  // one window per eligible host every cadence_s
   WindowSpec spec;
+  // When set, the recorded (post-warm-up) study area is also written in
+  // NGSIM format: ground truth and the sensor's observations.
+  std::filesystem::path ngsim_truth_csv;
+  std::filesystem::path ngsim_observed_csv;
 };
 
 // Runs one scenario through the sensor and the window builder and returns
