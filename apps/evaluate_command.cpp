@@ -26,6 +26,7 @@ struct EvaluateArgs {
   std::string out;
   int batch = 256;
   int threads = 0;
+  std::string profile;  // keep only windows of this sensor profile
 };
 
 int runEvaluate(const EvaluateArgs& a) {
@@ -37,7 +38,17 @@ int runEvaluate(const EvaluateArgs& a) {
   } else {
     windows = sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string());
   }
-  if (windows.empty()) throw InputError("'" + a.data + "' holds no windows to evaluate");
+  if (!a.profile.empty()) {
+    std::vector<SceneWindow> kept;
+    for (auto& w : windows) {
+      if (w.sensor_profile == a.profile) kept.push_back(std::move(w));
+    }
+    windows = std::move(kept);
+  }
+  if (windows.empty()) {
+    throw InputError("'" + a.data + "' holds no windows to evaluate" +
+                     (a.profile.empty() ? std::string() : " with sensor profile '" + a.profile + "'"));
+  }
   std::vector<std::unique_ptr<predictor::Predictor>> models;
   for (const auto& m : a.models) models.push_back(predictor::makePredictor(m));  // fail before any work
 
@@ -46,7 +57,7 @@ int runEvaluate(const EvaluateArgs& a) {
   std::filesystem::create_directories(out, ec);
   if (!std::filesystem::is_directory(out)) throw InputError("--out: cannot create directory '" + a.out + "'");
 
-  nlohmann::json per_model = nlohmann::json::object();
+  nlohmann::ordered_json per_model = nlohmann::ordered_json::object();
   std::vector<const SceneWindow*> ptrs;
   for (const auto& w : windows) ptrs.push_back(&w);
   for (std::size_t mi = 0; mi < models.size(); ++mi) {
@@ -64,8 +75,8 @@ int runEvaluate(const EvaluateArgs& a) {
     per_model[key] = metrics.toJson();
     per_model[key]["model_spec"] = a.models[mi];
   }
-  nlohmann::json report = {{"data", a.data}, {"windows", windows.size()}, {"software_version", kVersion},
-                           {"models", per_model}};
+  nlohmann::ordered_json report = {{"data", a.data}, {"windows", windows.size()}, {"software_version", kVersion},
+                           {"sensor_profile", a.profile.empty() ? "all" : a.profile}, {"models", per_model}};
   writeFileAtomically(out / "metrics.json", report.dump(2) + "\n");
   const std::string md = "# Evaluation on `" + a.data + "`\n\n" + std::to_string(windows.size()) +
                          " windows. RMSE, ADE, FDE in metres; miss = FDE > 2 m; NLL in nats; coverage: share of "
@@ -100,6 +111,8 @@ Command addEvaluateCommand(CLI::App& app) {
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--batch-size", a->batch, "Windows per forward pass")->check(CLI::Range(1, 65536));
   cmd->add_option("--threads", a->threads, "Torch threads (0 = all cores)")->check(CLI::Range(0, 256));
+  cmd->add_option("--sensor-profile", a->profile, "Score only windows seen through this sensor profile")
+      ->check(CLI::IsMember({"none", "gps", "ngsim-like", "ngsim"}));
   return {cmd, [a] { return runEvaluate(*a); }};
 }
 

@@ -5,6 +5,8 @@
 //   2. the libsumo backend against the TraCI backend, in steps per second;
 //   3. `iaknn generate` of one run against `iaknn simulate`, and windows/s.
 // Usage: harness_bench [--scenario NAME] [--duration S] [--iaknn PATH]
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>

@@ -95,12 +95,12 @@ nlohmann::json MetricsAccumulator::toJson() const {
   return {{"windows", windows_}, {"dropped", dropped_}, {"host", groupJson(host_)}, {"all", groupJson(all_)}};
 }
 
-std::string metricsMarkdown(const nlohmann::json& per_model, const std::string& group) {
+std::string metricsMarkdown(const nlohmann::ordered_json& per_model, const std::string& group) {
   std::ostringstream o;
   o << std::fixed << std::setprecision(2);
   o << "| model | windows | RMSE 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | miss | NLL 5 s | in 1σ / 2σ at 5 s |\n";
   o << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  auto num = [&o](const nlohmann::json& v) {
+  auto num = [&o](const nlohmann::ordered_json& v) {
     if (v.is_number()) o << v.get<double>();
     else o << "–";
   };
@@ -109,7 +109,7 @@ std::string metricsMarkdown(const nlohmann::json& per_model, const std::string& 
     o << "| " << name << " | " << m.at("windows").get<std::int64_t>() << " |";
     for (int s = 1; s <= 5; ++s) {
       o << " ";
-      num(g.at("rmse_m").value(std::to_string(s), nlohmann::json(nullptr)));
+      num(g.at("rmse_m").value(std::to_string(s), nlohmann::ordered_json(nullptr)));
       o << " |";
     }
     o << " ";
@@ -120,7 +120,7 @@ std::string metricsMarkdown(const nlohmann::json& per_model, const std::string& 
     if (g.at("miss_rate").is_number()) o << std::setprecision(1) << 100.0 * g.at("miss_rate").get<double>() << " %" << std::setprecision(2);
     else o << "–";
     o << " | ";
-    if (g.contains("nll")) num(g.at("nll").value("5", nlohmann::json(nullptr)));
+    if (g.contains("nll")) num(g.at("nll").value("5", nlohmann::ordered_json(nullptr)));
     else o << "–";
     o << " | ";
     if (g.contains("coverage_1sigma") && g.at("coverage_1sigma").contains("5")) {

@@ -54,6 +54,6 @@ class MetricsAccumulator {
 
 // Markdown table of rmse / ADE / FDE / miss / NLL / coverage, one row per
 // model, from {model name: toJson()} for "host" or "all".
-std::string metricsMarkdown(const nlohmann::json& per_model, const std::string& group);
+std::string metricsMarkdown(const nlohmann::ordered_json& per_model, const std::string& group);
 
 }  // namespace iaknn::eval

@@ -68,9 +68,9 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
     cv::putText(img, tick(x), {static_cast<int>(px(x)) - 8, H - bottom + 20}, font, 0.45, {60, 60, 60}, 1, cv::LINE_AA);
   }
   cv::rectangle(img, {left, top}, {W - right, H - bottom}, {80, 80, 80}, 1);
-  cv::putText(img, title, {left, top - 18}, font, 0.6, {20, 20, 20}, 1, cv::LINE_AA);
+  cv::putText(img, title, {left, 24}, font, 0.6, {20, 20, 20}, 1, cv::LINE_AA);
   cv::putText(img, x_label, {(left + W - right) / 2 - 40, H - 15}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
-  cv::putText(img, y_label, {8, top - 18 + 0}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
+  cv::putText(img, y_label, {8, top - 8}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
   // Series and legend.
   for (std::size_t si = 0; si < series.size(); ++si) {
     const auto& s = series[si];

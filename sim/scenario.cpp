@@ -65,7 +65,9 @@ Scenario loadScenario(const std::filesystem::path& path) {
     if (!root[key].IsDefined()) r.fail(key, "is required");
   }
   s.name = r.string(root["name"], "name");
-  if (s.name.empty()) r.fail("name", "must not be empty");
+  if (s.name.empty() || s.name.size() > 40) {
+    r.fail("name", "value '" + s.name + "' must be 1 to 40 characters (datasets store it in a fixed-width field)");
+  }
   if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
   s.network = r.choice(root["network"], "network", networkNames());
   const Network& net = network(s.network);

@@ -20,6 +20,6 @@ iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simu
            sim/suite_test.cpp sim/ngsim_replay_test.cpp
            LIBS iaknn_sim iaknn_eval)
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp LIBS iaknn_eval)
-iaknn_test(apps_tests SOURCES apps/cli_test.cpp LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json)
+iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json)
 add_dependencies(apps_tests iaknn)
 iaknn_test(predictor_tests SOURCES predictor/layers_test.cpp predictor/predictor_test.cpp LIBS iaknn_predictor)
