@@ -24,6 +24,9 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--lr", o->lr, "Adam learning rate")->check(CLI::PositiveNumber);
   cmd->add_option("--max-train-windows", o->max_train_windows, "Use at most this many training windows (0 = all)");
   cmd->add_option("--nll-weight", o->nll_weight, "IaKNN: weight of the Gaussian NLL term")->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--control", o->control,
+                  "IaKNN filter control U: measured (the paper: measured acceleration held) or none (U = 0)")
+      ->check(CLI::IsMember({"measured", "none"}));
   return {cmd, [o] {
             const auto r = predictor::train(*o);
             std::printf("%s: %d epochs, best val loss %.4f, %.0f windows/s (%lld train, %lld val windows); wrote %s\n",

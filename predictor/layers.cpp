@@ -191,7 +191,9 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   std::vector<Tensor> ps, vars;
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
   for (int64_t h = 0; h < H; ++h) {
-    const Tensor u = a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2);  // U_{t-1}, held
+    // U_{t-1}, held over the horizon; or none (see FilterLayerOptions).
+    const Tensor u = options.use_control() ? a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2)
+                                           : torch::zeros({B, N, 1, 2}, opts);
     // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
     const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
     const Tensor prior_v = s.v + dt * u;

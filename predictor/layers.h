@@ -142,6 +142,7 @@ struct FilterLayerOptions {
   TORCH_ARG(int, horizon);
   TORCH_ARG(double, dt_s);
   TORCH_ARG(int, noise_hidden) = 32;
+  TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
 };
 
 struct FilterOutput {

@@ -22,7 +22,8 @@ std::string toJson(const ModelConfig& c) {
                       {"decoder_hidden", c.decoder_hidden},
                       {"noise_hidden", c.noise_hidden},
                       {"dropout", c.dropout},
-                      {"nll_weight", c.nll_weight}};
+                      {"nll_weight", c.nll_weight},
+                      {"control", c.control}};
   return j.dump();
 }
 
@@ -46,8 +47,12 @@ ModelConfig modelConfigFromJson(const std::string& text) {
     c.noise_hidden = j.at("noise_hidden").get<int>();
     c.dropout = j.at("dropout").get<double>();
     c.nll_weight = j.at("nll_weight").get<double>();
+    c.control = j.value("control", std::string("measured"));
   } catch (const std::exception& e) {
     throw InputError(std::string("model config is not valid: ") + e.what());
+  }
+  if (c.control != "measured" && c.control != "none") {
+    throw InputError("model config: control '" + c.control + "' is not allowed; allowed: measured, none");
   }
   if (static_cast<int>(c.feature_mean.size()) != c.features || static_cast<int>(c.feature_std.size()) != c.features) {
     throw InputError("model config: feature normalisation has the wrong length");

@@ -22,6 +22,9 @@ struct ModelConfig {
   int noise_hidden = 32;  // LSTM_Q, LSTM_R
   double dropout = 0.5;
   double nll_weight = 0.0;  // optional Gaussian NLL term (IaKNN)
+  // IaKNN filter control U: "measured" (the paper: measured acceleration at
+  // t-1 held over the horizon) or "none" (U = 0: a constant-velocity prior).
+  std::string control = "measured";
 };
 
 std::string toJson(const ModelConfig& c);

@@ -83,7 +83,9 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter) : cfg_(cfg), use
   motion_ = register_module("motion", MotionLayer(MotionLayerOptions(cfg.dt_s)));
   if (use_filter_) {
     filter_ = register_module(
-        "filter", FilterLayer(FilterLayerOptions(cfg.agents, cfg.horizon, cfg.dt_s).noise_hidden(cfg.noise_hidden)));
+        "filter", FilterLayer(FilterLayerOptions(cfg.agents, cfg.horizon, cfg.dt_s)
+                                .noise_hidden(cfg.noise_hidden)
+                                .use_control(cfg.control == "measured")));
   }
   initIaknnWeights(*this);
 }

@@ -133,6 +133,7 @@ TrainReport train(const TrainOptions& o) {
     ck.config.dt_s = info.dt_s;
     ck.config.feature_layout_version = kFeatureLayoutVersion;
     ck.config.nll_weight = o.nll_weight;
+    ck.config.control = o.control;
     fitNormalisation(train_set, &ck.config);
     ck.model = makeLearnedModel(ck.config);
   }

@@ -17,6 +17,7 @@ struct TrainOptions {
   double lr = 1e-3;
   std::int64_t max_train_windows = 0;  // 0 = all
   double nll_weight = 0.0;
+  std::string control = "measured";  // IaKNN filter control: measured | none
 };
 
 struct TrainReport {

@@ -121,19 +121,20 @@ TEST(ScenarioPresets, Us101ModerateHasTheDocumentedValues) {
   EXPECT_EQ(s.name, "us101-moderate");
   EXPECT_EQ(s.network, "us101");
   EXPECT_EQ(s.seed, 102u);
-  EXPECT_EQ(s.duration_s, 600.0);
-  EXPECT_EQ(s.warmup_s, 240.0);
+  EXPECT_EQ(s.duration_s, 300.0);
+  EXPECT_EQ(s.warmup_s, 180.0);
   EXPECT_EQ(s.step_length_s, 0.1);
-  EXPECT_EQ(s.demand.mainline_vph, 7000.0);
-  EXPECT_EQ(s.demand.onramp_vph, 700.0);
-  EXPECT_EQ(s.demand.offramp_share, 0.08);
-  EXPECT_EQ(s.bottleneck_speed_mps, 15.0);
+  EXPECT_EQ(s.demand.mainline_vph, 9500.0);
+  EXPECT_EQ(s.demand.onramp_vph, 950.0);
+  EXPECT_EQ(s.demand.offramp_share, 0.10);
+  EXPECT_EQ(s.bottleneck_speed_mps, 0.0);  // moderate: no bottleneck slowdown
   ASSERT_EQ(s.vehicle_mix.size(), 3u);
   EXPECT_EQ(s.vehicle_mix[0].vclass, VehicleClass::kCar);
   EXPECT_EQ(s.vehicle_mix[1].vclass, VehicleClass::kTruck);
-  EXPECT_EQ(s.vehicle_mix[1].max_speed_mps, 29.0);
-  EXPECT_EQ(s.vehicle_mix[1].length_m.max, 22.0);
+  EXPECT_EQ(s.vehicle_mix[1].max_speed_mps, 25.0);
+  EXPECT_EQ(s.vehicle_mix[1].length_m.max, 18.0);
   EXPECT_EQ(s.vehicle_mix[2].vclass, VehicleClass::kMotorcycle);
+  EXPECT_EQ(s.drivers.lc_overtake_right, 1.0);
   EXPECT_EQ(s.drivers.lane_change_duration_s, 3.0);
   EXPECT_EQ(s.sensor.profile, "ngsim-like");
   // Study area defaults to the network's.
