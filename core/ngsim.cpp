@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
@@ -122,15 +123,26 @@ void writeCsv(const std::filesystem::path& path, const std::vector<Row>& rows) {
   const auto& names = columnNames();
   for (std::size_t i = 0; i < names.size(); ++i) out << (i ? "," : "") << names[i];
   out << '\n';
-  out << std::fixed;
+  // snprintf into one buffer: iostream formatting of every field was the
+  // slowest part of `simulate` after SUMO itself (measured).
+  std::string buf;
+  buf.reserve(1 << 20);
+  char line[512];
   for (const Row& r : rows) {
-    out << r.vehicle_id << ',' << r.frame_id << ',' << r.total_frames << ',' << r.global_time_ms
-        << ',' << std::setprecision(3) << r.local_x_ft << ',' << r.local_y_ft << ','
-        << r.global_x_ft << ',' << r.global_y_ft << ',' << std::setprecision(1) << r.length_ft
-        << ',' << r.width_ft << ',' << r.vclass << ',' << std::setprecision(2) << r.vel_ftps
-        << ',' << r.acc_ftps2 << ',' << r.lane_id << ',' << r.preceding << ',' << r.following
-        << ',' << r.space_headway_ft << ',' << r.time_headway_s << '\n';
+    const int n = std::snprintf(
+        line, sizeof line, "%lld,%lld,%lld,%lld,%.3f,%.3f,%.3f,%.3f,%.1f,%.1f,%d,%.2f,%.2f,%d,%lld,%lld,%.2f,%.2f\n",
+        static_cast<long long>(r.vehicle_id), static_cast<long long>(r.frame_id),
+        static_cast<long long>(r.total_frames), static_cast<long long>(r.global_time_ms), r.local_x_ft,
+        r.local_y_ft, r.global_x_ft, r.global_y_ft, r.length_ft, r.width_ft, r.vclass, r.vel_ftps, r.acc_ftps2,
+        r.lane_id, static_cast<long long>(r.preceding), static_cast<long long>(r.following), r.space_headway_ft,
+        r.time_headway_s);
+    buf.append(line, static_cast<std::size_t>(std::max(0, std::min(n, static_cast<int>(sizeof line) - 1))));
+    if (buf.size() > (1 << 20) - 512) {
+      out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+      buf.clear();
+    }
   }
+  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
   file.commit();
 }
 
