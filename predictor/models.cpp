@@ -135,7 +135,34 @@ Tensor IaknnModel::loss(const BatchTensors& b, int) {
 // ------------------------------------------------------------------ V-LSTM
 namespace {
 
-class VLstm : public LearnedModel {
+// Deterministic models that output positions only: predict and loss follow
+// from positions().
+class PointModel : public LearnedModel {
+ public:
+  ModelOutput predict(const BatchTensors& b) override {
+    ModelOutput o;
+    o.mean = positions(b);
+    return o;
+  }
+  Tensor loss(const BatchTensors& b, int) override { return maskedMse(positions(b), b.targets, b.t_mask); }
+
+ protected:
+  virtual Tensor positions(const BatchTensors& b) = 0;
+};
+
+// Decoder shared by V-LSTM and S-LSTM: unrolled L steps from the encoder
+// state (h, c) [B*N, hidden] with h as context; per-step displacements are
+// summed onto each agent's last observed position. Returns [B, L, N, 2].
+Tensor decodeDisplacements(torch::nn::LSTM& decoder, torch::nn::Linear& head, const Tensor& h, const Tensor& c,
+                           const BatchTensors& b, int64_t horizon) {
+  const auto B = b.x_norm.size(0), N = b.x_norm.size(2);
+  const Tensor context = h.unsqueeze(1).expand({B * N, horizon, h.size(1)});
+  const Tensor dec = std::get<0>(decoder(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
+  const Tensor disp = torch::cumsum(head(dec), 1).reshape({B, N, horizon, 2});
+  return lastObservedPosition(b).unsqueeze(2).add(disp).permute({0, 2, 1, 3});
+}
+
+class VLstm : public PointModel {
  public:
   explicit VLstm(const ModelConfig& cfg) : cfg_(cfg) {
     embed_ = register_module("embed", torch::nn::Linear(7, 32));
@@ -143,26 +170,15 @@ class VLstm : public LearnedModel {
     decoder_ = register_module("decoder", torch::nn::LSTM(torch::nn::LSTMOptions(64, 64).batch_first(true)));
     head_ = register_module("head", torch::nn::Linear(64, 2));
   }
-  ModelOutput predict(const BatchTensors& b) override {
-    ModelOutput o;
-    o.mean = forward(b);
-    return o;
-  }
-  Tensor loss(const BatchTensors& b, int) override { return maskedMse(forward(b), b.targets, b.t_mask); }
-
- private:
-  Tensor forward(const BatchTensors& b) {
+ protected:
+  Tensor positions(const BatchTensors& b) override {
     const auto B = b.x_norm.size(0), H = b.x_norm.size(1), N = b.x_norm.size(2);
     // Each agent is its own sequence: [B*N, H, 7] (p, v, a, mask).
     Tensor x = torch::cat({b.x_norm.narrow(-1, 0, 6), b.in_mask.unsqueeze(-1)}, -1).permute({0, 2, 1, 3});
     x = F::leaky_relu(embed_(x.reshape({B * N, H, 7})));
     auto [out, state] = encoder_(x);
-    const Tensor h = std::get<0>(state);  // [1, B*N, 64]
-    const Tensor context = h.squeeze(0).unsqueeze(1).expand({B * N, cfg_.horizon, 64});
-    const Tensor dec = std::get<0>(decoder_(context, state));
-    // Per-step displacements, summed onto the last observed position.
-    const Tensor disp = torch::cumsum(head_(dec), 1).reshape({B, N, cfg_.horizon, 2});
-    return lastObservedPosition(b).unsqueeze(2).add(disp).permute({0, 2, 1, 3});
+    return decodeDisplacements(decoder_, head_, std::get<0>(state).squeeze(0), std::get<1>(state).squeeze(0), b,
+                               cfg_.horizon);
   }
   ModelConfig cfg_;
   torch::nn::Linear embed_{nullptr}, head_{nullptr};
@@ -173,7 +189,7 @@ class VLstm : public LearnedModel {
 // positions pos [B, N, 2]; returns [B, N(i), N(j), cells].
 Tensor socialGrid(const Tensor& pos, const Tensor& valid, int long_cells, double long_cell_m, int lat_cells,
                   double lat_cell_m, double long_offset_m) {
-  const auto B = pos.size(0), N = pos.size(1);
+  const auto N = pos.size(1);
   const Tensor rel = pos.unsqueeze(1) - pos.unsqueeze(2);  // [B, i, j, 2]: j relative to i
   const Tensor dx = rel.select(-1, 0), dy = rel.select(-1, 1);
   const Tensor lat = torch::round(dx / lat_cell_m) + (lat_cells / 2);
@@ -185,7 +201,7 @@ Tensor socialGrid(const Tensor& pos, const Tensor& valid, int long_cells, double
   return F::one_hot(cell, long_cells * lat_cells).to(torch::kFloat) * ok.unsqueeze(-1).to(torch::kFloat);
 }
 
-class SLstm : public LearnedModel {
+class SLstm : public PointModel {
  public:
   static constexpr int kHidden = 64, kLong = 4, kLat = 3;
   explicit SLstm(const ModelConfig& cfg) : cfg_(cfg) {
@@ -195,15 +211,8 @@ class SLstm : public LearnedModel {
     decoder_ = register_module("decoder", torch::nn::LSTM(torch::nn::LSTMOptions(kHidden, kHidden).batch_first(true)));
     head_ = register_module("head", torch::nn::Linear(kHidden, 2));
   }
-  ModelOutput predict(const BatchTensors& b) override {
-    ModelOutput o;
-    o.mean = forward(b);
-    return o;
-  }
-  Tensor loss(const BatchTensors& b, int) override { return maskedMse(forward(b), b.targets, b.t_mask); }
-
- private:
-  Tensor forward(const BatchTensors& b) {
+ protected:
+  Tensor positions(const BatchTensors& b) override {
     const auto B = b.x_norm.size(0), H = b.x_norm.size(1), N = b.x_norm.size(2);
     Tensor h = torch::zeros({B * N, kHidden}), c = torch::zeros({B * N, kHidden});
     for (int64_t t = 0; t < H; ++t) {
@@ -217,10 +226,7 @@ class SLstm : public LearnedModel {
       const Tensor pe = F::leaky_relu(pool_(pooled.reshape({B * N, -1})));
       std::tie(h, c) = encoder_(torch::cat({e, pe}, -1), std::make_tuple(h, c));
     }
-    const Tensor context = h.unsqueeze(1).expand({B * N, cfg_.horizon, kHidden});
-    const Tensor dec = std::get<0>(decoder_(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
-    const Tensor disp = torch::cumsum(head_(dec), 1).reshape({B, N, cfg_.horizon, 2});
-    return lastObservedPosition(b).unsqueeze(2).add(disp).permute({0, 2, 1, 3});
+    return decodeDisplacements(decoder_, head_, h, c, b, cfg_.horizon);
   }
   ModelConfig cfg_;
   torch::nn::Linear embed_{nullptr}, pool_{nullptr}, head_{nullptr};
