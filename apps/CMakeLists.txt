@@ -1,5 +1,10 @@
 add_executable(iaknn
   main.cpp
+  common.cpp
+  process_pool.cpp
+  render_command.cpp
+  suite_command.cpp
+  run_command.cpp
   generate_command.cpp
   evaluate_command.cpp
   inspect_command.cpp

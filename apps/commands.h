@@ -20,5 +20,8 @@ Command addNgsimWindowsCommand(CLI::App& app);
 Command addTrainCommand(CLI::App& app);
 Command addEvaluateCommand(CLI::App& app);
 Command addVersionCommand(CLI::App& app);
+Command addRunCommand(CLI::App& app);
+Command addSuiteCommand(CLI::App& app);
+Command addRenderCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

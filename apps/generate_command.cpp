@@ -3,8 +3,6 @@
 // --jobs at a time; finished runs are files under DIR/runs/ and are reused
 // when the command is run again.
 #include <spdlog/spdlog.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -13,11 +11,13 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/process_pool.h"
 #include "core/atomic_file.h"
 #include "core/build_config.h"
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/progress.h"
+#include "core/yaml_reader.h"
 #include "sim/suite.h"
 #include "sim/window_export.h"
 
@@ -71,18 +71,12 @@ struct GenerateArgs {
   bool ngsim_csv = false;
 };
 
-std::string fmt(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
-
 int runGenerate(const GenerateArgs& a) {
   const sim::Suite suite = sim::loadSuite(a.suite);
   const std::filesystem::path out(a.out);
   std::filesystem::create_directories(out / "runs");
   const auto cells = suite.cells();
-  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  const std::string self = selfExecutable();
 
   std::vector<std::size_t> todo;
   for (std::size_t i = 0; i < cells.size(); ++i) {
@@ -96,43 +90,24 @@ int runGenerate(const GenerateArgs& a) {
                cells.size() - todo.size(), todo.size(), a.jobs);
   const auto t0 = std::chrono::steady_clock::now();
   Progress progress("generate " + suite.name, static_cast<double>(todo.size()), "runs");
-  std::map<pid_t, std::size_t> running;
-  std::size_t next = 0, done = 0;
+  std::vector<Job> jobs;
+  for (std::size_t i : todo) {
+    const sim::SuiteCell& c = cells[i];
+    std::vector<std::string> args = {self, "generate-cell", "--scenario", c.scenario_path.string(),
+                                     "--seed", std::to_string(c.seed), "--sensor", c.sensor_profile,
+                                     "--noise-scale", YamlReader::fmt(c.noise_scale), "--cadence",
+                                     YamlReader::fmt(suite.cadence_s), "--out",
+                                     (out / "runs" / (c.key() + ".h5")).string()};
+    if (suite.duration_s > 0) args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+    if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+    if (a.ngsim_csv) args.push_back("--ngsim-csv");
+    jobs.push_back({args, {}, c.key()});
+  }
+  std::size_t done = 0;
   std::vector<std::string> failures;
-  while (next < todo.size() || !running.empty()) {
-    while (next < todo.size() && static_cast<int>(running.size()) < std::max(1, a.jobs)) {
-      const sim::SuiteCell& c = cells[todo[next]];
-      std::vector<std::string> args = {self, "generate-cell", "--scenario", c.scenario_path.string(),
-                                       "--seed", std::to_string(c.seed), "--sensor", c.sensor_profile,
-                                       "--noise-scale", fmt(c.noise_scale), "--cadence",
-                                       fmt(suite.cadence_s), "--out",
-                                       (out / "runs" / (c.key() + ".h5")).string()};
-      if (suite.duration_s > 0) args.insert(args.end(), {"--duration", fmt(suite.duration_s)});
-      if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", fmt(suite.warmup_s)});
-      if (a.ngsim_csv) args.push_back("--ngsim-csv");
-      std::vector<char*> argv;
-      for (auto& s : args) argv.push_back(s.data());
-      argv.push_back(nullptr);
-      const pid_t pid = ::fork();
-      if (pid < 0) throw RuntimeFailure("fork failed");
-      if (pid == 0) {
-        ::execv(self.c_str(), argv.data());
-        ::_exit(127);
-      }
-      running[pid] = todo[next++];
-    }
-    int status = 0;
-    const pid_t pid = ::wait(&status);
-    if (pid < 0) break;
-    const auto it = running.find(pid);
-    if (it == running.end()) continue;
-    const sim::SuiteCell& c = cells[it->second];
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      failures.push_back(c.key());
-      spdlog::error("run {} failed (exit {})", c.key(), WIFEXITED(status) ? WEXITSTATUS(status) : -1);
-    }
-    running.erase(it);
-    progress.update(static_cast<double>(++done));
+  for (const auto& f : runJobs(jobs, a.jobs, [&](std::size_t, bool) { progress.update(static_cast<double>(++done)); })) {
+    failures.push_back(f.label);
+    spdlog::error("run {} failed (exit {})", f.label, f.exit_code);
   }
   progress.finish();
   if (!failures.empty()) {
@@ -166,7 +141,7 @@ int runGenerate(const GenerateArgs& a) {
                info.agents != spec.agents) {
       throw InputError("run " + c.key() + " has a different window shape from the first run");
     }
-    nlohmann::json& e = counts[c.split][c.scenario][c.sensor_profile][fmt(c.noise_scale)];
+    nlohmann::json& e = counts[c.split][c.scenario][c.sensor_profile][YamlReader::fmt(c.noise_scale)];
     const std::int64_t before = e.contains("windows") ? e["windows"].get<std::int64_t>() : 0;
     e["windows"] = before + static_cast<std::int64_t>(windows.size());
     nlohmann::json& seeds = e["seeds"];

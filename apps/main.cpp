@@ -26,6 +26,9 @@ int main(int argc, char** argv) {
       iaknn::apps::addNgsimWindowsCommand(app),
       iaknn::apps::addTrainCommand(app),
       iaknn::apps::addEvaluateCommand(app),
+      iaknn::apps::addRunCommand(app),
+      iaknn::apps::addSuiteCommand(app),
+      iaknn::apps::addRenderCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

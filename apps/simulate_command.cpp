@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/common.h"
 #include "core/atomic_file.h"
 #include "core/build_config.h"
 #include "core/error.h"
@@ -34,27 +35,8 @@ int runSimulate(const SimulateArgs& a) {
   if (a.duration_s > 0) scenario.duration_s = a.duration_s;
   if (a.seed >= 0) scenario.seed = static_cast<std::uint64_t>(a.seed);
 
-  sim::SimulationOptions opts;
-  opts.backend = sim::parseBackend(a.backend);
-  if (!a.traci.empty()) {
-    if (opts.backend != sim::Backend::kTraci) {
-      throw InputError("--traci-connect needs --backend traci");
-    }
-    const auto colon = a.traci.rfind(':');
-    if (colon == std::string::npos) throw InputError("--traci-connect: value '" + a.traci + "' must be HOST:PORT");
-    opts.traci_host = a.traci.substr(0, colon);
-    try {
-      opts.traci_port = std::stoi(a.traci.substr(colon + 1));
-    } catch (const std::exception&) {
-      throw InputError("--traci-connect: port in '" + a.traci + "' is not a number");
-    }
-  }
-  const std::filesystem::path out(a.out);
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec || !std::filesystem::is_directory(out)) {
-    throw InputError("--out: cannot create directory '" + out.string() + "': " + ec.message());
-  }
+  sim::SimulationOptions opts = simulationOptions(a.backend, a.traci);
+  const std::filesystem::path out = makeOutputDir(a.out);
   opts.work_dir = out;
 
   const sim::Network& net = sim::network(scenario.network);

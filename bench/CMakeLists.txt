@@ -7,3 +7,8 @@ add_dependencies(harness_bench iaknn)
 find_package(benchmark REQUIRED)
 add_executable(model_bench model_bench.cpp)
 target_link_libraries(model_bench PRIVATE iaknn_predictor benchmark::benchmark)
+
+# Off-screen renderer: frames/s on one thread and video write cost (Google Benchmark).
+find_package(OpenCV REQUIRED COMPONENTS core)
+add_executable(render_bench render_bench.cpp)
+target_link_libraries(render_bench PRIVATE iaknn_eval benchmark::benchmark ${OpenCV_LIBS})

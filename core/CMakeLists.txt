@@ -1,6 +1,7 @@
 add_library(iaknn_core
   atomic_file.cpp
   dataset.cpp
+  h5_table.cpp
   ngsim.cpp
   progress.cpp
   scene_window.cpp

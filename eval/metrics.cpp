@@ -5,6 +5,8 @@
 #include <limits>
 #include <sstream>
 
+#include "core/error.h"
+
 namespace iaknn::eval {
 
 MetricsAccumulator::MetricsAccumulator(int horizon_frames, double dt_s) : horizon_(horizon_frames), dt_(dt_s) {
@@ -56,6 +58,81 @@ double MetricsAccumulator::rmse(bool host, int horizon_s) const {
   const int k = static_cast<int>(std::lround(horizon_s / dt_)) - 1;
   if (k < 0 || k >= horizon_ || g.n[k] == 0) return std::numeric_limits<double>::quiet_NaN();
   return std::sqrt(g.sq[k] / g.n[k]);
+}
+
+double MetricsAccumulator::rmseOverall(bool host) const {
+  const Group& g = host ? host_ : all_;
+  double sq = 0;
+  std::int64_t n = 0;
+  for (int k = 0; k < horizon_; ++k) {
+    sq += g.sq[k];
+    n += g.n[k];
+  }
+  return n ? std::sqrt(sq / n) : std::numeric_limits<double>::quiet_NaN();
+}
+
+nlohmann::json MetricsAccumulator::raw() const {
+  auto group = [](const Group& g) {
+    return nlohmann::json{{"sq", g.sq},         {"n", g.n},           {"nll", g.nll},
+                          {"nll_n", g.nll_n},   {"in1", g.in1},       {"in2", g.in2},
+                          {"ade_sum", g.ade_sum}, {"fde_sum", g.fde_sum}, {"trajectories", g.trajectories},
+                          {"complete", g.complete}, {"misses", g.misses}};
+  };
+  return {{"horizon_frames", horizon_}, {"dt_s", dt_},         {"windows", windows_},
+          {"dropped", dropped_},        {"host", group(host_)}, {"all", group(all_)}};
+}
+
+MetricsAccumulator MetricsAccumulator::fromRaw(const nlohmann::json& j) {
+  try {
+    MetricsAccumulator m(j.at("horizon_frames").get<int>(), j.at("dt_s").get<double>());
+    m.windows_ = j.at("windows").get<std::int64_t>();
+    m.dropped_ = j.at("dropped").get<std::int64_t>();
+    for (auto [g, key] : {std::pair<Group*, const char*>{&m.host_, "host"}, {&m.all_, "all"}}) {
+      const auto& r = j.at(key);
+      g->sq = r.at("sq").get<std::vector<double>>();
+      g->n = r.at("n").get<std::vector<std::int64_t>>();
+      g->nll = r.at("nll").get<std::vector<double>>();
+      g->nll_n = r.at("nll_n").get<std::vector<std::int64_t>>();
+      g->in1 = r.at("in1").get<std::vector<std::int64_t>>();
+      g->in2 = r.at("in2").get<std::vector<std::int64_t>>();
+      g->ade_sum = r.at("ade_sum").get<double>();
+      g->fde_sum = r.at("fde_sum").get<double>();
+      g->trajectories = r.at("trajectories").get<std::int64_t>();
+      g->complete = r.at("complete").get<std::int64_t>();
+      g->misses = r.at("misses").get<std::int64_t>();
+      for (std::size_t size : {g->sq.size(), g->n.size(), g->nll.size(), g->nll_n.size(), g->in1.size(),
+                               g->in2.size()}) {
+        if (size != static_cast<std::size_t>(m.horizon_)) throw InputError("array length differs from horizon_frames");
+      }
+    }
+    return m;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(std::string("malformed metrics accumulator: ") + e.what());
+  }
+}
+
+void MetricsAccumulator::merge(const MetricsAccumulator& o) {
+  if (o.horizon_ != horizon_ || std::abs(o.dt_ - dt_) > 1e-9) {
+    throw InputError("cannot merge metrics of different horizons (" + std::to_string(horizon_) + " vs " +
+                     std::to_string(o.horizon_) + " frames)");
+  }
+  windows_ += o.windows_;
+  dropped_ += o.dropped_;
+  for (auto [g, h] : {std::pair<Group*, const Group*>{&host_, &o.host_}, {&all_, &o.all_}}) {
+    for (int k = 0; k < horizon_; ++k) {
+      g->sq[k] += h->sq[k];
+      g->n[k] += h->n[k];
+      g->nll[k] += h->nll[k];
+      g->nll_n[k] += h->nll_n[k];
+      g->in1[k] += h->in1[k];
+      g->in2[k] += h->in2[k];
+    }
+    g->ade_sum += h->ade_sum;
+    g->fde_sum += h->fde_sum;
+    g->trajectories += h->trajectories;
+    g->complete += h->complete;
+    g->misses += h->misses;
+  }
 }
 
 nlohmann::json MetricsAccumulator::groupJson(const Group& g) const {

@@ -33,6 +33,16 @@ class MetricsAccumulator {
   nlohmann::json toJson() const;
   // RMSE [m] at horizon_s (1..5) for host or all; NaN when no points.
   double rmse(bool host, int horizon_s) const;
+  // RMSE over every scored frame of every horizon (the video HUD's running
+  // figure); NaN when no points.
+  double rmseOverall(bool host) const;
+
+  // The exact sums behind toJson(), so that results of separate runs (suite
+  // cells, shards) merge without rounding: merge(fromRaw(a.raw())) adds a.
+  nlohmann::json raw() const;
+  static MetricsAccumulator fromRaw(const nlohmann::json& raw);  // InputError on a malformed object
+  void merge(const MetricsAccumulator& other);  // same horizon and dt
+  int horizon() const { return horizon_; }
 
   static constexpr double kMissThresholdM = 2.0;
 

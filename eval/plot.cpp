@@ -74,7 +74,7 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
   // Series and legend.
   for (std::size_t si = 0; si < series.size(); ++si) {
     const auto& s = series[si];
-    const cv::Scalar col = kPalette[si % 8];
+    const cv::Scalar col = kPalette[(s.colour >= 0 ? s.colour : static_cast<int>(si)) % 8];
     cv::Point prev(-1, -1);
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.y[i])) {

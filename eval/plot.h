@@ -9,6 +9,7 @@ struct Series {
   std::string name;
   std::vector<double> x, y;  // NaN y values are skipped
   bool dashed = false;
+  int colour = -1;  // palette index; -1 = the series' position
 };
 
 // A line plot as PNG (OpenCV drawing, no display). Written atomically.

@@ -75,6 +75,7 @@ endfunction()
 
 iaknn_add_network(us101)
 iaknn_add_network(i80)
+iaknn_add_network(lane1)  # tests: one lane, ends 60 m after the study area
 
 add_custom_target(networks ALL DEPENDS ${_iaknn_network_files})
 

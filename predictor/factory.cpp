@@ -1,5 +1,9 @@
 // makePredictor: baseline names or checkpoints, behind one interface.
+#include <algorithm>
+#include <cstdlib>
 #include <filesystem>
+
+#include "core/build_config.h"
 
 #include "core/error.h"
 #include "predictor/baselines.h"
@@ -54,15 +58,27 @@ std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
   if (spec == "cv") return std::make_unique<ConstantVelocity>();
   if (spec == "cv-ls") return std::make_unique<LeastSquaresCv>();
   if (spec == "cv-kf") return std::make_unique<CvKalman>();
-  const std::filesystem::path p(spec);
+  std::filesystem::path p(spec);
+  // A learned model's name means the shipped checkpoint (models/NAME.pt;
+  // IAKNN_MODEL_DIR overrides the directory).
+  const auto& learned = learnedModelNames();
+  if (!std::filesystem::exists(p) && std::find(learned.begin(), learned.end(), spec) != learned.end()) {
+    const char* dir = std::getenv("IAKNN_MODEL_DIR");
+    p = std::filesystem::path(dir && *dir ? dir : std::string(kSourceDir) + "/models") / (spec + ".pt");
+    if (!std::filesystem::exists(p)) {
+      throw InputError("--model: '" + spec + "' names a shipped model, but " + p.string() +
+                       " does not exist (train it with scripts/train-models.sh, or give a checkpoint path)");
+    }
+  }
   if (std::filesystem::exists(p)) {
-    if (p.extension() == ".json") return std::make_unique<CvKalman>(loadCvKf(spec));
-    Checkpoint c = loadCheckpoint(spec);
+    if (p.extension() == ".json") return std::make_unique<CvKalman>(loadCvKf(p.string()));
+    Checkpoint c = loadCheckpoint(p.string());
     const std::string name = c.config.model;
     return std::make_unique<LearnedPredictor>(std::move(c), name);
   }
   throw InputError("--model: '" + spec +
-                   "' is neither a baseline (cv, cv-ls, cv-kf) nor an existing checkpoint file (.pt, or .json for cv-kf)");
+                   "' is neither a baseline (cv, cv-ls, cv-kf), a shipped model (iaknn, iaknn-nofl, v-lstm, "
+                   "s-lstm, cs-lstm) nor an existing checkpoint file (.pt, or .json for cv-kf)");
 }
 
 }  // namespace iaknn::predictor

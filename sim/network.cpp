@@ -75,6 +75,22 @@ std::vector<Network> buildCatalog() {
   i80.mainline_lanes = 6;
   i80.global_time_epoch_ms = 1113433200000;  // 13 April 2005, 4:00 pm PDT
   nets.push_back(i80);
+
+  // Test network: one lane, no ramps, the road ends 60 m after the study
+  // area so that predictions there are cut short by vehicles leaving.
+  Network one;
+  one.name = "lane1";
+  one.description = "Test: one straight lane, 640 m study area, road ends at 700 m";
+  one.study_start_m = 0.0;
+  one.study_end_m = 640.0;
+  one.min_x_m = -1000.0;
+  one.max_x_m = 700.0;
+  one.mainline = {"main", {"road"}};
+  one.ngsim_lanes = {{"road", {1}}};
+  one.mainline_lanes = 1;
+  one.mainline_depart_speed = "desired";
+  one.global_time_epoch_ms = 1118847000000;
+  nets.push_back(one);
   return nets;
 }
 

@@ -34,6 +34,10 @@ struct Network {
   // edge id -> NGSIM Lane_ID for each SUMO lane index (0 = rightmost)
   std::map<std::string, std::vector<int>> ngsim_lanes;
   int mainline_lanes = 0;      // lanes counted for per-lane flow/density
+  // SUMO departSpeed of mainline flows: 22 m/s lets the presets reach their
+  // demand (insertion at "desired" caps inflow); "desired" starts test
+  // traffic at its free speed.
+  std::string mainline_depart_speed = "22";
   std::int64_t global_time_epoch_ms = 0;  // NGSIM Global_Time of simulated t = 0
 
   std::filesystem::path netFile() const;

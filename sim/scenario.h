@@ -31,7 +31,11 @@ struct DriverParams {
   Distribution decel_mps2{2.5, 0.3, 1.5, 3.5};
   Distribution headway_s{1.3, 0.25, 0.8, 2.2};  // IDM tau
   Distribution min_gap_m{2.0, 0.3, 1.0, 3.0};
+  // IDM for the presets; Krauss with sigma 0 drives exactly at the desired
+  // speed on a free road (IDM only approaches it), which tests need.
+  std::string car_follow_model = "IDM";  // IDM | Krauss
   double idm_delta = 4.0;
+  double krauss_sigma = 0.5;  // driver imperfection, Krauss only
   double lc_keep_right = 0.0;  // US freeways: no keep-right rule
   double lc_assertive = 1.5;
   double lc_cooperative = 1.0;

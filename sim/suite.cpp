@@ -47,7 +47,7 @@ Suite loadSuite(const std::filesystem::path& path) {
   const YamlReader r(path);
   if (!root.IsMap()) r.fail("(top level)", "a suite file must be a YAML mapping");
   r.checkKeys(root, "", {"name", "description", "scenarios", "seeds", "sensor_profiles",
-                         "noise_scales", "duration_s", "warmup_s", "cadence_s", "splits"});
+                         "noise_scales", "duration_s", "warmup_s", "cadence_s", "splits", "models"});
   Suite s;
   s.source = path;
   for (const char* key : {"name", "scenarios", "seeds"}) {
@@ -101,6 +101,14 @@ Suite loadSuite(const std::filesystem::path& path) {
     s.noise_scales.clear();
     for (std::size_t i = 0; i < n.size(); ++i) {
       s.noise_scales.push_back(r.number(n[i], "noise_scales[" + std::to_string(i) + "]", 0.0, 100.0));
+    }
+  }
+  if (root["models"].IsDefined()) {
+    const YAML::Node n = list("models");
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const std::string v = r.string(n[i], "models[" + std::to_string(i) + "]");
+      const std::filesystem::path rel = path.parent_path() / v;
+      s.models.push_back(v.find('/') != std::string::npos && std::filesystem::exists(rel) ? rel.string() : v);
     }
   }
   s.duration_s = r.optNumber(root, "", "duration_s", 0.0, 0.0, 86400.0);

@@ -29,6 +29,9 @@ struct Suite {
   double duration_s = 0.0;  // 0 = each scenario's own
   double warmup_s = -1.0;   // < 0 = each scenario's own
   double cadence_s = 1.0;
+  // Models every cell of `iaknn suite` runs (names or checkpoint paths,
+  // resolved against the suite file's directory first); unused by generate.
+  std::vector<std::string> models;
   double train_share = 0.7, val_share = 0.15, test_share = 0.15;
 
   // Cells in a fixed order (scenario, seed, profile, scale). Splits are by

@@ -104,8 +104,9 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
           << "\" emergencyDecel=\"" << num(std::max(decel, 7.5), 2) << "\" tau=\""
           << num(tau, 2) << "\" speedFactor=\"normc(" << num(d.speed_factor.mean, 3) << ","
           << num(d.speed_factor.std, 3) << "," << num(d.speed_factor.min, 3) << ","
-          << num(d.speed_factor.max, 3) << ")\" carFollowModel=\"IDM\" delta=\""
-          << num(d.idm_delta, 2) << "\" laneChangeModel=\"LC2013\" lcKeepRight=\""
+          << num(d.speed_factor.max, 3) << ")\" carFollowModel=\"" << d.car_follow_model << "\" "
+          << (d.car_follow_model == "IDM" ? "delta=\"" + num(d.idm_delta, 2) : "sigma=\"" + num(d.krauss_sigma, 3))
+          << "\" laneChangeModel=\"LC2013\" lcKeepRight=\""
           << num(d.lc_keep_right, 3) << "\" lcAssertive=\"" << num(d.lc_assertive, 3)
           << "\" lcCooperative=\"" << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\""
           << num(d.lc_speed_gain, 3) << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
@@ -133,7 +134,7 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
     r << "  <flow id=\"" << route->id << "\" type=\"mix\" route=\"" << route->id
       << "\" begin=\"0\" end=\"" << num(in.end_time_s, 1) << "\" period=\"exp("
       << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
-      << (route->edges.front() == "onramp" ? "desired" : "22") << "\"/>\n";
+      << (route->edges.front() == "onramp" ? "desired" : net.mainline_depart_speed) << "\"/>\n";
   }
   r << "</routes>\n";
   writeFileAtomically(in.routes_file, r.str());

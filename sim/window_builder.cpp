@@ -10,16 +10,10 @@ std::pair<double, double> centreOf(const VehicleState& v) {
           v.y_m - 0.5 * v.length_m * std::sin(v.heading_rad)};
 }
 
-namespace {
-
-// Network frame (x along the road, y left) -> scene frame (x right, y
-// forward), relative to the origin.
-inline void toScene(double x, double y, double ox, double oy, float* sx, float* sy) {
+void toScene(double x, double y, double ox, double oy, float* sx, float* sy) {
   *sx = static_cast<float>(-(y - oy));
   *sy = static_cast<float>(x - ox);
 }
-
-}  // namespace
 
 WindowBuilder::WindowBuilder(WindowSpec spec) : spec_(spec) {}
 

@@ -57,4 +57,12 @@ class WindowBuilder {
 // Vehicle centre from its front-bumper position, heading and length.
 std::pair<double, double> centreOf(const VehicleState& v);
 
+// Network frame (x along the road, y left) <-> a window's scene frame (x
+// right, y forward) with origin (ox, oy). The scene coordinates are float,
+// as stored in windows, so every user rounds the same way.
+void toScene(double x_m, double y_m, double ox_m, double oy_m, float* sx_m, float* sy_m);
+inline std::pair<double, double> toNetwork(double sx_m, double sy_m, double ox_m, double oy_m) {
+  return {ox_m + sy_m, oy_m - sx_m};
+}
+
 }  // namespace iaknn::sim

@@ -1,0 +1,72 @@
+#include "apps/common.h"
+
+#include "core/error.h"
+
+namespace iaknn::apps {
+
+void addRunOptions(CLI::App* cmd, RunArgs& a) {
+  cmd->add_option("--scenario", a.scenario, "Scenario YAML file or preset name (us101-moderate)")->required();
+  cmd->add_option("--model", a.models,
+                  "cv, cv-ls, cv-kf, a shipped model (iaknn, iaknn-nofl, cs-lstm, s-lstm, v-lstm) or a checkpoint "
+                  "path; repeatable")
+      ->required();
+  cmd->add_option("--out", a.out, "Output directory")->required();
+  cmd->add_option("--duration", a.duration_s, "Seconds after warm-up (overrides the file)")->check(CLI::PositiveNumber);
+  cmd->add_option("--warmup", a.warmup_s, "Warm-up seconds (overrides the file)")->check(CLI::Range(0.0, 3600.0));
+  cmd->add_option("--seed", a.seed, "Seed (overrides the file)")->check(CLI::Range(0LL, 4294967295LL));
+  cmd->add_option("--sensor", a.sensor, "Sensor profile (overrides the file)")
+      ->check(CLI::IsMember({"none", "gps", "ngsim-like"}));
+  cmd->add_option("--noise-scale", a.noise_scale, "Multiplies every sensor sigma (overrides the file)")
+      ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--cadence", a.cadence_s, "Seconds between prediction times (overrides the file)")
+      ->check(CLI::Range(0.1, 60.0));
+  cmd->add_option("--backend", a.backend, "libsumo (in-process) or traci")->check(CLI::IsMember({"libsumo", "traci"}));
+  cmd->add_option("--traci-connect", a.traci, "HOST:PORT of a SUMO server already running this scenario");
+  cmd->add_option("--threads", a.threads, "Torch threads (0 = all cores)")->check(CLI::Range(0, 256));
+  cmd->add_flag("--quiet", a.quiet, "Print only the summary lines");
+  cmd->add_flag("--metrics-only", a.metrics_only, "Write metrics and plots only: no predictions.h5, no trajectories.csv");
+  cmd->add_flag("--video", a.video, "Record a top-down video (DIR/video.mp4) while running");
+  cmd->add_option("--video-out", a.video_out, "Video file (implies --video; default DIR/video.mp4)");
+  cmd->add_option("--view", a.view, "Video camera: fixed (study area) or follow (a host)")
+      ->check(CLI::IsMember({"fixed", "follow"}));
+  cmd->add_option("--follow", a.follow_id, "Vehicle id the video focuses on (default: chosen automatically)")
+      ->check(CLI::Range(0LL, 1LL << 40));
+  cmd->add_option("--video-from", a.from_s, "Video start, simulated seconds (default: end of warm-up)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--video-to", a.to_s, "Video end, simulated seconds (default: end of run)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--snapshot", a.snapshot_s, "Also write DIR/snapshot.png at this simulated time")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--width", a.width_px, "Video width in pixels")->check(CLI::Range(320, 7680));
+  cmd->add_option("--height", a.height_px, "Video height in pixels")->check(CLI::Range(240, 4320));
+  cmd->add_option("--fps", a.fps, "Video frames per simulated second")->check(CLI::Range(1.0, 10.0));
+}
+
+sim::SimulationOptions simulationOptions(const std::string& backend, const std::string& traci) {
+  sim::SimulationOptions opts;
+  opts.backend = sim::parseBackend(backend);
+  if (!traci.empty()) {
+    if (opts.backend != sim::Backend::kTraci) throw InputError("--traci-connect needs --backend traci");
+    const auto colon = traci.rfind(':');
+    if (colon == std::string::npos) throw InputError("--traci-connect: value '" + traci + "' must be HOST:PORT");
+    opts.traci_host = traci.substr(0, colon);
+    try {
+      opts.traci_port = std::stoi(traci.substr(colon + 1));
+    } catch (const std::exception&) {
+      throw InputError("--traci-connect: port in '" + traci + "' is not a number");
+    }
+  }
+  return opts;
+}
+
+std::filesystem::path makeOutputDir(const std::string& dir) {
+  const std::filesystem::path out(dir);
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec || !std::filesystem::is_directory(out)) {
+    throw InputError("--out: cannot create directory '" + out.string() + "'" + (ec ? ": " + ec.message() : ""));
+  }
+  return out;
+}
+
+}  // namespace iaknn::apps

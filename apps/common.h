@@ -1,0 +1,45 @@
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "sim/simulation.h"
+
+namespace iaknn::apps {
+
+// Options of `iaknn run` (also what `iaknn suite` passes to each cell).
+struct RunArgs {
+  std::string scenario;
+  std::vector<std::string> models;
+  std::string out;
+  double duration_s = -1.0;
+  double warmup_s = -1.0;
+  long long seed = -1;
+  std::string sensor;         // empty: the scenario's
+  double noise_scale = -1.0;  // < 0: the scenario's
+  double cadence_s = -1.0;    // <= 0: the scenario's
+  std::string backend = "libsumo";
+  std::string traci;
+  int threads = 1;
+  bool quiet = false;
+  bool metrics_only = false;  // no predictions.h5 / trajectories.csv (suite cells)
+  // Video.
+  bool video = false;
+  std::string video_out;  // default DIR/video.mp4
+  std::string view = "fixed";
+  long long follow_id = -1;
+  double from_s = -1.0, to_s = -1.0, snapshot_s = -1.0;
+  int width_px = 1280, height_px = 720;
+  double fps = 10.0;
+};
+void addRunOptions(CLI::App* cmd, RunArgs& a);
+
+// --backend / --traci-connect HOST:PORT -> options; InputError on a bad value.
+sim::SimulationOptions simulationOptions(const std::string& backend, const std::string& traci_connect);
+
+// Creates the directory (and parents); InputError naming it when it cannot.
+std::filesystem::path makeOutputDir(const std::string& dir);
+
+}  // namespace iaknn::apps

@@ -1,0 +1,291 @@
+#include "eval/online_run.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <memory>
+
+#include "core/build_config.h"
+#include "core/error.h"
+#include "core/progress.h"
+#include "eval/frame_builder.h"
+#include "eval/prediction_log.h"
+#include "sim/network.h"
+#include "sim/sensor.h"
+#include "sim/trajectory_recorder.h"
+#include "sim/window_builder.h"
+#include "sim/window_export.h"
+
+namespace iaknn::eval {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Vehicles drawn and logged: the study area plus a margin, so the follow
+// camera and the edges of the fixed view are populated.
+constexpr double kViewMarginM = 150.0;
+
+std::string sensorLabel(const std::string& profile, double scale) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%s x%g", profile.c_str(), scale);
+  return b;
+}
+
+}  // namespace
+
+OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
+                          const std::vector<std::string>& specs, const OnlineRunOptions& o) {
+  if (models.empty()) throw InputError("the run needs at least one --model");
+  const auto t_start = Clock::now();
+  OnlineRunResult res;
+  for (auto* m : models) res.models.push_back(m->name());
+  res.times.model_s.assign(models.size(), 0.0);
+
+  const double dt = scenario.step_length_s;
+  WindowSpec spec;
+  spec.dt_s = dt;
+  spec.history_frames = static_cast<int>(std::lround(scenario.hosts.history_s / dt));
+  spec.horizon_frames = static_cast<int>(std::lround(scenario.hosts.horizon_s / dt));
+  const int L = spec.horizon_frames;
+  const auto cadence_steps = std::max<std::int64_t>(1, std::llround(o.cadence_s / dt));
+  const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / dt));
+  const auto last_step = static_cast<std::int64_t>(std::llround((scenario.warmup_s + scenario.duration_s) / dt));
+
+  auto simulation = sim::makeSimulation(o.sim);
+  simulation->start(scenario);
+  const sim::Network& net = sim::network(scenario.network);
+  sim::Sensor sensor(sim::sensorPreset(o.sensor_profile, o.noise_scale), dt, sim::sensorSeed(scenario));
+  sim::WindowBuilder builder(spec);
+  OnlineScorer scorer(res.models, L, spec.agents, dt);
+  const double view_start = scenario.study_area.start_m - kViewMarginM;
+  const double view_end = scenario.study_area.end_m + kViewMarginM;
+
+  std::unique_ptr<PredictionLogWriter> log;
+  if (!o.predictions_path.empty()) {
+    PredictionLogHeader log_header;
+    log_header.dt_s = dt;
+    log_header.history_frames = spec.history_frames;
+    log_header.horizon_frames = L;
+    log_header.agents = spec.agents;
+    log_header.models = res.models;
+    log_header.model_specs = specs;
+    log_header.scenario = scenario.name;
+    log_header.network = scenario.network;
+    log_header.seed = scenario.seed;
+    log_header.sensor_profile = o.sensor_profile;
+    log_header.noise_scale = o.noise_scale;
+    log_header.cadence_s = cadence_steps * dt;
+    log_header.software_version = kVersion;
+    log_header.configuration = sim::toYaml(scenario);
+    log_header.view_start_m = view_start;
+    log_header.view_end_m = view_end;
+    log = std::make_unique<PredictionLogWriter>(o.predictions_path, log_header);
+    log->setLanes(simulation->laneGeometry());
+  }
+  scorer.on_complete = [&log](const ScoredWindow& w) {
+    if (log) log->addWindow(w);
+  };
+
+  std::unique_ptr<sim::TrajectoryRecorder> recorder;
+  if (!o.trajectories_path.empty()) {
+    recorder = std::make_unique<sim::TrajectoryRecorder>(net, simulation->laneGeometry(), scenario.study_area.start_m);
+  }
+
+  // Video: the renderer draws what the frame builder knows at each step.
+  const bool video = !o.video.path.empty() || o.video.snapshot_s >= 0;
+  std::unique_ptr<Renderer> renderer;
+  std::unique_ptr<VideoWriter> writer;
+  std::unique_ptr<FrameBuilder> frames;
+  std::int64_t video_from = 0, video_to = last_step, frame_stride = 1, snapshot_step = -1;
+  if (video) {
+    RenderOptions ro = o.video.render;
+    if (ro.view_end_m <= ro.view_start_m || (ro.view_start_m == 0.0 && ro.view_end_m == 640.0)) {
+      ro.view_start_m = scenario.study_area.start_m;
+      ro.view_end_m = scenario.study_area.end_m;
+    }
+    renderer = std::make_unique<Renderer>(simulation->laneGeometry(), ro);
+    FrameBuilderOptions fo;
+    fo.models = res.models;
+    fo.scenario = scenario.name;
+    fo.sensor = sensorLabel(o.sensor_profile, o.noise_scale);
+    fo.history_frames = spec.history_frames;
+    fo.horizon_frames = L;
+    fo.follow_id = o.video.follow_id;
+    frames = std::make_unique<FrameBuilder>(fo);
+    video_from = o.video.from_s >= 0 ? std::llround(o.video.from_s / dt) : warmup_steps + 1;
+    video_to = o.video.to_s >= 0 ? std::min<std::int64_t>(last_step, std::llround(o.video.to_s / dt)) : last_step;
+    frame_stride = std::max<std::int64_t>(1, std::llround(1.0 / (ro.fps * dt)));
+    if (o.video.snapshot_s >= 0) snapshot_step = std::llround(o.video.snapshot_s / dt);
+    if (!o.video.path.empty()) {
+      try {
+        writer = std::make_unique<VideoWriter>(o.video.path, ro.fps, ro.width_px, ro.height_px);
+        res.video_path = writer->path().string();
+        res.video_fallback = writer->fallbackUsed();
+        if (writer->fallbackUsed()) {
+          spdlog::warn("H.264 (avc1) is not available in this OpenCV build; writing MJPG to {}", res.video_path);
+        }
+      } catch (const InputError& e) {
+        res.video_error = e.what();
+        spdlog::error("video: {}; the run continues without it", e.what());
+      }
+    }
+  }
+
+  Progress progress("run " + scenario.name, static_cast<double>(last_step), "steps");
+  std::vector<ObservedPoint> observed_points;
+  while (true) {
+    auto t0 = Clock::now();
+    if (!simulation->step()) break;
+    const WorldSnapshot& truth = simulation->snapshot();
+    res.times.sumo_s += since(t0);
+    ++res.steps;
+    if (o.on_truth) o.on_truth(truth);
+
+    t0 = Clock::now();
+    WorldSnapshot observed = sensor.observe(truth);
+    builder.push(truth, observed);
+    res.times.sensor_windows_s += since(t0);
+
+    t0 = Clock::now();
+    scorer.observe(truth);
+    res.times.scoring_s += since(t0);
+
+    const bool in_video = frames && truth.step >= video_from && truth.step <= video_to;
+    const std::int64_t H = spec.history_frames;
+    const bool feed = frames && ((truth.step >= video_from - H && truth.step <= video_to) ||
+                                 (snapshot_step >= 0 && truth.step >= snapshot_step - H - L &&
+                                  truth.step <= snapshot_step));
+    if (feed) {
+      std::vector<RenderVehicle> vs;
+      for (const VehicleState& v : truth.vehicles) {
+        const auto [cx, cy] = sim::centreOf(v);
+        if (cx < view_start || cx > view_end) continue;
+        vs.push_back({v.id, cx, cy, v.heading_rad, v.length_m, v.width_m, v.vclass, v.hov});
+      }
+      observed_points.clear();
+      for (const VehicleState& v : observed.vehicles) {
+        const auto [cx, cy] = sim::centreOf(v);
+        if (cx >= view_start && cx <= view_end) observed_points.push_back({v.id, cx, cy});
+      }
+      frames->beginStep(truth.step, truth.time_s, std::move(vs), observed_points);
+    }
+
+    if (truth.step > warmup_steps && truth.step % cadence_steps == 0 && truth.step + L <= last_step) {
+      t0 = Clock::now();
+      std::vector<SceneWindow> windows;
+      for (std::int64_t host : builder.eligibleHosts(truth.step)) {
+        auto w = builder.build(host, truth.step);
+        if (!w) continue;
+        w->scenario = scenario.name;
+        w->seed = scenario.seed;
+        w->sensor_profile = o.sensor_profile;
+        w->noise_scale = o.noise_scale;
+        windows.push_back(std::move(*w));
+      }
+      std::vector<const SceneWindow*> batch;
+      for (const auto& w : windows) batch.push_back(&w);
+      res.times.sensor_windows_s += since(t0);
+      if (!batch.empty()) {
+        ++res.prediction_times;
+        res.max_batch = std::max(res.max_batch, batch.size());
+        std::vector<predictor::Predictions> preds(models.size());
+        for (std::size_t m = 0; m < models.size(); ++m) {
+          t0 = Clock::now();
+          preds[m] = models[m]->predict(batch);
+          res.times.model_s[m] += since(t0);
+          for (float v : preds[m].mean) {
+            if (!std::isfinite(v)) {
+              throw RuntimeFailure("model '" + res.models[m] + "' predicted a non-finite position at t = " +
+                                   std::to_string(truth.time_s) + " s (corrupt weights or inputs?)");
+            }
+          }
+          t0 = Clock::now();
+          scorer.submit(static_cast<int>(m), batch, preds[m]);
+          res.times.scoring_s += since(t0);
+        }
+        if (feed) {
+          for (std::size_t b = 0; b < batch.size(); ++b) {
+            ScoredWindow sw;
+            sw.frame = batch[b]->frame;
+            sw.time_s = batch[b]->time_s;
+            sw.host_id = batch[b]->host_id;
+            sw.origin_x_m = batch[b]->origin_x_m;
+            sw.origin_y_m = batch[b]->origin_y_m;
+            sw.agent_ids = batch[b]->agent_ids;
+            const std::size_t mean_n = static_cast<std::size_t>(L) * spec.agents * 2;
+            const std::size_t cov_n = static_cast<std::size_t>(L) * spec.agents * 3;
+            for (const auto& p : preds) {
+              sw.mean.emplace_back(p.mean.begin() + b * mean_n, p.mean.begin() + (b + 1) * mean_n);
+              sw.cov.emplace_back(p.has_cov() ? std::vector<float>(p.cov.begin() + b * cov_n,
+                                                                   p.cov.begin() + (b + 1) * cov_n)
+                                              : std::vector<float>());
+            }
+            frames->addPrediction(sw);
+          }
+        }
+      }
+    }
+
+    t0 = Clock::now();
+    if (recorder && truth.step > warmup_steps) recorder->record(truth);
+    if (log && truth.step > warmup_steps - spec.history_frames) log->addFrame(truth, observed);
+    res.times.recording_s += since(t0);
+
+    if (frames && (in_video || truth.step == snapshot_step)) {
+      t0 = Clock::now();
+      std::vector<ModelRmse> rmse;
+      for (std::size_t m = 0; m < models.size(); ++m) rmse.push_back({res.models[m], scorer.metrics(m).rmseOverall(true)});
+      frames->setRmse(std::move(rmse));
+      if (writer && in_video && (truth.step - video_from) % frame_stride == 0) {
+        try {
+          writer->write(renderer->render(frames->frame()));
+        } catch (const std::exception& e) {  // e.g. disk full: lose the video, keep the run
+          res.video_error = e.what();
+          res.video_path.clear();
+          writer.reset();
+        }
+      }
+      if (truth.step == snapshot_step) {
+        try {
+          renderer->writePng(frames->frame(), o.video.snapshot_path);
+          res.snapshot_path = o.video.snapshot_path.string();
+        } catch (const InputError& e) {
+          res.video_error = e.what();
+          spdlog::error("snapshot: {}", e.what());
+        }
+      }
+      res.times.video_s += since(t0);
+    }
+    if (o.progress) progress.update(static_cast<double>(truth.step));
+  }
+  simulation->close();
+  progress.finish();
+  if (scorer.pending() != 0) {
+    throw std::logic_error("online scorer: predictions still pending at the end of the run");
+  }
+  const auto t0 = Clock::now();
+  if (log) log->close();
+  if (recorder) recorder->writeCsv(o.trajectories_path);
+  res.times.recording_s += since(t0);
+  if (writer) {
+    try {
+      writer->close();
+      res.video_frames = writer->frames();
+    } catch (const std::exception& e) {
+      res.video_error = e.what();
+      res.video_path.clear();
+    }
+  }
+  if (snapshot_step >= 0 && res.snapshot_path.empty() && res.video_error.empty()) {
+    res.video_error = "--snapshot time is outside the run";
+  }
+  for (std::size_t m = 0; m < models.size(); ++m) res.metrics.push_back(scorer.metrics(m));
+  res.counts = scorer.counts();
+  res.simulated_s = res.steps * dt;
+  res.times.total_s = since(t_start);
+  return res;
+}
+
+}  // namespace iaknn::eval

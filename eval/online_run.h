@@ -1,0 +1,71 @@
+#pragma once
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/vehicle_state.h"
+#include "eval/metrics.h"
+#include "eval/online_scorer.h"
+#include "eval/renderer.h"
+#include "predictor/predictor.h"
+#include "sim/scenario.h"
+#include "sim/simulation.h"
+
+namespace iaknn::eval {
+
+struct VideoOptions {
+  std::filesystem::path path;  // empty = no video
+  RenderOptions render;
+  std::int64_t follow_id = -1;  // stable vehicle id; -1 = automatic focus
+  double from_s = -1.0;         // < 0: end of warm-up
+  double to_s = -1.0;           // < 0: end of run
+  double snapshot_s = -1.0;     // >= 0: also write one PNG at this time
+  std::filesystem::path snapshot_path;
+};
+
+struct OnlineRunOptions {
+  std::string sensor_profile = "ngsim-like";
+  double noise_scale = 1.0;
+  double cadence_s = 1.0;  // prediction cadence
+  sim::SimulationOptions sim;
+  std::filesystem::path predictions_path;   // predictions.h5; empty = not written
+  std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
+  VideoOptions video;
+  bool progress = true;
+  // Called with every step's ground truth before it is scored (tests).
+  std::function<void(const WorldSnapshot&)> on_truth;
+};
+
+// Wall time per stage of the loop, seconds.
+struct StageTimes {
+  double sumo_s = 0, sensor_windows_s = 0, scoring_s = 0, recording_s = 0, video_s = 0, total_s = 0;
+  std::vector<double> model_s;
+};
+
+struct OnlineRunResult {
+  std::vector<std::string> models;
+  std::vector<MetricsAccumulator> metrics;
+  OnlineScorer::Counts counts;
+  StageTimes times;
+  std::int64_t steps = 0;
+  double simulated_s = 0.0;
+  std::int64_t prediction_times = 0;
+  std::size_t max_batch = 0;
+  // Video: where it went and whether the MJPG fallback was used; a video
+  // that could not be written leaves video_error set and the rest intact.
+  std::string video_path, snapshot_path, video_error;
+  bool video_fallback = false;
+  std::int64_t video_frames = 0;
+};
+
+// The online co-simulation loop (HARNESS.md "Online loop and scoring"):
+// every step SUMO's truth goes through the sensor into the window builder;
+// at the cadence every eligible host is predicted by each model in one
+// batch; predictions wait in the scorer for their future frames. Prediction
+// times are those after the warm-up whose whole horizon fits in the run, so
+// only vehicles leaving cut a prediction short.
+OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
+                          const std::vector<std::string>& model_specs, const OnlineRunOptions& options);
+
+}  // namespace iaknn::eval

@@ -1,0 +1,27 @@
+#pragma once
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "eval/metrics.h"
+
+namespace iaknn::eval {
+
+// Per-model metrics in the one schema shared by `evaluate`, `run` and
+// `suite`: {name: MetricsAccumulator::toJson() + model_spec + accumulator
+// (the exact sums, for merging)}. Duplicate names get "#2", "#3"...
+nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const std::vector<std::string>& specs,
+                                    const std::vector<MetricsAccumulator>& metrics);
+
+// Writes DIR/metrics.json ({meta..., "models": per_model}), DIR/metrics.md
+// (host and all-agent tables under `title`), DIR/rmse.png (host RMSE against
+// horizon) and, when a model has a covariance, DIR/calibration.png (share of
+// host ground truth inside the 1σ and 2σ ellipses per horizon frame, with the
+// 39.3 % / 86.5 % a calibrated Gaussian gives). Everything atomically.
+// Returns the Markdown text.
+std::string writeMetricsReport(const std::filesystem::path& dir, const std::string& title, const std::string& intro,
+                               nlohmann::ordered_json meta, const nlohmann::ordered_json& per_model);
+
+}  // namespace iaknn::eval

@@ -1,0 +1,260 @@
+#include "eval/suite_report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <tuple>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/atomic_file.h"
+#include "core/build_config.h"
+#include "core/error.h"
+#include "eval/plot.h"
+
+namespace iaknn::eval {
+namespace {
+
+std::string num(double v, int precision = 3) {
+  if (!std::isfinite(v)) return "";
+  std::ostringstream o;
+  o << std::fixed << std::setprecision(precision) << v;
+  return o.str();
+}
+
+std::string scale(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+nlohmann::ordered_json hostSummary(const MetricsAccumulator& m) {
+  const nlohmann::json j = m.toJson();
+  nlohmann::ordered_json s;
+  s["windows"] = j["windows"];
+  s["rmse_m"] = j["host"]["rmse_m"];
+  s["ade_m"] = j["host"]["ade_m"];
+  s["fde_m"] = j["host"]["fde_m"];
+  s["miss_rate"] = j["host"]["miss_rate"];
+  if (j["host"].contains("nll")) {
+    s["nll"] = j["host"]["nll"];
+    s["coverage_1sigma"] = j["host"]["coverage_1sigma"];
+    s["coverage_2sigma"] = j["host"]["coverage_2sigma"];
+  }
+  s["predictions"] = j["host"]["predictions"];
+  s["complete_predictions"] = j["host"]["complete_predictions"];
+  return s;
+}
+
+double at5(const nlohmann::json& j, const char* key) {
+  if (!j["host"].contains(key)) return NAN;
+  const auto& v = j["host"][key].value("5", nlohmann::json(nullptr));
+  return v.is_number() ? v.get<double>() : NAN;
+}
+
+}  // namespace
+
+std::string conditionOf(const std::string& scenario) {
+  const auto pos = scenario.rfind('-');
+  const std::string tail = pos == std::string::npos ? scenario : scenario.substr(pos + 1);
+  return tail == "mild" || tail == "moderate" || tail == "congested" ? tail : scenario;
+}
+
+CellResult readCellResult(const std::filesystem::path& dir) {
+  const auto path = dir / "metrics.json";
+  std::ifstream in(path);
+  if (!in) throw InputError("suite cell '" + dir.string() + "': no metrics.json (unfinished cell?)");
+  try {
+    const nlohmann::ordered_json j = nlohmann::ordered_json::parse(in);
+    CellResult c;
+    c.key = dir.filename().string();
+    c.scenario = j.at("scenario").get<std::string>();
+    c.condition = conditionOf(c.scenario);
+    c.sensor_profile = j.at("sensor_profile").get<std::string>();
+    c.seed = j.at("seed").get<std::uint64_t>();
+    c.noise_scale = j.at("noise_scale").get<double>();
+    for (const auto& [name, m] : j.at("models").items()) {
+      c.models.push_back(name);
+      c.metrics.push_back(MetricsAccumulator::fromRaw(m.at("accumulator")));
+    }
+    return c;
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError("'" + path.string() + "': malformed (" + std::string(e.what()) + ")");
+  } catch (const InputError& e) {
+    throw InputError("'" + path.string() + "': " + e.what());
+  }
+}
+
+std::string writeSuiteReport(const std::filesystem::path& dir, const std::string& suite_name,
+                             std::vector<CellResult> cells) {
+  std::sort(cells.begin(), cells.end(), [](const CellResult& a, const CellResult& b) { return a.key < b.key; });
+  if (cells.empty()) throw InputError("suite '" + suite_name + "': no finished cells to report");
+
+  // Per-cell rows.
+  std::ostringstream csv;
+  csv << "cell,scenario,condition,seed,sensor_profile,noise_scale,model,windows,rmse_1s_m,rmse_2s_m,rmse_3s_m,"
+         "rmse_4s_m,rmse_5s_m,ade_m,fde_m,miss_rate,nll_5s,coverage_1sigma_5s,coverage_2sigma_5s\n";
+  nlohmann::ordered_json jcells = nlohmann::ordered_json::array();
+  // Aggregates: (model, sensor, noise) and (condition, model, sensor, noise).
+  using Key = std::tuple<std::string, std::string, std::string, double>;  // condition ("" = all), model, sensor, noise
+  std::map<Key, MetricsAccumulator> agg;
+  std::vector<std::string> model_order;
+  std::set<std::string> conditions;
+  for (const CellResult& c : cells) {
+    nlohmann::ordered_json jc = {{"cell", c.key},          {"scenario", c.scenario},
+                                 {"condition", c.condition}, {"seed", c.seed},
+                                 {"sensor_profile", c.sensor_profile}, {"noise_scale", c.noise_scale}};
+    conditions.insert(c.condition);
+    for (std::size_t m = 0; m < c.models.size(); ++m) {
+      const std::string& name = c.models[m];
+      if (std::find(model_order.begin(), model_order.end(), name) == model_order.end()) model_order.push_back(name);
+      const nlohmann::json j = c.metrics[m].toJson();
+      csv << c.key << "," << c.scenario << "," << c.condition << "," << c.seed << "," << c.sensor_profile << ","
+          << scale(c.noise_scale) << "," << name << "," << j["windows"].get<std::int64_t>();
+      for (int s = 1; s <= 5; ++s) csv << "," << num(c.metrics[m].rmse(true, s));
+      auto val = [&](const char* k) {
+        const auto& v = j["host"][k];
+        return v.is_number() ? v.get<double>() : NAN;
+      };
+      csv << "," << num(val("ade_m")) << "," << num(val("fde_m")) << "," << num(val("miss_rate")) << ","
+          << num(at5(j, "nll")) << "," << num(at5(j, "coverage_1sigma")) << "," << num(at5(j, "coverage_2sigma"))
+          << "\n";
+      jc["models"][name] = hostSummary(c.metrics[m]);
+      for (const std::string& cond : {std::string(), c.condition}) {
+        const Key k{cond, name, c.sensor_profile, c.noise_scale};
+        auto it = agg.find(k);
+        if (it == agg.end()) {
+          agg.emplace(k, c.metrics[m]);
+        } else {
+          it->second.merge(c.metrics[m]);
+        }
+      }
+    }
+    jcells.push_back(jc);
+  }
+
+  nlohmann::ordered_json jagg = nlohmann::ordered_json::array();
+  std::ostringstream md;
+  md << "# Suite " << suite_name << "\n\n" << cells.size()
+     << " cells. Host RMSE in metres at each horizon, merged over scenarios and seeds; NLL in nats; coverage "
+        "= share of ground truth inside the 1σ / 2σ ellipse at 5 s (calibrated: 39 % / 86 %).\n\n";
+  auto table = [&](const std::string& cond) {
+    md << "| model | sensor | noise | windows | 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | NLL 5 s | 1σ / 2σ 5 s |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (const std::string& model : model_order) {
+      for (const auto& [k, m] : agg) {
+        if (std::get<0>(k) != cond || std::get<1>(k) != model) continue;
+        const nlohmann::json j = m.toJson();
+        md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | "
+           << j["windows"].get<std::int64_t>() << " |";
+        for (int s = 1; s <= 5; ++s) md << " " << num(m.rmse(true, s), 2) << " |";
+        auto v = [&](const char* key) { return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN; };
+        md << " " << num(v("ade_m"), 2) << " | " << num(v("fde_m"), 2) << " | " << num(at5(j, "nll"), 2) << " | ";
+        const double c1 = at5(j, "coverage_1sigma"), c2 = at5(j, "coverage_2sigma");
+        md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–") << " |\n";
+        nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond}, {"model", model},
+                                    {"sensor_profile", std::get<2>(k)}, {"noise_scale", std::get<3>(k)}};
+        e["host"] = hostSummary(m);
+        jagg.push_back(e);
+      }
+    }
+    md << "\n";
+  };
+  md << "## All conditions\n\n";
+  table("");
+  for (const std::string& cond : conditions) {
+    md << "## " << cond << "\n\n";
+    table(cond);
+  }
+  md << "software " << kVersion << "\n";
+
+  // Plots.
+  std::set<std::string> sensors;
+  std::set<double> noises;
+  for (const auto& [k, m] : agg) {
+    sensors.insert(std::get<2>(k));
+    noises.insert(std::get<3>(k));
+  }
+  std::vector<Series> horizon, calib;
+  auto merged = [&](const std::string& cond, const std::string& model, const std::string& sensor,
+                    double noise) -> const MetricsAccumulator* {
+    const auto it = agg.find(Key{cond, model, sensor, noise});
+    return it == agg.end() ? nullptr : &it->second;
+  };
+  // RMSE vs horizon at the noise scale closest to 1 of the first sensor.
+  const std::string sensor0 = *sensors.begin();
+  double noise_ref = *noises.begin();
+  for (double n : noises) noise_ref = std::abs(n - 1.0) < std::abs(noise_ref - 1.0) ? n : noise_ref;
+  for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
+    const MetricsAccumulator* m = merged("", model_order[mi], sensor0, noise_ref);
+    if (!m) continue;
+    Series s{model_order[mi], {}, {}, false, static_cast<int>(mi)};
+    for (int t = 1; t <= 5; ++t) {
+      s.x.push_back(t);
+      s.y.push_back(m->rmse(true, t));
+    }
+    horizon.push_back(s);
+    const nlohmann::json raw = m->raw();
+    const auto in1 = raw["host"]["in1"].get<std::vector<double>>();
+    const auto in2 = raw["host"]["in2"].get<std::vector<double>>();
+    const auto n = raw["host"]["nll_n"].get<std::vector<double>>();
+    Series a{model_order[mi] + " 1s", {}, {}, false, static_cast<int>(mi)};
+    Series b{model_order[mi] + " 2s", {}, {}, true, static_cast<int>(mi)};
+    bool any = false;
+    for (std::size_t k = 0; k < n.size(); ++k) {
+      a.x.push_back((k + 1) * raw["dt_s"].get<double>());
+      b.x.push_back(a.x.back());
+      a.y.push_back(n[k] > 0 ? in1[k] / n[k] : NAN);
+      b.y.push_back(n[k] > 0 ? in2[k] / n[k] : NAN);
+      any |= n[k] > 0;
+    }
+    if (any) {
+      calib.push_back(a);
+      calib.push_back(b);
+    }
+  }
+  writeLinePlot(dir / "rmse_horizon.png",
+                "Host RMSE vs horizon (" + sensor0 + " x" + scale(noise_ref) + ", suite " + suite_name + ")",
+                "horizon [s]", "RMSE [m]", horizon);
+  if (!calib.empty()) {
+    calib.push_back({"calibrated 1s", {0.1, 5.0}, {0.393, 0.393}, true, 7});
+    calib.push_back({"calibrated 2s", {0.1, 5.0}, {0.865, 0.865}, true, 7});
+    writeLinePlot(dir / "calibration.png", "Host truth inside the 1s / 2s ellipse (" + sensor0 + " x" +
+                                               scale(noise_ref) + "); grey = calibrated",
+                  "horizon [s]", "coverage", calib);
+  }
+  auto noisePlot = [&](const std::string& cond, const std::filesystem::path& file) {
+    std::vector<Series> out;
+    for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
+      for (const std::string& sensor : sensors) {
+        Series s{model_order[mi] + (sensors.size() > 1 ? " " + sensor : ""), {}, {}, false, static_cast<int>(mi)};
+        for (double n : noises) {
+          const MetricsAccumulator* m = merged(cond, model_order[mi], sensor, n);
+          if (!m) continue;
+          s.x.push_back(n);
+          s.y.push_back(m->rmse(true, 5));
+        }
+        if (!s.x.empty()) out.push_back(s);
+      }
+    }
+    writeLinePlot(file, "Host RMSE at 5 s vs noise scale (" + (cond.empty() ? std::string("all conditions") : cond) + ")",
+                  "noise scale", "RMSE at 5 s [m]", out);
+  };
+  if (noises.size() > 1) {
+    noisePlot("", dir / "rmse5_noise.png");
+    for (const std::string& cond : conditions) noisePlot(cond, dir / ("rmse5_noise_" + cond + ".png"));
+  }
+
+  nlohmann::ordered_json results = {{"suite", suite_name}, {"software_version", kVersion},
+                                    {"cells", jcells},     {"aggregates", jagg}};
+  writeFileAtomically(dir / "results.csv", csv.str());
+  writeFileAtomically(dir / "results.json", results.dump(2) + "\n");
+  writeFileAtomically(dir / "results.md", md.str());
+  return md.str();
+}
+
+}  // namespace iaknn::eval

@@ -1,0 +1,276 @@
+// The online loop: delayed scoring against SUMO's future, checked against
+// closed-form expectations (constant speed, an oracle, a road end).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+#include "core/build_config.h"
+#include "eval/online_run.h"
+#include "eval/online_scorer.h"
+#include "eval/prediction_log.h"
+#include "predictor/predictor.h"
+#include "sim/scenario.h"
+#include "sim/window_builder.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn {
+namespace {
+
+using test::TempDir;
+
+std::filesystem::path fixture(const std::string& name) {
+  return std::filesystem::path(kSourceDir) / "tests" / "fixtures" / name;
+}
+
+// Reads the future from a table recorded in an earlier run of the same
+// (deterministic) scenario: the prediction is the ground truth, if and only
+// if the scorer aligns future frame k with step frame + 1 + k.
+class Oracle : public predictor::Predictor {
+ public:
+  using Table = std::map<std::pair<std::int64_t, std::int64_t>, std::pair<double, double>>;  // (step, id) -> centre
+  Oracle(const Table* table, int horizon, int shift) : table_(table), horizon_(horizon), shift_(shift) {}
+  std::string name() const override { return shift_ == 0 ? "oracle" : "oracle-shifted"; }
+  predictor::Predictions predict(const std::vector<const SceneWindow*>& batch) override {
+    predictor::Predictions p;
+    p.batch = static_cast<int>(batch.size());
+    p.horizon = horizon_;
+    p.agents = batch.empty() ? 6 : batch[0]->agents;
+    p.mean.assign(static_cast<std::size_t>(p.batch) * p.horizon * p.agents * 2, 0.0f);
+    for (int b = 0; b < p.batch; ++b) {
+      const SceneWindow& w = *batch[b];
+      for (int k = 0; k < horizon_; ++k) {
+        for (int n = 0; n < w.agents; ++n) {
+          const auto it = table_->find({w.frame + 1 + k + shift_, w.agent_ids[n]});
+          if (w.agent_ids[n] < 0 || it == table_->end()) continue;
+          float* m = &p.mean[((static_cast<std::size_t>(b) * horizon_ + k) * p.agents + n) * 2];
+          sim::toScene(it->second.first, it->second.second, w.origin_x_m, w.origin_y_m, &m[0], &m[1]);
+        }
+      }
+    }
+    return p;
+  }
+
+ private:
+  const Table* table_;
+  int horizon_, shift_;
+};
+
+eval::OnlineRunOptions quietOptions(const std::string& profile) {
+  eval::OnlineRunOptions o;
+  o.sensor_profile = profile;
+  o.noise_scale = 1.0;
+  o.cadence_s = 1.0;
+  o.progress = false;
+  return o;
+}
+
+TEST(OnlineRunTest, ConstantVelocityIsExactOnConstantSpeedSingleLaneWithoutNoise) {
+  TempDir dir;
+  const sim::Scenario s = sim::loadScenario(fixture("lane1-constant.yaml"));
+  auto cv = predictor::makePredictor("cv");
+  auto o = quietOptions("none");
+  o.sim.work_dir = dir / "sumo";
+  const auto r = eval::runOnline(s, {cv.get()}, {"cv"}, o);
+  ASSERT_GT(r.counts.windows, 100);
+  for (int t = 1; t <= 5; ++t) {
+    EXPECT_LT(r.metrics[0].rmse(true, t), 1e-3) << t << " s";
+    EXPECT_LT(r.metrics[0].rmse(false, t), 1e-3) << t << " s";
+  }
+  // With noise the same traffic is no longer predicted exactly: the test
+  // above is not vacuous.
+  auto noisy = quietOptions("gps");
+  noisy.sim.work_dir = dir / "sumo2";
+  const auto rn = eval::runOnline(s, {cv.get()}, {"cv"}, noisy);
+  EXPECT_GT(rn.metrics[0].rmse(true, 5), 0.05);
+}
+
+TEST(OnlineRunTest, OracleScoresZeroSoFramesAlignExactly) {
+  TempDir dir;
+  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
+  s.warmup_s = 40;
+  s.duration_s = 20;
+  Oracle::Table table;
+  auto record = quietOptions("ngsim-like");
+  record.sim.work_dir = dir / "record";
+  record.on_truth = [&table](const WorldSnapshot& truth) {
+    for (const auto& v : truth.vehicles) table[{truth.step, v.id}] = sim::centreOf(v);
+  };
+  auto cv = predictor::makePredictor("cv");
+  const auto first = eval::runOnline(s, {cv.get()}, {"cv"}, record);
+  ASSERT_GT(first.counts.windows, 200);
+
+  Oracle exact(&table, 50, 0), late(&table, 50, 1);
+  auto o = quietOptions("ngsim-like");
+  o.sim.work_dir = dir / "oracle";
+  const auto r = eval::runOnline(s, {&exact, &late, cv.get()}, {"oracle", "oracle-shifted", "cv"}, o);
+  EXPECT_EQ(r.counts.windows, first.counts.windows);  // the rerun is the same traffic
+  for (int t = 1; t <= 5; ++t) {
+    EXPECT_EQ(r.metrics[0].rmse(true, t), 0.0) << t << " s";
+    EXPECT_EQ(r.metrics[0].rmse(false, t), 0.0) << t << " s";
+    // One frame off is visible: at highway speed a vehicle moves metres per step.
+    EXPECT_GT(r.metrics[1].rmse(true, t), 0.3) << t << " s";
+  }
+  EXPECT_NEAR(r.metrics[2].rmse(true, 5), first.metrics[0].rmse(true, 5), 1e-12);
+}
+
+TEST(OnlineRunTest, VehiclesLeavingEarlyAreScoredForTheFramesTheyReachedAndCounted) {
+  TempDir dir;
+  const sim::Scenario s = sim::loadScenario(fixture("lane1-constant.yaml"));
+  auto cv = predictor::makePredictor("cv");
+  auto o = quietOptions("none");
+  o.sim.work_dir = dir / "sumo";
+  o.predictions_path = dir / "predictions.h5";
+  const auto r = eval::runOnline(s, {cv.get()}, {"cv"}, o);
+  const eval::PredictionLog log = eval::readPredictionLog(o.predictions_path);
+  ASSERT_EQ(static_cast<std::int64_t>(log.windows.size()), r.counts.windows);
+  // The road ends at x = 700 m and SUMO removes a vehicle once its front
+  // passes the end; at 25 m/s the front moves 2.5 m per frame. A 4.5 m car
+  // whose centre is at x0 is still there at future frame k (time +(k+1) dt)
+  // while x0 + 2.25 + 2.5 (k + 1) <= 700.
+  std::int64_t expected_left = 0;
+  for (const auto& w : log.windows) {
+    int expected = 0;
+    for (int k = 0; k < 50; ++k) expected += w.origin_x_m + 2.25 + 2.5 * (k + 1) <= 700.0 + 1e-6;
+    int reached = 0;
+    for (int k = 0; k < 50; ++k) reached += w.truth_mask[k * 6] != 0;
+    EXPECT_EQ(reached, expected) << "host " << w.host_id << " at x " << w.origin_x_m;
+    expected_left += expected < 50;
+  }
+  EXPECT_GT(expected_left, 10);
+  EXPECT_EQ(r.counts.host_left_early, expected_left);
+  const auto j = r.metrics[0].toJson();
+  EXPECT_EQ(j["host"]["predictions"].get<std::int64_t>(), r.counts.windows);
+  EXPECT_EQ(j["host"]["complete_predictions"].get<std::int64_t>(), r.counts.windows - expected_left);
+  // Points at 5 s come only from hosts that stayed; at 1 s also from those
+  // that left later than 1 s.
+  EXPECT_EQ(j["host"]["points"]["5"].get<std::int64_t>(), r.counts.windows - expected_left);
+  EXPECT_GT(j["host"]["points"]["1"].get<std::int64_t>(), j["host"]["points"]["5"].get<std::int64_t>());
+}
+
+TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
+  TempDir dir;
+  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
+  s.warmup_s = 30;
+  s.duration_s = 15;
+  auto cv = predictor::makePredictor("cv");
+  auto kf = predictor::makePredictor("cv-kf");  // has a covariance: NLL and coverage too
+  auto o = quietOptions("ngsim-like");
+  o.sim.work_dir = dir / "sumo";
+  o.predictions_path = dir / "predictions.h5";
+  const auto r = eval::runOnline(s, {cv.get(), kf.get()}, {"cv", "cv-kf"}, o);
+  const auto log = eval::readPredictionLog(o.predictions_path);
+  EXPECT_EQ(log.header.models, (std::vector<std::string>{"cv", "cv-kf"}));
+  EXPECT_EQ(log.header.seed, s.seed);
+  EXPECT_FALSE(log.lanes.lanes.empty());
+  EXPECT_FALSE(log.truth.empty());
+  const auto again = eval::rescore(log);
+  for (int m = 0; m < 2; ++m) {
+    const auto a = r.metrics[m].toJson(), b = again[m].toJson();
+    EXPECT_EQ(a["windows"], b["windows"]);
+    EXPECT_EQ(a["all"]["points"], b["all"]["points"]);
+    EXPECT_EQ(a["all"]["complete_predictions"], b["all"]["complete_predictions"]);
+    for (int t = 1; t <= 5; ++t) {
+      const std::string k = std::to_string(t);
+      // Positions are stored to the millimetre.
+      EXPECT_NEAR(a["all"]["rmse_m"][k].get<double>(), b["all"]["rmse_m"][k].get<double>(), 2e-3);
+      if (m == 1) {
+        EXPECT_NEAR(a["all"]["coverage_2sigma"][k].get<double>(), b["all"]["coverage_2sigma"][k].get<double>(), 0.01);
+        EXPECT_NEAR(a["all"]["nll"][k].get<double>(), b["all"]["nll"][k].get<double>(), 0.01);
+      }
+    }
+  }
+}
+
+// Hand-built snapshots: one host moving 1 m per step, one neighbour that
+// vanishes after two future frames.
+WorldSnapshot snapshot(std::int64_t step, bool with_neighbour) {
+  WorldSnapshot s;
+  s.step = step;
+  s.time_s = step * 0.1;
+  VehicleState h;
+  h.id = 1;
+  h.x_m = 100.0 + step;
+  h.length_m = 4.0;
+  h.width_m = 2.0;
+  s.vehicles.push_back(h);
+  if (with_neighbour) {
+    VehicleState n = h;
+    n.id = 2;
+    n.y_m = -3.7;
+    s.vehicles.push_back(n);
+  }
+  return s;
+}
+
+TEST(OnlineScorerTest, ScoresEachFutureFrameAtItsStepAndCountsAgentsThatLeave) {
+  const int L = 5, N = 6;
+  eval::OnlineScorer scorer({"m"}, L, N, 0.1);
+  std::vector<eval::ScoredWindow> done;
+  scorer.on_complete = [&done](const eval::ScoredWindow& w) { done.push_back(w); };
+  SceneWindow w;
+  w.frame = 10;
+  w.host_id = 1;
+  std::tie(w.origin_x_m, w.origin_y_m) = sim::centreOf(snapshot(10, true).vehicles[0]);
+  w.agents = N;
+  w.agent_ids = {1, 2, -1, -1, -1, -1};
+  w.agent_mask = {1, 1, 0, 0, 0, 0};
+  predictor::Predictions p;
+  p.batch = 1;
+  p.horizon = L;
+  p.agents = N;
+  p.mean.assign(L * N * 2, 0.0f);
+  // Host predicted to stand still: error k + 1 metres at frame k.
+  // Neighbour predicted exactly (3.7 m to the right, moving 1 m per step).
+  for (int k = 0; k < L; ++k) {
+    p.mean[(k * N + 1) * 2] = 3.7f;
+    p.mean[(k * N + 1) * 2 + 1] = static_cast<float>(k + 1);
+  }
+  scorer.observe(snapshot(10, true));  // the window's own step: nothing to score
+  scorer.submit(0, {&w}, p);
+  scorer.observe(snapshot(10, true));  // a repeated step would be k = -1: ignored
+  for (std::int64_t step = 11; step <= 15; ++step) {
+    EXPECT_TRUE(done.empty());
+    scorer.observe(snapshot(step, step <= 12));
+  }
+  ASSERT_EQ(done.size(), 1u);
+  EXPECT_EQ(scorer.pending(), 0u);
+  const auto j = scorer.metrics(0).toJson();
+  // Host: frames 0..4 with errors 1..5 m, so the RMSE over all its frames is
+  // sqrt(mean(e^2)).
+  EXPECT_NEAR(scorer.metrics(0).rmseOverall(true), std::sqrt((1 + 4 + 9 + 16 + 25) / 5.0), 1e-6);
+  // All agents: the neighbour adds two exact points (frames 0 and 1).
+  EXPECT_NEAR(scorer.metrics(0).rmseOverall(false), std::sqrt((1 + 4 + 9 + 16 + 25) / 7.0), 1e-6);
+  EXPECT_EQ(scorer.counts().agents_predicted, 2);
+  EXPECT_EQ(scorer.counts().agents_left_early, 1);
+  EXPECT_EQ(scorer.counts().host_left_early, 0);
+  EXPECT_EQ(j["all"]["predictions"].get<int>(), 2);
+  EXPECT_EQ(j["all"]["complete_predictions"].get<int>(), 1);
+  // The stored truth: neighbour known for two frames only.
+  EXPECT_EQ(done[0].truth_mask[0 * N + 1], 1);
+  EXPECT_EQ(done[0].truth_mask[1 * N + 1], 1);
+  EXPECT_EQ(done[0].truth_mask[2 * N + 1], 0);
+  EXPECT_FLOAT_EQ(done[0].truth[(4 * N + 0) * 2 + 1], 5.0f);  // host 5 m ahead after 5 steps
+}
+
+TEST(OnlineScorerTest, RejectsAModelWithTheWrongHorizon) {
+  eval::OnlineScorer scorer({"m"}, 50, 6, 0.1);
+  SceneWindow w;
+  w.agents = 6;
+  w.agent_ids.assign(6, -1);
+  w.agent_mask.assign(6, 0);
+  predictor::Predictions p;
+  p.batch = 1;
+  p.horizon = 30;
+  p.agents = 6;
+  p.mean.assign(30 * 6 * 2, 0.0f);
+  try {
+    scorer.submit(0, {&w}, p);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("30 frames"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace iaknn
