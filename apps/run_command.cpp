@@ -46,7 +46,7 @@ int runRun(const RunArgs& a) {
     models.push_back(owned.back().get());
   }
   const std::filesystem::path out = makeOutputDir(a.out);
-  o.sim.work_dir = out / "sumo";
+  o.sim.work_dir = out;  // SUMO inputs and log in DIR/sumo/
   if (!a.metrics_only) o.predictions_path = out / "predictions.h5";
   if (!a.metrics_only) o.trajectories_path = out / "trajectories.csv";
   o.progress = !a.quiet;

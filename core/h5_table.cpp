@@ -104,8 +104,7 @@ H5TableWriter::~H5TableWriter() {
   }
 }
 
-void H5TableWriter::create(const std::string& name, H5Type type, const std::vector<std::size_t>& row_dims,
-                           int decimal_digits) {
+void H5TableWriter::create(const std::string& name, H5Type type, const std::vector<std::size_t>& row_dims) {
   QuietHdf5 quiet;
   Impl::Array a;
   a.type = type;
@@ -124,12 +123,7 @@ void H5TableWriter::create(const std::string& name, H5Type type, const std::vect
   Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), maxdims.data()), H5Sclose);
   Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
-  const bool lossy = decimal_digits >= 0 && (type == H5Type::kFloat32 || type == H5Type::kFloat64);
-  if (lossy) {
-    H5Pset_scaleoffset(plist, H5Z_SO_FLOAT_DSCALE, decimal_digits);
-  } else {
-    H5Pset_shuffle(plist);
-  }
+  H5Pset_shuffle(plist);
   H5Pset_deflate(plist, 4);
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl, 1);

@@ -24,11 +24,8 @@ class H5TableWriter {
   H5TableWriter(const H5TableWriter&) = delete;
   H5TableWriter& operator=(const H5TableWriter&) = delete;
 
-  // row_dims: the shape of one row (empty = scalar rows). decimal_digits >= 0
-  // stores floats rounded to that many decimals (HDF5 scale-offset filter,
-  // lossy): 3 keeps millimetres of metre values and halves the file.
-  void create(const std::string& name, H5Type type, const std::vector<std::size_t>& row_dims = {},
-              int decimal_digits = -1);
+  // row_dims: the shape of one row (empty = scalar rows).
+  void create(const std::string& name, H5Type type, const std::vector<std::size_t>& row_dims = {});
   // Appends `rows` rows from `data` (row-major, the array's element type).
   void append(const std::string& name, const void* data, std::size_t rows);
   // String / number attributes on the file ("" or "/") or on a group/array.

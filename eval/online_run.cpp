@@ -154,9 +154,9 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
 
     const bool in_video = frames && truth.step >= video_from && truth.step <= video_to;
     const std::int64_t H = spec.history_frames;
-    const bool feed = frames && ((truth.step >= video_from - H && truth.step <= video_to) ||
-                                 (snapshot_step >= 0 && truth.step >= snapshot_step - H - L &&
-                                  truth.step <= snapshot_step));
+    // Fed from the first logged step on, so that `iaknn render` (which
+    // starts there) picks the same focus and draws the same frames.
+    const bool feed = frames && truth.step > warmup_steps - H && truth.step <= std::max(video_to, snapshot_step);
     if (feed) {
       std::vector<RenderVehicle> vs;
       for (const VehicleState& v : truth.vehicles) {

@@ -36,7 +36,7 @@ PredictionLogWriter::PredictionLogWriter(const std::filesystem::path& path, Pred
   o.create("windows/host_id", H5Type::kInt64);
   o.create("windows/agent_ids", H5Type::kInt64, {N});
   o.create("windows/origin", H5Type::kFloat64, {2});
-  o.create("windows/truth", H5Type::kFloat32, {L, N, 2}, 3);
+  o.create("windows/truth", H5Type::kFloat32, {L, N, 2});
   o.create("windows/truth_mask", H5Type::kUInt8, {L, N});
   o.create("frames/truth/step", H5Type::kInt64);
   o.create("frames/truth/id", H5Type::kInt64);
@@ -44,7 +44,7 @@ PredictionLogWriter::PredictionLogWriter(const std::filesystem::path& path, Pred
   o.create("frames/truth/class", H5Type::kUInt8);
   o.create("frames/observed/step", H5Type::kInt64);
   o.create("frames/observed/id", H5Type::kInt64);
-  o.create("frames/observed/xy", H5Type::kFloat32, {2}, 3);
+  o.create("frames/observed/xy", H5Type::kFloat32, {2});
 }
 
 PredictionLogWriter::~PredictionLogWriter() = default;
@@ -92,7 +92,7 @@ void PredictionLogWriter::createModelArrays() {
   for (std::size_t m = 0; m < header_.models.size(); ++m) {
     const std::string g = "models/" + std::to_string(m);
     has_cov_[m] = !buffer_.empty() && !buffer_.front().cov[m].empty();
-    o.create(g + "/mean", H5Type::kFloat32, {L, N, 2}, 3);
+    o.create(g + "/mean", H5Type::kFloat32, {L, N, 2});
     if (has_cov_[m]) o.create(g + "/cov", H5Type::kFloat32, {L, N, 3});
     o.attribute(g + "/mean", "name", header_.models[m]);
     o.attribute(g + "/mean", "spec", m < header_.model_specs.size() ? header_.model_specs[m] : header_.models[m]);

@@ -32,8 +32,8 @@ namespace iaknn::eval {
 //   lanes/{first_point int64 [nl], points float64 [P,2], width float64 [nl],
 //     index int64 [nl], ngsim int64 [nl]}; attributes ids, edges, allowed
 //     (one lane per line, vClasses space-separated), left_edge_y_m
-// Positions (truth, means, observed) are stored to the millimetre (HDF5
-// scale-offset filter); covariances and truth states losslessly.
+// Everything is stored losslessly (shuffle + deflate), so a re-render or
+// re-score reproduces the run exactly.
 // File attributes: format = "iaknn-predictions", format_version, dt_s,
 // history_frames, horizon_frames, agents, models (one name per line),
 // scenario, seed, sensor_profile, noise_scale, cadence_s, software_version,

@@ -151,9 +151,10 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
         const nlohmann::json j = m.toJson();
         md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | "
            << j["windows"].get<std::int64_t>() << " |";
-        for (int s = 1; s <= 5; ++s) md << " " << num(m.rmse(true, s), 2) << " |";
+        auto cell = [](double x) { return std::isfinite(x) ? num(x, 2) : std::string("–"); };
+        for (int s = 1; s <= 5; ++s) md << " " << cell(m.rmse(true, s)) << " |";
         auto v = [&](const char* key) { return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN; };
-        md << " " << num(v("ade_m"), 2) << " | " << num(v("fde_m"), 2) << " | " << num(at5(j, "nll"), 2) << " | ";
+        md << " " << cell(v("ade_m")) << " | " << cell(v("fde_m")) << " | " << cell(at5(j, "nll")) << " | ";
         const double c1 = at5(j, "coverage_1sigma"), c2 = at5(j, "coverage_2sigma");
         md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–") << " |\n";
         nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond}, {"model", model},

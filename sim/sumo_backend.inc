@@ -53,7 +53,8 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     inputs_ = writeSumoInputs(scenario, dir / "sumo");
     std::vector<std::string> args = inputs_.args();
     args.push_back("--log");
-    args.push_back((dir / "sumo" / "sumo.log").string());
+    log_path_ = dir / "sumo" / "sumo.log";
+    args.push_back(log_path_.string());
     try {
       connect(args, dir / "sumo");
       open_ = true;
@@ -103,8 +104,10 @@ class IAKNN_BACKEND_CLASS : public Simulation {
                            " s: " + e.what());
     } catch (const std::runtime_error& e) {
       // libtraci reports a dead server as tcpip::SocketException.
-      throw RuntimeFailure(std::string("SUMO failed at t = ") + std::to_string(snapshot_.time_s) +
-                           " s: " + e.what());
+      char t[32];
+      std::snprintf(t, sizeof t, "%.1f", snapshot_.time_s);
+      throw RuntimeFailure(std::string("SUMO failed at t = ") + t + " s: lost the connection to the SUMO server (" +
+                           e.what() + "); did it crash or get killed? Its log: " + log_path_.string());
     }
     return true;
   }
@@ -228,6 +231,7 @@ class IAKNN_BACKEND_CLASS : public Simulation {
   WorldSnapshot snapshot_;
   LaneGeometry geometry_;
   int server_pid_ = -1;  // TraCI: the sumo we launched
+  std::filesystem::path log_path_;
 };
 
 }  // namespace iaknn::sim

@@ -23,6 +23,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)  # renderer_test
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp eval/online_test.cpp
            eval/metrics_test.cpp
            LIBS iaknn_eval ${OpenCV_LIBS})
-iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json)
+iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp
+           LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 add_dependencies(apps_tests iaknn)
 iaknn_test(predictor_tests SOURCES predictor/layers_test.cpp predictor/predictor_test.cpp LIBS iaknn_predictor)

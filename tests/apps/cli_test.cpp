@@ -11,41 +11,18 @@
 #include "core/ngsim.h"
 #include "core/units.h"
 #include "sim/scenario.h"
+#include "tests/common/cli.h"
 #include "tests/common/temp_dir.h"
 
 namespace iaknn {
 namespace {
 
+using test::iaknn;
+using test::quote;
 using test::readFile;
+using test::Result;
 using test::TempDir;
 using ::testing::HasSubstr;
-
-struct Result {
-  int code = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-// Runs `iaknn ARGS` in dir, capturing stdout and stderr.
-Result iaknn(const TempDir& dir, const std::string& args, const std::string& env = "") {
-  const auto out = dir / "cli.stdout";
-  const auto err = dir / "cli.stderr";
-  const std::string cmd = "cd " + quote(dir.path().string()) + " && env SUMO_HOME=/usr/share/sumo " + env +
-                          " " + quote(IAKNN_BINARY) + " " + args + " >" + quote(out.string()) + " 2>" +
-                          quote(err.string());
-  const int rc = std::system(cmd.c_str());
-  Result r;
-  r.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  r.out = readFile(out);
-  r.err = readFile(err);
-  return r;
-}
 
 const std::string kScenario =
     "name: cli-small\n"

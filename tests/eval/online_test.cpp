@@ -172,11 +172,11 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
     EXPECT_EQ(a["all"]["complete_predictions"], b["all"]["complete_predictions"]);
     for (int t = 1; t <= 5; ++t) {
       const std::string k = std::to_string(t);
-      // Positions are stored to the millimetre.
-      EXPECT_NEAR(a["all"]["rmse_m"][k].get<double>(), b["all"]["rmse_m"][k].get<double>(), 2e-3);
+      // Same points, summed in another order.
+      EXPECT_NEAR(a["all"]["rmse_m"][k].get<double>(), b["all"]["rmse_m"][k].get<double>(), 1e-9);
       if (m == 1) {
-        EXPECT_NEAR(a["all"]["coverage_2sigma"][k].get<double>(), b["all"]["coverage_2sigma"][k].get<double>(), 0.01);
-        EXPECT_NEAR(a["all"]["nll"][k].get<double>(), b["all"]["nll"][k].get<double>(), 0.01);
+        EXPECT_EQ(a["all"]["coverage_2sigma"][k].get<double>(), b["all"]["coverage_2sigma"][k].get<double>());
+        EXPECT_NEAR(a["all"]["nll"][k].get<double>(), b["all"]["nll"][k].get<double>(), 1e-9);
       }
     }
   }
