@@ -2,15 +2,22 @@
 
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <exception>
 #include <memory>
+#include <mutex>
+#include <thread>
 
 #include "core/build_config.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "eval/frame_builder.h"
 #include "eval/prediction_log.h"
+#include "predictor/runtime.h"
 #include "sim/network.h"
 #include "sim/sensor.h"
 #include "sim/trajectory_recorder.h"
@@ -27,6 +34,47 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 // camera and the edges of the fixed view are populated.
 constexpr double kViewMarginM = 150.0;
 
+// A blocking FIFO of at most `capacity` items; close() wakes everybody and
+// makes push() a no-op and pop() return a default item with stop set.
+template <class T>
+class BoundedQueue {
+ public:
+  explicit BoundedQueue(std::size_t capacity) : capacity_(capacity) {}
+  void push(T item) {
+    std::unique_lock<std::mutex> lock(mu_);
+    not_full_.wait(lock, [&] { return closed_ || q_.size() < capacity_; });
+    if (closed_) return;
+    q_.push_back(std::move(item));
+    not_empty_.notify_one();
+  }
+  T pop() {
+    std::unique_lock<std::mutex> lock(mu_);
+    not_empty_.wait(lock, [&] { return closed_ || !q_.empty(); });
+    if (q_.empty()) {
+      T stop;
+      stop.stop = true;
+      return stop;
+    }
+    T item = std::move(q_.front());
+    q_.pop_front();
+    not_full_.notify_one();
+    return item;
+  }
+  void close() {
+    std::lock_guard<std::mutex> lock(mu_);
+    closed_ = true;
+    not_full_.notify_all();
+    not_empty_.notify_all();
+  }
+
+ private:
+  std::size_t capacity_;
+  std::mutex mu_;
+  std::condition_variable not_full_, not_empty_;
+  std::deque<T> q_;
+  bool closed_ = false;
+};
+
 std::string sensorLabel(const std::string& profile, double scale) {
   char b[64];
   std::snprintf(b, sizeof b, "%s x%g", profile.c_str(), scale);
@@ -37,7 +85,6 @@ std::string sensorLabel(const std::string& profile, double scale) {
 
 OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
                           const std::vector<std::string>& specs, const OnlineRunOptions& o) {
-  if (models.empty()) throw InputError("the run needs at least one --model");
   const auto t_start = Clock::now();
   OnlineRunResult res;
   for (auto* m : models) res.models.push_back(m->name());
@@ -133,104 +180,89 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
     }
   }
 
-  Progress progress("run " + scenario.name, static_cast<double>(last_step), "steps");
-  std::vector<ObservedPoint> observed_points;
-  while (true) {
+  // Two stages on two threads (the prediction never feeds back into SUMO):
+  // one steps SUMO, observes and cuts windows; the other scores, predicts,
+  // logs and draws, in step order. Results equal a serial loop.
+  struct Item {
+    WorldSnapshot truth, observed;
+    std::vector<SceneWindow> windows;
+    bool stop = false;
+  };
+  BoundedQueue<Item> queue(64);
+  std::atomic<bool> failed{false};
+  const std::int64_t H = spec.history_frames;
+
+  auto consume = [&](Item& it) {
+    const WorldSnapshot& truth = it.truth;
     auto t0 = Clock::now();
-    if (!simulation->step()) break;
-    const WorldSnapshot& truth = simulation->snapshot();
-    res.times.sumo_s += since(t0);
-    ++res.steps;
-    if (o.on_truth) o.on_truth(truth);
-
-    t0 = Clock::now();
-    WorldSnapshot observed = sensor.observe(truth);
-    builder.push(truth, observed);
-    res.times.sensor_windows_s += since(t0);
-
-    t0 = Clock::now();
     scorer.observe(truth);
     res.times.scoring_s += since(t0);
 
     const bool in_video = frames && truth.step >= video_from && truth.step <= video_to;
-    const std::int64_t H = spec.history_frames;
     // Fed from the first logged step on, so that `iaknn render` (which
     // starts there) picks the same focus and draws the same frames.
     const bool feed = frames && truth.step > warmup_steps - H && truth.step <= std::max(video_to, snapshot_step);
     if (feed) {
+      t0 = Clock::now();
       std::vector<RenderVehicle> vs;
       for (const VehicleState& v : truth.vehicles) {
         const auto [cx, cy] = sim::centreOf(v);
         if (cx < view_start || cx > view_end) continue;
         vs.push_back({v.id, cx, cy, v.heading_rad, v.length_m, v.width_m, v.vclass, v.hov});
       }
-      observed_points.clear();
-      for (const VehicleState& v : observed.vehicles) {
+      std::vector<ObservedPoint> observed_points;
+      for (const VehicleState& v : it.observed.vehicles) {
         const auto [cx, cy] = sim::centreOf(v);
         if (cx >= view_start && cx <= view_end) observed_points.push_back({v.id, cx, cy});
       }
       frames->beginStep(truth.step, truth.time_s, std::move(vs), observed_points);
+      res.times.video_s += since(t0);
     }
 
-    if (truth.step > warmup_steps && truth.step % cadence_steps == 0 && truth.step + L <= last_step) {
-      t0 = Clock::now();
-      std::vector<SceneWindow> windows;
-      for (std::int64_t host : builder.eligibleHosts(truth.step)) {
-        auto w = builder.build(host, truth.step);
-        if (!w) continue;
-        w->scenario = scenario.name;
-        w->seed = scenario.seed;
-        w->sensor_profile = o.sensor_profile;
-        w->noise_scale = o.noise_scale;
-        windows.push_back(std::move(*w));
-      }
+    if (!it.windows.empty()) {
       std::vector<const SceneWindow*> batch;
-      for (const auto& w : windows) batch.push_back(&w);
-      res.times.sensor_windows_s += since(t0);
-      if (!batch.empty()) {
-        ++res.prediction_times;
-        res.max_batch = std::max(res.max_batch, batch.size());
-        std::vector<predictor::Predictions> preds(models.size());
-        for (std::size_t m = 0; m < models.size(); ++m) {
-          t0 = Clock::now();
-          preds[m] = models[m]->predict(batch);
-          res.times.model_s[m] += since(t0);
-          for (float v : preds[m].mean) {
-            if (!std::isfinite(v)) {
-              throw RuntimeFailure("model '" + res.models[m] + "' predicted a non-finite position at t = " +
-                                   std::to_string(truth.time_s) + " s (corrupt weights or inputs?)");
-            }
+      for (const auto& w : it.windows) batch.push_back(&w);
+      ++res.prediction_times;
+      res.max_batch = std::max(res.max_batch, batch.size());
+      std::vector<predictor::Predictions> preds(models.size());
+      for (std::size_t m = 0; m < models.size(); ++m) {
+        t0 = Clock::now();
+        preds[m] = models[m]->predict(batch);
+        res.times.model_s[m] += since(t0);
+        for (float v : preds[m].mean) {
+          if (!std::isfinite(v)) {
+            throw RuntimeFailure("model '" + res.models[m] + "' predicted a non-finite position at t = " +
+                                 std::to_string(truth.time_s) + " s (corrupt weights or inputs?)");
           }
-          t0 = Clock::now();
-          scorer.submit(static_cast<int>(m), batch, preds[m]);
-          res.times.scoring_s += since(t0);
         }
-        if (feed) {
-          for (std::size_t b = 0; b < batch.size(); ++b) {
-            ScoredWindow sw;
-            sw.frame = batch[b]->frame;
-            sw.time_s = batch[b]->time_s;
-            sw.host_id = batch[b]->host_id;
-            sw.origin_x_m = batch[b]->origin_x_m;
-            sw.origin_y_m = batch[b]->origin_y_m;
-            sw.agent_ids = batch[b]->agent_ids;
-            const std::size_t mean_n = static_cast<std::size_t>(L) * spec.agents * 2;
-            const std::size_t cov_n = static_cast<std::size_t>(L) * spec.agents * 3;
-            for (const auto& p : preds) {
-              sw.mean.emplace_back(p.mean.begin() + b * mean_n, p.mean.begin() + (b + 1) * mean_n);
-              sw.cov.emplace_back(p.has_cov() ? std::vector<float>(p.cov.begin() + b * cov_n,
-                                                                   p.cov.begin() + (b + 1) * cov_n)
-                                              : std::vector<float>());
-            }
-            frames->addPrediction(sw);
+        t0 = Clock::now();
+        scorer.submit(static_cast<int>(m), batch, preds[m]);
+        res.times.scoring_s += since(t0);
+      }
+      if (feed) {
+        for (std::size_t b = 0; b < batch.size(); ++b) {
+          ScoredWindow sw;
+          sw.frame = batch[b]->frame;
+          sw.time_s = batch[b]->time_s;
+          sw.host_id = batch[b]->host_id;
+          sw.origin_x_m = batch[b]->origin_x_m;
+          sw.origin_y_m = batch[b]->origin_y_m;
+          sw.agent_ids = batch[b]->agent_ids;
+          const std::size_t mean_n = static_cast<std::size_t>(L) * spec.agents * 2;
+          const std::size_t cov_n = static_cast<std::size_t>(L) * spec.agents * 3;
+          for (const auto& p : preds) {
+            sw.mean.emplace_back(p.mean.begin() + b * mean_n, p.mean.begin() + (b + 1) * mean_n);
+            sw.cov.emplace_back(p.has_cov() ? std::vector<float>(p.cov.begin() + b * cov_n,
+                                                                 p.cov.begin() + (b + 1) * cov_n)
+                                            : std::vector<float>());
           }
+          frames->addPrediction(sw);
         }
       }
     }
 
     t0 = Clock::now();
-    if (recorder && truth.step > warmup_steps) recorder->record(truth);
-    if (log && truth.step > warmup_steps - spec.history_frames) log->addFrame(truth, observed);
+    if (log && truth.step > warmup_steps - H) log->addFrame(truth, it.observed);
     res.times.recording_s += since(t0);
 
     if (frames && (in_video || truth.step == snapshot_step)) {
@@ -258,10 +290,73 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
       }
       res.times.video_s += since(t0);
     }
-    if (o.progress) progress.update(static_cast<double>(truth.step));
+  };
+
+  // The producer (SUMO, sensor, windows) runs on a worker thread and the
+  // models on the calling thread: glibc gives other threads their own malloc
+  // arenas, which hand torch's large buffers back to the kernel after every
+  // forward pass (measured: inference 2x slower there), and OpenMP thread
+  // counts set by the caller apply to the caller only.
+  std::exception_ptr producer_error;
+  std::thread producer([&] {
+    try {
+      Progress progress("run " + scenario.name, static_cast<double>(last_step), "steps");
+      while (!failed) {
+        auto t0 = Clock::now();
+        if (!simulation->step()) break;
+        Item it;
+        it.truth = simulation->snapshot();
+        res.times.sumo_s += since(t0);
+        ++res.steps;
+        const WorldSnapshot& truth = it.truth;
+        if (o.on_truth) o.on_truth(truth);
+
+        t0 = Clock::now();
+        it.observed = sensor.observe(truth);
+        builder.push(truth, it.observed);
+        if (truth.step > warmup_steps && truth.step % cadence_steps == 0 && truth.step + L <= last_step) {
+          for (std::int64_t host : builder.eligibleHosts(truth.step)) {
+            auto w = builder.build(host, truth.step);
+            if (!w) continue;
+            w->scenario = scenario.name;
+            w->seed = scenario.seed;
+            w->sensor_profile = o.sensor_profile;
+            w->noise_scale = o.noise_scale;
+            it.windows.push_back(std::move(*w));
+          }
+        }
+        res.times.sensor_windows_s += since(t0);
+        t0 = Clock::now();
+        if (recorder && truth.step > warmup_steps) recorder->record(truth);
+        res.times.trajectories_s += since(t0);
+        t0 = Clock::now();
+        queue.push(std::move(it));
+        res.times.producer_wait_s += since(t0);
+        if (o.progress) progress.update(static_cast<double>(truth.step));
+      }
+      simulation->close();
+      progress.finish();
+    } catch (...) {
+      producer_error = std::current_exception();
+    }
+    Item end;
+    end.stop = true;
+    queue.push(std::move(end));
+  });
+  try {
+    while (true) {
+      Item it = queue.pop();
+      if (it.stop) break;
+      consume(it);
+    }
+  } catch (...) {
+    failed = true;
+    queue.close();  // unblocks the producer
+    producer.join();
+    throw;
   }
-  simulation->close();
-  progress.finish();
+  producer.join();
+  if (producer_error) std::rethrow_exception(producer_error);
   if (scorer.pending() != 0) {
     throw std::logic_error("online scorer: predictions still pending at the end of the run");
   }

@@ -37,9 +37,14 @@ struct OnlineRunOptions {
   std::function<void(const WorldSnapshot&)> on_truth;
 };
 
-// Wall time per stage of the loop, seconds.
+// Busy time per stage, seconds. The loop runs as two threads: SUMO, sensor,
+// windows and the NGSIM trajectory file on one; scoring, models, the
+// predictions file and video on the other. producer_wait_s is the first
+// thread's time blocked on a full queue (the second thread is the
+// bottleneck when it is large).
 struct StageTimes {
-  double sumo_s = 0, sensor_windows_s = 0, scoring_s = 0, recording_s = 0, video_s = 0, total_s = 0;
+  double sumo_s = 0, sensor_windows_s = 0, trajectories_s = 0, producer_wait_s = 0;
+  double scoring_s = 0, recording_s = 0, video_s = 0, total_s = 0;
   std::vector<double> model_s;
 };
 
@@ -64,7 +69,8 @@ struct OnlineRunResult {
 // at the cadence every eligible host is predicted by each model in one
 // batch; predictions wait in the scorer for their future frames. Prediction
 // times are those after the warm-up whose whole horizon fits in the run, so
-// only vehicles leaving cut a prediction short.
+// only vehicles leaving cut a prediction short. No models: the harness alone
+// (benchmarks).
 OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
                           const std::vector<std::string>& model_specs, const OnlineRunOptions& options);
 

@@ -158,6 +158,59 @@ std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
   return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
 }
 
+FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor& q11, const Tensor& q12,
+                            const Tensor& q22, const Tensor& r11, const Tensor& r12, const Tensor& r22,
+                            const Tensor& tp, const Tensor& tv, double dt_d) {
+  TORCH_CHECK(s.p.scalar_type() == torch::kFloat && !s.p.requires_grad(), "fusedKalmanStep: float, no grad");
+  const auto shape = s.p.sizes();
+  // Flat, contiguous views of equal length: the loop below vectorises.
+  auto flat = [&](const Tensor& t) { return t.expand(shape).contiguous(); };
+  const Tensor P = flat(s.p), V = flat(s.v), A = flat(s.Ppp), Bc = flat(s.Ppv), C = flat(s.Pvv), U = flat(u),
+               Q11 = flat(q11), Q12 = flat(q12), Q22 = flat(q22), R11 = flat(r11), R12 = flat(r12),
+               R22 = flat(r22), TP = flat(tp), TV = flat(tv);
+  FilterState o;
+  o.p = torch::empty_like(P);
+  o.v = torch::empty_like(P);
+  o.Ppp = torch::empty_like(P);
+  o.Ppv = torch::empty_like(P);
+  o.Pvv = torch::empty_like(P);
+  const float dt = static_cast<float>(dt_d), half_dt2 = 0.5f * dt * dt;
+  const float *p = P.data_ptr<float>(), *v = V.data_ptr<float>(), *pa = A.data_ptr<float>(),
+              *pb = Bc.data_ptr<float>(), *pc = C.data_ptr<float>(), *uu = U.data_ptr<float>(),
+              *qa = Q11.data_ptr<float>(), *qb = Q12.data_ptr<float>(), *qc = Q22.data_ptr<float>(),
+              *ra = R11.data_ptr<float>(), *rb = R12.data_ptr<float>(), *rc = R22.data_ptr<float>(),
+              *tpp = TP.data_ptr<float>(), *tvv = TV.data_ptr<float>();
+  float *op = o.p.data_ptr<float>(), *ov = o.v.data_ptr<float>(), *oa = o.Ppp.data_ptr<float>(),
+        *ob = o.Ppv.data_ptr<float>(), *oc = o.Pvv.data_ptr<float>();
+  const int64_t n = P.numel();
+  for (int64_t e = 0; e < n; ++e) {
+    // Predict (kalmanPredict).
+    const float pp = p[e] + dt * v[e] + half_dt2 * uu[e], pv = v[e] + dt * uu[e];
+    const float a = pa[e] + 2.0f * dt * pb[e] + dt * dt * pc[e] + qa[e];
+    const float b = pb[e] + dt * pc[e] + qb[e];
+    const float c = pc[e] + qc[e];
+    // Update (kalmanUpdate), Joseph form.
+    const float r11 = ra[e], r12 = rb[e], r22 = rc[e];
+    const float s11 = a + r11, s12 = b + r12, s22 = c + r22;
+    const float det = s11 * s22 - s12 * s12;
+    const float i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
+    const float k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
+    const float k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
+    const float yp = tpp[e] - pp, yv = tvv[e] - pv;
+    op[e] = pp + k11 * yp + k12 * yv;
+    ov[e] = pv + k21 * yp + k22 * yv;
+    const float a11 = 1.0f - k11, a12 = -k12, a21 = -k21, a22 = 1.0f - k22;
+    const float m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
+    const float m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
+    const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
+    const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
+    oa[e] = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
+    ob[e] = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) + (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
+    oc[e] = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
+  }
+  return o;
+}
+
 FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
   const int state = o.agents() * o.horizon() * 4;
   lstm_q_ = register_module("lstm_q", NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
@@ -189,6 +242,10 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
   const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
   std::vector<Tensor> ps, vars;
+  // Inference on CPU floats takes the fused step (same numbers, a fraction
+  // of the time); training keeps the autograd-friendly tensor algebra.
+  const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() && p_meas.scalar_type() == torch::kFloat &&
+                     options.fused_inference();
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
   for (int64_t h = 0; h < H; ++h) {
     // U_{t-1}, held over the horizon; or none (see FilterLayerOptions).
@@ -197,11 +254,16 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
     const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
     const Tensor prior_v = s.v + dt * u;
-    auto [q11, q12, q22] = lstm_q_(torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1}));
-    const FilterState prior = kalmanPredict(s, u, q11, q12, q22, dt);
+    const Tensor q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
-    auto [r11, r12, r22] = lstm_r_(torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1}));
-    s = kalmanUpdate(prior, obs_p, obs_v, r11, r12, r22);
+    const Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
+    auto [q11, q12, q22] = lstm_q_(q_in);
+    auto [r11, r12, r22] = lstm_r_(r_in);
+    if (fused) {
+      s = fusedKalmanStep(s, u, q11, q12, q22, r11, r12, r22, obs_p, obs_v, dt);
+    } else {
+      s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), obs_p, obs_v, r11, r12, r22);
+    }
     ps.push_back(s.p);
     vars.push_back(s.Ppp);
   }

@@ -143,12 +143,23 @@ struct FilterLayerOptions {
   TORCH_ARG(double, dt_s);
   TORCH_ARG(int, noise_hidden) = 32;
   TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
+  // Without autograd, use fusedKalmanStep (off: the tensor algebra, for tests).
+  TORCH_ARG(bool, fused_inference) = true;
 };
 
 struct FilterOutput {
   torch::Tensor p;    // Ŝ positions per filter step [B, H, L, N, 2]
   torch::Tensor var;  // position variance per axis   [B, H, L, N, 2]
 };
+
+// Inference only (no autograd): kalmanPredict then kalmanUpdate in one
+// pass over the elements of float CPU tensors, so a filter step is one sweep
+// of memory instead of ~70 tensor ops. Equal to the composed functions up to
+// float rounding (tested). Arguments as theirs; u broadcasts.
+FilterState fusedKalmanStep(const FilterState& s, const torch::Tensor& u, const torch::Tensor& q11,
+                            const torch::Tensor& q12, const torch::Tensor& q22, const torch::Tensor& r11,
+                            const torch::Tensor& r12, const torch::Tensor& r22, const torch::Tensor& tp,
+                            const torch::Tensor& tv, double dt);
 
 class FilterLayerImpl : public torch::nn::Module {
  public:

@@ -88,12 +88,15 @@ TEST(RunCommandTest, BadModelFailsBeforeSimulatingAndNamesIt) {
 TEST(RunCommandTest, SumoDyingMidRunIsAClearErrorAndLeavesNoOutputThatLooksComplete) {
   TempDir dir;
   // The TraCI backend runs SUMO as a child process; kill it mid-run.
+  // The TraCI backend runs a SUMO server (found by this run's own input
+  // files); kill it mid-run (SIGKILL: a crash, not a polite stop).
   const std::string script =
-      "cd " + quote(dir.path().string()) + " && (env SUMO_HOME=/usr/share/sumo " + quote(IAKNN_BINARY) +
+      "cd " + quote(dir.path().string()) + "; env SUMO_HOME=/usr/share/sumo " + quote(IAKNN_BINARY) +
       " run --scenario us101-moderate --duration 300 --model cv --backend traci --out out "
-      ">run.stdout 2>run.stderr; echo $? >rc) & "
-      "for i in $(seq 1 200); do p=$(pgrep -n -x sumo); [ -n \"$p\" ] && break; sleep 0.05; done; "
-      "sleep 2; pkill -KILL -x -n sumo; wait";
+      ">run.stdout 2>run.stderr & pid=$!; "
+      "for i in $(seq 1 200); do s=$(pgrep -f -- \"sumo --net-file .*$(pwd)/out/sumo/\"); [ -n \"$s\" ] && break; "
+      "sleep 0.05; done; "
+      "sleep 2; kill -KILL $s; wait $pid; echo $? >rc";
   ASSERT_EQ(std::system(("bash -c " + quote(script)).c_str()), 0);
   EXPECT_EQ(readFile(dir / "rc"), "3\n") << readFile(dir / "run.stderr");
   EXPECT_THAT(readFile(dir / "run.stderr"), HasSubstr("error: SUMO failed at t = "));

@@ -153,6 +153,39 @@ BatchTensors tinyBatch(const ModelConfig& c, int64_t B) {
   return b;
 }
 
+TEST(FilterLayer, FusedInferenceStepEqualsTheTensorAlgebra) {
+  torch::manual_seed(11);
+  const int B = 5, H = 20, L = 50, N = 6;
+  FilterLayer f(FilterLayerOptions(N, L, 0.1).noise_hidden(16));
+  f->eval();
+  torch::NoGradGuard g;
+  for (auto& p : f->named_parameters()) p.value().normal_(0.0, 0.2);  // non-trivial Q and R
+  const auto opts = torch::TensorOptions().dtype(torch::kFloat);
+  const torch::Tensor p_meas = torch::randn({B, H, N, 2}, opts) * 20, v_meas = torch::randn({B, H, N, 2}, opts) * 5;
+  const torch::Tensor a_meas = torch::randn({B, H, N, 2}, opts);
+  const torch::Tensor tp = torch::randn({B, H, L, N, 2}, opts) * 30, tv = torch::randn({B, H, L, N, 2}, opts) * 5;
+  const FilterOutput fused = f->forward(tp, tv, p_meas, v_meas, a_meas);
+  f->options.fused_inference(false);
+  const FilterOutput plain = f->forward(tp, tv, p_meas, v_meas, a_meas);
+  const double scale_p = plain.p.abs().max().item<double>(), scale_v = plain.var.abs().max().item<double>();
+  EXPECT_GT(scale_v, 0.0);
+  EXPECT_LT((fused.p - plain.p).abs().max().item<double>(), 1e-5 * scale_p);
+  EXPECT_LT((fused.var - plain.var).abs().max().item<double>(), 1e-5 * scale_v);
+  // The fused step itself against kalmanPredict + kalmanUpdate at one step,
+  // for a state with non-zero cross covariance.
+  const torch::Tensor r = torch::randn({B, N, L, 2}, opts);
+  FilterState s{r * 10, r * 3 + 1, r.abs() + 0.5, r * 0.1, r.abs() + 0.2};
+  const torch::Tensor u = torch::randn({B, N, 1, 2}, opts), q_raw = torch::randn({B, 3, N, L, 2}, opts),
+                      r_raw = torch::randn({B, 3, N, L, 2}, opts), t_p = r * 11, t_v = r * 2;
+  auto [q11, q12, q22] = choleskyToCov(q_raw.select(1, 0), q_raw.select(1, 1), q_raw.select(1, 2), 1e-4);
+  auto [r11, r12, r22] = choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), 1e-4);
+  const FilterState a = fusedKalmanStep(s, u, q11, q12, q22, r11, r12, r22, t_p, t_v, 0.1);
+  const FilterState b = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, 0.1), t_p, t_v, r11, r12, r22);
+  for (auto [x, y] : {std::pair{a.p, b.p}, {a.v, b.v}, {a.Ppp, b.Ppp}, {a.Ppv, b.Ppv}, {a.Pvv, b.Pvv}}) {
+    EXPECT_LT((x - y).abs().max().item<double>(), 1e-4 * (1.0 + y.abs().max().item<double>()));
+  }
+}
+
 TEST(FilterLayer, GradientsReachLstmQAndLstmRAndMatchFiniteDifferences) {
   torch::manual_seed(3);
   const ModelConfig c = tinyConfig();

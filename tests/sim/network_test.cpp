@@ -86,11 +86,11 @@ TEST(NetworkTable, EveryEdgeMapsItsLanesToDistinctIdsDescendingByIndex) {
 }
 
 TEST(NetworkTable, NamesAndUnknownNetwork) {
-  EXPECT_EQ(networkNames(), (std::vector<std::string>{"us101", "i80"}));
+  EXPECT_EQ(networkNames(), (std::vector<std::string>{"us101", "i80", "lane1"}));
   EXPECT_EQ(network("i80").name, "i80");
   const std::string msg = inputErrorOf([] { network("i405"); });
   EXPECT_THAT(msg, HasSubstr("'i405'"));
-  EXPECT_THAT(msg, HasSubstr("us101, i80"));
+  EXPECT_THAT(msg, HasSubstr("us101, i80, lane1"));
 }
 
 TEST(NetworkTable, NetFileHonoursTheEnvironmentOverride) {
