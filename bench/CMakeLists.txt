@@ -12,3 +12,8 @@ target_link_libraries(model_bench PRIVATE iaknn_predictor benchmark::benchmark)
 find_package(OpenCV REQUIRED COMPONENTS core)
 add_executable(render_bench render_bench.cpp)
 target_link_libraries(render_bench PRIVATE iaknn_eval benchmark::benchmark ${OpenCV_LIBS})
+
+# Online loop: real-time factor, harness overhead, time per stage.
+add_executable(online_bench online_bench.cpp)
+target_link_libraries(online_bench PRIVATE iaknn_eval iaknn_predictor)
+add_dependencies(online_bench iaknn)

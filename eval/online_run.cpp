@@ -194,6 +194,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
 
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;
+    if (truth.step == warmup_steps) res.times.warmup_done_s = since(t_start);
     auto t0 = Clock::now();
     scorer.observe(truth);
     res.times.scoring_s += since(t0);

@@ -45,6 +45,7 @@ struct OnlineRunOptions {
 struct StageTimes {
   double sumo_s = 0, sensor_windows_s = 0, trajectories_s = 0, producer_wait_s = 0;
   double scoring_s = 0, recording_s = 0, video_s = 0, total_s = 0;
+  double warmup_done_s = 0;  // wall time at which the last warm-up step was consumed
   std::vector<double> model_s;
 };
 
