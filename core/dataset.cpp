@@ -1,41 +1,20 @@
 #include "core/dataset.h"
 
-#include <hdf5.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstring>
 
 #include "core/error.h"
+#include "core/hdf5_util.h"
 
 namespace iaknn {
 namespace {
 
 constexpr std::size_t kStringLen = 48;
 
-// RAII for HDF5 ids.
-struct Id {
-  hid_t id = -1;
-  herr_t (*close)(hid_t) = nullptr;
-  Id(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
-  ~Id() {
-    if (id >= 0 && close) close(id);
-  }
-  Id(const Id&) = delete;
-  Id& operator=(const Id&) = delete;
-  operator hid_t() const { return id; }
-};
-
-// Silences HDF5's own stack printing; we report errors ourselves.
-struct QuietHdf5 {
-  H5E_auto2_t func = nullptr;
-  void* data = nullptr;
-  QuietHdf5() {
-    H5Eget_auto2(H5E_DEFAULT, &func, &data);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func, data); }
-};
+using h5::Id;
+using h5::QuietHdf5;
 
 void check(herr_t rc, const std::string& what) {
   if (rc < 0) throw RuntimeFailure("HDF5: " + what);

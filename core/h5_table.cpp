@@ -1,46 +1,17 @@
 #include "core/h5_table.h"
 
-#include <hdf5.h>
 #include <unistd.h>
 
 #include <cstring>
 
 #include "core/error.h"
+#include "core/hdf5_util.h"
 
 namespace iaknn {
 namespace {
 
-struct Id {
-  hid_t id = -1;
-  herr_t (*close)(hid_t) = nullptr;
-  Id() = default;
-  Id(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
-  ~Id() { reset(); }
-  Id(Id&& o) noexcept : id(o.id), close(o.close) { o.id = -1; }
-  Id& operator=(Id&& o) noexcept {
-    reset();
-    id = o.id;
-    close = o.close;
-    o.id = -1;
-    return *this;
-  }
-  void reset() {
-    if (id >= 0 && close) close(id);
-    id = -1;
-  }
-  operator hid_t() const { return id; }
-};
-
-// HDF5 prints its own error stack by default; we report errors ourselves.
-struct QuietHdf5 {
-  H5E_auto2_t func = nullptr;
-  void* data = nullptr;
-  QuietHdf5() {
-    H5Eget_auto2(H5E_DEFAULT, &func, &data);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func, data); }
-};
+using h5::Id;
+using h5::QuietHdf5;
 
 hid_t nativeType(H5Type t) {
   switch (t) {

@@ -8,6 +8,31 @@
 
 namespace iaknn::eval {
 
+void appendCalibrationSeries(const std::string& name, const nlohmann::json& raw, int colour,
+                             std::vector<Series>* out) {
+  const auto in1 = raw["host"]["in1"].get<std::vector<double>>();
+  const auto in2 = raw["host"]["in2"].get<std::vector<double>>();
+  const auto n = raw["host"]["nll_n"].get<std::vector<double>>();
+  const double dt = raw["dt_s"].get<double>();
+  Series a{name + " 1s", {}, {}, false, colour}, b{name + " 2s", {}, {}, true, colour};
+  bool any = false;
+  for (std::size_t k = 0; k < n.size(); ++k) {
+    a.x.push_back((k + 1) * dt);
+    b.x.push_back((k + 1) * dt);
+    a.y.push_back(n[k] > 0 ? in1[k] / n[k] : NAN);
+    b.y.push_back(n[k] > 0 ? in2[k] / n[k] : NAN);
+    any |= n[k] > 0;
+  }
+  if (!any) return;
+  out->push_back(a);
+  out->push_back(b);
+}
+
+void appendCalibratedReference(std::vector<Series>* out) {
+  out->push_back({"calibrated 1s", {0.1, 5.0}, {0.393, 0.393}, true, 7});
+  out->push_back({"calibrated 2s", {0.1, 5.0}, {0.865, 0.865}, true, 7});
+}
+
 nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const std::vector<std::string>& specs,
                                     const std::vector<MetricsAccumulator>& metrics) {
   nlohmann::ordered_json out = nlohmann::ordered_json::object();
@@ -43,34 +68,14 @@ std::string writeMetricsReport(const std::filesystem::path& dir, const std::stri
     }
     s.colour = index;
     rmse.push_back(s);
-    if (m.contains("accumulator")) {
-      const auto& raw = m["accumulator"];
-      const auto in1 = raw["host"]["in1"].get<std::vector<double>>();
-      const auto in2 = raw["host"]["in2"].get<std::vector<double>>();
-      const auto n = raw["host"]["nll_n"].get<std::vector<double>>();
-      const double dt = raw["dt_s"].get<double>();
-      Series a{name + " 1s", {}, {}, false, index}, b{name + " 2s", {}, {}, true, index};
-      bool any = false;
-      for (std::size_t k = 0; k < n.size(); ++k) {
-        a.x.push_back((k + 1) * dt);
-        b.x.push_back((k + 1) * dt);
-        a.y.push_back(n[k] > 0 ? in1[k] / n[k] : NAN);
-        b.y.push_back(n[k] > 0 ? in2[k] / n[k] : NAN);
-        any |= n[k] > 0;
-      }
-      if (any) {
-        calib.push_back(a);
-        calib.push_back(b);
-      }
-    }
+    if (m.contains("accumulator")) appendCalibrationSeries(name, m["accumulator"], index, &calib);
     ++index;
   }
   writeFileAtomically(dir / "metrics.json", meta.dump(2) + "\n");
   writeFileAtomically(dir / "metrics.md", md);
   writeLinePlot(dir / "rmse.png", "Host RMSE vs horizon: " + title, "horizon [s]", "RMSE [m]", rmse);
   if (!calib.empty()) {
-    calib.push_back({"calibrated 1s", {0.1, 5.0}, {0.393, 0.393}, true, 7});
-    calib.push_back({"calibrated 2s", {0.1, 5.0}, {0.865, 0.865}, true, 7});
+    appendCalibratedReference(&calib);
     writeLinePlot(dir / "calibration.png",
                   "Share of host truth inside the 1s (solid) / 2s (dashed) ellipse; calibrated = grey", "horizon [s]",
                   "coverage", calib);

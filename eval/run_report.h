@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "eval/metrics.h"
+#include "eval/plot.h"
 
 namespace iaknn::eval {
 
@@ -21,6 +22,14 @@ nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const
 // host ground truth inside the 1σ and 2σ ellipses per horizon frame, with the
 // 39.3 % / 86.5 % a calibrated Gaussian gives). Everything atomically.
 // Returns the Markdown text.
+// Host 1σ (solid) and 2σ (dashed) coverage per horizon frame of one model
+// from MetricsAccumulator::raw(), appended to `out`; nothing when the model
+// has no covariance.
+void appendCalibrationSeries(const std::string& name, const nlohmann::json& raw, int colour,
+                             std::vector<Series>* out);
+// The two calibrated reference lines (39.3 % and 86.5 %).
+void appendCalibratedReference(std::vector<Series>* out);
+
 std::string writeMetricsReport(const std::filesystem::path& dir, const std::string& title, const std::string& intro,
                                nlohmann::ordered_json meta, const nlohmann::ordered_json& per_model);
 

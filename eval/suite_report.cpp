@@ -15,6 +15,7 @@
 #include "core/build_config.h"
 #include "core/error.h"
 #include "eval/plot.h"
+#include "eval/run_report.h"
 
 namespace iaknn::eval {
 namespace {
@@ -199,31 +200,13 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
       s.y.push_back(m->rmse(true, t));
     }
     horizon.push_back(s);
-    const nlohmann::json raw = m->raw();
-    const auto in1 = raw["host"]["in1"].get<std::vector<double>>();
-    const auto in2 = raw["host"]["in2"].get<std::vector<double>>();
-    const auto n = raw["host"]["nll_n"].get<std::vector<double>>();
-    Series a{model_order[mi] + " 1s", {}, {}, false, static_cast<int>(mi)};
-    Series b{model_order[mi] + " 2s", {}, {}, true, static_cast<int>(mi)};
-    bool any = false;
-    for (std::size_t k = 0; k < n.size(); ++k) {
-      a.x.push_back((k + 1) * raw["dt_s"].get<double>());
-      b.x.push_back(a.x.back());
-      a.y.push_back(n[k] > 0 ? in1[k] / n[k] : NAN);
-      b.y.push_back(n[k] > 0 ? in2[k] / n[k] : NAN);
-      any |= n[k] > 0;
-    }
-    if (any) {
-      calib.push_back(a);
-      calib.push_back(b);
-    }
+    appendCalibrationSeries(model_order[mi], m->raw(), static_cast<int>(mi), &calib);
   }
   writeLinePlot(dir / "rmse_horizon.png",
                 "Host RMSE vs horizon (" + sensor0 + " x" + scale(noise_ref) + ", suite " + suite_name + ")",
                 "horizon [s]", "RMSE [m]", horizon);
   if (!calib.empty()) {
-    calib.push_back({"calibrated 1s", {0.1, 5.0}, {0.393, 0.393}, true, 7});
-    calib.push_back({"calibrated 2s", {0.1, 5.0}, {0.865, 0.865}, true, 7});
+    appendCalibratedReference(&calib);
     writeLinePlot(dir / "calibration.png", "Host truth inside the 1s / 2s ellipse (" + sensor0 + " x" +
                                                scale(noise_ref) + "); grey = calibrated",
                   "horizon [s]", "coverage", calib);
