@@ -5,7 +5,7 @@
 //   2. IaKNN + CV predicting every eligible host every 1 s: the real-time
 //      factor and where the time goes;
 //   3. the same every 0.1 s (a shorter recording).
-// Usage: online_bench [--scenario NAME] [--duration S] [--duration-fast S] [--model CKPT]
+// Usage: online_bench [--scenario NAME] [--duration S] [--duration-fast S] [--model CKPT] [--overhead-only]
 #include <malloc.h>
 #include <unistd.h>
 
@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   mallopt(M_TOP_PAD, 64 << 20);
   std::string name = "us101-congested", model = "iaknn";
   double duration = 120.0, duration_fast = 20.0;
+  bool overhead_only = false;
   std::string iaknn_bin = (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
@@ -71,6 +72,7 @@ int main(int argc, char** argv) {
     else if (k == "--duration-fast") duration_fast = std::atof(argv[i + 1]);
     else if (k == "--model") model = argv[i + 1];
   }
+  for (int i = 1; i < argc; ++i) overhead_only |= std::string(argv[i]) == "--overhead-only";
   predictor::setThreads(1);
   sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(name));
   s.duration_s = duration;
@@ -94,6 +96,10 @@ int main(int argc, char** argv) {
   std::printf("ratio (harness overhead)            %7.2f  (target <= 1.3)\n", bare.times.total_s / t_sim);
   report("  of which:", s, bare);
 
+  if (overhead_only) {
+    fs::remove_all(dir);
+    return 0;
+  }
   auto iaknn = predictor::makePredictor(model);
   auto cv = predictor::makePredictor("cv");
   o.sim.work_dir = dir / "one";

@@ -29,8 +29,16 @@ void appendCalibrationSeries(const std::string& name, const nlohmann::json& raw,
 }
 
 void appendCalibratedReference(std::vector<Series>* out) {
-  out->push_back({"calibrated 1s", {0.1, 5.0}, {0.393, 0.393}, true, 7});
-  out->push_back({"calibrated 2s", {0.1, 5.0}, {0.865, 0.865}, true, 7});
+  // Many points, so that the dashed style shows.
+  Series a{"calibrated 1s", {}, {}, true, 7}, b{"calibrated 2s", {}, {}, true, 7};
+  for (int k = 1; k <= 50; ++k) {
+    a.x.push_back(0.1 * k);
+    b.x.push_back(0.1 * k);
+    a.y.push_back(0.393);
+    b.y.push_back(0.865);
+  }
+  out->push_back(a);
+  out->push_back(b);
 }
 
 nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const std::vector<std::string>& specs,
