@@ -1,4 +1,5 @@
 #include <malloc.h>
+#include <signal.h>
 #include <spdlog/spdlog.h>
 
 #include <iostream>
@@ -15,6 +16,10 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);
+  // A TraCI server that dies makes the next send() raise SIGPIPE, which would
+  // kill us silently (exit 141); ignored, the send fails and the backend
+  // reports the lost connection (exit 3, a message naming SUMO's log).
+  ::signal(SIGPIPE, SIG_IGN);
   CLI::App app{"iaknn: interaction-aware trajectory prediction on simulated highways"};
   app.require_subcommand(1);
   app.set_version_flag("--version", [] { return std::string("iaknn"); });
