@@ -4,14 +4,12 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
-#include "core/atomic_file.h"
-#include "core/build_config.h"
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/ngsim.h"
 #include "core/progress.h"
 #include "eval/metrics.h"
-#include "eval/plot.h"
+#include "eval/run_report.h"
 #include "eval/window_scoring.h"
 #include "predictor/predictor.h"
 #include "predictor/runtime.h"
@@ -57,45 +55,28 @@ int runEvaluate(const EvaluateArgs& a) {
   std::filesystem::create_directories(out, ec);
   if (!std::filesystem::is_directory(out)) throw InputError("--out: cannot create directory '" + a.out + "'");
 
-  nlohmann::ordered_json per_model = nlohmann::ordered_json::object();
   std::vector<const SceneWindow*> ptrs;
   for (const auto& w : windows) ptrs.push_back(&w);
-  for (std::size_t mi = 0; mi < models.size(); ++mi) {
-    auto& model = *models[mi];
-    eval::MetricsAccumulator metrics(windows[0].horizon, 0.1);
-    Progress progress("evaluate " + model.name(), static_cast<double>(ptrs.size()), "windows");
+  std::vector<std::string> names;
+  std::vector<eval::MetricsAccumulator> metrics;
+  for (auto& model : models) {
+    eval::MetricsAccumulator m(windows[0].horizon, 0.1);
+    Progress progress("evaluate " + model->name(), static_cast<double>(ptrs.size()), "windows");
     for (std::size_t i = 0; i < ptrs.size(); i += a.batch) {
       const std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + std::min(ptrs.size(), i + a.batch));
-      eval::scoreWindows(model.predict(b), b, &metrics);
+      eval::scoreWindows(model->predict(b), b, &m);
       progress.update(static_cast<double>(i + b.size()));
     }
     progress.finish();
-    std::string key = model.name();
-    if (per_model.contains(key)) key += "#" + std::to_string(mi + 1);
-    per_model[key] = metrics.toJson();
-    per_model[key]["model_spec"] = a.models[mi];
+    names.push_back(model->name());
+    metrics.push_back(std::move(m));
   }
-  nlohmann::ordered_json report = {{"data", a.data}, {"windows", windows.size()}, {"software_version", kVersion},
-                           {"sensor_profile", a.profile.empty() ? "all" : a.profile}, {"models", per_model}};
-  writeFileAtomically(out / "metrics.json", report.dump(2) + "\n");
-  const std::string md = "# Evaluation on `" + a.data + "`\n\n" + std::to_string(windows.size()) +
-                         " windows. RMSE, ADE, FDE in metres; miss = FDE > 2 m; NLL in nats; coverage: share of "
-                         "ground truth inside the 1σ / 2σ ellipses (calibrated: 39 % / 86 %).\n\n## Host\n\n" +
-                         eval::metricsMarkdown(per_model, "host") + "\n## All agents\n\n" +
-                         eval::metricsMarkdown(per_model, "all") + "\nsoftware " + kVersion + "\n";
-  writeFileAtomically(out / "metrics.md", md);
-  std::vector<eval::Series> series;
-  for (const auto& [name, m] : per_model.items()) {
-    eval::Series s{name, {}, {}};
-    for (int t = 1; t <= 5; ++t) {
-      const auto& v = m["host"]["rmse_m"][std::to_string(t)];
-      s.x.push_back(t);
-      s.y.push_back(v.is_number() ? v.get<double>() : NAN);
-    }
-    series.push_back(s);
-  }
-  eval::writeLinePlot(out / "rmse.png", "Host RMSE vs horizon (" + data.filename().string() + ")", "horizon [s]",
-                      "RMSE [m]", series);
+  const nlohmann::ordered_json meta = {{"data", a.data},
+                                       {"windows", windows.size()},
+                                       {"sensor_profile", a.profile.empty() ? "all" : a.profile}};
+  const std::string md =
+      eval::writeMetricsReport(out, "Evaluation on `" + a.data + "`", std::to_string(windows.size()) + " windows. ",
+                               meta, eval::perModelJson(names, a.models, metrics));
   std::fputs(md.c_str(), stdout);
   std::printf("\nwrote %s/metrics.json, metrics.md, rmse.png\n", out.c_str());
   return kExitOk;

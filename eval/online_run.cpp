@@ -241,24 +241,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
         res.times.scoring_s += since(t0);
       }
       if (feed) {
-        for (std::size_t b = 0; b < batch.size(); ++b) {
-          ScoredWindow sw;
-          sw.frame = batch[b]->frame;
-          sw.time_s = batch[b]->time_s;
-          sw.host_id = batch[b]->host_id;
-          sw.origin_x_m = batch[b]->origin_x_m;
-          sw.origin_y_m = batch[b]->origin_y_m;
-          sw.agent_ids = batch[b]->agent_ids;
-          const std::size_t mean_n = static_cast<std::size_t>(L) * spec.agents * 2;
-          const std::size_t cov_n = static_cast<std::size_t>(L) * spec.agents * 3;
-          for (const auto& p : preds) {
-            sw.mean.emplace_back(p.mean.begin() + b * mean_n, p.mean.begin() + (b + 1) * mean_n);
-            sw.cov.emplace_back(p.has_cov() ? std::vector<float>(p.cov.begin() + b * cov_n,
-                                                                 p.cov.begin() + (b + 1) * cov_n)
-                                            : std::vector<float>());
-          }
-          frames->addPrediction(sw);
-        }
+        for (const ScoredWindow* w : scorer.lastBatch()) frames->addPrediction(*w);
       }
     }
 

@@ -49,6 +49,7 @@ void OnlineScorer::submit(int model, const std::vector<const SceneWindow*>& batc
     }
   }
   if (queue_.size() < batch.size()) throw std::logic_error("OnlineScorer: model 0 must submit first");
+  last_batch_ = batch.size();
   const std::size_t first = queue_.size() - batch.size();
   for (std::size_t b = 0; b < batch.size(); ++b) {
     Pending& e = queue_[first + b];
@@ -62,7 +63,16 @@ void OnlineScorer::submit(int model, const std::vector<const SceneWindow*>& batc
   }
 }
 
+std::vector<const ScoredWindow*> OnlineScorer::lastBatch() const {
+  std::vector<const ScoredWindow*> out;
+  for (std::size_t i = queue_.size() - std::min(last_batch_, queue_.size()); i < queue_.size(); ++i) {
+    out.push_back(&queue_[i].w);
+  }
+  return out;
+}
+
 void OnlineScorer::observe(const WorldSnapshot& truth) {
+  last_batch_ = 0;
   if (queue_.empty()) return;
   std::unordered_map<std::int64_t, const VehicleState*> by_id;
   by_id.reserve(truth.vehicles.size() * 2);

@@ -58,6 +58,9 @@ class OnlineScorer {
   const MetricsAccumulator& metrics(int model) const { return metrics_[model]; }
   std::size_t pending() const { return queue_.size(); }
   const std::vector<std::string>& models() const { return models_; }
+  // The queued windows of the newest batch (every model's mean and cov, no
+  // truth yet), valid until the next observe().
+  std::vector<const ScoredWindow*> lastBatch() const;
 
   std::function<void(const ScoredWindow&)> on_complete;
 
@@ -79,6 +82,7 @@ class OnlineScorer {
   int horizon_, agents_;
   std::vector<MetricsAccumulator> metrics_;
   std::deque<Pending> queue_;
+  std::size_t last_batch_ = 0;
   Counts counts_;
 };
 

@@ -7,7 +7,7 @@ function(iaknn_test name)
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gmock GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
-    IAKNN_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data"
+    IAKNN_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/fixtures"
     IAKNN_BINARY="$<TARGET_FILE:iaknn>")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo")
 endfunction()
