@@ -27,6 +27,17 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--control", o->control,
                   "IaKNN filter control U: measured (the paper: measured acceleration held) or none (U = 0)")
       ->check(CLI::IsMember({"measured", "none"}));
+  cmd->add_option("--state-correction", o->state_correction,
+                  "IaKNN(-NoFL): none (the paper: integrate from the measured state) or learned (the interaction "
+                  "layer adds a learned correction to the measured position and velocity)")
+      ->check(CLI::IsMember({"none", "learned"}));
+  cmd->add_option("--last-step-weight", o->last_step_weight,
+                  "IaKNN(-NoFL): extra loss weight on the last filter step, the one that predicts")
+      ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--hidden", o->hidden, "IaKNN(-NoFL): encoder and decoder LSTM size")->check(CLI::Range(4, 1024));
+  cmd->add_option("--dropout", o->dropout, "IaKNN(-NoFL): dropout on the mixer")->check(CLI::Range(0.0, 0.95));
+  cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
+               "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {
             const auto r = predictor::train(*o);
             std::printf("%s: %d epochs, best val loss %.4f, %.0f windows/s (%lld train, %lld val windows); wrote %s\n",

@@ -21,9 +21,12 @@ InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : o
       "decoder", torch::nn::LSTM(torch::nn::LSTMOptions(o.encoder_hidden(), o.decoder_hidden()).batch_first(true)));
   decoder_bn_ = register_module("decoder_bn", torch::nn::BatchNorm1d(o.decoder_hidden()));
   head_ = register_module("head", torch::nn::Linear(o.decoder_hidden(), o.agents() * 2));
+  if (o.state_correction()) {
+    correction_ = register_module("correction", torch::nn::Linear(o.encoder_hidden(), o.agents() * 4));
+  }
 }
 
-Tensor InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
+InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
   const auto B = x.size(0), H = x.size(1), N = x.size(2), Fe = x.size(3);
   const auto L = options.horizon();
   TORCH_CHECK(N == options.agents() && Fe == options.features(), "interaction layer: bad input shape");
@@ -52,7 +55,14 @@ Tensor InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
   Tensor d = std::get<0>(decoder_(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
   d = d.reshape({B * H * L, -1});
   d = decoder_bn_(d);
-  return head_(d).reshape({B, H, L, N, 2});
+  InteractionOutput out;
+  out.acc = head_(d).reshape({B, H, L, N, 2});
+  if (!correction_.is_empty()) {
+    const Tensor corr = correction_(h).reshape({B, H, N, 4});
+    out.dp = corr.narrow(-1, 0, 2);
+    out.dv = corr.narrow(-1, 2, 2);
+  }
+  return out;
 }
 
 // ---------------------------------------------------------------- motion

@@ -17,6 +17,15 @@ struct InteractionLayerOptions {
   TORCH_ARG(int, encoder_hidden) = 32;
   TORCH_ARG(int, decoder_hidden) = 32;
   TORCH_ARG(double, dropout) = 0.5;
+  // Also emit, per filter step and agent, a correction (δp, δv) of the
+  // measured state the motion layer starts from (see ModelConfig).
+  TORCH_ARG(bool, state_correction) = false;
+};
+
+struct InteractionOutput {
+  torch::Tensor acc;  // [B, H, L, N, 2]
+  torch::Tensor dp;   // [B, H, N, 2] position correction (undefined without state_correction)
+  torch::Tensor dv;   // [B, H, N, 2] velocity correction
 };
 
 class InteractionLayerImpl : public torch::nn::Module {
@@ -25,7 +34,7 @@ class InteractionLayerImpl : public torch::nn::Module {
   // x: normalised observations [B, H, N, F]; mask [B, H, N] (float).
   // Returns accelerations [B, H, L, N, 2]: at every history frame t the
   // decoder is unrolled L steps from the encoder state after frame t.
-  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& mask);
+  InteractionOutput forward(const torch::Tensor& x, const torch::Tensor& mask);
   InteractionLayerOptions options;
 
  private:
@@ -37,6 +46,7 @@ class InteractionLayerImpl : public torch::nn::Module {
   torch::nn::LSTM decoder_{nullptr};
   torch::nn::BatchNorm1d decoder_bn_{nullptr};
   torch::nn::Linear head_{nullptr};
+  torch::nn::Linear correction_{nullptr};
 };
 TORCH_MODULE(InteractionLayer);
 

@@ -23,7 +23,9 @@ std::string toJson(const ModelConfig& c) {
                       {"noise_hidden", c.noise_hidden},
                       {"dropout", c.dropout},
                       {"nll_weight", c.nll_weight},
-                      {"control", c.control}};
+                      {"control", c.control},
+                      {"state_correction", c.state_correction},
+                      {"last_step_weight", c.last_step_weight}};
   return j.dump();
 }
 
@@ -48,11 +50,20 @@ ModelConfig modelConfigFromJson(const std::string& text) {
     c.dropout = j.at("dropout").get<double>();
     c.nll_weight = j.at("nll_weight").get<double>();
     c.control = j.value("control", std::string("measured"));
+    c.state_correction = j.value("state_correction", std::string("none"));
+    c.last_step_weight = j.value("last_step_weight", 0.0);
   } catch (const std::exception& e) {
     throw InputError(std::string("model config is not valid: ") + e.what());
   }
   if (c.control != "measured" && c.control != "none") {
     throw InputError("model config: control '" + c.control + "' is not allowed; allowed: measured, none");
+  }
+  if (c.state_correction != "none" && c.state_correction != "learned") {
+    throw InputError("model config: state_correction '" + c.state_correction +
+                     "' is not allowed; allowed: none, learned");
+  }
+  if (c.encoder_hidden <= 0 || c.decoder_hidden != c.encoder_hidden || c.dropout < 0 || c.dropout >= 1) {
+    throw InputError("model config: encoder_hidden must equal decoder_hidden (> 0) and dropout lie in [0, 1)");
   }
   if (static_cast<int>(c.feature_mean.size()) != c.features || static_cast<int>(c.feature_std.size()) != c.features) {
     throw InputError("model config: feature normalisation has the wrong length");

@@ -25,6 +25,12 @@ struct ModelConfig {
   // IaKNN filter control U: "measured" (the paper: measured acceleration at
   // t-1 held over the horizon) or "none" (U = 0: a constant-velocity prior).
   std::string control = "measured";
+  // Interaction layer also estimates the error of the measured state it
+  // starts from: "none" (the paper: integrate from the measured p_t, v_t) or
+  // "learned" (a linear head on the encoder state adds δp, δv per agent).
+  std::string state_correction = "none";
+  // Extra weight on the last filter step's loss (the step that predicts).
+  double last_step_weight = 0.0;
 };
 
 std::string toJson(const ModelConfig& c);

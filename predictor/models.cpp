@@ -1,6 +1,7 @@
 #include "predictor/models.h"
 
 #include <cmath>
+#include <functional>
 
 #include "core/error.h"
 
@@ -78,7 +79,7 @@ std::pair<Tensor, Tensor> stepTargets(const BatchTensors& b) {
 IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter) : cfg_(cfg), use_filter_(use_filter) {
   InteractionLayerOptions io(cfg.agents, cfg.features, cfg.horizon);
   io.conv_channels(cfg.conv_channels).mixer_size(cfg.mixer_size).encoder_hidden(cfg.encoder_hidden)
-      .decoder_hidden(cfg.decoder_hidden).dropout(cfg.dropout);
+      .decoder_hidden(cfg.decoder_hidden).dropout(cfg.dropout).state_correction(cfg.state_correction == "learned");
   interaction_ = register_module("interaction", InteractionLayer(io));
   motion_ = register_module("motion", MotionLayer(MotionLayerOptions(cfg.dt_s)));
   if (use_filter_) {
@@ -88,14 +89,24 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter) : cfg_(cfg), use
                                 .use_control(cfg.control == "measured")));
   }
   initIaknnWeights(*this);
+  // The correction head starts at zero: training begins from the paper's
+  // model (integrate from the measured state).
+  for (auto& p : named_parameters()) {
+    if (p.key().find("interaction.correction.") == 0) {
+      torch::NoGradGuard g;
+      p.value().zero_();
+    }
+  }
 }
 
 IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
-  const Tensor acc = interaction_(b.x_norm, b.in_mask);  // A^S: [B, H, L, N, 2]
-  const Tensor p_meas = b.x_raw.narrow(-1, kPx, 2);      // [B, H, N, 2]
+  const InteractionOutput io = interaction_(b.x_norm, b.in_mask);  // A^S: [B, H, L, N, 2]
+  const Tensor p_meas = b.x_raw.narrow(-1, kPx, 2);                // [B, H, N, 2]
   const Tensor v_meas = b.x_raw.narrow(-1, kVx, 2);
   const Tensor a_meas = b.x_raw.narrow(-1, kAx, 2);
-  auto [tp, tv] = motion_(p_meas, v_meas, acc);          // T: [B, H, L, N, 2]
+  const Tensor p_start = io.dp.defined() ? p_meas + io.dp : p_meas;
+  const Tensor v_start = io.dv.defined() ? v_meas + io.dv : v_meas;
+  auto [tp, tv] = motion_(p_start, v_start, io.acc);               // T: [B, H, L, N, 2]
   Run r;
   r.traj_p = tp;
   if (!use_filter_) return r;
@@ -122,12 +133,23 @@ ModelOutput IaknnModel::predict(const BatchTensors& b) {
 Tensor IaknnModel::loss(const BatchTensors& b, int) {
   const Run r = run(b);
   auto [g, m] = stepTargets(b);
-  if (!use_filter_) return maskedMse(r.traj_p, g, m);
-  Tensor loss = maskedMse(r.filt_p, g, m);
-  if (cfg_.nll_weight > 0) {
-    const Tensor var = r.filt_var.clamp_min(1e-4);
-    const Tensor nll = 0.5 * (torch::log(2 * M_PI * var) + (r.filt_p - g).pow(2) / var).sum(-1);
-    loss = loss + cfg_.nll_weight * (nll * m).sum() / m.sum().clamp_min(1.0);
+  const int64_t H = g.size(1);
+  const double w_last = cfg_.last_step_weight;
+  const Tensor p = use_filter_ ? r.filt_p : r.traj_p;
+  // Mean over all filter steps, plus optionally the last step again.
+  auto steps = [&](const std::function<Tensor(const Tensor&, const Tensor&, const Tensor&)>& f) {
+    Tensor l = f(p, g, m);
+    if (w_last > 0) l = l + w_last * f(p.select(1, H - 1), g.select(1, H - 1), m.select(1, H - 1));
+    return l;
+  };
+  Tensor loss = steps([](const Tensor& a, const Tensor& gt, const Tensor& mk) { return maskedMse(a, gt, mk); });
+  if (use_filter_ && cfg_.nll_weight > 0) {
+    const Tensor var_all = r.filt_var.clamp_min(1e-4);
+    loss = loss + cfg_.nll_weight * steps([&](const Tensor& a, const Tensor& gt, const Tensor& mk) {
+             const Tensor var = a.dim() == p.dim() ? var_all : var_all.select(1, H - 1);
+             const Tensor nll = 0.5 * (torch::log(2 * M_PI * var) + (a - gt).pow(2) / var).sum(-1);
+             return (nll * mk).sum() / mk.sum().clamp_min(1.0);
+           });
   }
   return loss;
 }

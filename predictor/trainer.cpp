@@ -80,6 +80,41 @@ double evaluateLoss(LearnedModel& model, const std::vector<SceneWindow>& data, c
 
 }  // namespace
 
+// Dropout in front of a batch-norm layer makes that layer's running
+// statistics (gathered with dropout on) wrong for inference (dropout off):
+// for IaKNN this showed as a systematic drift of up to 2 m at 5 s (measured).
+// Re-estimate them with dropout off, as a cumulative average over a fixed
+// subsample of the training windows. Consumes no random numbers.
+void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& data, const ModelConfig& cfg,
+                          int batch, std::size_t max_windows) {
+  std::vector<torch::nn::BatchNorm1dImpl*> bns;
+  for (auto& m : model.modules(/*include_self=*/false)) {
+    if (auto* bn = m->as<torch::nn::BatchNorm1d>()) bns.push_back(bn);
+  }
+  if (bns.empty() || data.empty()) return;
+  torch::NoGradGuard no_grad;
+  model.train();
+  for (auto& m : model.modules(false)) {
+    if (m->as<torch::nn::Dropout>() != nullptr) m->eval();
+  }
+  std::vector<c10::optional<double>> momentum;
+  for (auto* bn : bns) {
+    momentum.push_back(bn->options.momentum());
+    bn->reset_running_stats();
+    bn->options.momentum(c10::nullopt);
+  }
+  const std::size_t n = std::min(max_windows, data.size());
+  const double stride = static_cast<double>(data.size()) / n;
+  for (std::size_t i = 0; i < n; i += batch) {
+    std::vector<const SceneWindow*> b;
+    for (std::size_t j = i; j < std::min(n, i + batch); ++j) b.push_back(&data[static_cast<std::size_t>(j * stride)]);
+    if (b.size() < 2) break;
+    model.predict(toTensors(b, cfg));
+  }
+  for (std::size_t i = 0; i < bns.size(); ++i) bns[i]->options.momentum(momentum[i]);
+  model.eval();
+}
+
 TrainReport train(const TrainOptions& o) {
   const std::filesystem::path dir(o.data_dir);
   const auto train_path = dir / "train.h5", val_path = dir / "val.h5";
@@ -134,6 +169,10 @@ TrainReport train(const TrainOptions& o) {
     ck.config.feature_layout_version = kFeatureLayoutVersion;
     ck.config.nll_weight = o.nll_weight;
     ck.config.control = o.control;
+    ck.config.state_correction = o.state_correction;
+    ck.config.last_step_weight = o.last_step_weight;
+    ck.config.encoder_hidden = ck.config.decoder_hidden = o.hidden;
+    ck.config.dropout = o.dropout;
     fitNormalisation(train_set, &ck.config);
     ck.model = makeLearnedModel(ck.config);
   }
@@ -182,6 +221,7 @@ TrainReport train(const TrainOptions& o) {
     progress.finish();
     train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     trained += seen;
+    if (o.recalibrate_bn) recalibrateBatchNorm(model, train_set, ck.config, 256, 4096);
     const double val = evaluateLoss(model, val_set, ck.config, 256, epoch);
     history.push_back({{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
     std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n", o.model.c_str(), epoch + 1,
@@ -212,6 +252,7 @@ TrainReport train(const TrainOptions& o) {
                                   {"batch_size", o.batch_size},
                                   {"lr", o.lr},
                                   {"threads", threads()},
+                                  {"recalibrate_bn", o.recalibrate_bn},
                                   {"history", history},
                                   {"best_val_loss", best},
                                   {"train_windows", report.train_windows},

@@ -1,8 +1,17 @@
 #pragma once
+#include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
+
+namespace iaknn {
+struct SceneWindow;
+}
 
 namespace iaknn::predictor {
+
+class LearnedModel;
+struct ModelConfig;
 
 struct TrainOptions {
   std::string model;     // iaknn | iaknn-nofl | v-lstm | s-lstm | cs-lstm | cv-kf
@@ -18,6 +27,14 @@ struct TrainOptions {
   std::int64_t max_train_windows = 0;  // 0 = all
   double nll_weight = 0.0;
   std::string control = "measured";  // IaKNN filter control: measured | none
+  // IaKNN / IaKNN-NoFL architecture and loss (ModelConfig documents them).
+  std::string state_correction = "none";
+  double last_step_weight = 0.0;
+  int hidden = 32;        // encoder and decoder LSTM
+  double dropout = 0.5;
+  // Re-estimate batch-norm statistics with dropout off before every
+  // validation (see trainer.cpp); off: the running averages from training.
+  bool recalibrate_bn = true;
 };
 
 struct TrainReport {
@@ -30,5 +47,11 @@ struct TrainReport {
 // Adam β = (0.9, 0.99), lr 1e-3, gradient-norm clip 5 (the paper's);
 // validation every epoch, early stopping, best weights kept.
 TrainReport train(const TrainOptions& options);
+
+// Re-estimates every batch-norm layer's statistics with dropout off, as the
+// exact average over up to max_windows windows spread over data; leaves the
+// model in eval mode. train() does this before every validation.
+void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& data, const ModelConfig& cfg,
+                          int batch, std::size_t max_windows);
 
 }  // namespace iaknn::predictor

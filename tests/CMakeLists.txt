@@ -26,4 +26,5 @@ iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp
 iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp
            LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 add_dependencies(apps_tests iaknn)
-iaknn_test(predictor_tests SOURCES predictor/layers_test.cpp predictor/predictor_test.cpp LIBS iaknn_predictor)
+iaknn_test(predictor_tests SOURCES predictor/layers_test.cpp predictor/predictor_test.cpp predictor/trainer_test.cpp
+           LIBS iaknn_predictor iaknn_core)

@@ -1,0 +1,240 @@
+// Training: the loss falls on a tiny dataset, train() is deterministic for a
+// seed on one thread, batch-norm recalibration, the learned state correction.
+#include "predictor/trainer.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "core/dataset.h"
+#include "predictor/checkpoint.h"
+#include "predictor/models.h"
+#include "predictor/predictor.h"
+#include "predictor/runtime.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn::predictor {
+namespace {
+
+constexpr int kH = 6, kL = 8, kN = 3;
+
+// Every agent moves with its own constant acceleration; observations are the
+// truth plus a little noise (seeded).
+std::vector<SceneWindow> motionWindows(int count, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  const double dt = 0.1;
+  std::vector<SceneWindow> out;
+  for (int i = 0; i < count; ++i) {
+    SceneWindow w;
+    w.history = kH;
+    w.horizon = kL;
+    w.agents = kN;
+    w.features = featureCount(kN);
+    w.host_id = i;
+    w.agent_ids = {i, 1000 + i, 2000 + i};
+    w.agent_mask.assign(kN, 1);
+    w.inputs.assign(static_cast<std::size_t>(kH) * kN * w.features, 0.0f);
+    w.input_mask.assign(static_cast<std::size_t>(kH) * kN, 1);
+    w.history_truth.assign(static_cast<std::size_t>(kH) * kN * 2, 0.0f);
+    w.targets.assign(static_cast<std::size_t>(kL) * kN * 2, 0.0f);
+    w.target_mask.assign(static_cast<std::size_t>(kL) * kN, 1);
+    for (int n = 0; n < kN; ++n) {
+      const double x0 = 3.7 * (n - 1) + 0.3 * u(rng), y0 = 15.0 * n * u(rng);
+      const double vx = 0.5 * u(rng), vy = 20.0 + 8.0 * u(rng), ax = 0.3 * u(rng), ay = 1.5 * u(rng);
+      auto at = [&](double t, double p, double v, double a) { return p + v * t + 0.5 * a * t * t; };
+      for (int h = 0; h < kH; ++h) {
+        const double t = (h - (kH - 1)) * dt;
+        w.input(h, n, kPx) = static_cast<float>(at(t, x0, vx, ax) + noise(rng));
+        w.input(h, n, kPy) = static_cast<float>(at(t, y0, vy, ay) + noise(rng));
+        w.input(h, n, kVx) = static_cast<float>(vx + ax * t);
+        w.input(h, n, kVy) = static_cast<float>(vy + ay * t);
+        w.input(h, n, kAx) = static_cast<float>(ax);
+        w.input(h, n, kAy) = static_cast<float>(ay);
+        w.history_truth[(h * kN + n) * 2 + 0] = static_cast<float>(at(t, x0, vx, ax));
+        w.history_truth[(h * kN + n) * 2 + 1] = static_cast<float>(at(t, y0, vy, ay));
+      }
+      for (int k = 0; k < kL; ++k) {
+        const double t = (k + 1) * dt;
+        w.target(k, n, 0) = static_cast<float>(at(t, x0, vx, ax));
+        w.target(k, n, 1) = static_cast<float>(at(t, y0, vy, ay));
+      }
+    }
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
+ModelConfig configFor(const std::string& model) {
+  ModelConfig c;
+  c.model = model;
+  c.history = kH;
+  c.horizon = kL;
+  c.agents = kN;
+  c.features = featureCount(kN);
+  c.feature_mean.assign(c.features, 0.0f);
+  c.feature_std.assign(c.features, 10.0f);
+  return c;
+}
+
+std::vector<const SceneWindow*> pointers(const std::vector<SceneWindow>& v) {
+  std::vector<const SceneWindow*> p;
+  for (const auto& w : v) p.push_back(&w);
+  return p;
+}
+
+class LossFalls : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(LossFalls, WithinAFewDozenAdamSteps) {
+  torch::manual_seed(2);
+  setThreads(1);
+  const ModelConfig cfg = configFor(GetParam());
+  auto model = makeLearnedModel(cfg);
+  const auto windows = motionWindows(32, 4);
+  const BatchTensors b = toTensors(pointers(windows), cfg);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-2).betas({0.9, 0.99}));
+  model->train();
+  double first = 0, last = 0;
+  for (int step = 0; step < 40; ++step) {
+    opt.zero_grad();
+    torch::Tensor loss = model->loss(b, 0);
+    if (step == 0) first = loss.item<double>();
+    last = loss.item<double>();
+    loss.backward();
+    torch::nn::utils::clip_grad_norm_(model->parameters(), 5.0);
+    opt.step();
+  }
+  EXPECT_LT(last, 0.5 * first) << GetParam() << ": loss " << first << " -> " << last;
+}
+
+INSTANTIATE_TEST_SUITE_P(AllLearnedModels, LossFalls,
+                         ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"));
+
+// Writes train.h5 / val.h5 the way `iaknn generate` does.
+void writeSplits(const std::filesystem::path& dir) {
+  WindowSpec spec;
+  spec.history_frames = kH;
+  spec.horizon_frames = kL;
+  spec.agents = kN;
+  writeDataset(dir / "train.h5", motionWindows(48, 11), spec, {{"software_version", "test"}});
+  writeDataset(dir / "val.h5", motionWindows(16, 12), spec, {{"software_version", "test"}});
+}
+
+TEST(Train, IsDeterministicForASeedOnOneThread) {
+  test::TempDir dir;
+  writeSplits(dir.path());
+  auto run = [&](std::uint64_t seed, const std::string& name) {
+    TrainOptions o;
+    o.model = "iaknn";
+    o.data_dir = dir.path().string();
+    o.out = (dir / name).string();
+    o.epochs = 2;
+    o.seed = seed;
+    o.threads = 1;
+    o.batch_size = 16;
+    o.nll_weight = 1.0;
+    o.state_correction = "learned";
+    o.last_step_weight = 1.0;
+    train(o);
+    return o.out;
+  };
+  const auto a = run(7, "a.pt"), b = run(7, "b.pt"), c = run(8, "c.pt");
+  const auto probe = motionWindows(4, 99);
+  const auto pa = makePredictor(a)->predict(pointers(probe));
+  const auto pb = makePredictor(b)->predict(pointers(probe));
+  const auto pc = makePredictor(c)->predict(pointers(probe));
+  EXPECT_EQ(pa.mean, pb.mean);
+  EXPECT_EQ(pa.cov, pb.cov);
+  EXPECT_NE(pa.mean, pc.mean);
+  const Checkpoint ck = loadCheckpoint(a);
+  EXPECT_EQ(ck.config.state_correction, "learned");
+  EXPECT_EQ(ck.config.last_step_weight, 1.0);
+  const auto info = nlohmann::json::parse(ck.train_info);
+  EXPECT_EQ(info["seed"].get<int>(), 7);
+  EXPECT_TRUE(info["recalibrate_bn"].get<bool>());
+}
+
+// After recalibration, inference (eval mode) normalises with the statistics
+// that the training windows have with dropout off.
+TEST(Train, BatchNormRecalibrationMatchesTheInferenceStatistics) {
+  torch::manual_seed(5);
+  setThreads(1);
+  const ModelConfig cfg = configFor("iaknn-nofl");
+  auto model = makeLearnedModel(cfg);
+  const auto windows = motionWindows(256, 6);
+  const BatchTensors b = toTensors(pointers(windows), cfg);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-2));
+  model->train();
+  for (int step = 0; step < 5; ++step) {  // running averages gathered with dropout on
+    opt.zero_grad();
+    model->loss(b, 0).backward();
+    opt.step();
+  }
+  torch::NoGradGuard g;
+  // Reference: batch statistics of all windows, dropout off.
+  model->train();
+  for (auto& m : model->modules(false)) {
+    if (m->as<torch::nn::Dropout>() != nullptr) m->eval();
+  }
+  const torch::Tensor ref = model->predict(b).mean;
+  model->eval();
+  const double before = (model->predict(b).mean - ref).abs().max().item<double>();
+  recalibrateBatchNorm(*model, windows, cfg, 256, 256);
+  const double after = (model->predict(b).mean - ref).abs().max().item<double>();
+  EXPECT_GT(before, 0.05);
+  // Left over: the running variance is the unbiased one (n / (n - 1)).
+  EXPECT_LT(after, 0.02 * before) << before << " -> " << after;
+}
+
+TEST(StateCorrection, ShiftsTheMotionLayerStartExactly) {
+  torch::manual_seed(9);
+  ModelConfig cfg = configFor("iaknn-nofl");
+  cfg.state_correction = "learned";
+  IaknnModel model(cfg, /*use_filter=*/false);
+  model.eval();
+  torch::NoGradGuard g;
+  const auto windows = motionWindows(3, 8);
+  const BatchTensors b = toTensors(pointers(windows), cfg);
+  const torch::Tensor p0 = model.predict(b).mean;  // correction starts at zero
+  // Bias of the head: (δpx, δpy, δvx, δvy) per agent; set agent 1's.
+  torch::Tensor bias;
+  for (auto& p : model.named_parameters()) {
+    if (p.key() == "interaction.correction.bias") bias = p.value();
+  }
+  ASSERT_TRUE(bias.defined());
+  const double dpx = 0.3, dpy = -0.2, dvx = 0.5, dvy = 1.5;
+  bias.narrow(0, 4, 4).copy_(torch::tensor({dpx, dpy, dvx, dvy}));
+  const torch::Tensor d = model.predict(b).mean - p0;  // [B, L, N, 2]
+  for (int k = 0; k < kL; ++k) {
+    const double t = (k + 1) * cfg.dt_s;
+    const torch::Tensor dk = d.select(1, k);
+    EXPECT_NEAR(dk.select(1, 1).select(-1, 0).abs().max().item<double>(), dpx + dvx * t, 1e-4) << k;
+    EXPECT_NEAR(dk.select(1, 1).select(-1, 1).max().item<double>(), dpy + dvy * t, 1e-4) << k;
+    EXPECT_NEAR(dk.select(1, 1).select(-1, 1).min().item<double>(), dpy + dvy * t, 1e-4) << k;
+    EXPECT_LT(dk.select(1, 0).abs().max().item<double>(), 1e-5);  // other agents untouched
+    EXPECT_LT(dk.select(1, 2).abs().max().item<double>(), 1e-5);
+  }
+}
+
+TEST(ModelConfigJson, CheckpointsWithoutTheNewerFieldsLoadWithThePapersDefaults) {
+  ModelConfig c = configFor("iaknn");
+  auto j = nlohmann::json::parse(toJson(c));
+  j.erase("state_correction");
+  j.erase("last_step_weight");
+  const ModelConfig back = modelConfigFromJson(j.dump());
+  EXPECT_EQ(back.state_correction, "none");
+  EXPECT_EQ(back.last_step_weight, 0.0);
+  j["state_correction"] = "magic";
+  try {
+    modelConfigFromJson(j.dump());
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("none, learned"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace iaknn::predictor
