@@ -13,12 +13,17 @@ MAXW=${MAXW:-12000}      # training windows per model (deterministic subsample o
 EPOCHS=${EPOCHS:-8}
 mkdir -p models
 [ -f "$DATA/train.h5" ] || $B generate --suite scenarios/suites/default.yaml --out "$DATA" --jobs 2
-train() {  # model epochs
-  $B train --model "$1" --data "$DATA" --out "models/$1.pt" --seed "$SEED" --epochs "$2" \
-    --threads 1 --max-train-windows "$MAXW" --patience 3 > "models/$1.train.log" 2>&1
+train() {  # model epochs [extra flags]
+  local m=$1 e=$2
+  shift 2
+  $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
+    --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
 }
-train iaknn "$EPOCHS" & train cs-lstm "$EPOCHS" & wait
-train iaknn-nofl "$EPOCHS" & train v-lstm "$EPOCHS" & wait
+# IaKNN and its no-filter variant share the interaction layer with the
+# learned start-state correction; IaKNN adds the Gaussian NLL of its filter
+# covariance to the loss (README, "What we tried").
+train iaknn "$EPOCHS" --state-correction learned --dropout 0.2 --last-step-weight 1 --nll-weight 1 & train cs-lstm "$EPOCHS" & wait
+train iaknn-nofl "$EPOCHS" --state-correction learned --dropout 0.2 --last-step-weight 1 & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
 $B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
 $B evaluate --data "$DATA/test.h5" --out models/eval-default-test \
