@@ -61,6 +61,12 @@ ModelConfig benchConfig(const std::string& model) {
   c.features = featureCount(6);
   c.feature_mean.assign(c.features, 0.0f);
   c.feature_std.assign(c.features, 1.0f);
+  if (model.rfind("iaknn", 0) == 0) {  // as shipped (scripts/train-models.sh)
+    c.state_correction = "learned";
+    c.dropout = 0.2;
+    c.last_step_weight = 1.0;
+    if (model == "iaknn") c.nll_weight = 1.0;
+  }
   return c;
 }
 
