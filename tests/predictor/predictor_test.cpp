@@ -9,6 +9,7 @@
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
 #include "predictor/predictor.h"
+#include "tests/common/windows.h"
 
 namespace iaknn::predictor {
 namespace {
@@ -16,18 +17,7 @@ namespace {
 // A noise-free window: every agent moves at constant velocity (vx, vy)
 // (agent n: vx = 0.1 n, vy = 20 + n) from (3.7 n, 10 n) at the last frame.
 SceneWindow constantVelocityWindow(int H = 20, int L = 50, int N = 6) {
-  SceneWindow w;
-  w.history = H;
-  w.horizon = L;
-  w.agents = N;
-  w.features = featureCount(N);
-  w.agent_ids.resize(N);
-  w.agent_mask.assign(N, 1);
-  w.inputs.assign(static_cast<std::size_t>(H) * N * w.features, 0.0f);
-  w.input_mask.assign(static_cast<std::size_t>(H) * N, 1);
-  w.history_truth.assign(static_cast<std::size_t>(H) * N * 2, 0.0f);
-  w.targets.assign(static_cast<std::size_t>(L) * N * 2, 0.0f);
-  w.target_mask.assign(static_cast<std::size_t>(L) * N, 1);
+  SceneWindow w = test::blankWindow(H, L, N);
   for (int n = 0; n < N; ++n) {
     w.agent_ids[n] = n + 1;
     const double vx = 0.1 * n, vy = 20.0 + n, x0 = 3.7 * n, y0 = 10.0 * n;

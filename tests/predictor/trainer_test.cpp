@@ -14,6 +14,7 @@
 #include "predictor/predictor.h"
 #include "predictor/runtime.h"
 #include "tests/common/temp_dir.h"
+#include "tests/common/windows.h"
 
 namespace iaknn::predictor {
 namespace {
@@ -29,19 +30,9 @@ std::vector<SceneWindow> motionWindows(int count, std::uint64_t seed) {
   const double dt = 0.1;
   std::vector<SceneWindow> out;
   for (int i = 0; i < count; ++i) {
-    SceneWindow w;
-    w.history = kH;
-    w.horizon = kL;
-    w.agents = kN;
-    w.features = featureCount(kN);
+    SceneWindow w = test::blankWindow(kH, kL, kN);
     w.host_id = i;
     w.agent_ids = {i, 1000 + i, 2000 + i};
-    w.agent_mask.assign(kN, 1);
-    w.inputs.assign(static_cast<std::size_t>(kH) * kN * w.features, 0.0f);
-    w.input_mask.assign(static_cast<std::size_t>(kH) * kN, 1);
-    w.history_truth.assign(static_cast<std::size_t>(kH) * kN * 2, 0.0f);
-    w.targets.assign(static_cast<std::size_t>(kL) * kN * 2, 0.0f);
-    w.target_mask.assign(static_cast<std::size_t>(kL) * kN, 1);
     for (int n = 0; n < kN; ++n) {
       const double x0 = 3.7 * (n - 1) + 0.3 * u(rng), y0 = 15.0 * n * u(rng);
       const double vx = 0.5 * u(rng), vy = 20.0 + 8.0 * u(rng), ax = 0.3 * u(rng), ay = 1.5 * u(rng);
