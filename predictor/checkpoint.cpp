@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <map>
+#include <vector>
 
 #include "core/error.h"
 #include "core/scene_window.h"
@@ -43,7 +45,21 @@ Checkpoint loadCheckpoint(const std::string& path) {
     if (archive.try_read("iaknn.data_card", v)) c.data_card = v.toStringRef();
     if (archive.try_read("iaknn.train_info", v)) c.train_info = v.toStringRef();
     c.model = makeLearnedModel(c.config);
+    // torch's archive replaces a tensor of another shape without a word, so
+    // check every parameter and buffer against the configured model.
+    std::map<std::string, std::vector<int64_t>> expected;
+    for (const auto& p : c.model->named_parameters()) expected[p.key()] = p.value().sizes().vec();
+    for (const auto& b : c.model->named_buffers()) expected[b.key()] = b.value().sizes().vec();
     c.model->load(archive);
+    auto check = [&](const std::string& name, const torch::Tensor& t) {
+      const auto it = expected.find(name);
+      if (it != expected.end() && it->second != t.sizes().vec()) {
+        throw InputError("checkpoint '" + path + "': tensor '" + name + "' has shape " + c10::str(t.sizes()) +
+                         " but its configuration (" + c.config.model + ") needs " + c10::str(c10::IntArrayRef(it->second)));
+      }
+    };
+    for (const auto& p : c.model->named_parameters()) check(p.key(), p.value());
+    for (const auto& b : c.model->named_buffers()) check(b.key(), b.value());
   } catch (const InputError&) {
     throw;
   } catch (const c10::Error& e) {

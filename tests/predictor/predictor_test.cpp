@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include "core/error.h"
 #include "predictor/baselines.h"
@@ -165,6 +166,43 @@ TEST(Checkpoint, CorruptOrForeignFilesGiveClearErrors) {
   const auto size = std::filesystem::file_size(good);
   std::filesystem::resize_file(good, size / 2);
   EXPECT_THROW(loadCheckpoint(good), InputError);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Checkpoint, MismatchedCheckpointsGiveClearErrors) {
+  const auto dir = std::filesystem::temp_directory_path() / "iaknn-ckpt-mismatch";
+  std::filesystem::create_directories(dir);
+  auto expectError = [](const std::function<void()>& f, const std::string& needle) {
+    try {
+      f();
+      FAIL() << "expected InputError containing '" << needle << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  // Another feature layout.
+  Checkpoint c;
+  c.config = smallConfig("iaknn");
+  c.config.feature_layout_version = kFeatureLayoutVersion + 1;
+  c.model = makeLearnedModel(c.config);
+  const std::string layout = (dir / "layout.pt").string();
+  saveCheckpoint(layout, c);
+  expectError([&] { loadCheckpoint(layout); }, "feature layout");
+  // Weights that do not fit the configuration stored beside them.
+  ModelConfig small = smallConfig("iaknn");
+  small.encoder_hidden = small.decoder_hidden = 16;
+  c.config = smallConfig("iaknn");
+  c.model = makeLearnedModel(small);
+  const std::string weights = (dir / "weights.pt").string();
+  saveCheckpoint(weights, c);
+  expectError([&] { loadCheckpoint(weights); }, weights);
+  // Windows of another shape than the model's.
+  c.model = makeLearnedModel(c.config);
+  const std::string good = (dir / "good.pt").string();
+  saveCheckpoint(good, c);
+  const SceneWindow w = constantVelocityWindow(20, 30, 6);
+  auto p = makePredictor(good);
+  expectError([&] { p->predict({&w}); }, "does not match");
   std::filesystem::remove_all(dir);
 }
 
