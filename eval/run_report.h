@@ -15,13 +15,6 @@ namespace iaknn::eval {
 // (the exact sums, for merging)}. Duplicate names get "#2", "#3"...
 nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const std::vector<std::string>& specs,
                                     const std::vector<MetricsAccumulator>& metrics);
-
-// Writes DIR/metrics.json ({meta..., "models": per_model}), DIR/metrics.md
-// (host and all-agent tables under `title`), DIR/rmse.png (host RMSE against
-// horizon) and, when a model has a covariance, DIR/calibration.png (share of
-// host ground truth inside the 1σ and 2σ ellipses per horizon frame, with the
-// 39.3 % / 86.5 % a calibrated Gaussian gives). Everything atomically.
-// Returns the Markdown text.
 // Host 1σ (solid) and 2σ (dashed) coverage per horizon frame of one model
 // from MetricsAccumulator::raw(), appended to `out`; nothing when the model
 // has no covariance.
@@ -30,6 +23,12 @@ void appendCalibrationSeries(const std::string& name, const nlohmann::json& raw,
 // The two calibrated reference lines (39.3 % and 86.5 %).
 void appendCalibratedReference(std::vector<Series>* out);
 
+// Writes DIR/metrics.json ({meta..., "models": per_model}), DIR/metrics.md
+// (host and all-agent tables under `title`), DIR/rmse.png (host RMSE against
+// horizon) and, when a model has a covariance, DIR/calibration.png (share of
+// host ground truth inside the 1σ and 2σ ellipses per horizon frame, with the
+// 39.3 % / 86.5 % a calibrated Gaussian gives). Everything atomically.
+// Returns the Markdown text.
 std::string writeMetricsReport(const std::filesystem::path& dir, const std::string& title, const std::string& intro,
                                nlohmann::ordered_json meta, const nlohmann::ordered_json& per_model);
 

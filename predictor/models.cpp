@@ -1,7 +1,6 @@
 #include "predictor/models.h"
 
 #include <cmath>
-#include <functional>
 
 #include "core/error.h"
 
@@ -47,6 +46,12 @@ namespace {
 Tensor maskedMse(const Tensor& pred, const Tensor& gt, const Tensor& mask) {
   const Tensor d2 = (pred - gt).pow(2).sum(-1);
   return (d2 * mask).sum() / mask.sum().clamp_min(1.0);
+}
+
+// Masked Gaussian NLL of independent per-axis variances var (same shape as pred).
+Tensor maskedNll(const Tensor& pred, const Tensor& var, const Tensor& gt, const Tensor& mask) {
+  const Tensor nll = 0.5 * (torch::log(2 * M_PI * var) + (pred - gt).pow(2) / var).sum(-1);
+  return (nll * mask).sum() / mask.sum().clamp_min(1.0);
 }
 
 // Last observed position of every agent: [B, N, 2].
@@ -136,20 +141,15 @@ Tensor IaknnModel::loss(const BatchTensors& b, int) {
   const int64_t H = g.size(1);
   const double w_last = cfg_.last_step_weight;
   const Tensor p = use_filter_ ? r.filt_p : r.traj_p;
+  auto last = [&](const Tensor& t) { return t.select(1, H - 1); };
   // Mean over all filter steps, plus optionally the last step again.
-  auto steps = [&](const std::function<Tensor(const Tensor&, const Tensor&, const Tensor&)>& f) {
-    Tensor l = f(p, g, m);
-    if (w_last > 0) l = l + w_last * f(p.select(1, H - 1), g.select(1, H - 1), m.select(1, H - 1));
-    return l;
-  };
-  Tensor loss = steps([](const Tensor& a, const Tensor& gt, const Tensor& mk) { return maskedMse(a, gt, mk); });
+  Tensor loss = maskedMse(p, g, m);
+  if (w_last > 0) loss = loss + w_last * maskedMse(last(p), last(g), last(m));
   if (use_filter_ && cfg_.nll_weight > 0) {
-    const Tensor var_all = r.filt_var.clamp_min(1e-4);
-    loss = loss + cfg_.nll_weight * steps([&](const Tensor& a, const Tensor& gt, const Tensor& mk) {
-             const Tensor var = a.dim() == p.dim() ? var_all : var_all.select(1, H - 1);
-             const Tensor nll = 0.5 * (torch::log(2 * M_PI * var) + (a - gt).pow(2) / var).sum(-1);
-             return (nll * mk).sum() / mk.sum().clamp_min(1.0);
-           });
+    const Tensor var = r.filt_var.clamp_min(1e-4);
+    Tensor nll = maskedNll(p, var, g, m);
+    if (w_last > 0) nll = nll + w_last * maskedNll(last(p), last(var), last(g), last(m));
+    loss = loss + cfg_.nll_weight * nll;
   }
   return loss;
 }

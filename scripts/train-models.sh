@@ -19,11 +19,12 @@ train() {  # model epochs [extra flags]
   $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
     --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
 }
-# IaKNN and its no-filter variant share the interaction layer with the
-# learned start-state correction; IaKNN adds the Gaussian NLL of its filter
-# covariance to the loss (README, "What we tried").
-train iaknn "$EPOCHS" --state-correction learned --dropout 0.2 --last-step-weight 1 --nll-weight 1 & train cs-lstm "$EPOCHS" & wait
-train iaknn-nofl "$EPOCHS" --state-correction learned --dropout 0.2 --last-step-weight 1 & train v-lstm "$EPOCHS" & wait
+# IaKNN and its no-filter variant share the interaction layer (learned
+# start-state correction, dropout 0.2) and the last-step loss weight; IaKNN
+# adds the Gaussian NLL of its filter covariance (README, "What we tried").
+IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1)
+train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 & train cs-lstm "$EPOCHS" & wait
+train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
 $B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
 $B evaluate --data "$DATA/test.h5" --out models/eval-default-test \
