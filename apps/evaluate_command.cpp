@@ -34,7 +34,9 @@ int runEvaluate(const EvaluateArgs& a) {
   if (data.extension() == ".h5") {
     windows = readDataset(data);
   } else {
-    windows = sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string());
+    // Real trajectories: every window scored over its full 5 s, so a host
+    // needs 7 s of consecutive frames.
+    windows = sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string(), true);
   }
   if (!a.profile.empty()) {
     std::vector<SceneWindow> kept;

@@ -146,14 +146,114 @@ void writeCsv(const std::filesystem::path& path, const std::vector<Row>& rows) {
   file.commit();
 }
 
-std::vector<Row> read(const std::filesystem::path& path) {
+namespace {
+
+std::string requiredText() {
+  return "required: Vehicle_ID, Local_X, Local_Y, and Frame_ID or Global_Time";
+}
+
+// Fills what the file did not hold, and says what was filled.
+void completeRows(std::vector<Row>& rows, const std::vector<bool>& seen, const ReadOptions& o,
+                  ReadInfo& info) {
+  if (!seen[kFrameId]) {
+    std::int64_t t0 = INT64_MAX;
+    for (const Row& r : rows) t0 = std::min(t0, r.global_time_ms);
+    for (Row& r : rows) r.frame_id = (r.global_time_ms - t0 + 50) / 100 + 1;
+    info.derived.push_back("Frame_ID (from Global_Time at 10 Hz, first frame 1)");
+  }
+  if (!seen[kGlobalTime]) {
+    for (Row& r : rows) r.global_time_ms = 100 * r.frame_id;
+    info.derived.push_back("Global_Time (100 ms x Frame_ID, epoch unknown)");
+  }
+  if (!seen[kTotalFrames]) {
+    std::map<std::int64_t, std::int64_t> n;
+    for (const Row& r : rows) ++n[r.vehicle_id];
+    for (Row& r : rows) r.total_frames = n[r.vehicle_id];
+    info.derived.push_back("Total_Frames (rows per vehicle)");
+  }
+  if (!seen[kVel] || !seen[kAcc]) {
+    deriveKinematics(rows, !seen[kVel], !seen[kAcc]);
+    if (!seen[kVel]) info.derived.push_back("v_Vel (centred difference of Local_Y over +-2 frames)");
+    if (!seen[kAcc]) {
+      info.derived.push_back("v_Acc (centred second difference of Local_Y over +-2 frames, clipped at +-11.2 ft/s2)");
+    }
+  }
+  if (!seen[kLane]) {
+    for (Row& r : rows) {
+      const int lane = static_cast<int>(std::floor(r.local_x_ft / o.lane_width_ft)) + 1;
+      r.lane_id = std::clamp(lane, 1, o.max_lane_id);
+    }
+    char text[160];
+    std::snprintf(text, sizeof text, "Lane_ID (from Local_X: %.1f ft lanes, lane 1 leftmost, at most %d)",
+                  o.lane_width_ft, o.max_lane_id);
+    info.derived.push_back(text);
+  }
+  char text[96];
+  if (!seen[kLength]) {
+    for (Row& r : rows) r.length_ft = kDefaultLengthFt;
+    std::snprintf(text, sizeof text, "v_length = %.1f ft", kDefaultLengthFt);
+    info.defaulted.push_back(text);
+  }
+  if (!seen[kWidth]) {
+    for (Row& r : rows) r.width_ft = kDefaultWidthFt;
+    std::snprintf(text, sizeof text, "v_Width = %.1f ft", kDefaultWidthFt);
+    info.defaulted.push_back(text);
+  }
+  if (!seen[kClass]) {
+    for (Row& r : rows) r.vclass = kDefaultClass;
+    info.defaulted.push_back("v_Class = 2 (auto)");
+  }
+  if (!seen[kGlobalX] || !seen[kGlobalY]) info.defaulted.push_back("Global_X, Global_Y = 0 (not in the file)");
+}
+
+}  // namespace
+
+void deriveKinematics(std::vector<Row>& rows, bool speed, bool accel) {
+  if (!speed && !accel) return;
+  std::map<std::int64_t, std::vector<Row*>> by_vehicle;
+  for (Row& r : rows) by_vehicle[r.vehicle_id].push_back(&r);
+  for (auto& [id, track] : by_vehicle) {
+    std::sort(track.begin(), track.end(), [](const Row* a, const Row* b) { return a->frame_id < b->frame_id; });
+    // Runs of consecutive frames; differences never span a gap.
+    std::size_t begin = 0;
+    while (begin < track.size()) {
+      std::size_t end = begin + 1;
+      while (end < track.size() && track[end]->frame_id == track[end - 1]->frame_id + 1) ++end;
+      const auto n = static_cast<std::ptrdiff_t>(end - begin);
+      const auto y = [&](std::ptrdiff_t k) { return track[begin + static_cast<std::size_t>(k)]->local_y_ft; };
+      for (std::ptrdiff_t k = 0; k < n; ++k) {
+        Row& r = *track[begin + static_cast<std::size_t>(k)];
+        // ±2 frames where the run allows, narrower (one-sided) near its ends.
+        const std::ptrdiff_t lo = std::max<std::ptrdiff_t>(0, k - 2), hi = std::min<std::ptrdiff_t>(n - 1, k + 2);
+        if (speed) r.vel_ftps = hi > lo ? (y(hi) - y(lo)) / (0.1 * static_cast<double>(hi - lo)) : 0.0;
+        if (accel) {
+          const std::ptrdiff_t h = std::min(k - lo, hi - k);
+          double a = 0.0;
+          if (h > 0) {
+            a = (y(k + h) - 2.0 * y(k) + y(k - h)) / std::pow(0.1 * static_cast<double>(h), 2);
+          } else if (hi - lo >= 2) {
+            // At an end: the second difference of the three frames nearest it.
+            const std::ptrdiff_t m = k == lo ? lo + 1 : hi - 1;
+            a = (y(m + 1) - 2.0 * y(m) + y(m - 1)) / 0.01;
+          }
+          r.acc_ftps2 = std::clamp(a, -kAccelLimitFtps2, kAccelLimitFtps2);
+        }
+      }
+      begin = end;
+    }
+  }
+}
+
+std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, const ReadOptions& options) {
   std::ifstream in(path);
   if (!in) throw InputError("cannot open NGSIM file '" + path.string() + "'");
   std::string line;
   std::size_t line_no = 0;
   std::vector<int> col_of_field;  // field index -> Col, or -1
+  std::vector<bool> seen(kNumCols, false);
   bool csv = false;
   std::vector<Row> rows;
+  ReadInfo info;
 
   while (std::getline(in, line)) {
     ++line_no;
@@ -169,29 +269,33 @@ std::vector<Row> read(const std::filesystem::path& path) {
       }
       if (header) {
         col_of_field.assign(fields.size(), -1);
-        std::vector<bool> seen(kNumCols, false);
         for (std::size_t i = 0; i < fields.size(); ++i) {
           const int c = columnForHeader(fields[i]);
           if (c >= 0 && !seen[c]) {
             col_of_field[i] = c;
             seen[c] = true;
+            info.present.push_back(columnNames()[c]);
           }
         }
-        for (int c = 0; c < kNumCols; ++c) {
-          // Headway and neighbour columns are optional; the rest are not.
-          const bool optional = c >= kPreceding;
-          if (!seen[c] && !optional) {
+        for (int c : {kVehicleId, kLocalX, kLocalY}) {
+          if (!seen[c]) {
             throw InputError(path.string() + ":" + std::to_string(line_no) + ": missing required NGSIM column '" +
-                             columnNames()[c] + "' (expected columns: Vehicle_ID, Frame_ID, "
-                             "Total_Frames, Global_Time, Local_X, Local_Y, Global_X, Global_Y, "
-                             "v_length, v_Width, v_Class, v_Vel, v_Acc, Lane_ID)");
+                             columnNames()[c] + "' (" + requiredText() + ")");
           }
+        }
+        if (!seen[kFrameId] && !seen[kGlobalTime]) {
+          throw InputError(path.string() + ":" + std::to_string(line_no) +
+                           ": missing required NGSIM column 'Frame_ID' or 'Global_Time' (" + requiredText() + ")");
         }
         continue;
       }
       // Original .txt layout: positional.
       col_of_field.resize(kNumCols);
-      for (int c = 0; c < kNumCols; ++c) col_of_field[c] = c;
+      for (int c = 0; c < kNumCols; ++c) {
+        col_of_field[c] = c;
+        seen[c] = true;
+        info.present.push_back(columnNames()[c]);
+      }
     }
     const auto fields = csv ? splitCsv(line) : splitWhitespace(line);
     if (!csv && fields.size() < static_cast<std::size_t>(kNumCols)) {
@@ -203,11 +307,14 @@ std::vector<Row> read(const std::filesystem::path& path) {
                              std::to_string(col_of_field.size()));
     }
     Row r;
+    r.vclass = kDefaultClass;
     for (std::size_t i = 0; i < col_of_field.size(); ++i) {
       const int c = col_of_field[i];
       if (c < 0) continue;
       const std::string& name = columnNames()[c];
       const std::string& v = fields[i];
+      // A column that is there must be filled, except the neighbour and
+      // headway columns (blank where undefined in real files).
       const bool required = c < kPreceding;
       switch (c) {
         case kVehicleId: r.vehicle_id = parseInt(ctx, name, v, required); break;
@@ -239,6 +346,8 @@ std::vector<Row> read(const std::filesystem::path& path) {
     rows.push_back(r);
   }
   if (col_of_field.empty()) throw InputError("NGSIM file '" + path.string() + "' is empty");
+  completeRows(rows, seen, options, info);
+  if (info_out) *info_out = std::move(info);
   return rows;
 }
 

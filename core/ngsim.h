@@ -37,12 +37,48 @@ const std::vector<std::string>& columnNames();
 // Writes a CSV with a header row in the original column order; atomic.
 void writeCsv(const std::filesystem::path& path, const std::vector<Row>& rows);
 
+// How a file without Lane_ID gets one: Local_X against the site's lane
+// boundaries (NGSIM US-101 and I-80: 12 ft lanes, lane 1 leftmost).
+struct ReadOptions {
+  double lane_width_ft = 12.0;
+  int max_lane_id = 8;  // US-101: 5 mainline, 6 auxiliary, 7 on-ramp, 8 off-ramp
+};
+
+// What a read found: the columns present, and what it derived or
+// defaulted for the columns that were absent (reported by `inspect`).
+struct ReadInfo {
+  std::vector<std::string> present;    // canonical names, file order
+  std::vector<std::string> derived;    // e.g. "v_Vel (centred difference of Local_Y)"
+  std::vector<std::string> defaulted;  // e.g. "v_length = 15.0 ft"
+};
+
 // Reads either layout:
 //  - the original whitespace-separated .txt (18 columns, no header);
-//  - a CSV with a header (data.transportation.gov), any extra columns
-//    ignored, columns matched by name case-insensitively (v_length/v_Length,
-//    Space_Hdwy/Space_Headway), blank optional fields allowed.
-// Throws InputError naming the file, line and column on malformed input.
-std::vector<Row> read(const std::filesystem::path& path);
+//  - a CSV with a header (data.transportation.gov, or any subset of its
+//    columns), extra columns ignored, columns matched by name
+//    case-insensitively (vehicle_id/Vehicle_ID, Space_Hdwy/Space_Headway),
+//    blank optional fields allowed.
+// Required: Vehicle_ID, Local_X, Local_Y, and Frame_ID or Global_Time (one
+// derives the other at 10 Hz). v_Vel and v_Acc are derived from Local_Y as
+// NGSIM derived them when absent (deriveKinematics), Lane_ID from Local_X,
+// sizes and class defaulted. Throws InputError naming the file, line and
+// column on malformed input.
+std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info = nullptr,
+                      const ReadOptions& options = {});
+
+// Defaults for absent size and class columns: NGSIM's median auto.
+inline constexpr double kDefaultLengthFt = 15.0;
+inline constexpr double kDefaultWidthFt = 6.0;
+inline constexpr int kDefaultClass = 2;
+// NGSIM's acceleration clip.
+inline constexpr double kAccelLimitFtps2 = 11.2;
+
+// Speed and acceleration the way NGSIM's published v_Vel and v_Acc relate
+// to its positions (measured on the real US-101 subset: residuals 0.05 m/s
+// and 0.24 m/s²): centred differences of Local_Y over ±2 frames,
+// v_k = (Y_{k+2} − Y_{k−2}) / 0.4 s and a_k = (Y_{k+2} − 2 Y_k + Y_{k−2}) / (0.2 s)²,
+// acceleration clipped at ±11.2 ft/s²; one-sided near the ends of a run of
+// consecutive frames, 0 for a run of one frame. Rows may be in any order.
+void deriveKinematics(std::vector<Row>& rows, bool speed, bool accel);
 
 }  // namespace iaknn::ngsim

@@ -57,7 +57,7 @@ std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& row
 }
 
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
-                                          int cadence_frames, const std::string& name) {
+                                          int cadence_frames, const std::string& name, bool full_horizon) {
   WindowBuilder builder(spec);
   std::vector<SceneWindow> windows;
   const auto cut = [&](std::int64_t step) {
@@ -65,6 +65,11 @@ std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, c
     for (std::int64_t host : builder.eligibleHosts(step)) {
       auto w = builder.build(host, step);
       if (!w) continue;
+      if (full_horizon) {
+        bool full = true;
+        for (int k = 0; k < spec.horizon_frames; ++k) full &= w->target_mask[k * spec.agents] != 0;
+        if (!full) continue;
+      }
       w->scenario = name;
       w->sensor_profile = "ngsim";
       w->noise_scale = 1.0;
@@ -78,7 +83,7 @@ std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, c
   }
   // The file ends: cut the last windows too, with the future they have
   // (targets past the end are masked).
-  if (!snapshots.empty()) {
+  if (!snapshots.empty() && !full_horizon) {
     const std::int64_t last = snapshots.back().step;
     for (std::int64_t step = std::max(snapshots.front().step, last - spec.horizon_frames + 1); step <= last; ++step) {
       cut(step);

@@ -15,8 +15,12 @@ std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& row
 
 // Windows from real NGSIM data through the same WindowBuilder as generate
 // and run. NGSIM is already noisy, so observation and "truth" are the same
-// rows.
+// rows. With full_horizon, only windows whose host has every frame of its
+// history and horizon (h + L consecutive frames) are kept, as for scoring;
+// otherwise the file's last windows keep the future they have (masked).
+// Absent neighbours are masked either way.
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
-                                          int cadence_frames, const std::string& name);
+                                          int cadence_frames, const std::string& name,
+                                          bool full_horizon = false);
 
 }  // namespace iaknn::sim
