@@ -1,6 +1,7 @@
 #include "apps/common.h"
 
 #include "core/error.h"
+#include "sim/scenario.h"
 
 namespace iaknn::apps {
 
@@ -15,7 +16,7 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_option("--warmup", a.warmup_s, "Warm-up seconds (overrides the file)")->check(CLI::Range(0.0, 3600.0));
   cmd->add_option("--seed", a.seed, "Seed (overrides the file)")->check(CLI::Range(0LL, 4294967295LL));
   cmd->add_option("--sensor", a.sensor, "Sensor profile (overrides the file)")
-      ->check(CLI::IsMember({"none", "gps", "ngsim-like"}));
+      ->check(CLI::IsMember(sim::sensorProfiles()));
   cmd->add_option("--noise-scale", a.noise_scale, "Multiplies every sensor sigma (overrides the file)")
       ->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--cadence", a.cadence_s, "Seconds between prediction times (overrides the file)")

@@ -184,7 +184,7 @@ Command addGenerateCellCommand(CLI::App& app) {
   cmd->group("");  // hidden from --help
   cmd->add_option("--scenario", a->scenario)->required();
   cmd->add_option("--seed", a->seed)->required();
-  cmd->add_option("--sensor", a->profile)->check(CLI::IsMember({"none", "gps", "ngsim-like"}));
+  cmd->add_option("--sensor", a->profile)->check(CLI::IsMember(sim::sensorProfiles()));
   cmd->add_option("--noise-scale", a->noise_scale)->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--duration", a->duration_s);
   cmd->add_option("--warmup", a->warmup_s);

@@ -31,8 +31,9 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Vehicles drawn and logged: the study area plus a margin, so the follow
-// camera and the edges of the fixed view are populated.
-constexpr double kViewMarginM = 150.0;
+// camera and the edges of the fixed view are populated; the sensor observes
+// as far.
+constexpr double kViewMarginM = sim::kSensorReachM;
 
 // A blocking FIFO of at most `capacity` items; close() wakes everybody and
 // makes push() a no-op and pop() return a default item with stop set.
@@ -104,6 +105,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
   simulation->start(scenario);
   const sim::Network& net = sim::network(scenario.network);
   sim::Sensor sensor(sim::sensorPreset(o.sensor_profile, o.noise_scale), dt, sim::sensorSeed(scenario));
+  sensor.restrictTo(scenario.study_area.start_m - sim::kSensorReachM, scenario.study_area.end_m + sim::kSensorReachM);
   sim::WindowBuilder builder(spec);
   OnlineScorer scorer(res.models, L, spec.agents, dt);
   const double view_start = scenario.study_area.start_m - kViewMarginM;

@@ -2,8 +2,10 @@
 # Reproduces the shipped weights in models/: generates the default suite,
 # trains every model on one thread each (bit-reproducible for the seed; two
 # trainings run side by side on a 2-core machine), fits CV-KF, and evaluates
-# all of them on the default test split into models/metrics.{json,md}.
-# About an hour on 2 cores.
+# all of them on the default test split into models/eval-default-test, and
+# writes models/manifest.json (command, seed, data card and SHA-256 of every
+# checkpoint; tests/apps/models_test.cpp checks it against the files and
+# the training logs). About an hour on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=build/apps/iaknn
@@ -27,6 +29,25 @@ train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 & train cs-lstm "$EPOCH
 train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
 $B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
+manifest() {  # JSON of what this script made, written last (atomically)
+  local sep="" f
+  {
+    printf '{\n  "command": "bash scripts/train-models.sh",\n  "seed": %s,\n' "$SEED"
+    printf '  "max_train_windows": %s,\n  "epochs": %s,\n' "$MAXW" "$EPOCHS"
+    printf '  "software_version": "%s",\n' "$($B version | head -n1)"
+    printf '  "data": {"dir": "%s", "card_sha256": "%s", "card": %s},\n' "$DATA" \
+      "$(sha256sum "$DATA/dataset.json" | cut -d' ' -f1)" "$(tr -d '\n' < "$DATA/dataset.json")"
+    printf '  "models": ['
+    for f in iaknn.pt iaknn-nofl.pt cs-lstm.pt s-lstm.pt v-lstm.pt cv-kf.json; do
+      printf '%s\n    {"file": "models/%s", "sha256": "%s", "train_log": "models/%s.train.log"}' \
+        "$sep" "$f" "$(sha256sum "models/$f" | cut -d' ' -f1)" "${f%.*}"
+      sep=","
+    done
+    printf '\n  ]\n}\n'
+  } > models/manifest.json.tmp
+  mv models/manifest.json.tmp models/manifest.json
+}
 $B evaluate --data "$DATA/test.h5" --out models/eval-default-test \
   --model models/iaknn.pt --model models/iaknn-nofl.pt --model models/cs-lstm.pt \
   --model models/s-lstm.pt --model models/v-lstm.pt --model models/cv-kf.json --model cv-ls --model cv
+manifest

@@ -112,7 +112,7 @@ std::filesystem::path resolveScenarioPath(const std::string& name_or_path);
 std::string toYaml(const Scenario& s);
 
 inline const std::vector<std::string>& sensorProfiles() {
-  static const std::vector<std::string> kProfiles = {"none", "gps", "ngsim-like"};
+  static const std::vector<std::string> kProfiles = {"none", "gps", "ngsim-like", "rough-video"};
   return kProfiles;
 }
 

@@ -31,11 +31,46 @@ SensorParams sensorPreset(const std::string& profile, double k) {
     return p;
   }
   if (profile == "ngsim-like") {
-    // Video tracking as in NGSIM: sub-metre position error, larger along the
-    // road than across, correlated over ~2 s, varying over time and between
-    // cameras; speeds and accelerations from differenced positions with the
-    // ±11.2 ft/s² saturation; box sizes off by a few decimetres; occasional
-    // lost frames and mismatches.
+    // Video tracking as in NGSIM, calibrated to the real US-101 subset
+    // (README, "Sensor calibration": each statistic of the noise signature
+    // within 25 % of the real file's). Positions are smooth from frame to
+    // frame: millimetres of white noise, a slow, smooth Gauss-Markov bias
+    // (order 2) that frame statistics cannot see, and short tracking-jitter
+    // events that produce NGSIM's heavy-tailed, often clipped accelerations;
+    // all modulated over time and between cameras. Speeds and accelerations
+    // are differenced positions as NGSIM's are (over 4 and 2 frames). Box
+    // sizes off by a few decimetres; missed detections and outliers are rare,
+    // as in the real file (no gaps; 21 second differences above 0.3 m in
+    // 86,878).
+    p.white_long_sigma_m = 0.002 * k;
+    p.white_lat_sigma_m = 0.0015 * k;
+    p.gm_long_sigma_m = 0.4 * k;
+    p.gm_lat_sigma_m = 0.1 * k;
+    p.gm_tau_s = 4.0;
+    p.gm_order = 2;
+    p.jitter_rate_hz = 0.34;
+    p.jitter_duration_s = 1.0;
+    p.jitter_long_amp_m = 0.2 * k;
+    p.jitter_lat_amp_m = 0.08 * k;
+    p.hetero_time_amp = 0.5;
+    p.hetero_time_period_s = 60.0;
+    p.hetero_space_amp = 0.5;
+    p.hetero_camera_spacing_m = 150.0;
+    p.derive_kinematics = k > 0.0;
+    p.derive_speed_frames = 4;
+    p.derive_accel_frames = 2;
+    p.length_sigma_m = 0.3 * k;
+    p.width_sigma_m = 0.1 * k;
+    p.dropout_prob = std::min(1.0, 0.001 * k);
+    p.outlier_prob = std::min(1.0, 0.0001 * k);
+    p.outlier_sigma_m = 0.3;
+    return p;
+  }
+  if (profile == "rough-video") {
+    // The ngsim-like profile before its calibration to real NGSIM: white
+    // and first-order Gauss-Markov error of decimetres, kinematics over
+    // 0.5 s, 1 % dropouts, 2 m outliers. 30-45 times rougher from frame to
+    // frame than NGSIM; kept as a harsher stress case.
     p.white_long_sigma_m = 0.3 * k;
     p.white_lat_sigma_m = 0.1 * k;
     p.gm_long_sigma_m = 0.5 * k;
@@ -46,7 +81,8 @@ SensorParams sensorPreset(const std::string& profile, double k) {
     p.hetero_space_amp = 0.5;
     p.hetero_camera_spacing_m = 150.0;
     p.derive_kinematics = k > 0.0;
-    p.derive_window_frames = 5;
+    p.derive_speed_frames = 5;
+    p.derive_accel_frames = 5;
     p.length_sigma_m = 0.3 * k;
     p.width_sigma_m = 0.1 * k;
     p.dropout_prob = std::min(1.0, 0.01 * k);
@@ -62,6 +98,26 @@ SensorParams sensorPreset(const std::string& profile, double k) {
 Sensor::Sensor(SensorParams params, double step_s, std::uint64_t seed)
     : params_(params), step_s_(step_s), rng_(seed ^ 0xD1B54A32D192ED03ULL) {}
 
+namespace {
+
+// Unit-variance state of an order-2 Gauss-Markov bias: the driver u (an
+// AR(1)) and the normalised cascade output b.
+struct Gm2 {
+  double u, b;
+};
+
+// One step of the order-2 cascade with pole phi, normalised so that b stays
+// at unit variance: var of the raw cascade is (1 + phi²) / (1 − phi²).
+void stepGm2(double phi, double w, double& u, double& b) {
+  const double g = std::sqrt(std::max(0.0, 1.0 - phi * phi));
+  const double norm = std::sqrt((1.0 - phi * phi) / (1.0 + phi * phi));
+  u = phi * u + g * w;
+  // b_raw = phi b_raw + g u, written for b = norm · b_raw.
+  b = phi * b + norm * g * u;
+}
+
+}  // namespace
+
 WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
   const SensorParams& p = params_;
   WorldSnapshot obs;
@@ -74,20 +130,37 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
   obs.vehicles.reserve(truth.vehicles.size());
   const double phi = p.gm_tau_s > 0 ? std::exp(-step_s_ / p.gm_tau_s) : 0.0;
   const double gm_gain = std::sqrt(std::max(0.0, 1.0 - phi * phi));
+  // In a stationary order-2 cascade, corr(u, b) = 1 / sqrt(1 + phi²).
+  const double gm2_rho = 1.0 / std::sqrt(1.0 + phi * phi);
+  const double jitter_p = p.jitter_rate_hz * step_s_;
 
   // Vehicles in id order: the random stream is consumed deterministically.
   for (const VehicleState& t : truth.vehicles) {
+    if (t.x_m < min_x_m_ || t.x_m > max_x_m_) continue;
     auto [it, fresh] = tracks_.try_emplace(t.id);
     Track& tr = it->second;
+    const double g1 = normal_(rng_), g2 = normal_(rng_), g3 = normal_(rng_), g4 = normal_(rng_);
+    if (p.gm_order == 2) {
+      if (fresh) {  // the joint stationary distribution of (u, b)
+        tr.gm_long2 = g1;
+        tr.gm_long = gm2_rho * g1 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g2;
+        tr.gm_lat2 = g3;
+        tr.gm_lat = gm2_rho * g3 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g4;
+      } else {
+        stepGm2(phi, g1, tr.gm_long2, tr.gm_long);
+        stepGm2(phi, g3, tr.gm_lat2, tr.gm_lat);
+      }
+    } else if (fresh) {
+      tr.gm_long = g1;  // start in the stationary distribution
+      tr.gm_lat = g3;
+    } else {
+      tr.gm_long = phi * tr.gm_long + gm_gain * g1;
+      tr.gm_lat = phi * tr.gm_lat + gm_gain * g3;
+    }
     if (fresh) {
-      tr.gm_long = p.gm_long_sigma_m * normal_(rng_);  // start in the stationary distribution
-      tr.gm_lat = p.gm_lat_sigma_m * normal_(rng_);
       tr.phase = 2.0 * units::kPi * uniform_(rng_);
       tr.length_err = p.length_sigma_m * normal_(rng_);
       tr.width_err = p.width_sigma_m * normal_(rng_);
-    } else {
-      tr.gm_long = phi * tr.gm_long + gm_gain * p.gm_long_sigma_m * normal_(rng_);
-      tr.gm_lat = phi * tr.gm_lat + gm_gain * p.gm_lat_sigma_m * normal_(rng_);
     }
     // Draw every random number every frame, used or not, so that changing one
     // stage's parameter does not reshuffle the others.
@@ -95,6 +168,29 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
     const double u_drop = uniform_(rng_), u_out = uniform_(rng_);
     const double o_long = normal_(rng_), o_lat = normal_(rng_);
     const double n_speed = normal_(rng_), n_accel = normal_(rng_), n_head = normal_(rng_);
+    const double u_jit = uniform_(rng_), j_long = uniform_(rng_), j_lat = uniform_(rng_);
+
+    // Tracking jitter: start an event, sum the active raised-cosine bumps.
+    if (u_jit < jitter_p) {
+      // j in [0, 1): the sign from one half, the size from within it.
+      const auto amp = [](double amp_m, double j) {
+        const double size = 0.75 + 0.5 * (2.0 * std::fmod(j, 0.5));
+        return (j < 0.5 ? -1.0 : 1.0) * amp_m * size;
+      };
+      tr.jitters.push_back({truth.time_s, amp(p.jitter_long_amp_m, j_long), amp(p.jitter_lat_amp_m, j_lat)});
+    }
+    double jit_long = 0.0, jit_lat = 0.0;
+    for (auto j = tr.jitters.begin(); j != tr.jitters.end();) {
+      const double u = (truth.time_s - j->start_s) / p.jitter_duration_s;
+      if (u >= 1.0) {
+        j = tr.jitters.erase(j);
+        continue;
+      }
+      const double bump = 0.5 * (1.0 - std::cos(2.0 * units::kPi * u));
+      jit_long += j->long_m * bump;
+      jit_lat += j->lat_m * bump;
+      ++j;
+    }
 
     const double time_factor =
         1.0 + p.hetero_time_amp *
@@ -102,8 +198,8 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
     const double space_factor =
         1.0 + p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
     const double scale = time_factor * space_factor;
-    double e_long = scale * (p.white_long_sigma_m * w_long + tr.gm_long);
-    double e_lat = scale * (p.white_lat_sigma_m * w_lat + tr.gm_lat);
+    double e_long = scale * (p.white_long_sigma_m * w_long + p.gm_long_sigma_m * tr.gm_long + jit_long);
+    double e_lat = scale * (p.white_lat_sigma_m * w_lat + p.gm_lat_sigma_m * tr.gm_lat + jit_lat);
     if (u_out < p.outlier_prob) {
       e_long += p.outlier_sigma_m * o_long;
       e_lat += p.outlier_sigma_m * o_lat;
@@ -118,28 +214,33 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
 
     if (p.derive_kinematics) {
       tr.positions[truth.step] = {o.x_m, o.y_m};
-      const int k = std::max(1, p.derive_window_frames);
-      const auto back = tr.positions.find(truth.step - k);
+      const int kv = std::max(1, p.derive_speed_frames), ka = std::max(1, p.derive_accel_frames);
+      const auto back = tr.positions.find(truth.step - kv);
+      const auto aback = tr.positions.find(truth.step - ka);
+      if (aback != tr.positions.end()) {
+        tr.speeds[truth.step] =
+            std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) / (ka * step_s_);
+      } else {
+        tr.speeds[truth.step] = t.speed_mps;
+      }
       if (back != tr.positions.end()) {
         const double dx = o.x_m - back->second.first, dy = o.y_m - back->second.second;
-        o.speed_mps = std::hypot(dx, dy) / (k * step_s_);
+        o.speed_mps = std::hypot(dx, dy) / (kv * step_s_);
         if (std::hypot(dx, dy) > 1e-3) o.heading_rad = std::atan2(dy, dx);
-        tr.speeds[truth.step] = o.speed_mps;
-        const auto vback = tr.speeds.find(truth.step - k);
-        o.accel_mps2 = vback != tr.speeds.end()
-                           ? std::clamp((o.speed_mps - vback->second) / (k * step_s_),
+        const auto vback = tr.speeds.find(truth.step - ka);
+        o.accel_mps2 = vback != tr.speeds.end() && aback != tr.positions.end()
+                           ? std::clamp((tr.speeds[truth.step] - vback->second) / (ka * step_s_),
                                         -p.accel_limit_mps2, p.accel_limit_mps2)
                            : 0.0;
-      } else {
-        // Not enough history yet: fall back to the true reading (a tracker's
-        // initialisation), flagged by nothing; windows need 2 s of history.
-        tr.speeds[truth.step] = o.speed_mps;
       }
+      // (Without enough history the true reading stands: a tracker's
+      // initialisation, flagged by nothing; windows need 2 s of history.)
       // Keep only what the differences need.
-      while (!tr.positions.empty() && tr.positions.begin()->first < truth.step - 2 * k) {
+      const int keep = 2 * std::max(kv, ka);
+      while (!tr.positions.empty() && tr.positions.begin()->first < truth.step - keep) {
         tr.positions.erase(tr.positions.begin());
       }
-      while (!tr.speeds.empty() && tr.speeds.begin()->first < truth.step - 2 * k) {
+      while (!tr.speeds.empty() && tr.speeds.begin()->first < truth.step - keep) {
         tr.speeds.erase(tr.speeds.begin());
       }
     } else {

@@ -3,6 +3,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "core/vehicle_state.h"
 
@@ -14,12 +15,28 @@ struct SensorParams {
   // Stage 1: white Gaussian position noise, per frame.
   double white_long_sigma_m = 0.0;
   double white_lat_sigma_m = 0.0;
-  // Stage 2: Gauss-Markov (first-order autoregressive) position error,
-  // e_k = phi e_{k-1} + sqrt(1 - phi^2) sigma w_k, phi = exp(-dt / tau).
+  // Stage 2: Gauss-Markov position error (a slow bias). Order 1: the
+  // first-order autoregression e_k = phi e_{k-1} + sqrt(1 - phi^2) sigma w_k,
+  // phi = exp(-dt / tau). Order 2: the same recursion applied twice in
+  // cascade (critically damped), scaled to the same stationary sigma; its
+  // increments are smooth, so the bias drifts over seconds without adding
+  // frame-to-frame roughness (as NGSIM's slow error does).
   double gm_long_sigma_m = 0.0;
   double gm_lat_sigma_m = 0.0;
   double gm_tau_s = 2.0;
-  // Stage 3: time-varying and heteroscedastic σ: position σ of stages 1-2 is
+  int gm_order = 1;
+  // Stage 2b: tracking jitter events. A video tracker's box wobbles now and
+  // then: each vehicle starts an event with rate jitter_rate_hz (Poisson);
+  // an event is a smooth raised-cosine bump of jitter_duration_s whose
+  // amplitude per axis has a random sign and a size uniform within ±25 % of
+  // jitter_*_amp_m (a wobble has a typical size, as the box slips between
+  // image features). These bumps are what NGSIM's heavy-tailed,
+  // often clipped accelerations come from (README, "Sensor calibration").
+  double jitter_rate_hz = 0.0;
+  double jitter_duration_s = 1.0;
+  double jitter_long_amp_m = 0.0;
+  double jitter_lat_amp_m = 0.0;
+  // Stage 3: time-varying and heteroscedastic σ: position error of stages 1-2b is
   // multiplied by (1 + time_amp sin(2π t / time_period + φ_vehicle))
   // (1 + space_amp |sin(π x / camera_spacing)|) (video tracking degrades
   // between camera centres and over time).
@@ -28,13 +45,18 @@ struct SensorParams {
   double hetero_space_amp = 0.0;
   double hetero_camera_spacing_m = 150.0;
   // Stage 4: kinematics either read with noise or derived (NGSIM-style) by
-  // backward differences of noisy positions over derive_window_frames,
-  // acceleration saturated at ±accel_limit_mps2 (NGSIM: 11.2 ft/s²).
+  // backward differences of noisy positions: speed and heading over
+  // derive_speed_frames, acceleration as the difference over
+  // derive_accel_frames of speeds taken over derive_accel_frames, saturated
+  // at ±accel_limit_mps2 (NGSIM: 11.2 ft/s²). NGSIM's published kinematics
+  // are the centred versions of 4 and 2 frames; an online sensor cannot look
+  // ahead, so its values are those, 2 frames (0.2 s) late.
   bool derive_kinematics = false;
   double speed_sigma_mps = 0.0;     // read mode
   double accel_sigma_mps2 = 0.0;    // read mode
   double heading_sigma_rad = 0.0;   // read mode
-  int derive_window_frames = 5;
+  int derive_speed_frames = 5;
+  int derive_accel_frames = 5;
   double accel_limit_mps2 = 11.2 * 0.3048;
   // Stage 5: size noise, a constant per-vehicle error (a tracker fixes a
   // box size per vehicle).
@@ -47,9 +69,17 @@ struct SensorParams {
   double outlier_sigma_m = 0.0;
 };
 
-// Presets: none, gps, ngsim-like (documented in README and sensor.cpp), with
-// all σ and probabilities scaled by noise_scale. InputError for unknown names.
+// Presets: none, gps, ngsim-like (calibrated to real NGSIM US-101),
+// rough-video (the harsher pre-calibration profile), documented in README
+// and sensor.cpp, with all σ and probabilities scaled by noise_scale.
+// InputError for unknown names.
 SensorParams sensorPreset(const std::string& profile, double noise_scale);
+
+// Vehicles farther than this along the road from the study area are not
+// observed: none can be a window's host (inside the study area) or its
+// neighbour (within WindowSpec::max_range_m = 100 m plus a vehicle length),
+// and the video's view ends this far out too.
+inline constexpr double kSensorReachM = 150.0;
 
 // A seeded, stateful sensor: the same seed and truth sequence always gives
 // the same observations. Observations keep each vehicle's id, class and lane
@@ -59,14 +89,25 @@ class Sensor {
   Sensor(SensorParams params, double step_s, std::uint64_t seed);
   WorldSnapshot observe(const WorldSnapshot& truth);
   const SensorParams& params() const { return params_; }
+  // Observe only vehicles with x_m in [min_x_m, max_x_m] (network frame);
+  // the others are left out of the observation and draw no random numbers.
+  void restrictTo(double min_x_m, double max_x_m) {
+    min_x_m_ = min_x_m;
+    max_x_m_ = max_x_m;
+  }
 
  private:
+  struct Jitter {
+    double start_s, long_m, lat_m;
+  };
   struct Track {
     double gm_long = 0.0, gm_lat = 0.0;
+    double gm_long2 = 0.0, gm_lat2 = 0.0;  // second stage of an order-2 bias
+    std::vector<Jitter> jitters;           // active events
     double phase = 0.0;
     double length_err = 0.0, width_err = 0.0;
     std::map<std::int64_t, std::pair<double, double>> positions;  // step -> noisy (x, y)
-    std::map<std::int64_t, double> speeds;                       // step -> derived speed
+    std::map<std::int64_t, double> speeds;                       // step -> speed over accel frames
     std::int64_t last_step = -1;
   };
   SensorParams params_;
@@ -75,6 +116,7 @@ class Sensor {
   std::normal_distribution<double> normal_{0.0, 1.0};
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   std::map<std::int64_t, Track> tracks_;
+  double min_x_m_ = -1e300, max_x_m_ = 1e300;
 };
 
 }  // namespace iaknn::sim

@@ -60,6 +60,7 @@ std::vector<ngsim::Row> TrajectoryRecorder::rows() const {
   for (const auto& r : rows_) ++frames[r.vehicle_id];
   std::vector<ngsim::Row> out = rows_;
   for (auto& r : out) r.total_frames = frames[r.vehicle_id];
+  if (ngsim_kinematics_) ngsim::deriveKinematics(out, true, true);
   return out;
 }
 

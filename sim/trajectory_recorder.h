@@ -19,6 +19,11 @@ class TrajectoryRecorder {
   TrajectoryRecorder(const Network& net, const LaneGeometry& geometry, double study_start_m);
 
   void record(const WorldSnapshot& snapshot);
+  // Write v_Vel and v_Acc as NGSIM published them, centred differences of
+  // the recorded positions (ngsim::deriveKinematics), instead of the
+  // snapshots' readings. For observations whose kinematics a sensor derived
+  // online (2 frames late), this is the file NGSIM's processing would give.
+  void setNgsimKinematics(bool on) { ngsim_kinematics_ = on; }
   // Rows in (Frame_ID, Vehicle_ID) order with Total_Frames filled in.
   std::vector<ngsim::Row> rows() const;
   void writeCsv(const std::filesystem::path& path) const;
@@ -28,6 +33,7 @@ class TrajectoryRecorder {
   double left_edge_y_m_;
   double study_start_m_;
   std::vector<ngsim::Row> rows_;
+  bool ngsim_kinematics_ = false;
 };
 
 }  // namespace iaknn::sim

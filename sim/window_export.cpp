@@ -16,6 +16,7 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
   simulation->start(scenario);
   Sensor sensor(sensorPreset(o.sensor_profile, o.noise_scale), scenario.step_length_s,
                 sensorSeed(scenario));
+  sensor.restrictTo(scenario.study_area.start_m - kSensorReachM, scenario.study_area.end_m + kSensorReachM);
   WindowBuilder builder(o.spec);
   const auto cadence_steps = static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
   const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
@@ -24,6 +25,7 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
   const Network& net = network(scenario.network);
   TrajectoryRecorder truth_rec(net, simulation->laneGeometry(), scenario.study_area.start_m);
   TrajectoryRecorder obs_rec(net, simulation->laneGeometry(), scenario.study_area.start_m);
+  obs_rec.setNgsimKinematics(sensor.params().derive_kinematics);
   while (simulation->step()) {
     const WorldSnapshot& truth = simulation->snapshot();
     WorldSnapshot observed = sensor.observe(truth);

@@ -334,7 +334,8 @@ void heteroSpace() {
 void derivedConstantSpeed() {
   SensorParams p;
   p.derive_kinematics = true;
-  p.derive_window_frames = 5;
+  p.derive_speed_frames = 5;
+  p.derive_accel_frames = 5;
   // Truth readings that differ from the motion, so the derived values
   // cannot come from them: speed 20 m/s of motion, 20 reported; accel 0.7 reported, 0 real.
   StraightTraffic traffic(3, 20.0);
@@ -363,7 +364,8 @@ void derivedConstantAccel() {
   // v0 + a (t - k dt / 2), and the difference of those gives exactly a.
   SensorParams p;
   p.derive_kinematics = true;
-  p.derive_window_frames = 5;
+  p.derive_speed_frames = 5;
+  p.derive_accel_frames = 5;
   const double v0 = 15.0, a = 1.5;
   StraightTraffic traffic(2, v0, a);
   Sensor sensor(p, kDt, 5);
@@ -386,7 +388,8 @@ void derivedSaturation() {
   p.white_long_sigma_m = 2.0;
   p.white_lat_sigma_m = 0.5;
   p.derive_kinematics = true;
-  p.derive_window_frames = 5;
+  p.derive_speed_frames = 5;
+  p.derive_accel_frames = 5;
   const double limit = 11.2 * 0.3048;
   ASSERT_NEAR(p.accel_limit_mps2, limit, 1e-12);
   StraightTraffic traffic(50, 20.0);
