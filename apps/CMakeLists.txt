@@ -9,6 +9,7 @@ add_executable(iaknn
   evaluate_command.cpp
   inspect_command.cpp
   ngsim_windows_command.cpp
+  realism_command.cpp
   simulate_command.cpp
   train_command.cpp
   version_command.cpp

@@ -23,5 +23,6 @@ Command addVersionCommand(CLI::App& app);
 Command addRunCommand(CLI::App& app);
 Command addSuiteCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
+Command addRealismCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

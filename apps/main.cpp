@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addRunCommand(app),
       iaknn::apps::addSuiteCommand(app),
       iaknn::apps::addRenderCommand(app),
+      iaknn::apps::addRealismCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

@@ -9,6 +9,7 @@ add_library(iaknn_eval
   suite_report.cpp
   plot.cpp
   renderer.cpp
+  realism.cpp
   traffic_stats.cpp
   window_scoring.cpp
 )
