@@ -8,7 +8,7 @@
 # the training logs). About an hour on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-B=build/apps/iaknn
+B=${IAKNN:-build/apps/iaknn}  # IAKNN: another binary (a copy, so a rebuild cannot change it mid-run)
 DATA=${DATA:-runs/data-default}
 SEED=${SEED:-1}
 MAXW=${MAXW:-12000}      # training windows per model (deterministic subsample of train.h5)
