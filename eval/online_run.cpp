@@ -104,8 +104,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
   auto simulation = sim::makeSimulation(o.sim);
   simulation->start(scenario);
   const sim::Network& net = sim::network(scenario.network);
-  sim::Sensor sensor(sim::sensorPreset(o.sensor_profile, o.noise_scale), dt, sim::sensorSeed(scenario));
-  sensor.restrictTo(scenario.study_area.start_m - sim::kSensorReachM, scenario.study_area.end_m + sim::kSensorReachM);
+  sim::Sensor sensor = sim::makeRunSensor(scenario, o.sensor_profile, o.noise_scale);
   sim::WindowBuilder builder(spec);
   OnlineScorer scorer(res.models, L, spec.agents, dt);
   const double view_start = scenario.study_area.start_m - kViewMarginM;

@@ -9,14 +9,18 @@ namespace iaknn::sim {
 
 std::uint64_t sensorSeed(const Scenario& s) { return s.seed * 0x2545F4914F6CDD1DULL + 0x51ED; }
 
+Sensor makeRunSensor(const Scenario& scenario, const std::string& profile, double noise_scale) {
+  Sensor sensor(sensorPreset(profile, noise_scale), scenario.step_length_s, sensorSeed(scenario));
+  sensor.restrictTo(scenario.study_area.start_m - kSensorReachM, scenario.study_area.end_m + kSensorReachM);
+  return sensor;
+}
+
 std::vector<SceneWindow> collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
                                         const ExportOptions& o,
                                         const std::function<void(double)>& on_step) {
   auto simulation = makeSimulation(sim_options);
   simulation->start(scenario);
-  Sensor sensor(sensorPreset(o.sensor_profile, o.noise_scale), scenario.step_length_s,
-                sensorSeed(scenario));
-  sensor.restrictTo(scenario.study_area.start_m - kSensorReachM, scenario.study_area.end_m + kSensorReachM);
+  Sensor sensor = makeRunSensor(scenario, o.sensor_profile, o.noise_scale);
   WindowBuilder builder(o.spec);
   const auto cadence_steps = static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
   const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));

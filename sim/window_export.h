@@ -33,4 +33,8 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
 // seed, so that noise differs between runs but repeats for a run.
 std::uint64_t sensorSeed(const Scenario& scenario);
 
+// The sensor of a run (export and online alike): the profile at the scale,
+// seeded by sensorSeed, observing the study area ± kSensorReachM.
+Sensor makeRunSensor(const Scenario& scenario, const std::string& profile, double noise_scale);
+
 }  // namespace iaknn::sim

@@ -17,7 +17,7 @@ iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp core
 add_dependencies(core_tests iaknn)  # dataset_test runs `iaknn generate`
 iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp
            sim/sensor_test.cpp sim/window_builder_test.cpp sim/window_export_test.cpp
-           sim/suite_test.cpp sim/ngsim_replay_test.cpp
+           sim/suite_test.cpp sim/ngsim_replay_test.cpp sim/sensor_calibration_test.cpp
            LIBS iaknn_sim iaknn_eval)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)  # renderer_test decodes what it wrote
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp eval/online_test.cpp

@@ -224,8 +224,35 @@ TEST(Cli, InspectRealNgsimSample) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("rows 150"));
   EXPECT_THAT(r.out, HasSubstr("vehicles 6"));
-  EXPECT_THAT(r.out, HasSubstr("frames 129..158"));
+  EXPECT_THAT(r.out, HasSubstr("frames 30 (129..158"));
   EXPECT_THAT(r.out, HasSubstr("3:30 4:90 5:30"));  // rows per Lane_ID
+}
+
+TEST(Cli, InspectJsonGivesTheSameFactsAndSaysWhatWasDerived) {
+  TempDir dir;
+  const std::string sample = std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv";
+  const Result r = iaknn(dir, "inspect --json " + quote(sample));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["vehicles"], 6);
+  EXPECT_EQ(j["frames"], 30);
+  EXPECT_EQ(j["rows"], 150);
+  EXPECT_NEAR(j["mean_speed_mps"].get<double>(), 12.49, 0.005);
+  EXPECT_TRUE(j["derived"].empty());
+  EXPECT_EQ(j["rows_per_lane_id"]["4"], 90);
+  // The 10-column subset: Lane_ID derived, sizes and class defaulted.
+  const std::string slice = std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv";
+  const Result s = iaknn(dir, "inspect --json " + quote(slice));
+  ASSERT_EQ(s.code, 0) << s.err;
+  const auto k = nlohmann::json::parse(s.out);
+  EXPECT_EQ(k["rows"], 11146);
+  EXPECT_EQ(k["columns"].size(), 10u);
+  ASSERT_EQ(k["derived"].size(), 1u);
+  EXPECT_THAT(k["derived"][0].get<std::string>(), HasSubstr("Lane_ID"));
+  EXPECT_EQ(k["defaulted"].size(), 4u);
+  const Result t = iaknn(dir, "inspect " + quote(slice));
+  EXPECT_THAT(t.out, HasSubstr("derived: Lane_ID"));
+  EXPECT_THAT(t.out, HasSubstr("defaulted: v_length = 15.0 ft"));
 }
 
 TEST(Cli, InspectMissingOrMalformedFileExitsTwo) {

@@ -2,6 +2,7 @@
 // baseline on fresh data (a run with a seed no training split used).
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -38,6 +39,47 @@ TEST(ShippedModels, EveryLearnedModelBeatsConstantVelocityAtFiveSeconds) {
   }
   EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), cv);
   fs::remove_all(tmp);
+}
+
+// SHA-256 of a file, by coreutils' sha256sum (independent of the project).
+std::string sha256(const fs::path& file) {
+  const std::string cmd = "sha256sum '" + file.string() + "'";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return "";
+  char buf[65] = {0};
+  const std::size_t n = std::fread(buf, 1, 64, p);
+  pclose(p);
+  return std::string(buf, n);
+}
+
+std::string lastLine(const fs::path& file) {
+  std::ifstream in(file);
+  std::string line, last;
+  while (std::getline(in, line)) {
+    if (!line.empty()) last = line;
+  }
+  return last;
+}
+
+TEST(ShippedModels, ManifestAndTrainingLogsAgreeWithTheFiles) {
+  // Every shipped checkpoint is what scripts/train-models.sh wrote: its hash
+  // is the manifest's, and its training log ends by writing that very file.
+  const fs::path root(iaknn::kSourceDir);
+  std::ifstream in(root / "models" / "manifest.json");
+  ASSERT_TRUE(in) << "models/manifest.json is missing";
+  const auto m = nlohmann::json::parse(in);
+  EXPECT_EQ(m["command"], "bash scripts/train-models.sh");
+  EXPECT_TRUE(m["seed"].is_number_integer());
+  EXPECT_EQ(m["data"]["card"]["suite"], "default");
+  ASSERT_EQ(m["models"].size(), 6u);
+  for (const auto& e : m["models"]) {
+    const std::string file = e["file"];
+    SCOPED_TRACE(file);
+    ASSERT_TRUE(fs::exists(root / file));
+    EXPECT_EQ(sha256(root / file), e["sha256"].get<std::string>());
+    const std::string log = lastLine(root / e["train_log"].get<std::string>());
+    EXPECT_NE(log.find("wrote " + file), std::string::npos) << log;
+  }
 }
 
 }  // namespace

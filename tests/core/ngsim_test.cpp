@@ -222,6 +222,120 @@ TEST(NgsimCsv, OptionalColumnsMayBeAbsent) {
   EXPECT_EQ(rows[0].preceding, 0);
 }
 
+const std::filesystem::path kSubsetSlice =
+    std::filesystem::path(IAKNN_TEST_DATA_DIR) / "ngsim" / "us101-0750am-frames1200-1799.csv";
+
+bool mentions(const std::vector<std::string>& list, const std::string& what) {
+  return std::any_of(list.begin(), list.end(), [&](const std::string& s) { return s.find(what) != std::string::npos; });
+}
+
+TEST(NgsimSubset, TenColumnRealSubsetReadsWithDerivedLanesAndDefaultedSizes) {
+  ReadInfo info;
+  const auto rows = read(kSubsetSlice, &info);
+  ASSERT_EQ(rows.size(), 11146u);
+  EXPECT_EQ(info.present.size(), 10u);
+  EXPECT_TRUE(mentions(info.derived, "Lane_ID"));
+  EXPECT_FALSE(mentions(info.derived, "v_Vel"));  // present: used as it is
+  EXPECT_TRUE(mentions(info.defaulted, "v_length"));
+  EXPECT_TRUE(mentions(info.defaulted, "v_Width"));
+  EXPECT_TRUE(mentions(info.defaulted, "v_Class"));
+  std::set<int> lanes;
+  for (const Row& r : rows) {
+    // 12 ft lanes from the left edge, lane 1 leftmost.
+    EXPECT_EQ(r.lane_id, std::clamp(static_cast<int>(std::floor(r.local_x_ft / 12.0)) + 1, 1, 8));
+    EXPECT_DOUBLE_EQ(r.length_ft, kDefaultLengthFt);
+    EXPECT_DOUBLE_EQ(r.width_ft, kDefaultWidthFt);
+    EXPECT_EQ(r.vclass, 2);
+    lanes.insert(r.lane_id);
+  }
+  EXPECT_GE(lanes.size(), 5u);  // the five mainline lanes are all there
+  // A spot row from the file: vehicle, frame, position and speed as written.
+  const auto it = std::find_if(rows.begin(), rows.end(), [](const Row& r) { return r.frame_id == 1200; });
+  ASSERT_NE(it, rows.end());
+  EXPECT_GT(it->vel_ftps, 0.0);
+}
+
+TEST(NgsimSubset, LowerCaseNamesReadAsTheCanonicalOnes) {
+  TempDir dir;
+  const std::string body = "7,100,1118846988900,30.5,100.25,40.0,1.5,4\n7,101,1118846989000,30.6,104.25,40.0,1.5,4\n";
+  const auto upper = dir.write("upper.csv", "Vehicle_ID,Frame_ID,Global_Time,Local_X,Local_Y,v_Vel,v_Acc,Lane_ID\n" + body);
+  const auto lower = dir.write("lower.csv", "vehicle_id,frame_id,global_time,local_x,local_y,v_vel,v_acc,lane_id\n" + body);
+  const auto a = read(upper), b = read(lower);
+  ASSERT_EQ(a.size(), 2u);
+  ASSERT_EQ(b.size(), 2u);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].vehicle_id, b[i].vehicle_id);
+    EXPECT_EQ(a[i].frame_id, b[i].frame_id);
+    EXPECT_EQ(a[i].global_time_ms, b[i].global_time_ms);
+    EXPECT_EQ(a[i].local_y_ft, b[i].local_y_ft);
+    EXPECT_EQ(a[i].vel_ftps, b[i].vel_ftps);
+    EXPECT_EQ(a[i].lane_id, 4);
+    EXPECT_EQ(b[i].lane_id, 4);
+    EXPECT_EQ(a[i].total_frames, 2);  // derived: rows per vehicle
+  }
+}
+
+TEST(NgsimSubset, MinimalFileDerivesTimeKinematicsAndLanes) {
+  // Only the four required columns. Y = 10 + 30 t + 2 t² ft (t = 0.1 s per
+  // frame): centred differences are exact on a quadratic, v = 30 + 4 t and
+  // a = 4 ft/s² inside the run; a gap splits the run.
+  TempDir dir;
+  std::string text = "vehicle_id,global_time,local_x,local_y\n";
+  const std::int64_t t0 = 1118846978900;
+  for (int k = 0; k < 30; ++k) {
+    if (k == 20) continue;  // a missed frame
+    const double t = 0.1 * k;
+    char line[128];
+    std::snprintf(line, sizeof line, "3,%lld,%.6f,%.6f\n", static_cast<long long>(t0 + 100 * k),
+                  5.0 + 12.0 * (k / 10), 10.0 + 30.0 * t + 2.0 * t * t);
+    text += line;
+  }
+  ReadInfo info;
+  const auto rows = read(dir.write("minimal.csv", text), &info);
+  ASSERT_EQ(rows.size(), 29u);
+  EXPECT_TRUE(mentions(info.derived, "Frame_ID"));
+  EXPECT_TRUE(mentions(info.derived, "v_Vel"));
+  EXPECT_TRUE(mentions(info.derived, "v_Acc"));
+  EXPECT_TRUE(mentions(info.derived, "Lane_ID"));
+  for (const Row& r : rows) {
+    const int k = static_cast<int>(r.frame_id) - 1;  // first frame is 1
+    SCOPED_TRACE("frame " + std::to_string(k));
+    EXPECT_EQ(r.global_time_ms, t0 + 100 * k);
+    EXPECT_EQ(r.lane_id, 1 + k / 10);  // Local_X 5, 17, 29 ft: lanes 1, 2, 3
+    const bool interior = (k >= 2 && k <= 17) || (k >= 23 && k <= 27);
+    if (interior) {
+      EXPECT_NEAR(r.vel_ftps, 30.0 + 4.0 * 0.1 * k, 1e-4);
+      EXPECT_NEAR(r.acc_ftps2, 4.0, 1e-3);
+    }
+  }
+}
+
+TEST(NgsimSubset, DerivedAccelerationIsClippedAsNgsimClipsIt) {
+  std::vector<Row> rows(9);
+  for (int k = 0; k < 9; ++k) {
+    rows[k].vehicle_id = 1;
+    rows[k].frame_id = k;
+    rows[k].local_y_ft = k == 4 ? 3.0 : 0.0;  // a 3 ft spike: |a| = 3 / 0.04 s² ≫ 11.2
+  }
+  deriveKinematics(rows, true, true);
+  EXPECT_DOUBLE_EQ(rows[4].acc_ftps2, -kAccelLimitFtps2);
+  EXPECT_DOUBLE_EQ(rows[2].acc_ftps2, kAccelLimitFtps2);
+  EXPECT_DOUBLE_EQ(rows[6].acc_ftps2, kAccelLimitFtps2);
+  EXPECT_DOUBLE_EQ(rows[4].vel_ftps, 0.0);
+}
+
+TEST(NgsimErrors, SubsetWithoutLocalYOrTimeFailsClearly) {
+  TempDir dir;
+  const auto no_y = dir.write("no-y.csv", "Vehicle_ID,Frame_ID,Local_X,v_Vel\n1,2,3,4\n");
+  std::string msg = inputErrorOf([&] { read(no_y); });
+  EXPECT_THAT(msg, HasSubstr(no_y.string() + ":1:"));
+  EXPECT_THAT(msg, HasSubstr("'Local_Y'"));
+  EXPECT_THAT(msg, HasSubstr("Frame_ID or Global_Time"));
+  const auto no_time = dir.write("no-time.csv", "Vehicle_ID,Local_X,Local_Y\n1,2,3\n");
+  msg = inputErrorOf([&] { read(no_time); });
+  EXPECT_THAT(msg, HasSubstr("'Frame_ID' or 'Global_Time'"));
+}
+
 TEST(NgsimTxt, OriginalWhitespaceLayoutParses) {
   TempDir dir;
   // The original trajectories-0750am-0805am.txt layout: 18 columns, no
@@ -308,12 +422,12 @@ TEST(NgsimErrors, MissingColumnReportsTheHeaderLineAfterBlankLines) {
   // Leading blank lines are skipped; the error must point at the header's
   // real line (3), not line 1.
   const auto file = dir.write("late-header.csv",
-                              "\n\nVehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,"
+                              "\n\nFrame_ID,Total_Frames,Global_Time,Local_X,Local_Y,"
                               "Global_X,Global_Y,v_length,v_Width,v_Class,v_Vel,v_Acc\n"
-                              "1,2,3,4,5,6,7,8,9,5,2,11,0\n");
+                              "2,3,4,5,6,7,8,9,5,2,11,0\n");
   const std::string msg = inputErrorOf([&] { read(file); });
   EXPECT_THAT(msg, HasSubstr(file.string() + ":3:"));
-  EXPECT_THAT(msg, HasSubstr("'Lane_ID'"));
+  EXPECT_THAT(msg, HasSubstr("'Vehicle_ID'"));
 }
 
 TEST(NgsimErrors, CsvRowWithTooFewFields) {

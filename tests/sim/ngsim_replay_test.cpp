@@ -7,7 +7,10 @@
 #include <map>
 #include <set>
 
+#include <array>
+
 #include "core/ngsim.h"
+#include "predictor/predictor.h"
 
 namespace iaknn::sim {
 namespace {
@@ -149,6 +152,76 @@ TEST(NgsimReplay, CadenceThinsTheWindowsAndNoRowsGiveNothing) {
   // Frames 150 and 155 only, four hosts each.
   ASSERT_EQ(windows.size(), 8u);
   for (const auto& w : windows) EXPECT_EQ(w.frame % 5, 0);
+}
+
+}  // namespace
+}  // namespace iaknn::sim
+
+namespace iaknn::sim {
+namespace {
+
+const std::filesystem::path kSlice =
+    std::filesystem::path(IAKNN_TEST_DATA_DIR) / "ngsim" / "us101-0750am-frames1200-1799.csv";
+
+TEST(NgsimReplay, FullHorizonWindowsNeedSeventyConsecutiveHostFramesAndCvMatchesAHandComputation) {
+  const auto rows = ngsim::read(kSlice);
+  const WindowSpec spec;  // 20 history + 50 horizon frames
+  const auto windows = windowsFromNgsim(rows, spec, 10, "slice", true);
+  // Expected by hand: every (host, frame) with frame % 10 == 0 whose host
+  // has all 70 frames frame-19 ... frame+50 in the file.
+  std::map<std::int64_t, std::set<std::int64_t>> frames;
+  std::map<std::pair<std::int64_t, std::int64_t>, const ngsim::Row*> at;
+  for (const auto& r : rows) {
+    frames[r.vehicle_id].insert(r.frame_id);
+    at[{r.vehicle_id, r.frame_id}] = &r;
+  }
+  std::set<std::pair<std::int64_t, std::int64_t>> expected;
+  for (const auto& [id, fs] : frames) {
+    for (std::int64_t f : fs) {
+      if (f % 10 != 0) continue;
+      bool full = true;
+      for (std::int64_t g = f - 19; full && g <= f + 50; ++g) full = fs.count(g) > 0;
+      if (full) expected.insert({id, f});
+    }
+  }
+  ASSERT_GT(expected.size(), 300u);
+  std::set<std::pair<std::int64_t, std::int64_t>> got;
+  for (const auto& w : windows) {
+    got.insert({w.host_id, w.frame});
+    for (int k = 0; k < spec.horizon_frames; ++k) ASSERT_EQ(w.target_mask[k * spec.agents], 1);
+    for (int h = 0; h < spec.history_frames; ++h) ASSERT_EQ(w.input_mask[h * spec.agents], 1);
+    // Absent neighbours are masked, never filled.
+    for (int n = 0; n < spec.agents; ++n) {
+      if (w.agent_ids[n] < 0) {
+        for (int h = 0; h < spec.history_frames; ++h) ASSERT_EQ(w.input_mask[h * spec.agents + n], 0);
+      }
+    }
+  }
+  EXPECT_EQ(got, expected);
+
+  // CV on the first window, by hand from the raw rows: the host's centre
+  // (front minus half its length along the heading of its last step),
+  // carried at v_Vel along that heading for 5 s, against its centre 50
+  // frames on.
+  const SceneWindow& w = windows.front();
+  const auto pose = [&](std::int64_t f) {
+    const ngsim::Row& r = *at.at({w.host_id, f});
+    const ngsim::Row& p = *at.at({w.host_id, f - 1});
+    const double x = 0.3048 * r.local_y_ft, y = -0.3048 * r.local_x_ft;
+    const double th = std::atan2(-0.3048 * (r.local_x_ft - p.local_x_ft), 0.3048 * (r.local_y_ft - p.local_y_ft));
+    const double half = 0.5 * 0.3048 * r.length_ft;
+    return std::array<double, 4>{x - half * std::cos(th), y - half * std::sin(th), th, 0.3048 * r.vel_ftps};
+  };
+  const auto now = pose(w.frame), later = pose(w.frame + 50);
+  const double px = now[0] + 5.0 * now[3] * std::cos(now[2]), py = now[1] + 5.0 * now[3] * std::sin(now[2]);
+  const double hand_error = std::hypot(px - later[0], py - later[1]);
+  auto cv = predictor::makePredictor("cv");
+  const auto pred = cv->predict({&w});
+  const int L = spec.horizon_frames - 1;
+  const double model_error = std::hypot(pred.meanAt(0, L, 0, 0) - w.target(L, 0, 0),
+                                        pred.meanAt(0, L, 0, 1) - w.target(L, 0, 1));
+  EXPECT_GT(hand_error, 0.01);
+  EXPECT_NEAR(model_error, hand_error, 2e-3);  // scene coordinates are float
 }
 
 }  // namespace

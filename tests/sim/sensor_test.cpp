@@ -110,7 +110,7 @@ Moments moments(const std::vector<std::vector<double>>& v) {
 }
 
 void presetScaling() {
-  for (const char* profile : {"gps", "ngsim-like"}) {
+  for (const char* profile : {"gps", "ngsim-like", "rough-video"}) {
     SCOPED_TRACE(profile);
     const SensorParams one = sensorPreset(profile, 1.0);
     const SensorParams two = sensorPreset(profile, 2.0);
@@ -125,16 +125,29 @@ void presetScaling() {
     EXPECT_DOUBLE_EQ(two.accel_sigma_mps2, 2.0 * one.accel_sigma_mps2);
     EXPECT_DOUBLE_EQ(two.dropout_prob, 2.0 * one.dropout_prob);
     EXPECT_DOUBLE_EQ(two.outlier_prob, 2.0 * one.outlier_prob);
-    // The correlation time is not a magnitude and does not scale.
+    EXPECT_DOUBLE_EQ(two.jitter_long_amp_m, 2.0 * one.jitter_long_amp_m);
+    EXPECT_DOUBLE_EQ(two.jitter_lat_amp_m, 2.0 * one.jitter_lat_amp_m);
+    // Correlation times and event rates are not magnitudes and do not scale.
     EXPECT_DOUBLE_EQ(two.gm_tau_s, one.gm_tau_s);
+    EXPECT_DOUBLE_EQ(two.jitter_rate_hz, one.jitter_rate_hz);
+    EXPECT_DOUBLE_EQ(two.jitter_duration_s, one.jitter_duration_s);
   }
-  // The documented ngsim-like magnitudes at scale 1 and the NGSIM saturation.
+  // The documented magnitudes at scale 1 and the NGSIM saturation.
   const SensorParams n = sensorPreset("ngsim-like", 1.0);
-  EXPECT_DOUBLE_EQ(n.white_long_sigma_m, 0.3);
+  EXPECT_DOUBLE_EQ(n.white_long_sigma_m, 0.002);
+  EXPECT_DOUBLE_EQ(n.jitter_long_amp_m, 0.2);
+  EXPECT_EQ(n.gm_order, 2);
+  EXPECT_EQ(n.derive_speed_frames, 4);
+  EXPECT_EQ(n.derive_accel_frames, 2);
   EXPECT_TRUE(n.derive_kinematics);
+  const SensorParams r = sensorPreset("rough-video", 1.0);
+  EXPECT_DOUBLE_EQ(r.white_long_sigma_m, 0.3);
+  EXPECT_EQ(r.gm_order, 1);
+  EXPECT_DOUBLE_EQ(r.jitter_rate_hz, 0.0);
   EXPECT_NEAR(n.accel_limit_mps2, 11.2 * 0.3048, 1e-12);
   // Probabilities are capped at 1.
-  EXPECT_DOUBLE_EQ(sensorPreset("ngsim-like", 100.0).dropout_prob, 1.0);
+  EXPECT_DOUBLE_EQ(sensorPreset("rough-video", 100.0).dropout_prob, 1.0);
+  EXPECT_DOUBLE_EQ(sensorPreset("ngsim-like", 10000.0).outlier_prob, 1.0);
 }
 
 void presetUnknown() {
@@ -248,6 +261,113 @@ TEST(Sensor, GaussMarkovIsStationaryWithExponentialAutocorrelation) {
     const double p2k = std::pow(phi, 2 * k);
     const double var = ((1 + phi * phi) * (1 - p2k) / (1 - phi * phi) - 2 * k * p2k) / n;
     EXPECT_NEAR(r, expect, 4 * std::sqrt(var) + 1e-3);
+  }
+}
+
+// Autocorrelation at lag k pooled over vehicles.
+double autocorrelation(const std::vector<std::vector<double>>& e, int k) {
+  double num = 0, den = 0;
+  for (const auto& row : e) {
+    for (std::size_t t = 0; t < row.size(); ++t) {
+      den += row[t] * row[t];
+      if (t + k < row.size()) num += row[t] * row[t + static_cast<std::size_t>(k)];
+    }
+  }
+  return num / den;
+}
+
+// Std of the per-frame second difference e_k − 2 e_{k−1} + e_{k−2}.
+double secondDifferenceStd(const std::vector<std::vector<double>>& e) {
+  double n = 0, s2 = 0;
+  for (const auto& row : e) {
+    for (std::size_t t = 2; t < row.size(); ++t) {
+      const double d = row[t] - 2 * row[t - 1] + row[t - 2];
+      s2 += d * d;
+      n += 1;
+    }
+  }
+  return std::sqrt(s2 / n);
+}
+
+TEST(Sensor, GaussMarkovOrderTwoIsStationarySmoothAndHasTheCascadeAutocorrelation) {
+  // Two identical AR(1) stages in cascade: ρ(k) = φ^k (1 + k (1 − φ²)/(1 + φ²)),
+  // so the second difference has variance σ² (6 − 8ρ(1) + 2ρ(2)), against
+  // σ² (6 − 8φ + 2φ²) for order 1: 0.022 σ against 0.447 σ at τ = 2 s.
+  SensorParams p;
+  p.gm_long_sigma_m = 0.8;
+  p.gm_lat_sigma_m = 0.3;
+  p.gm_tau_s = 2.0;
+  p.gm_order = 2;
+  const int V = 200, T = 2000;
+  const Errors e = runErrors(p, V, T);
+  const double phi = std::exp(-kDt / p.gm_tau_s);
+  const auto rho = [&](int k) { return std::pow(phi, k) * (1 + k * (1 - phi * phi) / (1 + phi * phi)); };
+  // The effective sample size of so smooth a series is small: a loose 5 %
+  // on the std (about 4 standard errors for 200 vehicles × 100 s).
+  EXPECT_NEAR(moments(e.lon).std, 0.8, 0.05 * 0.8);
+  EXPECT_NEAR(moments(e.lat).std, 0.3, 0.05 * 0.3);
+  // Stationary from the first frame.
+  double s2 = 0;
+  for (int v = 0; v < V; ++v) s2 += e.lon[v][0] * e.lon[v][0];
+  EXPECT_NEAR(std::sqrt(s2 / V), 0.8, 4 * 0.8 / std::sqrt(2.0 * V));
+  for (int k : {5, 20, 40}) {
+    SCOPED_TRACE("lag " + std::to_string(k));
+    EXPECT_NEAR(autocorrelation(e.lon, k), rho(k), 0.03);
+  }
+  const double d2 = secondDifferenceStd(e.lon);
+  EXPECT_NEAR(d2, 0.8 * std::sqrt(6 - 8 * rho(1) + 2 * rho(2)), 0.03 * d2);
+  SensorParams q = p;
+  q.gm_order = 1;
+  const double d2_first = secondDifferenceStd(runErrors(q, 50, 400).lon);
+  EXPECT_NEAR(d2_first, 0.8 * std::sqrt(6 - 8 * phi + 2 * phi * phi), 0.03 * d2_first);
+  EXPECT_GT(d2_first, 15 * d2);
+}
+
+TEST(Sensor, JitterEventsHaveCampbellsMeanSquareAndSmoothBumps) {
+  // Shot noise with rate λ, pulse b(t) = (1 − cos 2πt/W)/2 and amplitude ±a s,
+  // s uniform in [0.75, 1.25]: E[e²] = λ E[a² s²] ∫ b² dt = λ a² (1 + 1/48) (3/8) W.
+  SensorParams p;
+  p.jitter_rate_hz = 0.5;
+  p.jitter_duration_s = 1.0;
+  p.jitter_long_amp_m = 0.2;
+  p.jitter_lat_amp_m = 0.05;
+  const Errors e = runErrors(p, 200, 1200);
+  const double ms = p.jitter_rate_hz * (1.0 + 1.0 / 48.0) * 0.375 * p.jitter_duration_s;
+  const Moments lon = moments(e.lon), lat = moments(e.lat);
+  // About 12,000 events: the mean square is known to a few per cent.
+  EXPECT_NEAR(lon.std * lon.std, ms * 0.04, 0.08 * ms * 0.04);
+  EXPECT_NEAR(lat.std * lat.std, ms * 0.0025, 0.08 * ms * 0.0025);
+  EXPECT_NEAR(lon.mean, 0.0, 0.01);
+  // Bumps are smooth: a second difference never exceeds the bump's largest
+  // curvature times dt² (a (2π/W)²/2 for one event; three overlapping at most
+  // in practice), far below the 0.2 m amplitude.
+  double worst = 0;
+  for (const auto& row : e.lon) {
+    for (std::size_t t = 2; t < row.size(); ++t) {
+      worst = std::max(worst, std::abs(row[t] - 2 * row[t - 1] + row[t - 2]));
+    }
+  }
+  const double one_bump = 1.25 * 0.2 * 0.5 * std::pow(2 * kPi / p.jitter_duration_s, 2) * kDt * kDt;
+  EXPECT_LT(worst, 3 * one_bump);
+  EXPECT_GT(worst, 0.5 * one_bump);
+}
+
+TEST(Sensor, RestrictedRangeObservesOnlyVehiclesInside) {
+  SensorParams p;
+  p.white_long_sigma_m = 0.1;
+  StraightTraffic traffic(20);  // x = 50 + 3 i + 20 t
+  Sensor sensor(p, kDt, 3);
+  sensor.restrictTo(60.0, 90.0);
+  for (int k = 0; k < 3; ++k) {
+    const WorldSnapshot& truth = traffic.at(k);
+    const WorldSnapshot obs = sensor.observe(truth);
+    std::vector<std::int64_t> inside;
+    for (const auto& v : truth.vehicles) {
+      if (v.x_m >= 60.0 && v.x_m <= 90.0) inside.push_back(v.id);
+    }
+    ASSERT_FALSE(inside.empty());
+    ASSERT_EQ(obs.vehicles.size(), inside.size()) << "step " << k;
+    for (std::size_t i = 0; i < inside.size(); ++i) EXPECT_EQ(obs.vehicles[i].id, inside[i]);
   }
 }
 
@@ -379,6 +499,28 @@ void derivedConstantAccel() {
       if (k >= 10) {
         EXPECT_NEAR(o.accel_mps2, a, 1e-6) << "step " << k;
       }
+    }
+  }
+}
+
+void derivedNgsimSpans() {
+  // Speed over 4 frames and acceleration over 2 (ngsim-like): on
+  // x = x0 + v0 t + a t²/2 the speed is v(t − 0.2 s) and the acceleration a,
+  // exactly: NGSIM's centred values, 2 frames late.
+  SensorParams p;
+  p.derive_kinematics = true;
+  p.derive_speed_frames = 4;
+  p.derive_accel_frames = 2;
+  const double v0 = 12.0, a = -2.0;
+  StraightTraffic traffic(2, v0, a);
+  Sensor sensor(p, kDt, 5);
+  for (int k = 0; k < 40; ++k) {
+    const WorldSnapshot obs = sensor.observe(traffic.at(k));
+    const double t = k * kDt;
+    for (const VehicleState& o : obs.vehicles) {
+      if (k < 4) continue;
+      EXPECT_NEAR(o.speed_mps, v0 + a * (t - 0.2), 1e-8) << "step " << k;
+      EXPECT_NEAR(o.accel_mps2, a, 1e-6) << "step " << k;
     }
   }
 }
@@ -552,6 +694,7 @@ TEST(Sensor, HeteroscedasticSigmaVariesOverTimeAndBetweenCameras) {
 TEST(Sensor, DerivedKinematicsAreBackwardDifferencesWithSaturatedAcceleration) {
   IAKNN_PART(derivedConstantSpeed);
   IAKNN_PART(derivedConstantAccel);
+  IAKNN_PART(derivedNgsimSpans);
   IAKNN_PART(derivedSaturation);
 }
 

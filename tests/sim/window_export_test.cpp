@@ -69,7 +69,7 @@ TEST(WindowExport, ExportAndOnlineWindowsAreIdentical) {
     so.work_dir = dir / "online";
     auto sim = makeSimulation(so);
     sim->start(s);
-    Sensor sensor(sensorPreset(o.sensor_profile, o.noise_scale), s.step_length_s, sensorSeed(s));
+    Sensor sensor = makeRunSensor(s, o.sensor_profile, o.noise_scale);
     WindowBuilder builder(o.spec);
     while (sim->step()) {
       const WorldSnapshot& truth = sim->snapshot();
