@@ -35,24 +35,54 @@ class YamlReader {
     if (!std::filesystem::exists(path)) {
       throw InputError(what + " file '" + path.string() + "' does not exist");
     }
+    YAML::Node root;
     try {
-      return YAML::LoadFile(path.string());
+      root = YAML::LoadFile(path.string());
     } catch (const YAML::Exception& e) {
       throw InputError(path.string() + ": not valid YAML at line " + std::to_string(e.mark.line + 1) +
                        ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
     }
+    rejectDuplicateKeys(root, path, "");
+    return root;
   }
 
-  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
-    throw InputError(file_.string() + ": field '" + field + "': " + what);
+  // yaml-cpp keeps both entries of a key given twice in one mapping and
+  // lookups see the first: a second `seed:` would be ignored silently.
+  static void rejectDuplicateKeys(const YAML::Node& n, const std::filesystem::path& path,
+                                  const std::string& field) {
+    if (n.IsSequence()) {
+      for (std::size_t i = 0; i < n.size(); ++i) {
+        rejectDuplicateKeys(n[i], path, field + "[" + std::to_string(i) + "]");
+      }
+      return;
+    }
+    if (!n.IsMap()) return;
+    std::vector<std::pair<std::string, int>> seen;  // key, line
+    for (const auto& kv : n) {
+      const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : render(kv.first);
+      const int line = kv.first.Mark().line + 1;
+      for (const auto& [k, first_line] : seen) {
+        if (k == key) {
+          throw InputError(path.string() + ": field '" + sub(field, key) + "': key given twice in one mapping (lines " +
+                           std::to_string(first_line) + " and " + std::to_string(line) +
+                           "); a key may appear once");
+        }
+      }
+      seen.emplace_back(key, line);
+      rejectDuplicateKeys(kv.second, path, sub(field, key));
+    }
   }
 
-  std::string render(const YAML::Node& n) const {
+  static std::string render(const YAML::Node& n) {
     if (!n.IsDefined() || n.IsNull()) return "(empty)";
     if (n.IsScalar()) return "'" + n.Scalar() + "'";
     YAML::Emitter e;
     e << YAML::Flow << n;
     return e.c_str();
+  }
+
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw InputError(file_.string() + ": field '" + field + "': " + what);
   }
 
   void requireMap(const YAML::Node& n, const std::string& field) const {

@@ -157,6 +157,18 @@ TEST(ScenarioDefaults, MinimalFileGetsDocumentedDefaults) {
   EXPECT_EQ(s.study_area.end_m, 640.0);
 }
 
+TEST(ScenarioErrors, KeyGivenTwiceNamesBothLines) {
+  // yaml-cpp keeps both and lookups see the first: a second seed would be
+  // ignored silently.
+  TempDir dir;
+  const auto file = dir.write("twice.yaml", kMinimal + "duration_s: 60\nseed: 8\n");
+  const std::string msg = inputErrorOf([&] { loadScenario(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string()));
+  EXPECT_THAT(msg, HasSubstr("'seed'"));
+  EXPECT_THAT(msg, HasSubstr("key given twice"));
+  EXPECT_THAT(msg, HasSubstr("lines 3 and 6"));  // kMinimal's seed, then the second
+}
+
 // ---- round trip ----
 
 TEST(ScenarioRoundTrip, PresetsSurviveToYamlAndReload) {

@@ -134,6 +134,9 @@ TEST(Suite, BadFilesAreInputErrorsNamingFileAndField) {
        "no-such-scenario"},
       {"fractional seed", head + "seeds: [1.5]\n", "seeds[0]", "whole number"},
       {"negative noise scale", head + "seeds: [1]\nnoise_scales: [-1]\n", "noise_scales[0]", "-1"},
+      {"key given twice", head + "seeds: [1]\nseeds: [2]\n", "seeds", "lines 3 and 4"},
+      {"nested key given twice", head + "seeds: [1]\nsplits: {train: 1.0, train: 0}\n", "splits.train",
+       "key given twice"},
   };
   TempDir dir;
   int i = 0;
