@@ -84,12 +84,8 @@ struct Reader {
     Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
     Id type(H5Aget_type(attr), H5Tclose);
     if (H5Tget_class(type) != H5T_STRING) fail(std::string("attribute '") + name + "' is not a string");
-    const std::size_t n = H5Tget_size(type);
-    std::string s(n, '\0');
-    Id mem(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(mem, n);
-    if (H5Aread(attr, mem, s.data()) < 0) fail(std::string("cannot read attribute '") + name + "'");
-    s.resize(std::strlen(s.c_str()));
+    std::string s;
+    if (!h5::readStringAttribute(attr, type, &s)) fail(std::string("cannot read attribute '") + name + "'");
     return s;
   }
 

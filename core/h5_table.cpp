@@ -261,12 +261,8 @@ std::string H5TableReader::stringAttribute(const std::string& object, const std:
   Id a = impl_->attr(object, name, &holder);
   Id type(H5Aget_type(a), H5Tclose);
   if (H5Tget_class(type) != H5T_STRING) impl_->fail("attribute '" + name + "' is not a string");
-  const std::size_t n = H5Tget_size(type);
-  std::string s(n, '\0');
-  Id mem(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(mem, n);
-  if (H5Aread(a, mem, s.data()) < 0) impl_->fail("cannot read attribute '" + name + "'");
-  s.resize(std::strlen(s.c_str()));
+  std::string s;
+  if (!h5::readStringAttribute(a, type, &s)) impl_->fail("cannot read attribute '" + name + "'");
   return s;
 }
 

@@ -3,6 +3,9 @@
 // that use HDF5 (hdf5.h stays out of public headers).
 #include <hdf5.h>
 
+#include <cstring>
+#include <string>
+
 namespace iaknn::h5 {
 
 // Owns an HDF5 id and closes it with the matching H5?close.
@@ -40,5 +43,29 @@ struct QuietHdf5 {
   }
   ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func, data); }
 };
+
+// Reads a string attribute of any layout: fixed-length null-terminated (as
+// we write them), fixed-length null-padded without room for a terminator
+// (h5py's bytes), or variable-length (h5py's str). False on failure.
+inline bool readStringAttribute(hid_t attr, hid_t file_type, std::string* out) {
+  if (H5Tis_variable_str(file_type) > 0) {
+    Id mem(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(mem, H5T_VARIABLE);
+    char* p = nullptr;
+    if (H5Aread(attr, mem, &p) < 0) return false;
+    *out = p ? p : "";
+    if (p) H5free_memory(p);
+    return true;
+  }
+  // One byte more than the file's size keeps a full-length padded string whole.
+  const std::size_t n = H5Tget_size(file_type) + 1;
+  std::string s(n, '\0');
+  Id mem(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(mem, n);
+  if (H5Aread(attr, mem, s.data()) < 0) return false;
+  s.resize(std::strlen(s.c_str()));
+  *out = std::move(s);
+  return true;
+}
 
 }  // namespace iaknn::h5

@@ -198,6 +198,47 @@ TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
   EXPECT_THAT(inputErrorOf([&] { readDatasetInfo(path); }), HasSubstr("not an iaknn"));
 }
 
+TEST(Dataset, NullPaddedStringAttributesFromH5pyRead) {
+  // h5py writes Python bytes as fixed-length, null-padded strings with no
+  // room for a terminator; a file a user rewrote in Python must still read.
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto path = dir / "h5py.h5";
+  writeDataset(path, randomWindows(spec, 3), spec, {{"software_version", "x"}});
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    ASSERT_GE(H5Adelete(f, "format"), 0);
+    const std::string v = "iaknn-windows";
+    const hid_t type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, v.size());
+    H5Tset_strpad(type, H5T_STR_NULLPAD);
+    const hid_t space = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, "format", type, space, H5P_DEFAULT, H5P_DEFAULT);
+    ASSERT_GE(H5Awrite(a, type, v.data()), 0);
+    H5Aclose(a);
+    H5Sclose(space);
+    H5Tclose(type);
+    H5Fclose(f);
+  }
+  EXPECT_EQ(readDataset(path).size(), 3u);
+  {  // and as a variable-length string (h5py's str)
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(H5Adelete(f, "format"), 0);
+    const hid_t type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, H5T_VARIABLE);
+    const hid_t space = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, "format", type, space, H5P_DEFAULT, H5P_DEFAULT);
+    const char* v = "iaknn-windows";
+    ASSERT_GE(H5Awrite(a, type, &v), 0);
+    H5Aclose(a);
+    H5Sclose(space);
+    H5Tclose(type);
+    H5Fclose(f);
+  }
+  EXPECT_EQ(readDataset(path).size(), 3u);
+}
+
 TEST(Dataset, TextFileIsNotAnHdf5File) {
   TempDir dir;
   const auto path = dir.write("windows.h5", "px,py\n1,2\n");
