@@ -5,6 +5,7 @@
 #include <map>
 
 #include "core/units.h"
+#include "sim/sensor.h"
 #include "sim/window_builder.h"
 
 namespace iaknn::sim {
@@ -56,6 +57,16 @@ std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& row
   return out;
 }
 
+SensorParams ngsimObservationParams() {
+  const SensorParams n = sensorPreset("ngsim-like", 1.0);
+  SensorParams p;  // every noise stage off
+  p.derive_kinematics = true;
+  p.derive_speed_frames = n.derive_speed_frames;
+  p.derive_accel_frames = n.derive_accel_frames;
+  p.accel_limit_mps2 = n.accel_limit_mps2;
+  return p;
+}
+
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
                                           int cadence_frames, const std::string& name, bool full_horizon) {
   WindowBuilder builder(spec);
@@ -77,8 +88,9 @@ std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, c
     }
   };
   const auto snapshots = snapshotsFromNgsim(rows);
+  Sensor sensor(ngsimObservationParams(), 0.1, 0);  // draws numbers, adds nothing
   for (const WorldSnapshot& s : snapshots) {
-    builder.push(s, s);
+    builder.push(s, sensor.observe(s));
     cut(s.step - spec.horizon_frames);
   }
   // The file ends: cut the last windows too, with the future they have

@@ -4,6 +4,7 @@
 #include "core/ngsim.h"
 #include "core/scene_window.h"
 #include "core/vehicle_state.h"
+#include "sim/sensor.h"
 
 namespace iaknn::sim {
 
@@ -14,11 +15,19 @@ namespace iaknn::sim {
 std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& rows);
 
 // Windows from real NGSIM data through the same WindowBuilder as generate
-// and run. NGSIM is already noisy, so observation and "truth" are the same
-// rows. With full_horizon, only windows whose host has every frame of its
+// and run. NGSIM is already noisy, so the recorded positions are both the
+// truth (targets) and the observed positions. The observed speed, heading
+// and acceleration are derived from those positions as the ngsim-like
+// sensor derives them online (backward differences over 4 and 2 frames,
+// ngsimObservationParams), not NGSIM's v_Vel/v_Acc: those are centred
+// differences that look 0.2 s into the future, which no online predictor
+// has, and which the models never saw in training. With full_horizon, only windows whose host has every frame of its
 // history and horizon (h + L consecutive frames) are kept, as for scoring;
 // otherwise the file's last windows keep the future they have (masked).
 // Absent neighbours are masked either way.
+// The kinematic stage of ngsim-like alone: no added noise.
+SensorParams ngsimObservationParams();
+
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
                                           int cadence_frames, const std::string& name,
                                           bool full_horizon = false);

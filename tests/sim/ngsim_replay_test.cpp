@@ -133,10 +133,19 @@ TEST(NgsimReplay, WindowsAreCentredOnTheirHost) {
   for (const auto& w : windows) {
     if (w.host_id != 8 || w.frame != 148) continue;
     const auto c148 = centre(148), c149 = centre(149);
-    EXPECT_NEAR(w.origin_x_m, c148.first, 1e-9);
-    EXPECT_NEAR(w.origin_y_m, c148.second, 1e-9);
-    EXPECT_NEAR(w.target(0, 0, 1), c149.first - c148.first, 1e-4);
-    EXPECT_NEAR(w.target(0, 0, 0), -(c149.second - c148.second), 1e-4);
+    // The origin is the observed centre: the heading there is the sensor's,
+    // from the displacement over 4 frames (144 -> 148).
+    const VehicleState *v148 = nullptr, *v144 = nullptr;
+    for (const auto& v : snaps[148 - 129].vehicles) v148 = v.id == 8 ? &v : v148;
+    for (const auto& v : snaps[144 - 129].vehicles) v144 = v.id == 8 ? &v : v144;
+    ASSERT_TRUE(v148 && v144);
+    const double th = std::atan2(v148->y_m - v144->y_m, v148->x_m - v144->x_m), half = 0.5 * 15.5 * 0.3048;
+    const double ox = v148->x_m - half * std::cos(th), oy = v148->y_m - half * std::sin(th);
+    EXPECT_NEAR(w.origin_x_m, ox, 1e-9);
+    EXPECT_NEAR(w.origin_y_m, oy, 1e-9);
+    EXPECT_NEAR(w.origin_y_m, c148.second, 5e-3);  // headings differ by milliradians
+    EXPECT_NEAR(w.target(0, 0, 1), c149.first - ox, 1e-4);
+    EXPECT_NEAR(w.target(0, 0, 0), -(c149.second - oy), 1e-4);
     // About a frame's travel at v_Vel (35 ft/s): 1 m.
     EXPECT_NEAR(w.target(0, 0, 1), 1.0, 0.3);
     ++checked;
@@ -199,22 +208,28 @@ TEST(NgsimReplay, FullHorizonWindowsNeedSeventyConsecutiveHostFramesAndCvMatches
   }
   EXPECT_EQ(got, expected);
 
-  // CV on the first window, by hand from the raw rows: the host's centre
-  // (front minus half its length along the heading of its last step),
-  // carried at v_Vel along that heading for 5 s, against its centre 50
-  // frames on.
+  // CV on the first window, by hand from the raw rows: as the online sensor
+  // sees it, speed and heading from the host's displacement over the last 4
+  // frames; its centre (front minus half its length along that heading)
+  // carried at that speed for 5 s, against its recorded centre 50 frames
+  // on (whose heading is its last 1-frame step, as the truth path takes it).
   const SceneWindow& w = windows.front();
-  const auto pose = [&](std::int64_t f) {
+  const auto xy = [&](std::int64_t f) {
     const ngsim::Row& r = *at.at({w.host_id, f});
-    const ngsim::Row& p = *at.at({w.host_id, f - 1});
-    const double x = 0.3048 * r.local_y_ft, y = -0.3048 * r.local_x_ft;
-    const double th = std::atan2(-0.3048 * (r.local_x_ft - p.local_x_ft), 0.3048 * (r.local_y_ft - p.local_y_ft));
-    const double half = 0.5 * 0.3048 * r.length_ft;
-    return std::array<double, 4>{x - half * std::cos(th), y - half * std::sin(th), th, 0.3048 * r.vel_ftps};
+    return std::array<double, 3>{0.3048 * r.local_y_ft, -0.3048 * r.local_x_ft, 0.3048 * r.length_ft};
   };
-  const auto now = pose(w.frame), later = pose(w.frame + 50);
+  const auto centre = [&](std::int64_t f, int back) {
+    const auto p = xy(f), q = xy(f - back);
+    const double th = std::atan2(p[1] - q[1], p[0] - q[0]);
+    return std::array<double, 4>{p[0] - 0.5 * p[2] * std::cos(th), p[1] - 0.5 * p[2] * std::sin(th), th,
+                                 std::hypot(p[0] - q[0], p[1] - q[1]) / (0.1 * back)};
+  };
+  const auto now = centre(w.frame, 4), later = centre(w.frame + 50, 1);
   const double px = now[0] + 5.0 * now[3] * std::cos(now[2]), py = now[1] + 5.0 * now[3] * std::sin(now[2]);
   const double hand_error = std::hypot(px - later[0], py - later[1]);
+  // The window's speed is the 4-frame difference, not the file's v_Vel.
+  EXPECT_NEAR(std::hypot(w.input(spec.history_frames - 1, 0, kVx), w.input(spec.history_frames - 1, 0, kVy)),
+              now[3], 1e-4);
   auto cv = predictor::makePredictor("cv");
   const auto pred = cv->predict({&w});
   const int L = spec.horizon_frames - 1;
