@@ -196,28 +196,30 @@ Predictions CvKalman::predict(const std::vector<const SceneWindow*>& batch) {
 }
 
 CvKfParams CvKalman::fit(const std::vector<const SceneWindow*>& train) {
-  // Grid search on log scales; score = Gaussian NLL of the host's future at
-  // 1..5 s (per axis), which weighs both the mean (through r) and the spread.
+  // Grid search on log scales; score = mean squared displacement of the
+  // host's predicted mean at 1..5 s, the error every model is compared on.
+  // (Maximising the Gaussian likelihood instead picked r = 1 m² on the
+  // calibrated ngsim-like sensor, whose positions are good to centimetres:
+  // a filter that smoothed them into a mean worse than plain CV.)
   CvKfParams best;
-  double best_nll = 1e300;
+  double best_mse = 1e300;
   std::vector<double> mx, my, vx, vy;
   for (double q : {0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0}) {
-    for (double r : {0.01, 0.03, 0.1, 0.3, 1.0, 3.0}) {
+    for (double r : {0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0}) {
       const CvKfParams prm{q, r};
-      double nll = 0;
+      double sse = 0;
       std::int64_t count = 0;
       for (const SceneWindow* w : train) {
         runCvKf(*w, 0, prm, &mx, &my, &vx, &vy);
         for (int k = 9; k < w->horizon; k += 10) {
           if (!w->target_mask[k * w->agents]) continue;
           const double dx = w->target(k, 0, 0) - mx[k], dy = w->target(k, 0, 1) - my[k];
-          nll += 0.5 * (std::log(2 * M_PI * vx[k]) + dx * dx / vx[k] + std::log(2 * M_PI * vy[k]) +
-                        dy * dy / vy[k]);
+          sse += dx * dx + dy * dy;
           ++count;
         }
       }
-      if (count > 0 && nll / count < best_nll) {
-        best_nll = nll / count;
+      if (count > 0 && sse / count < best_mse) {
+        best_mse = sse / count;
         best = prm;
       }
     }

@@ -15,9 +15,13 @@ MAXW=${MAXW:-12000}      # training windows per model (deterministic subsample o
 EPOCHS=${EPOCHS:-8}
 mkdir -p models
 [ -f "$DATA/train.h5" ] || $B generate --suite scenarios/suites/default.yaml --out "$DATA" --jobs 2
+# RESUME=1 keeps every model whose training log ends by writing its file
+# (training is bit-reproducible, so a finished model would come out the same).
+done_before() { [ -n "${RESUME:-}" ] && tail -n1 "models/$1.train.log" 2>/dev/null | grep -q "wrote models/$1\.$2\$"; }
 train() {  # model epochs [extra flags]
   local m=$1 e=$2
   shift 2
+  if done_before "$m" pt; then echo "train-models: $m kept (RESUME)"; return; fi
   $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
     --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
 }
@@ -28,7 +32,8 @@ IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1)
 train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 & train cs-lstm "$EPOCHS" & wait
 train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
-$B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
+done_before cv-kf json ||
+  $B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
 manifest() {  # JSON of what this script made, written last (atomically)
   local sep="" f
   {
