@@ -134,6 +134,20 @@ struct Kf1 {
     Ppv = pv;
     Pvv = vv;
   }
+  // A velocity reading, H = [0 1], Joseph form.
+  void updateVelocity(double z, double rv) {
+    const double s = Pvv + rv;
+    const double kp = Ppv / s, kv = Pvv / s;
+    const double y = z - v;
+    p += kp * y;
+    v += kv * y;
+    const double pp = Ppp - 2 * kp * Ppv + kp * kp * Pvv + kp * kp * rv;
+    const double pv = (1 - kv) * (Ppv - kp * Pvv) + kp * kv * rv;
+    const double vv = (1 - kv) * (1 - kv) * Pvv + kv * kv * rv;
+    Ppp = pp;
+    Ppv = pv;
+    Pvv = vv;
+  }
 };
 
 void runCvKf(const SceneWindow& w, int n, const CvKfParams& prm, std::vector<double>* mx,
@@ -156,6 +170,10 @@ void runCvKf(const SceneWindow& w, int n, const CvKfParams& prm, std::vector<dou
     if (obs) {
       ax.update(w.input(h, n, kPx), prm.r_m2);
       ay.update(w.input(h, n, kPy), prm.r_m2);
+      if (prm.rv_m2ps2 > 0) {  // independent readings: sequential updates are exact
+        ax.updateVelocity(w.input(h, n, kVx), prm.rv_m2ps2);
+        ay.updateVelocity(w.input(h, n, kVy), prm.rv_m2ps2);
+      }
     }
   }
   mx->assign(w.horizon, 0);
@@ -196,7 +214,7 @@ Predictions CvKalman::predict(const std::vector<const SceneWindow*>& batch) {
 }
 
 CvKfParams CvKalman::fit(const std::vector<const SceneWindow*>& train) {
-  // Grid search on log scales; score = mean squared displacement of the
+  // Grid search on log scales (rv = 0: positions only); score = mean squared displacement of the
   // host's predicted mean at 1..5 s, the error every model is compared on.
   // (Maximising the Gaussian likelihood instead picked r = 1 m² on the
   // calibrated ngsim-like sensor, whose positions are good to centimetres:
@@ -206,21 +224,23 @@ CvKfParams CvKalman::fit(const std::vector<const SceneWindow*>& train) {
   std::vector<double> mx, my, vx, vy;
   for (double q : {0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0}) {
     for (double r : {0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0}) {
-      const CvKfParams prm{q, r};
-      double sse = 0;
-      std::int64_t count = 0;
-      for (const SceneWindow* w : train) {
-        runCvKf(*w, 0, prm, &mx, &my, &vx, &vy);
-        for (int k = 9; k < w->horizon; k += 10) {
-          if (!w->target_mask[k * w->agents]) continue;
-          const double dx = w->target(k, 0, 0) - mx[k], dy = w->target(k, 0, 1) - my[k];
-          sse += dx * dx + dy * dy;
-          ++count;
+      for (double rv : {0.0, 0.01, 0.1, 1.0, 10.0}) {
+        const CvKfParams prm{q, r, rv};
+        double sse = 0;
+        std::int64_t count = 0;
+        for (const SceneWindow* w : train) {
+          runCvKf(*w, 0, prm, &mx, &my, &vx, &vy);
+          for (int k = 9; k < w->horizon; k += 10) {
+            if (!w->target_mask[k * w->agents]) continue;
+            const double dx = w->target(k, 0, 0) - mx[k], dy = w->target(k, 0, 1) - my[k];
+            sse += dx * dx + dy * dy;
+            ++count;
+          }
         }
-      }
-      if (count > 0 && sse / count < best_mse) {
-        best_mse = sse / count;
-        best = prm;
+        if (count > 0 && sse / count < best_mse) {
+          best_mse = sse / count;
+          best = prm;
+        }
       }
     }
   }
@@ -234,18 +254,17 @@ CvKfParams loadCvKf(const std::string& path) {
   try {
     in >> j;
     if (j.at("model").get<std::string>() != "cv-kf") throw InputError("");
-    return {j.at("q_m2ps3").get<double>(), j.at("r_m2").get<double>()};
+    return {j.at("q_m2ps3").get<double>(), j.at("r_m2").get<double>(), j.value("rv_m2ps2", 0.0)};
   } catch (const std::exception&) {
-    throw InputError("'" + path + "' is not a CV-KF checkpoint (needs JSON with model: cv-kf, q_m2ps3, r_m2)");
+    throw InputError("'" + path +
+                     "' is not a CV-KF checkpoint (needs JSON with model: cv-kf, q_m2ps3, r_m2)");
   }
 }
 
 void saveCvKf(const std::string& path, const CvKfParams& p, const std::string& data_card) {
-  nlohmann::json j = {{"model", "cv-kf"},
-                      {"q_m2ps3", p.q_m2ps3},
-                      {"r_m2", p.r_m2},
-                      {"software_version", kVersion},
-                      {"data_card", data_card}};
+  nlohmann::json j = {
+      {"model", "cv-kf"},       {"q_m2ps3", p.q_m2ps3},         {"r_m2", p.r_m2},
+      {"rv_m2ps2", p.rv_m2ps2}, {"software_version", kVersion}, {"data_card", data_card}};
   writeFileAtomically(path, j.dump(2) + "\n");
 }
 

@@ -31,6 +31,9 @@ class LeastSquaresCv : public Predictor {
 struct CvKfParams {
   double q_m2ps3 = 1.0;
   double r_m2 = 0.5;
+  // Variance of the velocity reading, also fused every frame; 0 = positions
+  // only (checkpoints from before it existed).
+  double rv_m2ps2 = 0.0;
 };
 
 class CvKalman : public Predictor {
