@@ -1,5 +1,6 @@
 // The shipped weights in models/ load and beat the constant-velocity
-// baseline on fresh data (a run with a seed no training split used).
+// baseline on fresh data (a run with a seed no training split used) and on
+// real NGSIM, and are what scripts/train-models.sh wrote.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -37,7 +38,37 @@ TEST(ShippedModels, EveryLearnedModelBeatsConstantVelocityAtFiveSeconds) {
     const double r = j["models"][n]["host"]["rmse_m"]["5"].get<double>();
     EXPECT_LT(r, cv) << n << " RMSE@5s " << r << " vs CV " << cv;
   }
-  EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), cv);
+  // CV-KF is fitted to the training split: with the calibrated sensor's
+  // centimetre positions and good speeds the best filter trusts its
+  // readings (r = 0.003 m², rv = 0.01 m²/s²) and is CV itself, within 1 %.
+  // (On the rougher sensor it was 19 % better than CV; see the README.)
+  EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), 1.01 * cv);
+  fs::remove_all(tmp);
+}
+
+TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
+  // The models that integrate the measured start state (IaKNN, IaKNN-NoFL)
+  // once failed on real NGSIM: trained on much rougher observations, their
+  // learned correction moved a clean real start state, 1.5 times CV's error
+  // at 1 s and worse than CV at 5 s. At 1 s the error is mostly the start
+  // state, so that is where this shows first. Real windows: one minute of
+  // the US-101 subset (tests/fixtures/ngsim).
+  const fs::path root(iaknn::kSourceDir);
+  const fs::path tmp = fs::temp_directory_path() / ("iaknn-real-test-" + std::to_string(::getpid()));
+  const std::string slice = (root / "tests/fixtures/ngsim/us101-0750am-frames1200-1799.csv").string();
+  std::string cmd = std::string(IAKNN_BINARY) + " evaluate --data " + slice + " --out " + tmp.string() +
+                    " --model cv --model " + (root / "models/iaknn.pt").string() + " --model " +
+                    (root / "models/iaknn-nofl.pt").string() + " > /dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(tmp / "metrics.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_GT(j["windows"].get<int>(), 500);
+  const auto host = [&](const std::string& m, const char* h) { return j["models"][m]["host"]["rmse_m"][h].get<double>(); };
+  for (const std::string m : {"iaknn", "iaknn-nofl"}) {
+    SCOPED_TRACE(m);
+    EXPECT_LT(host(m, "1"), 1.3 * host("cv", "1"));
+    EXPECT_LT(host(m, "5"), host("cv", "5"));
+  }
   fs::remove_all(tmp);
 }
 
