@@ -12,7 +12,6 @@
 #include "core/error.h"
 #include "core/ngsim.h"
 #include "core/units.h"
-#include "core/yaml_reader.h"
 
 namespace iaknn::apps {
 namespace {
@@ -72,18 +71,30 @@ int inspectNgsim(const std::string& path, bool json) {
   return kExitOk;
 }
 
+// What inspect reports about a windows file, in both output forms.
+struct WindowStats {
+  std::map<std::string, std::int64_t> by_cell;  // "scenario / sensor xscale" -> windows
+  double agents = 0, observed = 0, future = 0;  // agent slots, observed and future agent-frames
+};
+
+WindowStats windowStats(const std::vector<SceneWindow>& windows) {
+  WindowStats s;
+  for (const auto& w : windows) {
+    char key[160];
+    std::snprintf(key, sizeof key, "%s / %s x%.2f", w.scenario.c_str(), w.sensor_profile.c_str(), w.noise_scale);
+    ++s.by_cell[key];
+    for (auto m : w.agent_mask) s.agents += m;
+    for (auto m : w.input_mask) s.observed += m;
+    for (auto m : w.target_mask) s.future += m;
+  }
+  return s;
+}
+
 int inspectDataset(const std::string& path, bool json) {
   DatasetInfo info;
   const auto windows = readDataset(path, &info);
+  const WindowStats st = windowStats(windows);
   if (json) {
-    std::map<std::string, std::int64_t> by_cell;
-    double agents = 0, observed = 0, future = 0;
-    for (const auto& w : windows) {
-      ++by_cell[w.scenario + " / " + w.sensor_profile + " x" + YamlReader::fmt(w.noise_scale)];
-      for (auto m : w.agent_mask) agents += m;
-      for (auto m : w.input_mask) observed += m;
-      for (auto m : w.target_mask) future += m;
-    }
     nlohmann::json j;
     j["file"] = path;
     j["kind"] = "windows";
@@ -96,10 +107,10 @@ int inspectDataset(const std::string& path, bool json) {
     j["features"] = info.features;
     j["feature_names"] = info.feature_names;
     const double n = std::max<double>(1.0, static_cast<double>(windows.size()));
-    j["mean_agents_per_window"] = agents / n;
-    j["observed_agent_frame_share"] = agents > 0 ? observed / (agents * info.history) : 0.0;
-    j["future_agent_frame_share"] = agents > 0 ? future / (agents * info.horizon) : 0.0;
-    j["windows_per_cell"] = by_cell;
+    j["mean_agents_per_window"] = st.agents / n;
+    j["observed_agent_frame_share"] = st.agents > 0 ? st.observed / (st.agents * info.history) : 0.0;
+    j["future_agent_frame_share"] = st.agents > 0 ? st.future / (st.agents * info.horizon) : 0.0;
+    j["windows_per_cell"] = st.by_cell;
     j["attributes"] = info.attributes;
     std::printf("%s\n", j.dump(2).c_str());
     return kExitOk;
@@ -111,24 +122,14 @@ int inspectDataset(const std::string& path, bool json) {
   std::string names;
   for (const auto& n : info.feature_names) names += (names.empty() ? "" : ",") + n;
   std::printf("  features: %s\n", names.c_str());
-  std::map<std::string, std::int64_t> by_cell;
-  double agents = 0, observed = 0, future = 0;
-  for (const auto& w : windows) {
-    char key[160];
-    std::snprintf(key, sizeof key, "%s / %s x%.2f", w.scenario.c_str(), w.sensor_profile.c_str(), w.noise_scale);
-    ++by_cell[key];
-    for (auto m : w.agent_mask) agents += m;
-    for (auto m : w.input_mask) observed += m;
-    for (auto m : w.target_mask) future += m;
-  }
   if (!windows.empty()) {
     const double n = static_cast<double>(windows.size());
     std::printf("  mean agents per window %.2f of %d; observed agent-frames %.1f%%; future agent-frames %.1f%%\n",
-                agents / n, info.agents, 100.0 * observed / (agents * info.history),
-                100.0 * future / (agents * info.horizon));
+                st.agents / n, info.agents, 100.0 * st.observed / (st.agents * info.history),
+                100.0 * st.future / (st.agents * info.horizon));
   }
   std::printf("  windows per scenario / sensor:\n");
-  for (const auto& [k, n] : by_cell) std::printf("    %-48s %lld\n", k.c_str(), static_cast<long long>(n));
+  for (const auto& [k, n] : st.by_cell) std::printf("    %-48s %lld\n", k.c_str(), static_cast<long long>(n));
   if (info.attributes.count("software_version")) {
     std::printf("  software version: %s\n", info.attributes.at("software_version").c_str());
   }

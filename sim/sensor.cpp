@@ -9,6 +9,23 @@
 
 namespace iaknn::sim {
 
+namespace {
+
+// What the video-tracking presets share: σ modulated over time and between
+// cameras, kinematics differenced from positions, box sizes off by a few
+// decimetres.
+void videoTracking(SensorParams& p, double k) {
+  p.hetero_time_amp = 0.5;
+  p.hetero_time_period_s = 60.0;
+  p.hetero_space_amp = 0.5;
+  p.hetero_camera_spacing_m = 150.0;
+  p.derive_kinematics = k > 0.0;
+  p.length_sigma_m = 0.3 * k;
+  p.width_sigma_m = 0.1 * k;
+}
+
+}  // namespace
+
 SensorParams sensorPreset(const std::string& profile, double k) {
   SensorParams p;
   if (profile == "none") {
@@ -52,15 +69,9 @@ SensorParams sensorPreset(const std::string& profile, double k) {
     p.jitter_duration_s = 1.0;
     p.jitter_long_amp_m = 0.2 * k;
     p.jitter_lat_amp_m = 0.08 * k;
-    p.hetero_time_amp = 0.5;
-    p.hetero_time_period_s = 60.0;
-    p.hetero_space_amp = 0.5;
-    p.hetero_camera_spacing_m = 150.0;
-    p.derive_kinematics = k > 0.0;
+    videoTracking(p, k);
     p.derive_speed_frames = 4;
     p.derive_accel_frames = 2;
-    p.length_sigma_m = 0.3 * k;
-    p.width_sigma_m = 0.1 * k;
     p.dropout_prob = std::min(1.0, 0.001 * k);
     p.outlier_prob = std::min(1.0, 0.0001 * k);
     p.outlier_sigma_m = 0.3;
@@ -76,15 +87,9 @@ SensorParams sensorPreset(const std::string& profile, double k) {
     p.gm_long_sigma_m = 0.5 * k;
     p.gm_lat_sigma_m = 0.15 * k;
     p.gm_tau_s = 2.0;
-    p.hetero_time_amp = 0.5;
-    p.hetero_time_period_s = 60.0;
-    p.hetero_space_amp = 0.5;
-    p.hetero_camera_spacing_m = 150.0;
-    p.derive_kinematics = k > 0.0;
+    videoTracking(p, k);
     p.derive_speed_frames = 5;
     p.derive_accel_frames = 5;
-    p.length_sigma_m = 0.3 * k;
-    p.width_sigma_m = 0.1 * k;
     p.dropout_prob = std::min(1.0, 0.01 * k);
     p.outlier_prob = std::min(1.0, 0.002 * k);
     p.outlier_sigma_m = 2.0;
@@ -217,19 +222,19 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
       const int kv = std::max(1, p.derive_speed_frames), ka = std::max(1, p.derive_accel_frames);
       const auto back = tr.positions.find(truth.step - kv);
       const auto aback = tr.positions.find(truth.step - ka);
-      if (aback != tr.positions.end()) {
-        tr.speeds[truth.step] =
-            std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) / (ka * step_s_);
-      } else {
-        tr.speeds[truth.step] = t.speed_mps;
-      }
+      // Speed over the acceleration span, kept for the next differences.
+      const double speed_a =
+          aback != tr.positions.end()
+              ? std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) / (ka * step_s_)
+              : t.speed_mps;
+      tr.speeds[truth.step] = speed_a;
       if (back != tr.positions.end()) {
         const double dx = o.x_m - back->second.first, dy = o.y_m - back->second.second;
         o.speed_mps = std::hypot(dx, dy) / (kv * step_s_);
         if (std::hypot(dx, dy) > 1e-3) o.heading_rad = std::atan2(dy, dx);
         const auto vback = tr.speeds.find(truth.step - ka);
         o.accel_mps2 = vback != tr.speeds.end() && aback != tr.positions.end()
-                           ? std::clamp((tr.speeds[truth.step] - vback->second) / (ka * step_s_),
+                           ? std::clamp((speed_a - vback->second) / (ka * step_s_),
                                         -p.accel_limit_mps2, p.accel_limit_mps2)
                            : 0.0;
       }
