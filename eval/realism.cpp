@@ -30,44 +30,6 @@ struct RunningStd {
   double std() const { return n > 1 ? std::sqrt(m2 / static_cast<double>(n)) : 0.0; }
 };
 
-}  // namespace
-
-NoiseSignature noiseSignature(const std::vector<ngsim::Row>& rows) {
-  using units::feetToMetres;
-  std::map<std::int64_t, std::vector<const ngsim::Row*>> by_vehicle;
-  for (const auto& r : rows) by_vehicle[r.vehicle_id].push_back(&r);
-  NoiseSignature s;
-  RunningStd acc, d2y, d2x, vres;
-  std::int64_t clipped = 0;
-  for (auto& [id, track] : by_vehicle) {
-    std::sort(track.begin(), track.end(),
-              [](const ngsim::Row* a, const ngsim::Row* b) { return a->frame_id < b->frame_id; });
-    for (std::size_t k = 0; k < track.size(); ++k) {
-      const ngsim::Row& r = *track[k];
-      acc.add(feetToMetres(r.acc_ftps2));
-      if (std::abs(r.acc_ftps2) >= kAccelClipFtps2) ++clipped;
-      if (k < 1 || track[k - 1]->frame_id != r.frame_id - 1) continue;
-      const ngsim::Row& p = *track[k - 1];
-      vres.add(feetToMetres(r.local_y_ft - p.local_y_ft) / 0.1 - feetToMetres(r.vel_ftps));
-      if (k < 2 || track[k - 2]->frame_id != r.frame_id - 2) continue;
-      const ngsim::Row& q = *track[k - 2];
-      d2y.add(feetToMetres(r.local_y_ft - 2.0 * p.local_y_ft + q.local_y_ft));
-      d2x.add(feetToMetres(r.local_x_ft - 2.0 * p.local_x_ft + q.local_x_ft));
-    }
-  }
-  s.rows = acc.n;
-  s.pairs = vres.n;
-  s.triples = d2y.n;
-  s.accel_clip_share = acc.n ? static_cast<double>(clipped) / static_cast<double>(acc.n) : 0.0;
-  s.accel_std_mps2 = acc.std();
-  s.d2_local_y_std_m = d2y.std();
-  s.d2_local_x_std_m = d2x.std();
-  s.speed_residual_std_mps = vres.std();
-  return s;
-}
-
-namespace {
-
 constexpr double kFrameS = 0.1;  // NGSIM's 10 Hz
 
 using Track = std::vector<const ngsim::Row*>;
@@ -92,6 +54,40 @@ std::vector<Track> contiguousRuns(const std::vector<ngsim::Row>& rows) {
   }
   return runs;
 }
+
+}  // namespace
+
+NoiseSignature noiseSignature(const std::vector<ngsim::Row>& rows) {
+  using units::feetToMetres;
+  NoiseSignature s;
+  RunningStd acc, d2y, d2x, vres;
+  std::int64_t clipped = 0;
+  for (const Track& run : contiguousRuns(rows)) {
+    for (std::size_t k = 0; k < run.size(); ++k) {
+      const ngsim::Row& r = *run[k];
+      acc.add(feetToMetres(r.acc_ftps2));
+      if (std::abs(r.acc_ftps2) >= kAccelClipFtps2) ++clipped;
+      if (k < 1) continue;
+      const ngsim::Row& p = *run[k - 1];
+      vres.add(feetToMetres(r.local_y_ft - p.local_y_ft) / 0.1 - feetToMetres(r.vel_ftps));
+      if (k < 2) continue;
+      const ngsim::Row& q = *run[k - 2];
+      d2y.add(feetToMetres(r.local_y_ft - 2.0 * p.local_y_ft + q.local_y_ft));
+      d2x.add(feetToMetres(r.local_x_ft - 2.0 * p.local_x_ft + q.local_x_ft));
+    }
+  }
+  s.rows = acc.n;
+  s.pairs = vres.n;
+  s.triples = d2y.n;
+  s.accel_clip_share = acc.n ? static_cast<double>(clipped) / static_cast<double>(acc.n) : 0.0;
+  s.accel_std_mps2 = acc.std();
+  s.d2_local_y_std_m = d2y.std();
+  s.d2_local_x_std_m = d2x.std();
+  s.speed_residual_std_mps = vres.std();
+  return s;
+}
+
+namespace {
 
 // Residuals value − SG fit at every point of a run with a full centred window.
 std::vector<double> fitResiduals(const std::vector<double>& v, const std::vector<double>& w) {
