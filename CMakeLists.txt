@@ -16,6 +16,14 @@ endif()
 
 option(IAKNN_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(IAKNN_BUILD_BENCH "Build the benchmarks" ON)
+# AddressSanitizer + UndefinedBehaviorSanitizer over everything built here
+# (scripts/test.sh --sanitize). Third-party libraries stay uninstrumented;
+# tests/sanitizers/*.supp says why each of their reports is suppressed.
+option(IAKNN_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(IAKNN_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS C)
@@ -24,6 +32,7 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 content checksums
 # Torch targets are imported here so every directory that links the predictor
 # sees them.
 find_package(Torch REQUIRED)

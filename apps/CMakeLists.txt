@@ -12,6 +12,7 @@ add_executable(iaknn
   realism_command.cpp
   simulate_command.cpp
   train_command.cpp
+  verify_command.cpp
   version_command.cpp
 )
 target_link_libraries(iaknn PRIVATE iaknn_core iaknn_sim iaknn_predictor iaknn_eval

@@ -24,5 +24,6 @@ Command addRunCommand(CLI::App& app);
 Command addSuiteCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRealismCommand(CLI::App& app);
+Command addVerifyCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

@@ -1,5 +1,10 @@
 #include "apps/common.h"
 
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <map>
+
 #include "core/error.h"
 #include "sim/scenario.h"
 
@@ -25,6 +30,7 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_option("--traci-connect", a.traci, "HOST:PORT of a SUMO server already running this scenario");
   cmd->add_option("--threads", a.threads, "Torch threads (0 = all cores)")->check(CLI::Range(0, 256));
   cmd->add_flag("--quiet", a.quiet, "Print only the summary lines");
+  cmd->add_flag("--yes", a.yes, "Run even when the scenario simulates more than 3 h (its cost is stated first)");
   cmd->add_flag("--metrics-only", a.metrics_only, "Write metrics and plots only: no predictions.h5, no trajectories.csv");
   cmd->add_flag("--video", a.video, "Record a top-down video (DIR/video.mp4) while running");
   cmd->add_option("--video-out", a.video_out, "Video file (implies --video; default DIR/video.mp4)");
@@ -68,6 +74,40 @@ std::filesystem::path makeOutputDir(const std::string& dir) {
     throw InputError("--out: cannot create directory '" + out.string() + "'" + (ec ? ": " + ec.message() : ""));
   }
   return out;
+}
+
+void confirmCost(const std::string& what, const sim::RunCost& cost, bool yes) {
+  const bool long_run = cost.longest_run_s > sim::kConsentRunSimulatedS;
+  if (!long_run && cost.simulated_s <= sim::kConsentSuiteSimulatedS) return;
+  const double limit_s = long_run ? sim::kConsentRunSimulatedS : sim::kConsentSuiteSimulatedS;
+  char buf[400];
+  std::snprintf(buf, sizeof buf, "%s simulates %.1f h (warm-up included) and inserts about %.0f vehicles",
+                what.c_str(), cost.simulated_s / 3600.0, cost.vehicles);
+  std::string msg = buf;
+  if (cost.simulated_s > cost.longest_run_s + 1e-9) {
+    std::snprintf(buf, sizeof buf, "; its longest run is %.1f h", cost.longest_run_s / 3600.0);
+    msg += buf;
+  }
+  if (yes) {
+    spdlog::warn("{} (--yes given)", msg);
+    return;
+  }
+  throw InputError(msg + "; more than " + std::to_string(static_cast<int>(limit_s / 3600.0)) + " h" +
+                   (long_run ? " in one run" : " in all") + " needs --yes (check duration_s / warmup_s: 36000 is 10 h)");
+}
+
+sim::RunCost suiteCost(const sim::Suite& suite) {
+  std::map<std::string, sim::Scenario> loaded;
+  sim::RunCost total;
+  for (const sim::SuiteCell& c : suite.cells()) {
+    auto it = loaded.find(c.scenario_path.string());
+    if (it == loaded.end()) it = loaded.emplace(c.scenario_path.string(), sim::loadScenario(c.scenario_path)).first;
+    sim::Scenario s = it->second;
+    if (suite.duration_s > 0) s.duration_s = suite.duration_s;
+    if (suite.warmup_s >= 0) s.warmup_s = suite.warmup_s;
+    total += sim::runCost(s);
+  }
+  return total;
 }
 
 }  // namespace iaknn::apps

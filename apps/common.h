@@ -5,7 +5,9 @@
 #include <string>
 #include <vector>
 
+#include "sim/scenario.h"
 #include "sim/simulation.h"
+#include "sim/suite.h"
 
 namespace iaknn::apps {
 
@@ -25,6 +27,7 @@ struct RunArgs {
   int threads = 1;
   bool quiet = false;
   bool metrics_only = false;  // no predictions.h5 / trajectories.csv (suite cells)
+  bool yes = false;           // run even above the cost that needs consent
   // Video.
   bool video = false;
   std::string video_out;  // default DIR/video.mp4
@@ -38,6 +41,13 @@ void addRunOptions(CLI::App* cmd, RunArgs& a);
 
 // --backend / --traci-connect HOST:PORT -> options; InputError on a bad value.
 sim::SimulationOptions simulationOptions(const std::string& backend, const std::string& traci_connect);
+
+// Throws InputError stating the cost when a run is longer than
+// kConsentRunSimulatedS, or all runs together than kConsentSuiteSimulatedS,
+// and --yes was not given; with --yes, logs it and goes on.
+void confirmCost(const std::string& what, const sim::RunCost& cost, bool yes);
+// Every cell of a suite, with the suite's duration and warm-up overrides.
+sim::RunCost suiteCost(const sim::Suite& suite);
 
 // Creates the directory (and parents); InputError naming it when it cannot.
 std::filesystem::path makeOutputDir(const std::string& dir);

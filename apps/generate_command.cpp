@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/common.h"
 #include "apps/process_pool.h"
 #include "core/atomic_file.h"
 #include "core/build_config.h"
@@ -69,10 +70,12 @@ struct GenerateArgs {
   std::string out;
   int jobs = 2;
   bool ngsim_csv = false;
+  bool yes = false;
 };
 
 int runGenerate(const GenerateArgs& a) {
   const sim::Suite suite = sim::loadSuite(a.suite);
+  confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
   const std::filesystem::path out(a.out);
   std::filesystem::create_directories(out / "runs");
   const auto cells = suite.cells();
@@ -97,7 +100,7 @@ int runGenerate(const GenerateArgs& a) {
                                      "--seed", std::to_string(c.seed), "--sensor", c.sensor_profile,
                                      "--noise-scale", YamlReader::fmt(c.noise_scale), "--cadence",
                                      YamlReader::fmt(suite.cadence_s), "--out",
-                                     (out / "runs" / (c.key() + ".h5")).string()};
+                                     (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
     if (suite.duration_s > 0) args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
     if (a.ngsim_csv) args.push_back("--ngsim-csv");
@@ -173,6 +176,7 @@ Command addGenerateCommand(CLI::App& app) {
   cmd->add_option("--suite", a->suite, "Suite YAML file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--jobs", a->jobs, "Runs in parallel (processes)")->check(CLI::Range(1, 256));
+  cmd->add_flag("--yes", a->yes, "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_flag("--ngsim-csv", a->ngsim_csv,
                 "Also write each run's study area as NGSIM CSV: runs/KEY.truth.csv and runs/KEY.observed.csv");
   return {cmd, [a] { return runGenerate(*a); }};

@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addSuiteCommand(app),
       iaknn::apps::addRenderCommand(app),
       iaknn::apps::addRealismCommand(app),
+      iaknn::apps::addVerifyCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

@@ -27,6 +27,7 @@ int runRun(const RunArgs& a) {
   if (a.duration_s > 0) scenario.duration_s = a.duration_s;
   if (a.warmup_s >= 0) scenario.warmup_s = a.warmup_s;
   if (a.seed >= 0) scenario.seed = static_cast<std::uint64_t>(a.seed);
+  confirmCost("scenario '" + scenario.name + "'", sim::runCost(scenario), a.yes);
   eval::OnlineRunOptions o;
   o.sensor_profile = a.sensor.empty() ? scenario.sensor.profile : a.sensor;
   o.noise_scale = a.noise_scale >= 0 ? a.noise_scale : scenario.sensor.noise_scale;

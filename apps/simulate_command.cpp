@@ -28,12 +28,14 @@ struct SimulateArgs {
   std::string backend = "libsumo";
   long long seed = -1;
   std::string traci = "";  // host:port of a running server
+  bool yes = false;
 };
 
 int runSimulate(const SimulateArgs& a) {
   sim::Scenario scenario = sim::loadScenario(sim::resolveScenarioPath(a.scenario));
   if (a.duration_s > 0) scenario.duration_s = a.duration_s;
   if (a.seed >= 0) scenario.seed = static_cast<std::uint64_t>(a.seed);
+  confirmCost("scenario '" + scenario.name + "'", sim::runCost(scenario), a.yes);
 
   sim::SimulationOptions opts = simulationOptions(a.backend, a.traci);
   const std::filesystem::path out = makeOutputDir(a.out);
@@ -104,6 +106,7 @@ Command addSimulateCommand(CLI::App& app) {
   cmd->add_option("--backend", args->backend, "libsumo (in-process) or traci")
       ->check(CLI::IsMember({"libsumo", "traci"}));
   cmd->add_option("--seed", args->seed, "Seed (overrides the file)")->check(CLI::Range(0LL, 4294967295LL));
+  cmd->add_flag("--yes", args->yes, "Run even when the scenario simulates more than 3 h (its cost is stated first)");
   cmd->add_option("--traci-connect", args->traci,
                   "HOST:PORT of a SUMO server already running this scenario (with --backend traci)");
   return {cmd, [args] { return runSimulate(*args); }};

@@ -33,6 +33,7 @@ struct SuiteArgs {
   std::vector<std::string> models;
   std::vector<std::string> merge;
   int threads = 1;
+  bool yes = false;
 };
 
 std::pair<int, int> parseShard(const std::string& s) {
@@ -103,6 +104,7 @@ int runSuite(const SuiteArgs& a) {
     throw InputError("suite '" + a.suite + "': field 'models' is missing and no --model was given");
   }
   for (const auto& m : models) predictor::makePredictor(m);  // fail before any run
+  confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
   int shard_k = 1, shard_n = 1;
   if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
   const std::filesystem::path out = makeOutputDir(a.out);
@@ -128,7 +130,7 @@ int runSuite(const SuiteArgs& a) {
                                      std::to_string(c.seed), "--sensor", c.sensor_profile, "--noise-scale",
                                      YamlReader::fmt(c.noise_scale), "--cadence", YamlReader::fmt(suite.cadence_s),
                                      "--out", dir.string(), "--threads", std::to_string(a.threads), "--quiet",
-                                     "--metrics-only"};
+                                     "--metrics-only", "--yes"};  // the suite confirmed its cost
     if (suite.duration_s > 0) args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
     for (const auto& m : models) args.insert(args.end(), {"--model", m});
@@ -177,6 +179,7 @@ Command addSuiteCommand(CLI::App& app) {
   cmd->add_option("--jobs", a->jobs, "Cells in parallel (processes)")->check(CLI::Range(1, 256));
   cmd->add_option("--shard", a->shard, "K/N: run only the K-th of N deterministic slices of the cells");
   cmd->add_option("--model", a->models, "Models (replace the suite's 'models'); repeatable");
+  cmd->add_flag("--yes", a->yes, "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_option("--threads", a->threads, "Torch threads per cell")->check(CLI::Range(1, 256));
   cmd->add_option("--merge", a->merge, "Merge the cells of these suite output directories into --out")
       ->check(CLI::ExistingDirectory);

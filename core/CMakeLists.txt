@@ -1,5 +1,6 @@
 add_library(iaknn_core
   atomic_file.cpp
+  checksum.cpp
   dataset.cpp
   h5_table.cpp
   ngsim.cpp
@@ -8,4 +9,4 @@ add_library(iaknn_core
   vehicle_state.cpp
 )
 target_include_directories(iaknn_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen yaml-cpp PRIVATE hdf5::hdf5)
+target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen yaml-cpp PRIVATE hdf5::hdf5 OpenSSL::Crypto)

@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <cstring>
+#include <iostream>
 
+#include "core/checksum.h"
 #include "core/error.h"
 #include "core/hdf5_util.h"
 
@@ -12,6 +14,11 @@ namespace iaknn {
 namespace {
 
 constexpr std::size_t kStringLen = 48;
+// File attribute that promises a "sha256" attribute on every array: the
+// SHA-256 of its elements in native (little-endian) order, row-major.
+constexpr const char* kIntegrityAttr = "integrity";
+constexpr const char* kIntegrityScheme = "sha256-per-array-v1";
+constexpr const char* kArrayChecksumAttr = "sha256";
 
 using h5::Id;
 using h5::QuietHdf5;
@@ -19,6 +26,8 @@ using h5::QuietHdf5;
 void check(herr_t rc, const std::string& what) {
   if (rc < 0) throw RuntimeFailure("HDF5: " + what);
 }
+
+void writeAttr(hid_t obj, const char* name, const std::string& value);
 
 template <class T>
 void writeArray(hid_t file, const char* name, hid_t type, const std::vector<hsize_t>& dims,
@@ -36,6 +45,7 @@ void writeArray(hid_t file, const char* name, hid_t type, const std::vector<hsiz
   Id ds(H5Dcreate2(file, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT), H5Dclose);
   if (ds < 0) throw RuntimeFailure(std::string("HDF5: cannot create dataset ") + name);
   if (total > 0) check(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()), name);
+  writeAttr(ds, kArrayChecksumAttr, sha256Hex(data.data(), data.size() * sizeof(T)));
 }
 
 void writeStrings(hid_t file, const char* name, const std::vector<std::string>& values) {
@@ -72,6 +82,7 @@ void writeAttr(hid_t obj, const char* name, std::int64_t value) {
 struct Reader {
   const std::filesystem::path& path;
   hid_t file;
+  bool promised = false;  // the file carries kIntegrityAttr
 
   [[noreturn]] void fail(const std::string& what) const {
     throw InputError("dataset '" + path.string() + "': " + what);
@@ -118,7 +129,28 @@ struct Reader {
     if (total > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
       fail(std::string("cannot read dataset '") + name + "' (file truncated or corrupt?)");
     }
+    verify(ds, name, out.data(), out.size() * sizeof(T));
     return out;
+  }
+
+  // With the file's integrity promise, every array must carry its checksum
+  // and match it; a file without the promise (h5py, an older build) is read
+  // unverified, which readDataset reports.
+  void verify(hid_t ds, const char* name, const void* data, std::size_t bytes) const {
+    if (!promised) return;
+    if (H5Aexists(ds, kArrayChecksumAttr) <= 0) fail(std::string("dataset '") + name + "' has no '" + kArrayChecksumAttr +
+                   "' attribute although the file promises " + kIntegrityScheme + " (edited?)");
+    Id attr(H5Aopen(ds, kArrayChecksumAttr, H5P_DEFAULT), H5Aclose);
+    Id type(H5Aget_type(attr), H5Tclose);
+    std::string want;
+    if (H5Tget_class(type) != H5T_STRING || !h5::readStringAttribute(attr, type, &want)) {
+      fail(std::string("dataset '") + name + "': checksum attribute is unreadable");
+    }
+    const std::string got = sha256Hex(data, bytes);
+    if (got != want) {
+      fail(std::string("checksum mismatch in array '") + name + "': contents hash to sha256 " + got.substr(0, 16) +
+           "..., the file records " + want.substr(0, 16) + "... (flipped bytes or an edit; the file is refused)");
+    }
   }
 
   std::vector<std::string> strings(const char* name, hsize_t n) const {
@@ -131,6 +163,7 @@ struct Reader {
     if (n > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0) {
       fail(std::string("cannot read dataset '") + name + "'");
     }
+    verify(ds, name, raw.data(), n * kStringLen);
     std::vector<std::string> out(n);
     for (hsize_t i = 0; i < n; ++i) {
       out[i] = std::string(&raw[i * kStringLen], strnlen(&raw[i * kStringLen], kStringLen));
@@ -196,6 +229,7 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
     writeStrings(file, "sensor_profile", profile);
 
     writeAttr(file, "format", std::string("iaknn-windows"));
+    writeAttr(file, kIntegrityAttr, std::string(kIntegrityScheme));
     writeAttr(file, "dt_s", spec.dt_s);
     writeAttr(file, "history_s", spec.dt_s * spec.history_frames);
     writeAttr(file, "horizon_s", spec.dt_s * spec.horizon_frames);
@@ -248,6 +282,14 @@ DatasetInfo readInfo(const Reader& r) {
     if (comma == std::string::npos) break;
     start = comma + 1;
   }
+  if (r.hasAttr(kIntegrityAttr)) {
+    const std::string scheme = r.strAttr(kIntegrityAttr);
+    if (scheme != kIntegrityScheme) {
+      r.fail(std::string("attribute '") + kIntegrityAttr + "' is '" + scheme + "'; this build checks '" +
+             kIntegrityScheme + "'");
+    }
+    info.verified = true;
+  }
   for (const char* key : {"software_version", "card", "suite"}) {
     if (r.hasAttr(key)) info.attributes[key] = r.strAttr(key);
   }
@@ -282,8 +324,13 @@ DatasetInfo readDatasetInfo(const std::filesystem::path& path) {
 std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out) {
   const QuietHdf5 quiet;
   Id file(openOrFail(path), H5Fclose);
-  const Reader r{path, file};
-  const DatasetInfo info = readInfo(r);
+  Reader r{path, file};
+  DatasetInfo info = readInfo(r);
+  r.promised = info.verified;
+  if (!info.verified) {
+    std::cerr << "warning: dataset '" << path.string()
+              << "' carries no checksums (written by another tool or an earlier build); its contents are not verified\n";
+  }
   const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
                 F = info.features;
   const auto inputs = r.array<float>("inputs", H5T_NATIVE_FLOAT, {W, H, N, F});

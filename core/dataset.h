@@ -20,6 +20,8 @@ namespace iaknn {
 //   host_id, frame int64 [W]; time_s float64 [W]; seed uint64 [W];
 //   noise_scale float64 [W]; origin float64 [W, 2] (network frame)
 //   scenario, sensor_profile  fixed-length strings [W]
+// Every array carries a "sha256" attribute of its contents, and the file an
+// "integrity" attribute saying so.
 // File attributes: dt_s, history_s, horizon_s, history_frames,
 // horizon_frames, agents, features, feature_names, feature_layout_version,
 // software_version, and any extra string attributes given.
@@ -30,6 +32,10 @@ struct DatasetInfo {
   std::vector<std::string> feature_names;
   std::map<std::string, std::string> attributes;  // software_version, card, ...
   std::int64_t windows = 0;
+  // The file promises a SHA-256 per array (every file this build writes);
+  // readDataset then checks each one and refuses a mismatch. Files without
+  // the promise (h5py, older builds) are read unverified.
+  bool verified = false;
 };
 
 // Writes atomically (temp file + rename) so an interrupted write never
@@ -39,7 +45,7 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
 
 DatasetInfo readDatasetInfo(const std::filesystem::path& path);
 // Throws InputError naming the file and what is wrong for a missing,
-// truncated, foreign (not ours) or inconsistent file.
+// truncated, foreign (not ours), inconsistent or checksum-failing file.
 std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info = nullptr);
 
 }  // namespace iaknn

@@ -6,6 +6,7 @@
 
 #include "core/atomic_file.h"
 #include "core/build_config.h"
+#include "core/checksum.h"
 #include "core/error.h"
 
 namespace iaknn::predictor {
@@ -247,24 +248,61 @@ CvKfParams CvKalman::fit(const std::vector<const SceneWindow*>& train) {
   return best;
 }
 
-CvKfParams loadCvKf(const std::string& path) {
+namespace {
+
+// SHA-256 of the compact dump of every other field (nlohmann keeps keys
+// sorted, so the dump is canonical and survives re-indenting).
+std::string cvKfChecksum(nlohmann::json j) {
+  j.erase("sha256");
+  const std::string text = j.dump();
+  return "sha256:" + sha256Hex(text.data(), text.size());
+}
+
+}  // namespace
+
+CvKfParams loadCvKf(const std::string& path, bool allow_missing_checksum) {
   std::ifstream in(path);
   if (!in) throw InputError("cannot open CV-KF checkpoint '" + path + "'");
   nlohmann::json j;
+  CvKfParams p;
   try {
     in >> j;
     if (j.at("model").get<std::string>() != "cv-kf") throw InputError("");
-    return {j.at("q_m2ps3").get<double>(), j.at("r_m2").get<double>(), j.value("rv_m2ps2", 0.0)};
+    p = {j.at("q_m2ps3").get<double>(), j.at("r_m2").get<double>(), j.value("rv_m2ps2", 0.0)};
   } catch (const std::exception&) {
     throw InputError("'" + path +
                      "' is not a CV-KF checkpoint (needs JSON with model: cv-kf, q_m2ps3, r_m2)");
   }
+  if (!j.contains("sha256") || !j["sha256"].is_string()) {
+    if (allow_missing_checksum) return p;
+    throw InputError("CV-KF checkpoint '" + path + "' carries no 'sha256' (written by an earlier build); " +
+                     "if you trust it, add one with 'iaknn verify --upgrade " + path + "'");
+  }
+  if (cvKfChecksum(j) != j["sha256"].get<std::string>()) {
+    throw InputError("CV-KF checkpoint '" + path + "': checksum mismatch: its fields hash to " +
+                     cvKfChecksum(j).substr(0, 23) + "..., the file records " +
+                     j["sha256"].get<std::string>().substr(0, 23) + "... (edited or corrupt; refused)");
+  }
+  return p;
+}
+
+std::string verifyCvKf(const std::string& path, bool upgrade, bool* upgraded) {
+  loadCvKf(path, upgrade);
+  std::ifstream in(path);
+  nlohmann::json j;
+  in >> j;
+  if (upgraded) *upgraded = !j.contains("sha256");
+  if (j.contains("sha256")) return j["sha256"].get<std::string>();
+  j["sha256"] = cvKfChecksum(j);
+  writeFileAtomically(path, j.dump(2) + "\n");
+  return j["sha256"].get<std::string>();
 }
 
 void saveCvKf(const std::string& path, const CvKfParams& p, const std::string& data_card) {
   nlohmann::json j = {
       {"model", "cv-kf"},       {"q_m2ps3", p.q_m2ps3},         {"r_m2", p.r_m2},
       {"rv_m2ps2", p.rv_m2ps2}, {"software_version", kVersion}, {"data_card", data_card}};
+  j["sha256"] = cvKfChecksum(j);
   writeFileAtomically(path, j.dump(2) + "\n");
 }
 

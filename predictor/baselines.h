@@ -49,7 +49,10 @@ class CvKalman : public Predictor {
 };
 
 // Reads / writes the fitted CV-KF parameters (a small JSON checkpoint).
-CvKfParams loadCvKf(const std::string& path);
+// The file carries "sha256" over its other fields, verified here.
+CvKfParams loadCvKf(const std::string& path, bool allow_missing_checksum = false);
+// As verifyCheckpoint, for a CV-KF parameter file.
+std::string verifyCvKf(const std::string& path, bool upgrade, bool* upgraded);
 void saveCvKf(const std::string& path, const CvKfParams& p, const std::string& data_card);
 
 }  // namespace iaknn::predictor

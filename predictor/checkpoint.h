@@ -13,11 +13,20 @@ struct Checkpoint {
   std::shared_ptr<LearnedModel> model;
   std::string data_card;   // dataset.json of the training data
   std::string train_info;  // JSON: seed, epochs, losses, software version
+  std::string checksum;    // "sha256:<hex>" over weights and metadata, verified on load
+  bool checksum_missing = false;  // only with LoadOptions::allow_missing_checksum
 };
 
-// Written atomically (temp file + rename).
+struct LoadOptions {
+  // Accept a checkpoint written before checksums existed (`iaknn verify
+  // --upgrade` re-saves it with one); every other path refuses it.
+  bool allow_missing_checksum = false;
+};
+
+// Written atomically (temp file + rename), with its content checksum.
 void saveCheckpoint(const std::string& path, const Checkpoint& c);
-// InputError naming the file for a missing, corrupt or incompatible file.
-Checkpoint loadCheckpoint(const std::string& path);
+// InputError naming the file for a missing, corrupt, incompatible or
+// checksum-failing file.
+Checkpoint loadCheckpoint(const std::string& path, const LoadOptions& options = {});
 
 }  // namespace iaknn::predictor

@@ -37,6 +37,13 @@ class Predictor {
 // path (.pt written by `iaknn train`). InputError otherwise, listing names.
 std::unique_ptr<Predictor> makePredictor(const std::string& name_or_checkpoint);
 
+// Loads a checkpoint (.pt) and checks its content checksum; InputError
+// naming the file and what failed otherwise. Returns "sha256:<hex>". With
+// upgrade, a checkpoint written before checksums existed is re-saved
+// (atomically) with one; *upgraded says whether that happened.
+// A .json path is a CV-KF parameter file, checked the same way.
+std::string verifyCheckpoint(const std::string& path, bool upgrade, bool* upgraded = nullptr);
+
 const std::vector<std::string>& baselineNames();
 const std::vector<std::string>& learnedModelNames();  // iaknn, iaknn-nofl, v-lstm, s-lstm, cs-lstm
 

@@ -8,7 +8,7 @@ PACKAGES=(
   sumo sumo-tools
   libtorch-dev libopenblas0-openmp
   libopencv-dev libeigen3-dev libhdf5-dev
-  libyaml-cpp-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
+  libyaml-cpp-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
 )
 

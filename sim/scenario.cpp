@@ -84,7 +84,15 @@ Scenario loadScenario(const std::filesystem::path& path) {
     const YAML::Node d = root["demand"];
     r.checkKeys(d, "demand", {"mainline_vph", "onramp_vph", "offramp_share"});
     if (!d["mainline_vph"].IsDefined()) r.fail("demand.mainline_vph", "is required");
-    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, 20000.0);
+    const double max_vph = kMaxLaneDemandVph * std::max(1, net.mainline_lanes);
+    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, 1e12);
+    if (s.demand.mainline_vph > max_vph) {
+      r.fail("demand.mainline_vph",
+             "value " + YamlReader::fmt(s.demand.mainline_vph) + " is more than network '" + s.network + "'s " +
+                 std::to_string(net.mainline_lanes) + " lanes can take (" + YamlReader::fmt(kMaxLaneDemandVph) +
+                 " veh/h per lane, above any freeway's capacity; SUMO would queue the excess without bound); "
+                 "allowed: 0 to " + YamlReader::fmt(max_vph));
+    }
     s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
     if (s.demand.onramp_vph > 0 && !net.has_onramp) {
       r.fail("demand.onramp_vph", "network '" + s.network + "' has no on-ramp; allowed: 0");
@@ -292,6 +300,14 @@ std::string toYaml(const Scenario& s) {
     << "time_to_teleport_s" << YAML::Value << s.sumo.time_to_teleport_s << YAML::EndMap;
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
+}
+
+RunCost runCost(const Scenario& s) {
+  RunCost c;
+  c.simulated_s = s.warmup_s + s.duration_s;
+  c.vehicles = (s.demand.mainline_vph + s.demand.onramp_vph) * c.simulated_s / 3600.0;
+  c.longest_run_s = c.simulated_s;
+  return c;
 }
 
 }  // namespace iaknn::sim

@@ -1,4 +1,5 @@
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -103,6 +104,30 @@ struct Scenario {
 // field (a dotted path), the value and what is allowed. Unknown keys are
 // errors.
 Scenario loadScenario(const std::filesystem::path& path);
+
+// What a run of a scenario will simulate, stated before a huge one starts.
+struct RunCost {
+  double simulated_s = 0.0;  // warm-up + recorded
+  double vehicles = 0.0;     // expected insertions (all demand over the simulated time)
+  double longest_run_s = 0.0;  // of the runs summed here
+  RunCost& operator+=(const RunCost& o) {
+    simulated_s += o.simulated_s;
+    vehicles += o.vehicles;
+    longest_run_s = std::max(longest_run_s, o.longest_run_s);
+    return *this;
+  }
+};
+RunCost runCost(const Scenario& s);
+// Above these (one run, or all the runs of a suite), commands state the
+// cost and need --yes: a 10-hour duration
+// is far more often a typo (36000 for 3600) than intended, and its trajectory
+// buffers and datasets grow with it. A day (86,400 s) stays the hard bound.
+inline constexpr double kConsentRunSimulatedS = 3.0 * 3600.0;
+inline constexpr double kConsentSuiteSimulatedS = 48.0 * 3600.0;
+// A freeway lane carries at most about 2,400 veh/h; SUMO keeps demand it
+// cannot insert as pending vehicles, so memory grows without bound. Demand
+// is bounded by this per lane, a quarter above any real capacity.
+inline constexpr double kMaxLaneDemandVph = 3000.0;
 
 // Resolves a scenario argument: an existing path, or a preset name looked
 // up in the scenarios/ directory ("us101-moderate").

@@ -9,10 +9,19 @@ function(iaknn_test name)
   target_compile_definitions(${name} PRIVATE
     IAKNN_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/fixtures"
     IAKNN_BINARY="$<TARGET_FILE:iaknn>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo")
+  # Sanitized binaries list their tests when ctest runs, under the
+  # sanitizer options test.sh sets, not at build time without them.
+  if(IAKNN_SANITIZE)
+    set(discovery PRE_TEST)
+  else()
+    set(discovery POST_BUILD)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE ${discovery}
+                       PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo")
 endfunction()
 
-iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp core/dataset_test.cpp
+iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp core/dataset_test.cpp core/checksum_test.cpp
+           core/checksum_test.cpp
            LIBS iaknn_core hdf5::hdf5 nlohmann_json::nlohmann_json)
 add_dependencies(core_tests iaknn)  # dataset_test runs `iaknn generate`
 iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp

@@ -179,6 +179,62 @@ TEST(Cli, BadScenarioExitsTwoNamingFileAndFieldAndWritesNothing) {
   EXPECT_FALSE(std::filesystem::exists(dir / "out/summary.json"));
 }
 
+// Resource limits: absurd inputs are refused before SUMO starts, or state
+// their cost and need --yes.
+TEST(Cli, AbsurdScenariosAreRefusedOrNeedYes) {
+  TempDir dir;
+  // 10 hours: the cost is stated, and --yes is asked for.
+  const auto scenario = dir.write("s.yaml", kScenario);
+  for (const std::string& cmd : {simulate(scenario, "out", "--duration 36000"),
+                                "run --scenario " + quote(scenario.string()) + " --model cv --out run --duration 36000"}) {
+    SCOPED_TRACE(cmd);
+    const Result r = iaknn(dir, cmd);
+    EXPECT_EQ(r.code, 2);
+    EXPECT_THAT(r.err, HasSubstr("simulates 10.0 h"));
+    EXPECT_THAT(r.err, HasSubstr("inserts about 29032 vehicles"));  // 2900 veh/h over 36040 s
+    EXPECT_THAT(r.err, HasSubstr("needs --yes"));
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
+  // A 10-hour duration in the file is the same.
+  const auto ten_h = dir.write("ten-h.yaml", std::string(kScenario).replace(kScenario.find("duration_s: 15"), 14,
+                                                                         "duration_s: 36000"));
+  EXPECT_THAT(iaknn(dir, simulate(ten_h, "out")).err, HasSubstr("needs --yes"));
+  // 10^6 vehicles per hour: validated with its reason.
+  const auto flood = dir.write("flood.yaml", std::string(kScenario).replace(kScenario.find("2500"), 4, "1000000"));
+  const Result f = iaknn(dir, simulate(flood, "out"));
+  EXPECT_EQ(f.code, 2);
+  EXPECT_THAT(f.err, HasSubstr("demand.mainline_vph"));
+  EXPECT_THAT(f.err, HasSubstr("allowed: 0 to 18000"));  // 6 lanes x 3000
+  // A 10 km study area on a 1 km network.
+  const auto wide = dir.write("wide.yaml", kScenario + "study_area: {start_m: 0, end_m: 10000}\n");
+  const Result w = iaknn(dir, simulate(wide, "out"));
+  EXPECT_EQ(w.code, 2);
+  EXPECT_THAT(w.err, HasSubstr("study_area.end_m"));
+  // A suite whose cells add up past 48 h.
+  dir.write("big-suite.yaml", "name: big\nscenarios: [s.yaml]\nseeds: [1, 2, 3]\nduration_s: 86400\n");
+  const Result g = iaknn(dir, "generate --suite big-suite.yaml --out gen");
+  EXPECT_EQ(g.code, 2);
+  EXPECT_THAT(g.err, HasSubstr("suite 'big' simulates 72.0 h"));
+  EXPECT_THAT(g.err, HasSubstr("its longest run is 24.0 h"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "gen/train.h5"));
+}
+
+TEST(Cli, VerifyChecksCheckpointsAndDatasets) {
+  TempDir dir;
+  const Result ok = iaknn(dir, "verify " + quote(std::string(kSourceDir) + "/models/v-lstm.pt"));
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_THAT(ok.out, HasSubstr("OK "));
+  EXPECT_THAT(ok.out, HasSubstr("sha256:"));
+  const auto junk = dir.write("junk.pt", "not a checkpoint");
+  const Result bad = iaknn(dir, "verify " + quote(junk.string()));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.out, HasSubstr("FAILED"));
+  EXPECT_THAT(bad.err, HasSubstr(junk.string()));
+  const Result other = iaknn(dir, "verify " + quote(dir.write("x.csv", "a,b\n").string()));
+  EXPECT_EQ(other.code, 2);
+  EXPECT_THAT(other.err, HasSubstr("checkpoints (.pt, .json for cv-kf) and datasets (.h5)"));
+}
+
 TEST(Cli, UnknownPresetExitsTwoListingPresets) {
   TempDir dir;
   const Result r = iaknn(dir, "simulate --scenario no-such-preset --out out");

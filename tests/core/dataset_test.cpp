@@ -177,6 +177,103 @@ TEST(Dataset, TruncatedFileIsAnInputErrorNamingTheFile) {
   }
 }
 
+// Integrity. Arrays are deflate-compressed, so a raw flipped byte usually
+// fails decompression; an edit through HDF5 (h5py) keeps the file valid and
+// only the per-array checksum catches it.
+void editOneByte(const std::filesystem::path& path, const char* array, std::size_t byte_index) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  const hid_t ds = H5Dopen2(f, array, H5P_DEFAULT);
+  const hid_t type = H5Dget_type(ds);
+  const hid_t space = H5Dget_space(ds);
+  const std::size_t bytes = H5Sget_simple_extent_npoints(space) * H5Tget_size(type);
+  std::vector<unsigned char> buf(bytes);
+  ASSERT_GE(H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()), 0);
+  buf.at(byte_index) ^= 0x01;
+  ASSERT_GE(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()), 0);
+  H5Sclose(space);
+  H5Tclose(type);
+  H5Dclose(ds);
+  H5Fclose(f);
+}
+
+TEST(DatasetIntegrity, WrittenFilesCarryAndPassTheirChecksums) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto path = dir / "ok.h5";
+  writeDataset(path, randomWindows(spec, 50), spec, {{"software_version", "x"}});
+  DatasetInfo info;
+  EXPECT_EQ(readDataset(path, &info).size(), 50u);
+  EXPECT_TRUE(info.verified);
+}
+
+TEST(DatasetIntegrity, OneFlippedByteInAnArrayIsRefused) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto path = dir / "edited.h5";
+  for (const char* array : {"inputs", "targets", "agent_ids", "input_mask", "scenario"}) {
+    SCOPED_TRACE(array);
+    writeDataset(path, randomWindows(spec, 50), spec, {{"software_version", "x"}});
+    editOneByte(path, array, 37);
+    const std::string msg = inputErrorOf([&] { readDataset(path); });
+    EXPECT_THAT(msg, HasSubstr(path.string()));
+    EXPECT_THAT(msg, HasSubstr(std::string("checksum mismatch in array '") + array + "'"));
+  }
+}
+
+TEST(DatasetIntegrity, RawFlippedBytesInTheFileAreRefused) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto good = dir / "good.h5";
+  writeDataset(good, randomWindows(spec, 400), spec, {{"software_version", "x"}});
+  // Flip a byte in the middle of the first stored chunk of 'inputs'.
+  haddr_t addr = 0;
+  hsize_t size = 0;
+  {
+    const hid_t f = H5Fopen(good.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    const hid_t ds = H5Dopen2(f, "inputs", H5P_DEFAULT);
+    const hid_t space = H5Dget_space(ds);
+    unsigned mask = 0;
+    ASSERT_GE(H5Dget_chunk_info(ds, space, 0, nullptr, &mask, &addr, &size), 0);
+    H5Sclose(space);
+    H5Dclose(ds);
+    H5Fclose(f);
+  }
+  ASSERT_GT(size, 100u);
+  std::string b = readFile(good);
+  b.at(addr + size / 2) ^= 0x10;
+  const auto bad = dir.write("flipped.h5", b);
+  const std::string msg = inputErrorOf([&] { readDataset(bad); });
+  EXPECT_THAT(msg, HasSubstr(bad.string()));
+  EXPECT_THAT(msg, HasSubstr("inputs"));
+}
+
+TEST(DatasetIntegrity, AStrippedChecksumIsRefusedAndAFileWithoutAnyIsReadUnverified) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto path = dir / "stripped.h5";
+  writeDataset(path, randomWindows(spec, 20), spec, {{"software_version", "x"}});
+  auto strip = [&](const char* array) {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    if (array == nullptr) {
+      H5Adelete(f, "integrity");
+    } else {
+      const hid_t ds = H5Dopen2(f, array, H5P_DEFAULT);
+      H5Adelete(ds, "sha256");
+      H5Dclose(ds);
+    }
+    H5Fclose(f);
+  };
+  strip("targets");
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("'targets' has no 'sha256'"));
+  // Without the file's promise (h5py output, earlier builds) it is read, and
+  // says it was not verified.
+  strip(nullptr);
+  DatasetInfo info;
+  EXPECT_EQ(readDataset(path, &info).size(), 20u);
+  EXPECT_FALSE(info.verified);
+}
+
 TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
   TempDir dir;
   const auto path = dir / "foreign.h5";

@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <nlohmann/json.hpp>
+#include <iterator>
+#include <unistd.h>
 
 #include "core/error.h"
 #include "predictor/baselines.h"
@@ -203,6 +206,137 @@ TEST(Checkpoint, MismatchedCheckpointsGiveClearErrors) {
   const SceneWindow w = constantVelocityWindow(20, 30, 6);
   auto p = makePredictor(good);
   expectError([&] { p->predict({&w}); }, "does not match");
+  std::filesystem::remove_all(dir);
+}
+
+// Integrity: torch archives do not check their CRCs, so without the content
+// checksum a flipped byte in a weight loads silently.
+class CheckpointIntegrity : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("iaknn-ckpt-integrity-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir_);
+    torch::manual_seed(3);
+    c_.config = smallConfig("v-lstm");
+    c_.model = makeLearnedModel(c_.config);
+    c_.data_card = "{\"suite\": \"integrity\"}";
+    path_ = (dir_ / "m.pt").string();
+    saveCheckpoint(path_, c_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string bytes() const {
+    std::ifstream in(path_, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  void writeBytes(const std::string& b) const { std::ofstream(path_, std::ios::binary) << b; }
+  std::string errorOf(const std::function<void()>& f) const {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "(no error)";
+  }
+  std::filesystem::path dir_;
+  Checkpoint c_;
+  std::string path_;
+};
+
+TEST_F(CheckpointIntegrity, SavedCheckpointVerifies) {
+  const Checkpoint back = loadCheckpoint(path_);
+  EXPECT_EQ(back.checksum.rfind("sha256:", 0), 0u);
+  EXPECT_EQ(back.checksum.size(), 7u + 64u);
+  EXPECT_EQ(verifyCheckpoint(path_, false), back.checksum);
+}
+
+TEST_F(CheckpointIntegrity, OneFlippedByteInAWeightIsRefused) {
+  // Locate a parameter's raw bytes in the archive (stored uncompressed) and
+  // flip one byte in the middle of them.
+  const torch::Tensor w = c_.model->named_parameters().begin()->value().detach().contiguous();
+  const std::string raw(static_cast<const char*>(w.data_ptr()), w.numel() * w.element_size());
+  std::string b = bytes();
+  const auto at = b.find(raw);
+  ASSERT_NE(at, std::string::npos) << "parameter bytes not found in the archive";
+  b[at + raw.size() / 2] ^= 0x01;
+  writeBytes(b);
+  const std::string msg = errorOf([&] { loadCheckpoint(path_); });
+  EXPECT_NE(msg.find(path_), std::string::npos) << msg;
+  EXPECT_NE(msg.find("checksum mismatch"), std::string::npos) << msg;
+  EXPECT_THROW(makePredictor(path_), InputError);
+}
+
+TEST_F(CheckpointIntegrity, EditedMetadataIsRefused) {
+  // Same length, so the archive stays a valid zip: only the checksum can tell.
+  std::string b = bytes();
+  const auto at = b.find("integrity");
+  ASSERT_NE(at, std::string::npos);
+  b.replace(at, 9, "INTEGRITY");
+  writeBytes(b);
+  EXPECT_NE(errorOf([&] { loadCheckpoint(path_); }).find("checksum mismatch"), std::string::npos);
+}
+
+TEST_F(CheckpointIntegrity, TruncatedIsRefusedNamingTheFile) {
+  const std::string b = bytes();
+  for (double keep : {0.99, 0.5, 0.05}) {
+    writeBytes(b.substr(0, static_cast<std::size_t>(b.size() * keep)));
+    EXPECT_NE(errorOf([&] { loadCheckpoint(path_); }).find(path_), std::string::npos) << keep;
+  }
+}
+
+TEST_F(CheckpointIntegrity, CheckpointWithoutChecksumIsRefusedUntilUpgraded) {
+  // A checkpoint as builds before checksums wrote it.
+  torch::serialize::OutputArchive archive;
+  c_.model->save(archive);
+  archive.write("iaknn.config", c10::IValue(toJson(c_.config)));
+  archive.write("iaknn.data_card", c10::IValue(c_.data_card));
+  archive.write("iaknn.train_info", c10::IValue(std::string()));
+  archive.save_to(path_);
+  const std::string msg = errorOf([&] { loadCheckpoint(path_); });
+  EXPECT_NE(msg.find("no content checksum"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("iaknn verify --upgrade " + path_), std::string::npos) << msg;
+  bool upgraded = false;
+  const std::string sum = verifyCheckpoint(path_, true, &upgraded);
+  EXPECT_TRUE(upgraded);
+  const Checkpoint back = loadCheckpoint(path_);
+  EXPECT_EQ(back.checksum, sum);
+  EXPECT_EQ(back.checksum, loadCheckpoint(path_).checksum);
+  // The upgraded file holds the same weights.
+  const auto a = c_.model->named_parameters(), z = back.model->named_parameters();
+  ASSERT_EQ(a.size(), z.size());
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i].value(), z[i].value())) << a[i].key();
+  upgraded = true;
+  verifyCheckpoint(path_, true, &upgraded);  // already has one: left alone
+  EXPECT_FALSE(upgraded);
+}
+
+TEST(CvKfFile, ChecksumIsWrittenVerifiedAndSurvivesReindenting) {
+  const auto dir = std::filesystem::temp_directory_path() / ("iaknn-cvkf-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "kf.json").string();
+  saveCvKf(path, {0.7, 0.01, 0.02}, "{}");
+  EXPECT_EQ(loadCvKf(path).q_m2ps3, 0.7);
+  std::ifstream in(path);
+  nlohmann::json j;
+  in >> j;
+  in.close();
+  std::ofstream(path) << j.dump(8);  // another indent: same fields, still verifies
+  EXPECT_EQ(loadCvKf(path).r_m2, 0.01);
+  j["q_m2ps3"] = 0.8;  // an edit
+  std::ofstream(path) << j.dump(2);
+  try {
+    loadCvKf(path);
+    ADD_FAILURE() << "an edited CV-KF file loaded";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+  j.erase("sha256");  // as written before checksums: refused until upgraded
+  std::ofstream(path) << j.dump(2);
+  EXPECT_THROW(loadCvKf(path), InputError);
+  bool upgraded = false;
+  verifyCheckpoint(path, true, &upgraded);
+  EXPECT_TRUE(upgraded);
+  EXPECT_EQ(loadCvKf(path).q_m2ps3, 0.8);
   std::filesystem::remove_all(dir);
 }
 
