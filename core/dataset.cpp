@@ -83,6 +83,7 @@ struct Reader {
   const std::filesystem::path& path;
   hid_t file;
   bool promised = false;  // the file carries kIntegrityAttr
+  std::uintmax_t file_bytes = 0;
 
   [[noreturn]] void fail(const std::string& what) const {
     throw InputError("dataset '" + path.string() + "': " + what);
@@ -100,6 +101,16 @@ struct Reader {
     return s;
   }
 
+  // Range-checked before narrowing: a huge value must not wrap into a valid one.
+  int intAttr(const char* name, std::int64_t lo, std::int64_t hi) const {
+    const auto v = numAttr<std::int64_t>(name, H5T_NATIVE_INT64);
+    if (v < lo || v > hi) {
+      fail(std::string("attribute '") + name + "' is " + std::to_string(v) + "; allowed: " + std::to_string(lo) +
+           " to " + std::to_string(hi));
+    }
+    return static_cast<int>(v);
+  }
+
   template <class T>
   T numAttr(const char* name, hid_t type) const {
     if (!hasAttr(name)) fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
@@ -111,8 +122,7 @@ struct Reader {
 
   template <class T>
   std::vector<T> array(const char* name, hid_t type, const std::vector<hsize_t>& expect) const {
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
-    Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    Id ds(open(name));
     Id space(H5Dget_space(ds), H5Sclose);
     const int rank = H5Sget_simple_extent_ndims(space);
     std::vector<hsize_t> dims(rank > 0 ? rank : 0);
@@ -125,12 +135,33 @@ struct Reader {
     }
     hsize_t total = 1;
     for (auto d : dims) total *= d;
+    checkSize(name, total, sizeof(T));
     std::vector<T> out(total);
     if (total > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
       fail(std::string("cannot read dataset '") + name + "' (file truncated or corrupt?)");
     }
     verify(ds, name, out.data(), out.size() * sizeof(T));
     return out;
+  }
+
+  Id open(const char* name) const {
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
+    Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    if (ds < 0) fail(std::string("dataset '") + name + "' cannot be opened (corrupt file?)");
+    return ds;
+  }
+
+  // Shapes come from the file: a corrupt one must not make us allocate
+  // without bound. Deflate packs at most ~1032:1, so no file of ours holds
+  // more than that times its size.
+  void checkSize(const char* name, hsize_t elements, std::size_t element_bytes) const {
+    const double bytes = static_cast<double>(elements) * static_cast<double>(element_bytes);
+    const double limit = 1100.0 * static_cast<double>(file_bytes) + (1 << 20);
+    if (bytes > limit) {
+      fail(std::string("dataset '") + name + "' declares " + std::to_string(elements) + " elements (" +
+           std::to_string(static_cast<long long>(bytes / (1 << 20))) + " MiB), more than a file of " +
+           std::to_string(file_bytes) + " bytes can hold (corrupt file?)");
+    }
   }
 
   // With the file's integrity promise, every array must carry its checksum
@@ -157,8 +188,8 @@ struct Reader {
     Id type(H5Tcopy(H5T_C_S1), H5Tclose);
     H5Tset_size(type, kStringLen);
     H5Tset_strpad(type, H5T_STR_NULLPAD);
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
-    Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
+    Id ds(open(name));
+    checkSize(name, n, kStringLen);
     std::vector<char> raw(n * kStringLen + 1, '\0');
     if (n > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0) {
       fail(std::string("cannot read dataset '") + name + "'");
@@ -259,18 +290,18 @@ DatasetInfo readInfo(const Reader& r) {
   }
   DatasetInfo info;
   info.dt_s = r.numAttr<double>("dt_s", H5T_NATIVE_DOUBLE);
-  info.history = static_cast<int>(r.numAttr<std::int64_t>("history_frames", H5T_NATIVE_INT64));
-  info.horizon = static_cast<int>(r.numAttr<std::int64_t>("horizon_frames", H5T_NATIVE_INT64));
-  info.agents = static_cast<int>(r.numAttr<std::int64_t>("agents", H5T_NATIVE_INT64));
-  info.features = static_cast<int>(r.numAttr<std::int64_t>("features", H5T_NATIVE_INT64));
+  info.history = r.intAttr("history_frames", 1, 100000);
+  info.horizon = r.intAttr("horizon_frames", 1, 100000);
+  info.agents = r.intAttr("agents", 1, 64);
+  info.features = r.intAttr("features", 1, 100000);
   info.feature_layout_version =
-      static_cast<int>(r.numAttr<std::int64_t>("feature_layout_version", H5T_NATIVE_INT64));
+      r.intAttr("feature_layout_version", 0, 1000000);
   if (info.feature_layout_version != kFeatureLayoutVersion) {
     r.fail("feature_layout_version " + std::to_string(info.feature_layout_version) +
            " is not supported; this build reads version " + std::to_string(kFeatureLayoutVersion));
   }
-  if (info.agents < 1 || info.history < 1 || info.horizon < 1 ||
-      info.features != featureCount(info.agents)) {
+  if (info.agents < 1 || info.agents > 64 || info.history < 1 || info.history > 100000 || info.horizon < 1 ||
+      info.horizon > 100000 || info.features != featureCount(info.agents)) {
     r.fail("inconsistent shape attributes (agents " + std::to_string(info.agents) + ", features " +
            std::to_string(info.features) + ")");
   }
@@ -293,8 +324,7 @@ DatasetInfo readInfo(const Reader& r) {
   for (const char* key : {"software_version", "card", "suite"}) {
     if (r.hasAttr(key)) info.attributes[key] = r.strAttr(key);
   }
-  if (H5Lexists(r.file, "host_id", H5P_DEFAULT) <= 0) r.fail("missing dataset 'host_id'");
-  Id ds(H5Dopen2(r.file, "host_id", H5P_DEFAULT), H5Dclose);
+  Id ds(r.open("host_id"));
   Id space(H5Dget_space(ds), H5Sclose);
   hsize_t n = 0;
   if (H5Sget_simple_extent_ndims(space) != 1) r.fail("dataset 'host_id' must be one-dimensional");
@@ -318,13 +348,13 @@ hid_t openOrFail(const std::filesystem::path& path) {
 DatasetInfo readDatasetInfo(const std::filesystem::path& path) {
   const QuietHdf5 quiet;
   Id file(openOrFail(path), H5Fclose);
-  return readInfo(Reader{path, file});
+  return readInfo(Reader{path, file, false, std::filesystem::file_size(path)});
 }
 
 std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out) {
   const QuietHdf5 quiet;
   Id file(openOrFail(path), H5Fclose);
-  Reader r{path, file};
+  Reader r{path, file, false, std::filesystem::file_size(path)};
   DatasetInfo info = readInfo(r);
   r.promised = info.verified;
   if (!info.verified) {

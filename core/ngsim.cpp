@@ -100,10 +100,17 @@ double parseDouble(const Ctx& ctx, const std::string& col, const std::string& s,
   return v;
 }
 
-std::int64_t parseInt(const Ctx& ctx, const std::string& col, const std::string& s,
-                      bool required) {
+// Integers pass through a double (NGSIM files write "2.0" for class 2), so
+// they are bounded by what a double holds exactly, 2^53.
+std::int64_t parseInt(const Ctx& ctx, const std::string& col, const std::string& s, bool required,
+                      double lo = -9007199254740992.0, double hi = 9007199254740992.0) {
   const double v = parseDouble(ctx, col, s, required);
   if (std::floor(v) != v) fail(ctx, col, "value '" + s + "' is not an integer");
+  if (v < lo || v > hi) {
+    char range[96];
+    std::snprintf(range, sizeof range, "[%.0f, %.0f]", lo, hi);
+    fail(ctx, col, "value '" + s + "' is out of range; allowed: integers in " + range);
+  }
   return static_cast<std::int64_t>(v);
 }
 
@@ -180,8 +187,9 @@ void completeRows(std::vector<Row>& rows, const std::vector<bool>& seen, const R
   }
   if (!seen[kLane]) {
     for (Row& r : rows) {
-      const int lane = static_cast<int>(std::floor(r.local_x_ft / o.lane_width_ft)) + 1;
-      r.lane_id = std::clamp(lane, 1, o.max_lane_id);
+      // Clamped as a double: a huge Local_X must not overflow the int.
+      const double lane = std::floor(r.local_x_ft / o.lane_width_ft) + 1.0;
+      r.lane_id = static_cast<int>(std::clamp(lane, 1.0, static_cast<double>(o.max_lane_id)));
     }
     char text[160];
     std::snprintf(text, sizeof text, "Lane_ID (from Local_X: %.1f ft lanes, lane 1 leftmost, at most %d)",
@@ -212,7 +220,8 @@ void deriveKinematics(std::vector<Row>& rows, bool speed, bool accel) {
   if (!speed && !accel) return;
   std::map<std::int64_t, std::vector<Row*>> by_vehicle;
   for (Row& r : rows) by_vehicle[r.vehicle_id].push_back(&r);
-  for (auto& [id, track] : by_vehicle) {
+  for (auto& entry : by_vehicle) {
+    std::vector<Row*>& track = entry.second;  // a named reference: lambdas cannot capture bindings in C++17
     std::sort(track.begin(), track.end(), [](const Row* a, const Row* b) { return a->frame_id < b->frame_id; });
     // Runs of consecutive frames; differences never span a gap.
     std::size_t begin = 0;
@@ -328,15 +337,16 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
         case kLength: r.length_ft = parseDouble(ctx, name, v, required); break;
         case kWidth: r.width_ft = parseDouble(ctx, name, v, required); break;
         case kClass: {
-          r.vclass = static_cast<int>(parseInt(ctx, name, v, required));
-          if (r.vclass < 1 || r.vclass > 3) {
+          const std::int64_t vclass = parseInt(ctx, name, v, required);
+          if (vclass < 1 || vclass > 3) {
             fail(ctx, name, "value '" + v + "' is not an NGSIM class (1 motorcycle, 2 auto, 3 truck)");
           }
+          r.vclass = static_cast<int>(vclass);
           break;
         }
         case kVel: r.vel_ftps = parseDouble(ctx, name, v, required); break;
         case kAcc: r.acc_ftps2 = parseDouble(ctx, name, v, required); break;
-        case kLane: r.lane_id = static_cast<int>(parseInt(ctx, name, v, required)); break;
+        case kLane: r.lane_id = static_cast<int>(parseInt(ctx, name, v, required, -1000.0, 1000.0)); break;
         case kPreceding: r.preceding = parseInt(ctx, name, v, false); break;
         case kFollowing: r.following = parseInt(ctx, name, v, false); break;
         case kSpaceHeadway: r.space_headway_ft = parseDouble(ctx, name, v, false); break;

@@ -93,7 +93,12 @@ class YamlReader {
                  const std::vector<std::string>& allowed) const {
     requireMap(n, field);
     for (const auto& kv : n) {
-      const std::string key = kv.first.as<std::string>();
+      // A complex key ("? [a, b]: 1") or an empty one is no field name.
+      if (!kv.first.IsScalar()) {
+        fail(field.empty() ? "(top level)" : field,
+             "key " + render(kv.first) + " is not a name; allowed keys here are: " + joinNames(allowed));
+      }
+      const std::string key = kv.first.Scalar();
       if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
         fail(sub(field, key), "unknown key; allowed keys here are: " + joinNames(allowed));
       }

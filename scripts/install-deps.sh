@@ -10,6 +10,7 @@ PACKAGES=(
   libopencv-dev libeigen3-dev libhdf5-dev
   libyaml-cpp-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
+  clang libclang-rt-dev   # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh)
 )
 
 missing=()

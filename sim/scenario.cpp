@@ -85,14 +85,16 @@ Scenario loadScenario(const std::filesystem::path& path) {
     r.checkKeys(d, "demand", {"mainline_vph", "onramp_vph", "offramp_share"});
     if (!d["mainline_vph"].IsDefined()) r.fail("demand.mainline_vph", "is required");
     const double max_vph = kMaxLaneDemandVph * std::max(1, net.mainline_lanes);
-    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, 1e12);
-    if (s.demand.mainline_vph > max_vph) {
+    // Above the bound the message gives the reason; below 0 it is the usual range error.
+    const double asked_vph = r.number(d["mainline_vph"], "demand.mainline_vph", -1e300, 1e300);
+    if (asked_vph > max_vph) {
       r.fail("demand.mainline_vph",
-             "value " + YamlReader::fmt(s.demand.mainline_vph) + " is more than network '" + s.network + "'s " +
+             "value " + YamlReader::fmt(asked_vph) + " is more than network '" + s.network + "'s " +
                  std::to_string(net.mainline_lanes) + " lanes can take (" + YamlReader::fmt(kMaxLaneDemandVph) +
                  " veh/h per lane, above any freeway's capacity; SUMO would queue the excess without bound); "
                  "allowed: 0 to " + YamlReader::fmt(max_vph));
     }
+    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, max_vph);
     s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
     if (s.demand.onramp_vph > 0 && !net.has_onramp) {
       r.fail("demand.onramp_vph", "network '" + s.network + "' has no on-ramp; allowed: 0");

@@ -274,6 +274,68 @@ TEST(DatasetIntegrity, AStrippedChecksumIsRefusedAndAFileWithoutAnyIsReadUnverif
   EXPECT_FALSE(info.verified);
 }
 
+// Fuzz findings (fuzz_dataset): shapes and sizes come from the file. An
+// int64 attribute beyond int was narrowed (2^32 + 6 agents read as 6), and a
+// file of a few kilobytes could declare arrays of terabytes (unwritten
+// chunks read as fill values), which the reader then allocated.
+void writeHeaderOnly(const std::filesystem::path& path, std::int64_t agents, hsize_t windows) {
+  const hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  auto str = [&](const char* name, const std::string& v) {
+    const hid_t t = H5Tcopy(H5T_C_S1);
+    H5Tset_size(t, v.size());
+    const hid_t sp = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, name, t, sp, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, t, v.data());
+    H5Aclose(a), H5Sclose(sp), H5Tclose(t);
+  };
+  auto num = [&](const char* name, std::int64_t v) {
+    const hid_t sp = H5Screate(H5S_SCALAR);
+    const hid_t a = H5Acreate2(f, name, H5T_NATIVE_INT64, sp, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(a, H5T_NATIVE_INT64, &v);
+    H5Aclose(a), H5Sclose(sp);
+  };
+  str("format", "iaknn-windows");
+  const double dt = 0.1;
+  const hid_t sp = H5Screate(H5S_SCALAR);
+  const hid_t a = H5Acreate2(f, "dt_s", H5T_NATIVE_DOUBLE, sp, H5P_DEFAULT, H5P_DEFAULT);
+  H5Awrite(a, H5T_NATIVE_DOUBLE, &dt);
+  H5Aclose(a), H5Sclose(sp);
+  num("history_frames", 3);
+  num("horizon_frames", 4);
+  num("agents", agents);
+  num("features", featureCount(3));
+  num("feature_layout_version", kFeatureLayoutVersion);
+  std::string names;
+  for (const auto& n : featureNames(3)) names += (names.empty() ? "" : ",") + n;
+  str("feature_names", names);
+  // Declared, never written: HDF5 stores no chunk for them.
+  auto declare = [&](const char* name, hid_t type, std::vector<hsize_t> dims) {
+    const hid_t space = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+    const hid_t plist = H5Pcreate(H5P_DATASET_CREATE);
+    std::vector<hsize_t> chunk(dims.size(), 1);
+    H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
+    const hid_t ds = H5Dcreate2(f, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT);
+    H5Dclose(ds), H5Pclose(plist), H5Sclose(space);
+  };
+  declare("host_id", H5T_NATIVE_INT64, {windows});
+  declare("inputs", H5T_NATIVE_FLOAT, {windows, 3, 3, static_cast<hsize_t>(featureCount(3))});
+  H5Fclose(f);
+}
+
+TEST(Dataset, FuzzFindingsAttributesAndShapesAreBoundedByTheFile) {
+  TempDir dir;
+  const auto wrapped = dir / "wrapped.h5";
+  writeHeaderOnly(wrapped, (std::int64_t{1} << 32) + 3, 10);
+  EXPECT_THAT(inputErrorOf([&] { readDataset(wrapped); }), HasSubstr("attribute 'agents' is 4294967299; allowed: 1 to 64"));
+  const auto huge = dir / "huge.h5";
+  writeHeaderOnly(huge, 3, hsize_t{1} << 36);
+  ASSERT_LT(std::filesystem::file_size(huge), 100000u);
+  const std::string msg = inputErrorOf([&] { readDataset(huge); });
+  EXPECT_THAT(msg, HasSubstr(huge.string()));
+  EXPECT_THAT(msg, HasSubstr("dataset 'inputs' declares"));
+  EXPECT_THAT(msg, HasSubstr("more than a file of"));
+}
+
 TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
   TempDir dir;
   const auto path = dir / "foreign.h5";

@@ -393,6 +393,27 @@ TEST(NgsimErrors, NonIntegerIdIsRejected) {
   EXPECT_THAT(msg, HasSubstr("Vehicle_ID"));
 }
 
+// Fuzz findings (tests/fuzz, fuzz_ngsim): an integer field beyond 2^53 was
+// converted from double to int64 with undefined behaviour, a huge class or
+// lane id was truncated to int (and could land on a valid value), and a
+// huge Local_X overflowed the int of the derived lane.
+TEST(NgsimErrors, FuzzFindingsHugeIntegersAreRangeErrors) {
+  TempDir dir;
+  const auto time = dir.write("time.csv", "Vehicle_ID,Global_Time,Local_X,Local_Y\n1,111884691118846980000,10.5,100.0\n");
+  EXPECT_THAT(inputErrorOf([&] { read(time); }), HasSubstr("column 'Global_Time': value '111884691118846980000' is out of range"));
+  const auto vclass = dir.write(
+      "class.csv", kHeader + "8,129,448,1118846991800,1,2,3,4,15.5,5.4,4294967298,35.38,-4.61,4,5,21,58.17,1.64\n");
+  EXPECT_THAT(inputErrorOf([&] { read(vclass); }), HasSubstr("is not an NGSIM class"));
+  const auto lane = dir.write(
+      "lane.csv", kHeader + "8,129,448,1118846991800,1,2,3,4,15.5,5.4,2,35.38,-4.61,4294967300,5,21,58.17,1.64\n");
+  EXPECT_THAT(inputErrorOf([&] { read(lane); }), HasSubstr("column 'Lane_ID'"));
+  const auto wide = dir.write("wide.csv", "Vehicle_ID,Frame_ID,Local_X,Local_Y\n1,1,1e300,5\n1,2,-1e300,6\n");
+  const auto rows = read(wide);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].lane_id, 8);
+  EXPECT_EQ(rows[1].lane_id, 1);
+}
+
 TEST(NgsimErrors, BlankRequiredFieldIsRejected) {
   TempDir dir;
   const auto file = dir.write(

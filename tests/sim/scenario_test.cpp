@@ -354,6 +354,21 @@ TEST(ScenarioErrors, InvalidYamlMappingReportsItsLine) {
   EXPECT_THAT(msg, HasSubstr("not valid YAML at line 4"));
 }
 
+// Fuzz finding (fuzz_scenario): a complex key ("? a: 1" opens a mapping as
+// a key) made checkKeys throw yaml-cpp's BadConversion, which no caller
+// expects: the process terminated instead of naming the field.
+TEST(ScenarioErrors, FuzzFindingComplexOrEmptyKeyIsAnInputError) {
+  TempDir dir;
+  const auto complex = dir.write("complex.yaml", kMinimal + "drivers:\n  lc_keep_right: 0.0\n? lc_assertive: 1.5\n");
+  EXPECT_THAT(inputErrorOf([&] { loadScenario(complex); }),
+              AllOf(HasSubstr(complex.string()), HasSubstr("is not a name; allowed keys here are:")));
+  const auto nested = dir.write("nested.yaml", kMinimal + "drivers:\n  ? [a, b]\n  : 1\n");
+  EXPECT_THAT(inputErrorOf([&] { loadScenario(nested); }),
+              AllOf(HasSubstr("field 'drivers'"), HasSubstr("key [a, b] is not a name")));
+  const auto empty = dir.write("empty-key.yaml", kMinimal + ": 3\n");
+  EXPECT_THAT(inputErrorOf([&] { loadScenario(empty); }), HasSubstr(empty.string()));
+}
+
 TEST(ScenarioErrors, NonexistentFileNamesTheFile) {
   TempDir dir;
   const auto file = dir / "nope.yaml";

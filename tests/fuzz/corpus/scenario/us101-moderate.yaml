@@ -1,0 +1,31 @@
+name: us101-moderate
+description: US-101 southbound, dense near-capacity flow (like NGSIM 8:05-8:20 am)
+network: us101
+seed: 102
+duration_s: 300
+warmup_s: 180   # time for traffic (and, congested, the queue) to develop
+step_length_s: 0.1
+demand:
+  mainline_vph: 9500
+  onramp_vph: 950
+  offramp_share: 0.10
+vehicle_mix:   # NGSIM-like sizes; v_Class 2 / 3 / 1
+  car:        {share: 0.95, length_m: {mean: 4.7, std: 0.4, min: 3.8, max: 6.0}, width_m: {mean: 1.85, std: 0.1, min: 1.6, max: 2.1}}
+  truck:      {share: 0.04, length_m: {mean: 13.5, std: 2.5, min: 9.0, max: 18.0}, width_m: {mean: 2.5, std: 0.05, min: 2.4, max: 2.6}, max_speed_mps: 25}
+  motorcycle: {share: 0.01, length_m: {mean: 2.2, std: 0.15, min: 1.9, max: 2.5}, width_m: {mean: 0.8, std: 0.08, min: 0.6, max: 1.0}}
+drivers:   # IDM + LC2013, US freeway habits
+  types_per_class: 8
+  speed_factor: {mean: 1.0, std: 0.1, min: 0.7, max: 1.3}
+  accel_mps2: {mean: 1.3, std: 0.2, min: 0.9, max: 1.8}
+  decel_mps2: {mean: 2.5, std: 0.4, min: 1.8, max: 3.2}
+  headway_s: {mean: 1.25, std: 0.2, min: 0.9, max: 1.6}
+  min_gap_m: {mean: 2.0, std: 0.2, min: 1.5, max: 2.5}
+  lc_keep_right: 0.0
+  lc_assertive: 1.5
+  lc_cooperative: 1.0
+  lc_speed_gain: 1.0
+  lc_overtake_right: 1.0
+  lane_change_duration_s: 3.0   # NGSIM lane changes take seconds; SUMO's default is one step
+sensor: {profile: ngsim-like, noise_scale: 1.0}
+hosts: {history_s: 2.0, horizon_s: 5.0}
+prediction: {cadence_s: 1.0}
