@@ -42,20 +42,16 @@ int verifyAll(const VerifyArgs& a) {
         std::printf("%-8s %s  checkpoint  %s\n", upgraded ? "UPGRADED" : "OK", f.c_str(), sum.c_str());
       } else if (p.extension() == ".h5") {
         DatasetInfo info;
-        const auto windows = readDataset(p, &info);
-        if (!info.verified && a.upgrade) {
+        DatasetReadOptions o;
+        o.allow_unverified = a.upgrade;  // a present but wrong checksum is refused regardless
+        const auto windows = readDataset(p, &info, o);
+        const bool upgraded = !info.verified;
+        if (upgraded) {
           upgradeDataset(p, windows, info);
           readDataset(p, &info);
-          std::printf("UPGRADED %s  dataset  %lld windows, sha256 per array\n", f.c_str(),
-                      static_cast<long long>(info.windows));
-        } else if (!info.verified) {
-          std::printf("UNCHECKED %s  dataset  %lld windows, no checksums (add them with --upgrade)\n", f.c_str(),
-                      static_cast<long long>(info.windows));
-          ++failed;
-        } else {
-          std::printf("%-8s %s  dataset  %lld windows, sha256 per array\n", "OK", f.c_str(),
-                      static_cast<long long>(info.windows));
         }
+        std::printf("%-8s %s  dataset  %lld windows, sha256 of the file and of every array\n",
+                    upgraded ? "UPGRADED" : "OK", f.c_str(), static_cast<long long>(info.windows));
       } else {
         throw InputError("'" + f + "': verify checks checkpoints (.pt, .json for cv-kf) and datasets (.h5)");
       }

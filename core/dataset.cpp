@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <iostream>
 
 #include "core/checksum.h"
@@ -19,6 +20,56 @@ constexpr std::size_t kStringLen = 48;
 constexpr const char* kIntegrityAttr = "integrity";
 constexpr const char* kIntegrityScheme = "sha256-per-array-v1";
 constexpr const char* kArrayChecksumAttr = "sha256";
+// The whole file's checksum lives in HDF5's user block, which the library
+// skips: "iaknn-sha256:<hex>\n" over every byte after the block. It is
+// checked before HDF5 parses anything, because HDF5 1.10's parser has
+// memory errors on some corrupt files (heap overflows and SIGSEGV, found by
+// tests/fuzz/fuzz_dataset) instead of failing cleanly.
+constexpr hsize_t kUserBlockBytes = 512;
+constexpr char kFileTag[] = "iaknn-sha256:";
+constexpr std::size_t kFileTagLen = sizeof kFileTag - 1;
+
+// Returns the file's recorded digest and whether it matches; "" when the
+// file carries none.
+std::string fileChecksum(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("dataset '" + path.string() + "' cannot be opened");
+  std::string head(kUserBlockBytes, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  if (in.gcount() != static_cast<std::streamsize>(kUserBlockBytes) || head.compare(0, kFileTagLen, kFileTag) != 0) {
+    return "";
+  }
+  const std::string want = head.substr(kFileTagLen, 64);
+  Sha256 h;
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    h.update(buf.data(), static_cast<std::size_t>(in.gcount()));
+  }
+  const std::string got = h.hex();
+  if (got != want) {
+    throw InputError("dataset '" + path.string() + "': checksum mismatch: its contents hash to sha256:" +
+                     got.substr(0, 16) + "..., the file records sha256:" + want.substr(0, 16) +
+                     "... (flipped bytes, cut short or edited; the file is refused)");
+  }
+  return want;
+}
+
+void writeFileChecksum(const std::filesystem::path& path) {
+  std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+  f.seekg(static_cast<std::streamoff>(kUserBlockBytes));
+  Sha256 h;
+  std::vector<char> buf(1 << 20);
+  while (f) {
+    f.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    h.update(buf.data(), static_cast<std::size_t>(f.gcount()));
+  }
+  f.clear();
+  f.seekp(0);
+  const std::string tag = kFileTag + h.hex() + "\n";
+  f.write(tag.data(), static_cast<std::streamsize>(tag.size()));
+  if (!f.flush()) throw RuntimeFailure("cannot write the checksum of '" + path.string() + "'");
+}
 
 using h5::Id;
 using h5::QuietHdf5;
@@ -82,7 +133,8 @@ void writeAttr(hid_t obj, const char* name, std::int64_t value) {
 struct Reader {
   const std::filesystem::path& path;
   hid_t file;
-  bool promised = false;  // the file carries kIntegrityAttr
+  bool promised = false;  // check the per-array checksums
+  mutable bool has_array_checksums = false;  // the file carries kIntegrityAttr
   std::uintmax_t file_bytes = 0;
 
   [[noreturn]] void fail(const std::string& what) const {
@@ -212,7 +264,9 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
                 N = spec.agents, F = featureCount(spec.agents);
   const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
   try {  // a failed write leaves no temp file behind
-    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+    check(H5Pset_userblock(fcpl, kUserBlockBytes), "user block");
+    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
     if (file < 0) {
       throw InputError("cannot create '" + path.string() + "': directory missing or not writable");
     }
@@ -274,6 +328,8 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
     writeAttr(file, "feature_names", names);
     for (const auto& [k, v] : attributes) writeAttr(file, k.c_str(), v);
     check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
+    file.reset();
+    writeFileChecksum(tmp);  // before the rename: no reader sees the file without it
   } catch (...) {
     std::error_code ec;
     std::filesystem::remove(tmp, ec);
@@ -319,7 +375,7 @@ DatasetInfo readInfo(const Reader& r) {
       r.fail(std::string("attribute '") + kIntegrityAttr + "' is '" + scheme + "'; this build checks '" +
              kIntegrityScheme + "'");
     }
-    info.verified = true;
+    r.has_array_checksums = true;
   }
   for (const char* key : {"software_version", "card", "suite"}) {
     if (r.hasAttr(key)) info.attributes[key] = r.strAttr(key);
@@ -331,6 +387,20 @@ DatasetInfo readInfo(const Reader& r) {
   H5Sget_simple_extent_dims(space, &n, nullptr);
   info.windows = static_cast<std::int64_t>(n);
   return info;
+}
+
+// The whole-file checksum, before any HDF5 call. Files without one are
+// refused unless the caller trusts them (verify --upgrade, tests).
+bool checkBeforeParsing(const std::filesystem::path& path, const DatasetReadOptions& options) {
+  if (!std::filesystem::exists(path)) throw InputError("dataset '" + path.string() + "' does not exist");
+  if (!fileChecksum(path).empty()) return true;
+  if (!options.allow_unverified) {
+    throw InputError("dataset '" + path.string() +
+                     "' carries no checksum (not written by iaknn, written before checksums, or rewritten by a tool "
+                     "that dropped it), so it is not read; if you trust it, add one with 'iaknn verify --upgrade " +
+                     path.string() + "'");
+  }
+  return false;
 }
 
 hid_t openOrFail(const std::filesystem::path& path) {
@@ -345,22 +415,24 @@ hid_t openOrFail(const std::filesystem::path& path) {
 
 }  // namespace
 
-DatasetInfo readDatasetInfo(const std::filesystem::path& path) {
+DatasetInfo readDatasetInfo(const std::filesystem::path& path, const DatasetReadOptions& options) {
+  const bool verified = checkBeforeParsing(path, options);
   const QuietHdf5 quiet;
   Id file(openOrFail(path), H5Fclose);
-  return readInfo(Reader{path, file, false, std::filesystem::file_size(path)});
+  DatasetInfo info = readInfo(Reader{path, file, false, false, std::filesystem::file_size(path)});
+  info.verified = verified;
+  return info;
 }
 
-std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out) {
+std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out,
+                                     const DatasetReadOptions& options) {
+  const bool verified = checkBeforeParsing(path, options);
   const QuietHdf5 quiet;
   Id file(openOrFail(path), H5Fclose);
-  Reader r{path, file, false, std::filesystem::file_size(path)};
+  Reader r{path, file, false, false, std::filesystem::file_size(path)};
   DatasetInfo info = readInfo(r);
-  r.promised = info.verified;
-  if (!info.verified) {
-    std::cerr << "warning: dataset '" << path.string()
-              << "' carries no checksums (written by another tool or an earlier build); its contents are not verified\n";
-  }
+  r.promised = r.has_array_checksums;
+  info.verified = verified;
   const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
                 F = info.features;
   const auto inputs = r.array<float>("inputs", H5T_NATIVE_FLOAT, {W, H, N, F});

@@ -20,8 +20,10 @@ namespace iaknn {
 //   host_id, frame int64 [W]; time_s float64 [W]; seed uint64 [W];
 //   noise_scale float64 [W]; origin float64 [W, 2] (network frame)
 //   scenario, sensor_profile  fixed-length strings [W]
-// Every array carries a "sha256" attribute of its contents, and the file an
-// "integrity" attribute saying so.
+// The file starts with a 512-byte HDF5 user block holding the SHA-256 of
+// everything after it, checked before HDF5 parses the file. Every array also
+// carries a "sha256" attribute of its contents, and the file an "integrity"
+// attribute saying so.
 // File attributes: dt_s, history_s, horizon_s, history_frames,
 // horizon_frames, agents, features, feature_names, feature_layout_version,
 // software_version, and any extra string attributes given.
@@ -32,10 +34,16 @@ struct DatasetInfo {
   std::vector<std::string> feature_names;
   std::map<std::string, std::string> attributes;  // software_version, card, ...
   std::int64_t windows = 0;
-  // The file promises a SHA-256 per array (every file this build writes);
-  // readDataset then checks each one and refuses a mismatch. Files without
-  // the promise (h5py, older builds) are read unverified.
+  // The whole file's SHA-256 (in its HDF5 user block) matched; false only
+  // for a file read with DatasetReadOptions::allow_unverified.
   bool verified = false;
+};
+
+struct DatasetReadOptions {
+  // Read a file that carries no checksum (h5py output, older builds): only
+  // `iaknn verify --upgrade` and tests of the HDF5 layer do. A checksum
+  // that is present and wrong is refused regardless.
+  bool allow_unverified = false;
 };
 
 // Writes atomically (temp file + rename) so an interrupted write never
@@ -43,9 +51,10 @@ struct DatasetInfo {
 void writeDataset(const std::filesystem::path& path, const std::vector<SceneWindow>& windows,
                   const WindowSpec& spec, const std::map<std::string, std::string>& attributes);
 
-DatasetInfo readDatasetInfo(const std::filesystem::path& path);
+DatasetInfo readDatasetInfo(const std::filesystem::path& path, const DatasetReadOptions& options = {});
 // Throws InputError naming the file and what is wrong for a missing,
 // truncated, foreign (not ours), inconsistent or checksum-failing file.
-std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info = nullptr);
+std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info = nullptr,
+                                     const DatasetReadOptions& options = {});
 
 }  // namespace iaknn

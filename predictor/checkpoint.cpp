@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <vector>
 
@@ -16,31 +18,64 @@ namespace iaknn::predictor {
 
 namespace {
 
-constexpr const char* kChecksumKey = "iaknn.checksum";
+// The checksum is a zip comment that torch's reader accepts and ignores:
+// "iaknn-sha256:<hex>" over every byte of the file before it. It is checked
+// before torch parses anything, because libtorch's archive and TorchScript
+// readers crash (SIGSEGV, found by tests/fuzz/fuzz_checkpoint) on some
+// corrupt files instead of throwing.
+constexpr char kTrailerTag[] = "iaknn-sha256:";
+constexpr std::size_t kTagLen = sizeof kTrailerTag - 1;
+constexpr std::size_t kTrailerLen = kTagLen + 64;
+constexpr std::size_t kEocdLen = 22;  // zip end-of-central-directory record, no comment
 
-// SHA-256 over everything the loader uses: the three metadata strings and
-// every parameter and buffer (name, dtype, shape, bytes), in the module's
-// registration order, so any flipped byte or edit changes it.
-std::string contentChecksum(const LearnedModel& model, const std::string& config_json,
-                            const std::string& data_card, const std::string& train_info) {
-  Sha256 h;
-  auto field = [&](const std::string& s) {
-    const std::uint64_t n = s.size();
-    h.update(&n, sizeof n).update(s);
-  };
-  field(config_json);
-  field(data_card);
-  field(train_info);
-  auto tensor = [&](const std::string& name, const torch::Tensor& t) {
-    field(name);
-    field(std::string(c10::toString(t.scalar_type())));
-    for (const auto d : t.sizes()) h.update(&d, sizeof d);
-    const torch::Tensor c = t.detach().to(torch::kCPU).contiguous();
-    h.update(c.data_ptr(), c.numel() * c.element_size());
-  };
-  for (const auto& p : model.named_parameters()) tensor(p.key(), p.value());
-  for (const auto& b : model.named_buffers()) tensor(b.key(), b.value());
-  return "sha256:" + h.hex();
+std::string readAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("checkpoint '" + path + "' cannot be opened");
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+bool isEocd(const std::string& b, std::size_t at) {
+  return b.compare(at, 4, "PK\x05\x06", 4) == 0;
+}
+
+std::uint16_t commentLength(const std::string& b, std::size_t eocd) {
+  return static_cast<std::uint16_t>(static_cast<unsigned char>(b[eocd + 20]) |
+                                    (static_cast<unsigned char>(b[eocd + 21]) << 8));
+}
+
+// Adds the trailer to a file torch has just written (its zip ends with an
+// EOCD record without comment).
+void addTrailer(const std::string& path) {
+  std::string b = readAll(path);
+  if (b.size() < kEocdLen || !isEocd(b, b.size() - kEocdLen) || commentLength(b, b.size() - kEocdLen) != 0) {
+    throw RuntimeFailure("checkpoint '" + path + "': torch wrote an archive without a plain zip end record");
+  }
+  b[b.size() - 2] = static_cast<char>(kTrailerLen & 0xff);
+  b[b.size() - 1] = static_cast<char>(kTrailerLen >> 8);
+  b += kTrailerTag + sha256Hex(b.data(), b.size());
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << b;
+  if (!out.flush()) throw InputError("cannot write checkpoint '" + path + "'");
+}
+
+// "sha256:<hex>" when the trailer is present and matches; "" when the file
+// has none (an earlier build's, or cut short); InputError on a mismatch.
+std::string checkTrailer(const std::string& path) {
+  const std::string b = readAll(path);
+  if (b.size() < kTrailerLen + kEocdLen) return "";
+  const std::size_t eocd = b.size() - kTrailerLen - kEocdLen;
+  if (!isEocd(b, eocd) || commentLength(b, eocd) != kTrailerLen ||
+      b.compare(b.size() - kTrailerLen, kTagLen, kTrailerTag) != 0) {
+    return "";
+  }
+  const std::string want = b.substr(b.size() - 64);
+  const std::string got = sha256Hex(b.data(), b.size() - kTrailerLen);
+  if (got != want) {
+    throw InputError("checkpoint '" + path + "': checksum mismatch: its bytes hash to sha256:" + got.substr(0, 16) +
+                     "..., the file records sha256:" + want.substr(0, 16) +
+                     "... (flipped bytes or an edit; the checkpoint is refused)");
+  }
+  return "sha256:" + want;
 }
 
 }  // namespace
@@ -48,16 +83,20 @@ std::string contentChecksum(const LearnedModel& model, const std::string& config
 void saveCheckpoint(const std::string& path, const Checkpoint& c) {
   torch::serialize::OutputArchive archive;
   c.model->save(archive);
-  const std::string config_json = toJson(c.config);
-  archive.write("iaknn.config", c10::IValue(config_json));
+  archive.write("iaknn.config", c10::IValue(toJson(c.config)));
   archive.write("iaknn.data_card", c10::IValue(c.data_card));
   archive.write("iaknn.train_info", c10::IValue(c.train_info));
-  archive.write(kChecksumKey, c10::IValue(contentChecksum(*c.model, config_json, c.data_card, c.train_info)));
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   try {
     archive.save_to(tmp);
+    addTrailer(tmp);  // before the rename: a reader never sees the file without it
   } catch (const c10::Error& e) {
+    std::filesystem::remove(tmp);
     throw InputError("cannot write checkpoint '" + path + "': " + e.what_without_backtrace());
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw;
   }
   std::filesystem::rename(tmp, path);
 }
@@ -65,6 +104,14 @@ void saveCheckpoint(const std::string& path, const Checkpoint& c) {
 Checkpoint loadCheckpoint(const std::string& path, const LoadOptions& options) {
   if (!std::filesystem::exists(path)) throw InputError("checkpoint '" + path + "' does not exist");
   Checkpoint c;
+  c.checksum = checkTrailer(path);  // before torch reads a byte
+  if (c.checksum.empty()) {
+    if (!options.allow_missing_checksum) {
+      throw InputError("checkpoint '" + path + "' carries no checksum (cut short, or written by an earlier build); " +
+                       "if you trust it, add one with 'iaknn verify --upgrade " + path + "'");
+    }
+    c.checksum_missing = true;
+  }
   try {
     torch::serialize::InputArchive archive;
     archive.load_from(path);
@@ -72,8 +119,7 @@ Checkpoint loadCheckpoint(const std::string& path, const LoadOptions& options) {
     if (!archive.try_read("iaknn.config", v)) {
       throw InputError("'" + path + "' is a torch archive but not an iaknn checkpoint (no iaknn.config)");
     }
-    const std::string config_json = v.toStringRef();
-    c.config = modelConfigFromJson(config_json);
+    c.config = modelConfigFromJson(v.toStringRef());
     if (c.config.feature_layout_version != kFeatureLayoutVersion) {
       throw InputError("checkpoint '" + path + "' uses feature layout v" +
                        std::to_string(c.config.feature_layout_version) + "; this build reads v" +
@@ -97,22 +143,6 @@ Checkpoint loadCheckpoint(const std::string& path, const LoadOptions& options) {
     };
     for (const auto& p : c.model->named_parameters()) check(p.key(), p.value());
     for (const auto& b : c.model->named_buffers()) check(b.key(), b.value());
-    if (!archive.try_read(kChecksumKey, v) || !v.isString()) {
-      if (!options.allow_missing_checksum) {
-        throw InputError("checkpoint '" + path + "' carries no content checksum (written by an earlier build); " +
-                         "if you trust it, add one with 'iaknn verify --upgrade " + path + "'");
-      }
-      c.checksum_missing = true;
-    } else {
-      const std::string want = v.toStringRef();
-      const std::string got = contentChecksum(*c.model, config_json, c.data_card, c.train_info);
-      if (got != want) {
-        throw InputError("checkpoint '" + path + "': checksum mismatch: its weights and metadata hash to " +
-                         got.substr(0, 23) + "..., the file records " + want.substr(0, 23) +
-                         "... (flipped bytes or an edit; the checkpoint is refused)");
-      }
-      c.checksum = want;
-    }
   } catch (const InputError&) {
     throw;
   } catch (const c10::Error& e) {

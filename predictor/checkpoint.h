@@ -13,7 +13,7 @@ struct Checkpoint {
   std::shared_ptr<LearnedModel> model;
   std::string data_card;   // dataset.json of the training data
   std::string train_info;  // JSON: seed, epochs, losses, software version
-  std::string checksum;    // "sha256:<hex>" over weights and metadata, verified on load
+  std::string checksum;    // "sha256:<hex>" of the file's bytes (its zip comment), verified on load
   bool checksum_missing = false;  // only with LoadOptions::allow_missing_checksum
 };
 

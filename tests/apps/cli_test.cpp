@@ -230,6 +230,15 @@ TEST(Cli, VerifyChecksCheckpointsAndDatasets) {
   EXPECT_EQ(bad.code, 2);
   EXPECT_THAT(bad.out, HasSubstr("FAILED"));
   EXPECT_THAT(bad.err, HasSubstr(junk.string()));
+  // fuzz_checkpoint's finding: this corrupt archive made libtorch segfault
+  // (exit 139); the checksum now refuses it before torch reads it.
+  const std::string segv = std::string(IAKNN_TEST_DATA_DIR) + "/fuzz/checkpoint-torchscript-segv.pt";
+  const Result crash = iaknn(dir, "verify " + quote(segv));
+  EXPECT_EQ(crash.code, 2) << crash.err;
+  EXPECT_THAT(crash.err, HasSubstr("checksum mismatch"));
+  const Result ev = iaknn(dir, "evaluate --data " + quote(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv") +
+                                   " --model " + quote(segv) + " --out ev");
+  EXPECT_EQ(ev.code, 2) << ev.err;
   const Result other = iaknn(dir, "verify " + quote(dir.write("x.csv", "a,b\n").string()));
   EXPECT_EQ(other.code, 2);
   EXPECT_THAT(other.err, HasSubstr("checkpoints (.pt, .json for cv-kf) and datasets (.h5)"));

@@ -177,9 +177,24 @@ TEST(Dataset, TruncatedFileIsAnInputErrorNamingTheFile) {
   }
 }
 
-// Integrity. Arrays are deflate-compressed, so a raw flipped byte usually
-// fails decompression; an edit through HDF5 (h5py) keeps the file valid and
-// only the per-array checksum catches it.
+// Integrity. The whole-file checksum catches any change before HDF5 parses
+// the file. Under it, for files read without one (allow_unverified), arrays
+// are deflate-compressed, so a raw flipped byte usually fails decompression,
+// and an edit through HDF5 (h5py) keeps the file valid, which only the
+// per-array checksum catches.
+DatasetReadOptions trusting() {
+  DatasetReadOptions o;
+  o.allow_unverified = true;
+  return o;
+}
+
+// Removes the whole-file checksum, as a tool that rewrites the file would.
+void untag(const std::filesystem::path& path) {
+  std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+  const std::string zeros(512, '\0');
+  f.write(zeros.data(), 512);
+}
+
 void editOneByte(const std::filesystem::path& path, const char* array, std::size_t byte_index) {
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
   ASSERT_GE(f, 0);
@@ -217,7 +232,11 @@ TEST(DatasetIntegrity, OneFlippedByteInAnArrayIsRefused) {
     editOneByte(path, array, 37);
     const std::string msg = inputErrorOf([&] { readDataset(path); });
     EXPECT_THAT(msg, HasSubstr(path.string()));
-    EXPECT_THAT(msg, HasSubstr(std::string("checksum mismatch in array '") + array + "'"));
+    EXPECT_THAT(msg, HasSubstr("checksum mismatch: its contents hash to"));
+    EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }), HasSubstr("checksum mismatch"));
+    untag(path);  // and with the file's checksum gone, the array's still holds
+    EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }),
+                HasSubstr(std::string("checksum mismatch in array '") + array + "'"));
   }
 }
 
@@ -245,7 +264,9 @@ TEST(DatasetIntegrity, RawFlippedBytesInTheFileAreRefused) {
   const auto bad = dir.write("flipped.h5", b);
   const std::string msg = inputErrorOf([&] { readDataset(bad); });
   EXPECT_THAT(msg, HasSubstr(bad.string()));
-  EXPECT_THAT(msg, HasSubstr("inputs"));
+  EXPECT_THAT(msg, HasSubstr("checksum mismatch"));
+  untag(bad);  // HDF5 itself then fails on the chunk
+  EXPECT_THAT(inputErrorOf([&] { readDataset(bad, nullptr, trusting()); }), HasSubstr("inputs"));
 }
 
 TEST(DatasetIntegrity, AStrippedChecksumIsRefusedAndAFileWithoutAnyIsReadUnverified) {
@@ -265,12 +286,15 @@ TEST(DatasetIntegrity, AStrippedChecksumIsRefusedAndAFileWithoutAnyIsReadUnverif
     H5Fclose(f);
   };
   strip("targets");
-  EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("'targets' has no 'sha256'"));
-  // Without the file's promise (h5py output, earlier builds) it is read, and
-  // says it was not verified.
+  untag(path);
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("carries no checksum"));
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("iaknn verify --upgrade"));
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }), HasSubstr("'targets' has no 'sha256'"));
+  // Without any checksum (h5py output, earlier builds) it is read only when
+  // trusted, and says it was not verified.
   strip(nullptr);
   DatasetInfo info;
-  EXPECT_EQ(readDataset(path, &info).size(), 20u);
+  EXPECT_EQ(readDataset(path, &info, trusting()).size(), 20u);
   EXPECT_FALSE(info.verified);
 }
 
@@ -326,11 +350,11 @@ TEST(Dataset, FuzzFindingsAttributesAndShapesAreBoundedByTheFile) {
   TempDir dir;
   const auto wrapped = dir / "wrapped.h5";
   writeHeaderOnly(wrapped, (std::int64_t{1} << 32) + 3, 10);
-  EXPECT_THAT(inputErrorOf([&] { readDataset(wrapped); }), HasSubstr("attribute 'agents' is 4294967299; allowed: 1 to 64"));
+  EXPECT_THAT(inputErrorOf([&] { readDataset(wrapped, nullptr, trusting()); }), HasSubstr("attribute 'agents' is 4294967299; allowed: 1 to 64"));
   const auto huge = dir / "huge.h5";
   writeHeaderOnly(huge, 3, hsize_t{1} << 36);
   ASSERT_LT(std::filesystem::file_size(huge), 100000u);
-  const std::string msg = inputErrorOf([&] { readDataset(huge); });
+  const std::string msg = inputErrorOf([&] { readDataset(huge, nullptr, trusting()); });
   EXPECT_THAT(msg, HasSubstr(huge.string()));
   EXPECT_THAT(msg, HasSubstr("dataset 'inputs' declares"));
   EXPECT_THAT(msg, HasSubstr("more than a file of"));
@@ -351,10 +375,11 @@ TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
     H5Sclose(space);
     H5Fclose(f);
   }
-  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("carries no checksum"));
+  const std::string msg = inputErrorOf([&] { readDataset(path, nullptr, trusting()); });
   EXPECT_THAT(msg, HasSubstr(path.string()));
   EXPECT_THAT(msg, HasSubstr("not an iaknn"));
-  EXPECT_THAT(inputErrorOf([&] { readDatasetInfo(path); }), HasSubstr("not an iaknn"));
+  EXPECT_THAT(inputErrorOf([&] { readDatasetInfo(path, trusting()); }), HasSubstr("not an iaknn"));
 }
 
 TEST(Dataset, NullPaddedStringAttributesFromH5pyRead) {
@@ -380,7 +405,8 @@ TEST(Dataset, NullPaddedStringAttributesFromH5pyRead) {
     H5Tclose(type);
     H5Fclose(f);
   }
-  EXPECT_EQ(readDataset(path).size(), 3u);
+  untag(path);  // a file rewritten in Python carries no checksum of ours
+  EXPECT_EQ(readDataset(path, nullptr, trusting()).size(), 3u);
   {  // and as a variable-length string (h5py's str)
     const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
     ASSERT_GE(H5Adelete(f, "format"), 0);
@@ -395,13 +421,13 @@ TEST(Dataset, NullPaddedStringAttributesFromH5pyRead) {
     H5Tclose(type);
     H5Fclose(f);
   }
-  EXPECT_EQ(readDataset(path).size(), 3u);
+  EXPECT_EQ(readDataset(path, nullptr, trusting()).size(), 3u);
 }
 
 TEST(Dataset, TextFileIsNotAnHdf5File) {
   TempDir dir;
   const auto path = dir.write("windows.h5", "px,py\n1,2\n");
-  const std::string msg = inputErrorOf([&] { readDataset(path); });
+  const std::string msg = inputErrorOf([&] { readDataset(path, nullptr, trusting()); });
   EXPECT_THAT(msg, HasSubstr(path.string()));
   EXPECT_THAT(msg, HasSubstr("not an HDF5"));
 }

@@ -209,8 +209,9 @@ TEST(Checkpoint, MismatchedCheckpointsGiveClearErrors) {
   std::filesystem::remove_all(dir);
 }
 
-// Integrity: torch archives do not check their CRCs, so without the content
-// checksum a flipped byte in a weight loads silently.
+// Integrity: torch archives do not check their CRCs, so without the
+// checksum a flipped byte in a weight loads silently (and some corrupt
+// archives crash libtorch's reader: the checksum is checked before it runs).
 class CheckpointIntegrity : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -275,6 +276,19 @@ TEST_F(CheckpointIntegrity, EditedMetadataIsRefused) {
   EXPECT_NE(errorOf([&] { loadCheckpoint(path_); }).find("checksum mismatch"), std::string::npos);
 }
 
+TEST_F(CheckpointIntegrity, FuzzFindingCorruptTorchScriptNeverReachesTorch) {
+  // fuzz_checkpoint found archives whose mangled TorchScript source makes
+  // libtorch 1.13 segfault in ScriptTypeParser. Any change to the code
+  // record is now refused by the checksum first.
+  std::string b = bytes();
+  const auto at = b.find("def ");
+  const auto code = at == std::string::npos ? b.find("__torch__") : at;
+  ASSERT_NE(code, std::string::npos);
+  b[code] = '\x01';
+  writeBytes(b);
+  EXPECT_NE(errorOf([&] { loadCheckpoint(path_); }).find("checksum mismatch"), std::string::npos);
+}
+
 TEST_F(CheckpointIntegrity, TruncatedIsRefusedNamingTheFile) {
   const std::string b = bytes();
   for (double keep : {0.99, 0.5, 0.05}) {
@@ -292,7 +306,7 @@ TEST_F(CheckpointIntegrity, CheckpointWithoutChecksumIsRefusedUntilUpgraded) {
   archive.write("iaknn.train_info", c10::IValue(std::string()));
   archive.save_to(path_);
   const std::string msg = errorOf([&] { loadCheckpoint(path_); });
-  EXPECT_NE(msg.find("no content checksum"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("carries no checksum"), std::string::npos) << msg;
   EXPECT_NE(msg.find("iaknn verify --upgrade " + path_), std::string::npos) << msg;
   bool upgraded = false;
   const std::string sum = verifyCheckpoint(path_, true, &upgraded);
