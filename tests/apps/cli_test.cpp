@@ -239,6 +239,15 @@ TEST(Cli, VerifyChecksCheckpointsAndDatasets) {
   const Result ev = iaknn(dir, "evaluate --data " + quote(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv") +
                                    " --model " + quote(segv) + " --out ev");
   EXPECT_EQ(ev.code, 2) << ev.err;
+  // fuzz_dataset's finding: HDF5 segfaults opening this file; it carries no
+  // checksum, so it is refused before HDF5 reads it.
+  const std::string h5segv = std::string(IAKNN_TEST_DATA_DIR) + "/fuzz/dataset-hdf5-segv.h5";
+  for (const std::string& cmd : {"verify " + quote(h5segv), "inspect " + quote(h5segv),
+                                 "evaluate --model cv --out ev2 --data " + quote(h5segv)}) {
+    const Result r = iaknn(dir, cmd);
+    EXPECT_EQ(r.code, 2) << cmd << "\n" << r.err;
+    EXPECT_THAT(r.err, HasSubstr("carries no checksum")) << cmd;
+  }
   const Result other = iaknn(dir, "verify " + quote(dir.write("x.csv", "a,b\n").string()));
   EXPECT_EQ(other.code, 2);
   EXPECT_THAT(other.err, HasSubstr("checkpoints (.pt, .json for cv-kf) and datasets (.h5)"));
