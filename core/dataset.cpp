@@ -431,7 +431,9 @@ std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetI
   Id file(openOrFail(path), H5Fclose);
   Reader r{path, file, false, false, std::filesystem::file_size(path)};
   DatasetInfo info = readInfo(r);
-  r.promised = r.has_array_checksums;
+  // The file's checksum already covers every array; hashing each again is
+  // only worth it for a file read without one.
+  r.promised = r.has_array_checksums && !verified;
   info.verified = verified;
   const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
                 F = info.features;
