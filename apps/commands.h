@@ -25,5 +25,6 @@ Command addSuiteCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRealismCommand(CLI::App& app);
 Command addVerifyCommand(CLI::App& app);
+Command addCheckModelCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

@@ -1,10 +1,11 @@
 #pragma once
 #include <CLI/CLI.hpp>
-
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "predictor/predictor.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
 #include "sim/suite.h"
@@ -40,7 +41,8 @@ struct RunArgs {
 void addRunOptions(CLI::App* cmd, RunArgs& a);
 
 // --backend / --traci-connect HOST:PORT -> options; InputError on a bad value.
-sim::SimulationOptions simulationOptions(const std::string& backend, const std::string& traci_connect);
+sim::SimulationOptions simulationOptions(const std::string& backend,
+                                         const std::string& traci_connect);
 
 // Throws InputError stating the cost when a run is longer than
 // kConsentRunSimulatedS, or all runs together than kConsentSuiteSimulatedS,
@@ -48,6 +50,23 @@ sim::SimulationOptions simulationOptions(const std::string& backend, const std::
 void confirmCost(const std::string& what, const sim::RunCost& cost, bool yes);
 // Every cell of a suite, with the suite's duration and warm-up overrides.
 sim::RunCost suiteCost(const sim::Suite& suite);
+
+// Every --model, loaded before any simulation so a bad one fails in a
+// second. A TorchScript file is first loaded and checked in a child process
+// (`iaknn check-model`): a file that crashes libtorch ends in a message, not
+// a dead run. Model names must be distinct (they key the results).
+std::vector<std::unique_ptr<predictor::Predictor>> loadModels(
+    const std::vector<std::string>& specs);
+// The child-process half of that for one spec (a no-op unless it is a .ts
+// file): InputError with the child's message, or saying that it crashed.
+void checkTorchScriptInChild(const std::string& spec);
+
+// --shard K/N -> (K, N); InputError unless 1 <= K <= N.
+std::pair<int, int> parseShard(const std::string& s);
+// Records the shard count of a --slurm output directory (DIR/shards) on the
+// first submission; InputError when a later one asks for another count
+// (the cells of a shard would change under its finished ones).
+void checkShardCount(const std::filesystem::path& dir, int shards, bool dry_run);
 
 // Creates the directory (and parents); InputError naming it when it cannot.
 std::filesystem::path makeOutputDir(const std::string& dir);

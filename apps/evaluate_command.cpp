@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
+#include "apps/common.h"
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/ngsim.h"
@@ -29,6 +30,8 @@ struct EvaluateArgs {
 
 int runEvaluate(const EvaluateArgs& a) {
   predictor::setThreads(a.threads);
+  std::vector<std::unique_ptr<predictor::Predictor>> models =
+      loadModels(a.models);  // fail before any work
   const std::filesystem::path data(a.data);
   std::vector<SceneWindow> windows;
   if (data.extension() == ".h5") {
@@ -36,7 +39,8 @@ int runEvaluate(const EvaluateArgs& a) {
   } else {
     // Real trajectories: every window scored over its full 5 s, so a host
     // needs 7 s of consecutive frames.
-    windows = sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string(), true);
+    windows =
+        sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string(), true);
   }
   if (!a.profile.empty()) {
     std::vector<SceneWindow> kept;
@@ -46,16 +50,16 @@ int runEvaluate(const EvaluateArgs& a) {
     windows = std::move(kept);
   }
   if (windows.empty()) {
-    throw InputError("'" + a.data + "' holds no windows to evaluate" +
-                     (a.profile.empty() ? std::string() : " with sensor profile '" + a.profile + "'"));
+    throw InputError(
+        "'" + a.data + "' holds no windows to evaluate" +
+        (a.profile.empty() ? std::string() : " with sensor profile '" + a.profile + "'"));
   }
-  std::vector<std::unique_ptr<predictor::Predictor>> models;
-  for (const auto& m : a.models) models.push_back(predictor::makePredictor(m));  // fail before any work
 
   const std::filesystem::path out(a.out);
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
-  if (!std::filesystem::is_directory(out)) throw InputError("--out: cannot create directory '" + a.out + "'");
+  if (!std::filesystem::is_directory(out))
+    throw InputError("--out: cannot create directory '" + a.out + "'");
 
   std::vector<const SceneWindow*> ptrs;
   for (const auto& w : windows) ptrs.push_back(&w);
@@ -65,7 +69,8 @@ int runEvaluate(const EvaluateArgs& a) {
     eval::MetricsAccumulator m(windows[0].horizon, 0.1);
     Progress progress("evaluate " + model->name(), static_cast<double>(ptrs.size()), "windows");
     for (std::size_t i = 0; i < ptrs.size(); i += a.batch) {
-      const std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + std::min(ptrs.size(), i + a.batch));
+      const std::vector<const SceneWindow*> b(ptrs.begin() + i,
+                                              ptrs.begin() + std::min(ptrs.size(), i + a.batch));
       eval::scoreWindows(model->predict(b), b, &m);
       progress.update(static_cast<double>(i + b.size()));
     }
@@ -76,9 +81,9 @@ int runEvaluate(const EvaluateArgs& a) {
   const nlohmann::ordered_json meta = {{"data", a.data},
                                        {"windows", windows.size()},
                                        {"sensor_profile", a.profile.empty() ? "all" : a.profile}};
-  const std::string md =
-      eval::writeMetricsReport(out, "Evaluation on `" + a.data + "`", std::to_string(windows.size()) + " windows. ",
-                               meta, eval::perModelJson(names, a.models, metrics));
+  const std::string md = eval::writeMetricsReport(
+      out, "Evaluation on `" + a.data + "`", std::to_string(windows.size()) + " windows. ", meta,
+      eval::perModelJson(names, a.models, metrics));
   std::fputs(md.c_str(), stdout);
   std::printf("\nwrote %s/metrics.json, metrics.md, rmse.png\n", out.c_str());
   return kExitOk;
@@ -89,12 +94,20 @@ int runEvaluate(const EvaluateArgs& a) {
 Command addEvaluateCommand(CLI::App& app) {
   auto a = std::make_shared<EvaluateArgs>();
   CLI::App* cmd = app.add_subcommand("evaluate", "Score models on an HDF5 split or an NGSIM file");
-  cmd->add_option("--data", a->data, "Split .h5 from generate, or an NGSIM .csv/.txt")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--model", a->models, "Baseline name (cv, cv-ls, cv-kf) or checkpoint; repeatable")->required();
+  cmd->add_option("--data", a->data, "Split .h5 from generate, or an NGSIM .csv/.txt")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--model", a->models,
+                  "Baseline name (cv, cv-ls, cv-kf), shipped model, checkpoint or TorchScript "
+                  "module (.ts); repeatable")
+      ->required();
   cmd->add_option("--out", a->out, "Output directory")->required();
-  cmd->add_option("--batch-size", a->batch, "Windows per forward pass")->check(CLI::Range(1, 65536));
-  cmd->add_option("--threads", a->threads, "Torch threads (0 = all cores)")->check(CLI::Range(0, 256));
-  cmd->add_option("--sensor-profile", a->profile, "Score only windows seen through this sensor profile")
+  cmd->add_option("--batch-size", a->batch, "Windows per forward pass")
+      ->check(CLI::Range(1, 65536));
+  cmd->add_option("--threads", a->threads, "Torch threads (0 = all cores)")
+      ->check(CLI::Range(0, 256));
+  cmd->add_option("--sensor-profile", a->profile,
+                  "Score only windows seen through this sensor profile")
       ->check(CLI::IsMember({"none", "gps", "ngsim-like", "ngsim"}));
   return {cmd, [a] { return runEvaluate(*a); }};
 }

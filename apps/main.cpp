@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addRenderCommand(app),
       iaknn::apps::addRealismCommand(app),
       iaknn::apps::addVerifyCommand(app),
+      iaknn::apps::addCheckModelCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

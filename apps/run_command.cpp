@@ -40,12 +40,9 @@ int runRun(const RunArgs& a) {
   predictor::setThreads(a.threads);
 
   // Load every model before any simulation: a bad path fails in a second.
-  std::vector<std::unique_ptr<predictor::Predictor>> owned;
+  std::vector<std::unique_ptr<predictor::Predictor>> owned = loadModels(a.models);
   std::vector<predictor::Predictor*> models;
-  for (const auto& m : a.models) {
-    owned.push_back(predictor::makePredictor(m));
-    models.push_back(owned.back().get());
-  }
+  for (const auto& m : owned) models.push_back(m.get());
   const std::filesystem::path out = makeOutputDir(a.out);
   o.sim.work_dir = out;  // SUMO inputs and log in DIR/sumo/
   if (!a.metrics_only) o.predictions_path = out / "predictions.h5";

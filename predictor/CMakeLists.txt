@@ -8,6 +8,7 @@ add_library(iaknn_predictor
   model_config.cpp
   models.cpp
   runtime.cpp
+  torchscript.cpp
   trainer.cpp
 )
 target_link_libraries(iaknn_predictor PUBLIC iaknn_core ${TORCH_LIBRARIES} PRIVATE nlohmann_json::nlohmann_json)

@@ -58,6 +58,7 @@ std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
   if (spec == "cv") return std::make_unique<ConstantVelocity>();
   if (spec == "cv-ls") return std::make_unique<LeastSquaresCv>();
   if (spec == "cv-kf") return std::make_unique<CvKalman>();
+  if (isTorchScriptPath(spec)) return loadTorchScriptPredictor(spec);
   std::filesystem::path p(spec);
   // A learned model's name means the shipped checkpoint (models/NAME.pt;
   // IAKNN_MODEL_DIR overrides the directory).
@@ -78,7 +79,7 @@ std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
   }
   throw InputError("--model: '" + spec +
                    "' is neither a baseline (cv, cv-ls, cv-kf), a shipped model (iaknn, iaknn-nofl, v-lstm, "
-                   "s-lstm, cs-lstm) nor an existing checkpoint file (.pt, or .json for cv-kf)");
+                   "s-lstm, cs-lstm) nor an existing checkpoint file (.pt, or .json for cv-kf, or a TorchScript .ts)");
 }
 
 }  // namespace iaknn::predictor

@@ -33,9 +33,19 @@ class Predictor {
   virtual Predictions predict(const std::vector<const SceneWindow*>& batch) = 0;
 };
 
-// A baseline name that needs no weights (cv, cv-ls, cv-kf) or a checkpoint
-// path (.pt written by `iaknn train`). InputError otherwise, listing names.
+// A baseline name that needs no weights (cv, cv-ls, cv-kf), a checkpoint
+// path (.pt written by `iaknn train`) or a TorchScript module (.ts).
+// InputError otherwise, listing names.
 std::unique_ptr<Predictor> makePredictor(const std::string& name_or_checkpoint);
+
+// A user's TorchScript module (.ts / .torchscript, torch.jit.save output),
+// docs/torchscript.md: forward(inputs [B,H,N,F] float32, input_mask [B,H,N]
+// uint8) returns {"mean": [B,L,N,2], "cov": [B,L,N,3]?} (or a tuple, or the
+// mean alone). Loading checks the contract on a dummy batch of `spec`'s
+// shape (or the shape the module declares) and throws InputError naming
+// what is wrong; every batch's outputs are checked again.
+bool isTorchScriptPath(const std::string& spec);
+std::unique_ptr<Predictor> loadTorchScriptPredictor(const std::string& path, const WindowSpec& spec = {});
 
 // Loads a checkpoint (.pt) and checks its content checksum; InputError
 // naming the file and what failed otherwise. Returns "sha256:<hex>". With
