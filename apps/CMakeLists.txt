@@ -1,5 +1,6 @@
 add_executable(iaknn
   main.cpp
+  check_model_command.cpp
   common.cpp
   process_pool.cpp
   render_command.cpp
@@ -11,6 +12,7 @@ add_executable(iaknn
   ngsim_windows_command.cpp
   realism_command.cpp
   simulate_command.cpp
+  slurm.cpp
   train_command.cpp
   verify_command.cpp
   version_command.cpp

@@ -7,12 +7,13 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <sstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "apps/commands.h"
 #include "apps/common.h"
 #include "apps/process_pool.h"
+#include "apps/slurm.h"
 #include "core/atomic_file.h"
 #include "core/build_config.h"
 #include "core/dataset.h"
@@ -59,7 +60,8 @@ int runCell(const CellArgs& a) {
   }
   const auto windows = sim::collectWindows(s, so, o);
   writeDataset(out, windows, o.spec,
-               {{"software_version", kVersion}, {"scenario_config", sim::toYaml(s)},
+               {{"software_version", kVersion},
+                {"scenario_config", sim::toYaml(s)},
                 {"sensor_profile", a.profile}});
   std::filesystem::remove_all(so.work_dir);
   return kExitOk;
@@ -71,44 +73,111 @@ struct GenerateArgs {
   int jobs = 2;
   bool ngsim_csv = false;
   bool yes = false;
+  std::string shard;  // K/N: only these runs, no merge
+  SlurmOptions slurm;
 };
+
+bool runDone(const std::filesystem::path& out, const sim::SuiteCell& c, bool ngsim_csv) {
+  // The .h5 is written last, so its presence marks a finished run.
+  const auto base = out / "runs" / c.key();
+  return std::filesystem::exists(base.string() + ".h5") &&
+         (!ngsim_csv || std::filesystem::exists(base.string() + ".truth.csv"));
+}
+
+// --slurm: shard K of N generates its runs into OUT/runs; the merge job is
+// a plain `generate`, which finds every run done and writes the splits.
+int submitGenerate(const GenerateArgs& a, const sim::Suite& suite) {
+  if (!a.shard.empty())
+    throw InputError("--slurm shards the suite itself: drop --shard (use --shards N)");
+  const auto cells = suite.cells();
+  const int n = a.slurm.shards > 0 ? a.slurm.shards : static_cast<int>(cells.size());
+  if (n > static_cast<int>(cells.size())) {
+    throw InputError("--shards: " + std::to_string(n) + " is more than the suite's " +
+                     std::to_string(cells.size()) + " runs");
+  }
+  const std::filesystem::path out = std::filesystem::absolute(a.out).lexically_normal();
+  SlurmPlan p;
+  p.job_name = "iaknn-generate-" + suite.name;
+  p.dir = out / "slurm";
+  p.work_dir = std::filesystem::current_path();
+  p.shards = n;
+  for (int k = 1; k <= n; ++k) {
+    for (std::size_t i = k - 1; i < cells.size(); i += n) {
+      if (!runDone(out, cells[i], a.ngsim_csv)) {
+        p.pending.push_back(k);
+        break;
+      }
+    }
+  }
+  const std::string self = selfExecutable();
+  p.task_argv = {self,      "generate",
+                 "--suite", absoluteIfFile(a.suite),
+                 "--out",   out.string(),
+                 "--shard", kSlurmTaskId + "/" + std::to_string(n),
+                 "--jobs",  std::to_string(a.jobs),
+                 "--yes"};
+  p.merge_argv = {self,    "generate",   "--suite", absoluteIfFile(a.suite),
+                  "--out", out.string(), "--yes"};
+  if (a.ngsim_csv) {
+    p.task_argv.push_back("--ngsim-csv");
+    p.merge_argv.push_back("--ngsim-csv");
+  }
+  return submitSlurm(p, a.slurm);
+}
 
 int runGenerate(const GenerateArgs& a) {
   const sim::Suite suite = sim::loadSuite(a.suite);
   confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
+  if (a.slurm.enabled) return submitGenerate(a, suite);
+  int shard_k = 1, shard_n = 1;
+  if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
   const std::filesystem::path out(a.out);
   std::filesystem::create_directories(out / "runs");
   const auto cells = suite.cells();
   const std::string self = selfExecutable();
 
   std::vector<std::size_t> todo;
+  std::size_t mine = 0;
   for (std::size_t i = 0; i < cells.size(); ++i) {
-    // The .h5 is written last, so its presence marks a finished run.
-    const auto base = out / "runs" / cells[i].key();
-    const bool done = std::filesystem::exists(base.string() + ".h5") &&
-                      (!a.ngsim_csv || std::filesystem::exists(base.string() + ".truth.csv"));
-    if (!done) todo.push_back(i);
+    if (static_cast<int>(i % shard_n) != shard_k - 1) continue;
+    ++mine;
+    if (!runDone(out, cells[i], a.ngsim_csv)) todo.push_back(i);
   }
-  spdlog::info("suite {}: {} runs, {} already done, {} to run with {} jobs", suite.name, cells.size(),
-               cells.size() - todo.size(), todo.size(), a.jobs);
+  spdlog::info(
+      "suite {}: {} runs{}, {} already done, {} to run with {} jobs", suite.name, mine,
+      shard_n > 1 ? " in shard " + a.shard + " of " + std::to_string(cells.size()) : std::string(),
+      mine - todo.size(), todo.size(), a.jobs);
   const auto t0 = std::chrono::steady_clock::now();
   Progress progress("generate " + suite.name, static_cast<double>(todo.size()), "runs");
   std::vector<Job> jobs;
   for (std::size_t i : todo) {
     const sim::SuiteCell& c = cells[i];
-    std::vector<std::string> args = {self, "generate-cell", "--scenario", c.scenario_path.string(),
-                                     "--seed", std::to_string(c.seed), "--sensor", c.sensor_profile,
-                                     "--noise-scale", YamlReader::fmt(c.noise_scale), "--cadence",
-                                     YamlReader::fmt(suite.cadence_s), "--out",
-                                     (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
-    if (suite.duration_s > 0) args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+    std::vector<std::string> args = {
+        self,
+        "generate-cell",
+        "--scenario",
+        c.scenario_path.string(),
+        "--seed",
+        std::to_string(c.seed),
+        "--sensor",
+        c.sensor_profile,
+        "--noise-scale",
+        YamlReader::fmt(c.noise_scale),
+        "--cadence",
+        YamlReader::fmt(suite.cadence_s),
+        "--out",
+        (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
+    if (suite.duration_s > 0)
+      args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
     if (a.ngsim_csv) args.push_back("--ngsim-csv");
     jobs.push_back({args, {}, c.key()});
   }
   std::size_t done = 0;
   std::vector<std::string> failures;
-  for (const auto& f : runJobs(jobs, a.jobs, [&](std::size_t, bool) { progress.update(static_cast<double>(++done)); })) {
+  for (const auto& f : runJobs(jobs, a.jobs, [&](std::size_t, bool) {
+         progress.update(static_cast<double>(++done));
+       })) {
     failures.push_back(f.label);
     spdlog::error("run {} failed (exit {})", f.label, f.exit_code);
   }
@@ -120,9 +189,18 @@ int runGenerate(const GenerateArgs& a) {
                          " and are reused on the next call");
   }
   const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (shard_n > 1) {
+    std::printf(
+        "shard %s: %zu runs done in %s/runs (%.1f s); `iaknn generate` without --shard merges them "
+        "into "
+        "splits once every shard is done\n",
+        a.shard.c_str(), mine, out.c_str(), gen_s);
+    return kExitOk;
+  }
 
   // Merge runs into splits and write the card.
-  std::map<std::string, std::vector<SceneWindow>> splits = {{"train", {}}, {"val", {}}, {"test", {}}};
+  std::map<std::string, std::vector<SceneWindow>> splits = {
+      {"train", {}}, {"val", {}}, {"test", {}}};
   nlohmann::json card;
   card["suite"] = suite.name;
   card["suite_file"] = suite.source.string();
@@ -144,18 +222,22 @@ int runGenerate(const GenerateArgs& a) {
                info.agents != spec.agents) {
       throw InputError("run " + c.key() + " has a different window shape from the first run");
     }
-    nlohmann::json& e = counts[c.split][c.scenario][c.sensor_profile][YamlReader::fmt(c.noise_scale)];
+    nlohmann::json& e =
+        counts[c.split][c.scenario][c.sensor_profile][YamlReader::fmt(c.noise_scale)];
     const std::int64_t before = e.contains("windows") ? e["windows"].get<std::int64_t>() : 0;
     e["windows"] = before + static_cast<std::int64_t>(windows.size());
     nlohmann::json& seeds = e["seeds"];
     seeds.push_back(c.seed);
     auto& dst = splits[c.split];
-    dst.insert(dst.end(), std::make_move_iterator(windows.begin()), std::make_move_iterator(windows.end()));
+    dst.insert(dst.end(), std::make_move_iterator(windows.begin()),
+               std::make_move_iterator(windows.end()));
   }
   card["counts"] = counts;
   for (auto& [name, windows] : splits) card["windows"][name] = windows.size();
-  card["window"] = {{"dt_s", spec.dt_s}, {"history_frames", spec.history_frames},
-                    {"horizon_frames", spec.horizon_frames}, {"agents", spec.agents},
+  card["window"] = {{"dt_s", spec.dt_s},
+                    {"history_frames", spec.history_frames},
+                    {"horizon_frames", spec.horizon_frames},
+                    {"agents", spec.agents},
                     {"features", featureNames(spec.agents)}};
   const std::string card_text = card.dump(2);
   for (auto& [name, windows] : splits) {
@@ -172,13 +254,22 @@ int runGenerate(const GenerateArgs& a) {
 
 Command addGenerateCommand(CLI::App& app) {
   auto a = std::make_shared<GenerateArgs>();
-  CLI::App* cmd = app.add_subcommand("generate", "Generate train/val/test HDF5 windows from a suite");
+  CLI::App* cmd =
+      app.add_subcommand("generate", "Generate train/val/test HDF5 windows from a suite");
   cmd->add_option("--suite", a->suite, "Suite YAML file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--jobs", a->jobs, "Runs in parallel (processes)")->check(CLI::Range(1, 256));
-  cmd->add_flag("--yes", a->yes, "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
+  cmd->add_flag(
+      "--yes", a->yes,
+      "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_flag("--ngsim-csv", a->ngsim_csv,
-                "Also write each run's study area as NGSIM CSV: runs/KEY.truth.csv and runs/KEY.observed.csv");
+                "Also write each run's study area as NGSIM CSV: runs/KEY.truth.csv and "
+                "runs/KEY.observed.csv");
+  cmd->add_option(
+      "--shard", a->shard,
+      "K/N: generate only the K-th of N deterministic slices of the runs (no splits; a later call "
+      "without --shard merges)");
+  addSlurmOptions(cmd, a->slurm);
   return {cmd, [a] { return runGenerate(*a); }};
 }
 

@@ -10,11 +10,11 @@
 #include <set>
 #include <tuple>
 
-#include "core/atomic_file.h"
-
 #include "apps/commands.h"
 #include "apps/common.h"
 #include "apps/process_pool.h"
+#include "apps/slurm.h"
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "core/yaml_reader.h"
@@ -34,24 +34,8 @@ struct SuiteArgs {
   std::vector<std::string> merge;
   int threads = 1;
   bool yes = false;
+  SlurmOptions slurm;
 };
-
-std::pair<int, int> parseShard(const std::string& s) {
-  const auto slash = s.find('/');
-  int k = 0, n = 0;
-  try {
-    if (slash == std::string::npos) throw std::invalid_argument("no slash");
-    std::size_t used = 0;
-    k = std::stoi(s.substr(0, slash), &used);
-    if (used != slash) throw std::invalid_argument("junk");
-    n = std::stoi(s.substr(slash + 1), &used);
-    if (used != s.size() - slash - 1) throw std::invalid_argument("junk");
-  } catch (const std::exception&) {
-    throw InputError("--shard: '" + s + "' must be K/N with whole numbers, e.g. 1/4");
-  }
-  if (n < 1 || k < 1 || k > n) throw InputError("--shard: '" + s + "' needs 1 <= K <= N");
-  return {k, n};
-}
 
 // Finished cells of one suite output directory.
 std::vector<eval::CellResult> finishedCells(const std::filesystem::path& dir) {
@@ -59,7 +43,8 @@ std::vector<eval::CellResult> finishedCells(const std::filesystem::path& dir) {
   const auto cells = dir / "cells";
   if (!std::filesystem::is_directory(cells)) return out;
   for (const auto& e : std::filesystem::directory_iterator(cells)) {
-    if (e.is_directory() && std::filesystem::exists(e.path() / "run.json")) out.push_back(eval::readCellResult(e.path()));
+    if (e.is_directory() && std::filesystem::exists(e.path() / "run.json"))
+      out.push_back(eval::readCellResult(e.path()));
   }
   return out;
 }
@@ -69,11 +54,13 @@ int runMerge(const SuiteArgs& a) {
   std::map<std::string, eval::CellResult> cells;
   std::string name;
   for (const auto& d : a.merge) {
-    if (!std::filesystem::is_directory(d)) throw InputError("--merge: '" + d + "' is not a directory");
+    if (!std::filesystem::is_directory(d))
+      throw InputError("--merge: '" + d + "' is not a directory");
     std::ifstream nf(std::filesystem::path(d) / "suite.name");
     std::string this_name;
     std::getline(nf, this_name);
-    if (this_name.empty()) throw InputError("--merge: '" + d + "' is not the output of `iaknn suite` (no suite.name)");
+    if (this_name.empty())
+      throw InputError("--merge: '" + d + "' is not the output of `iaknn suite` (no suite.name)");
     if (!name.empty() && this_name != name) {
       throw InputError("--merge: '" + d + "' holds suite '" + this_name + "', not '" + name + "'");
     }
@@ -91,8 +78,52 @@ int runMerge(const SuiteArgs& a) {
   const std::string md = eval::writeSuiteReport(out, name, std::move(all));
   writeFileAtomically(out / "suite.name", name + "\n");
   std::fputs(md.c_str(), stdout);
-  std::printf("\nmerged %zu cells into %s (results.csv, results.json, results.md, plots)\n", cells.size(), out.c_str());
+  std::printf("\nmerged %zu cells into %s (results.csv, results.json, results.md, plots)\n",
+              cells.size(), out.c_str());
   return kExitOk;
+}
+
+// --slurm: shard K of N runs in OUT/shards/K (resuming there); the merge job
+// writes OUT's tables from every shard, as --merge does.
+int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
+                const std::vector<std::string>& models) {
+  if (!a.shard.empty())
+    throw InputError("--slurm shards the suite itself: drop --shard (use --shards N)");
+  const auto all = suite.cells();
+  const int n = a.slurm.shards > 0 ? a.slurm.shards : static_cast<int>(all.size());
+  if (n > static_cast<int>(all.size())) {
+    throw InputError("--shards: " + std::to_string(n) + " is more than the suite's " +
+                     std::to_string(all.size()) + " cells");
+  }
+  const std::filesystem::path out = std::filesystem::absolute(a.out).lexically_normal();
+  SlurmPlan p;
+  p.job_name = "iaknn-suite-" + suite.name;
+  p.dir = out / "slurm";
+  p.work_dir = std::filesystem::current_path();
+  p.shards = n;
+  for (int k = 1; k <= n; ++k) {
+    for (std::size_t i = k - 1; i < all.size(); i += n) {
+      if (!std::filesystem::exists(out / "shards" / std::to_string(k) / "cells" / all[i].key() /
+                                   "run.json")) {
+        p.pending.push_back(k);
+        break;
+      }
+    }
+  }
+  const std::string self = selfExecutable();
+  p.task_argv = {self,        "suite",
+                 "--suite",   absoluteIfFile(a.suite),
+                 "--out",     (out / "shards" / kSlurmTaskId).string(),
+                 "--shard",   kSlurmTaskId + "/" + std::to_string(n),
+                 "--jobs",    std::to_string(a.jobs),
+                 "--threads", std::to_string(a.threads),
+                 "--yes"};
+  for (const auto& m : models)
+    p.task_argv.insert(p.task_argv.end(), {"--model", absoluteIfFile(m)});
+  p.merge_argv = {self, "suite", "--out", out.string(), "--merge"};
+  for (int k = 1; k <= n; ++k)
+    p.merge_argv.push_back((out / "shards" / std::to_string(k)).string());
+  return submitSlurm(p, a.slurm);
 }
 
 int runSuite(const SuiteArgs& a) {
@@ -103,8 +134,9 @@ int runSuite(const SuiteArgs& a) {
   if (models.empty()) {
     throw InputError("suite '" + a.suite + "': field 'models' is missing and no --model was given");
   }
-  for (const auto& m : models) predictor::makePredictor(m);  // fail before any run
+  loadModels(models);  // fail before any run
   confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
+  if (a.slurm.enabled) return submitSuite(a, suite, models);
   int shard_k = 1, shard_n = 1;
   if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
   const std::filesystem::path out = makeOutputDir(a.out);
@@ -126,44 +158,64 @@ int runSuite(const SuiteArgs& a) {
       continue;
     }
     std::filesystem::create_directories(dir);
-    std::vector<std::string> args = {self, "run", "--scenario", c.scenario_path.string(), "--seed",
-                                     std::to_string(c.seed), "--sensor", c.sensor_profile, "--noise-scale",
-                                     YamlReader::fmt(c.noise_scale), "--cadence", YamlReader::fmt(suite.cadence_s),
-                                     "--out", dir.string(), "--threads", std::to_string(a.threads), "--quiet",
-                                     "--metrics-only", "--yes"};  // the suite confirmed its cost
-    if (suite.duration_s > 0) args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+    std::vector<std::string> args = {self,
+                                     "run",
+                                     "--scenario",
+                                     c.scenario_path.string(),
+                                     "--seed",
+                                     std::to_string(c.seed),
+                                     "--sensor",
+                                     c.sensor_profile,
+                                     "--noise-scale",
+                                     YamlReader::fmt(c.noise_scale),
+                                     "--cadence",
+                                     YamlReader::fmt(suite.cadence_s),
+                                     "--out",
+                                     dir.string(),
+                                     "--threads",
+                                     std::to_string(a.threads),
+                                     "--quiet",
+                                     "--metrics-only",
+                                     "--yes"};  // the suite confirmed its cost
+    if (suite.duration_s > 0)
+      args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
     for (const auto& m : models) args.insert(args.end(), {"--model", m});
     jobs.push_back({args, out / "cells" / (c.key() + ".log"), c.key()});
   }
-  spdlog::info("suite {}: {} cells{}, {} already done, {} to run with {} jobs", suite.name, mine,
-               shard_n > 1 ? " in shard " + a.shard + " of " + std::to_string(all.size()) : std::string(),
-               done_before, jobs.size(), a.jobs);
+  spdlog::info(
+      "suite {}: {} cells{}, {} already done, {} to run with {} jobs", suite.name, mine,
+      shard_n > 1 ? " in shard " + a.shard + " of " + std::to_string(all.size()) : std::string(),
+      done_before, jobs.size(), a.jobs);
   const auto t0 = std::chrono::steady_clock::now();
   Progress progress("suite " + suite.name, static_cast<double>(jobs.size()), "cells");
   std::size_t finished = 0;
-  const auto failures = runJobs(jobs, a.jobs, [&](std::size_t, bool) { progress.update(static_cast<double>(++finished)); });
+  const auto failures = runJobs(
+      jobs, a.jobs, [&](std::size_t, bool) { progress.update(static_cast<double>(++finished)); });
   progress.finish();
-  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const auto& f : failures) {
     std::string tail;
     std::ifstream log(f.log);
     for (std::string line; std::getline(log, line);) {
       if (line.rfind("error:", 0) == 0) tail = line;
     }
-    spdlog::error("cell {} failed (exit {}){}; log: {}", f.label, f.exit_code, tail.empty() ? "" : ": " + tail,
-                  f.log.string());
+    spdlog::error("cell {} failed (exit {}){}; log: {}", f.label, f.exit_code,
+                  tail.empty() ? "" : ": " + tail, f.log.string());
   }
   std::vector<eval::CellResult> results = finishedCells(out);
   if (!results.empty()) {
     const std::string md = eval::writeSuiteReport(out, suite.name, std::move(results));
     std::fputs(md.c_str(), stdout);
   }
-  std::printf("\n%zu cells run in %.1f s; results: %s/results.md\n", jobs.size() - failures.size(), wall_s, out.c_str());
+  std::printf("\n%zu cells run in %.1f s; results: %s/results.md\n", jobs.size() - failures.size(),
+              wall_s, out.c_str());
   if (!failures.empty()) {
     throw RuntimeFailure(std::to_string(failures.size()) + " of " + std::to_string(jobs.size()) +
                          " cells failed (first: " + failures.front().label + ", log " +
-                         failures.front().log.string() + "); the finished cells are kept and the next call resumes");
+                         failures.front().log.string() +
+                         "); the finished cells are kept and the next call resumes");
   }
   return kExitOk;
 }
@@ -172,17 +224,25 @@ int runSuite(const SuiteArgs& a) {
 
 Command addSuiteCommand(CLI::App& app) {
   auto a = std::make_shared<SuiteArgs>();
-  CLI::App* cmd = app.add_subcommand("suite", "Run a suite of online runs (scenarios x seeds x sensors x noise) and "
-                                              "merge the results");
+  CLI::App* cmd =
+      app.add_subcommand("suite",
+                         "Run a suite of online runs (scenarios x seeds x sensors x noise) and "
+                         "merge the results");
   cmd->add_option("--suite", a->suite, "Suite YAML file")->check(CLI::ExistingFile);
-  cmd->add_option("--out", a->out, "Output directory (resumes when it holds finished cells)")->required();
+  cmd->add_option("--out", a->out, "Output directory (resumes when it holds finished cells)")
+      ->required();
   cmd->add_option("--jobs", a->jobs, "Cells in parallel (processes)")->check(CLI::Range(1, 256));
-  cmd->add_option("--shard", a->shard, "K/N: run only the K-th of N deterministic slices of the cells");
+  cmd->add_option("--shard", a->shard,
+                  "K/N: run only the K-th of N deterministic slices of the cells");
   cmd->add_option("--model", a->models, "Models (replace the suite's 'models'); repeatable");
-  cmd->add_flag("--yes", a->yes, "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
+  cmd->add_flag(
+      "--yes", a->yes,
+      "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_option("--threads", a->threads, "Torch threads per cell")->check(CLI::Range(1, 256));
-  cmd->add_option("--merge", a->merge, "Merge the cells of these suite output directories into --out")
+  cmd->add_option("--merge", a->merge,
+                  "Merge the cells of these suite output directories into --out")
       ->check(CLI::ExistingDirectory);
+  addSlurmOptions(cmd, a->slurm);
   return {cmd, [a] { return runSuite(*a); }};
 }
 

@@ -85,6 +85,8 @@ void writeArray(hid_t file, const char* name, hid_t type, const std::vector<hsiz
                 const std::vector<T>& data) {
   Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
   Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  // No modification times in the file: the same windows give the same bytes.
+  H5Pset_obj_track_times(plist, false);
   hsize_t total = 1;
   for (auto d : dims) total *= d;
   if (total > 0) {
@@ -266,6 +268,7 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
   try {  // a failed write leaves no temp file behind
     Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
     check(H5Pset_userblock(fcpl, kUserBlockBytes), "user block");
+    H5Pset_obj_track_times(fcpl, false);  // the root group, too
     Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
     if (file < 0) {
       throw InputError("cannot create '" + path.string() + "': directory missing or not writable");

@@ -96,6 +96,7 @@ void H5TableWriter::create(const std::string& name, H5Type type, const std::vect
   H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
   H5Pset_shuffle(plist);
   H5Pset_deflate(plist, 4);
+  H5Pset_obj_track_times(plist, false);  // the same log gives the same bytes
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl, 1);
   a.ds = Id(H5Dcreate2(impl_->file, name.c_str(), nativeType(type), space, lcpl, plist, H5P_DEFAULT), H5Dclose);

@@ -1,4 +1,6 @@
 // End-to-end tests of the `iaknn` command line, run as a subprocess.
+#include "tests/common/cli.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -11,7 +13,6 @@
 #include "core/ngsim.h"
 #include "core/units.h"
 #include "sim/scenario.h"
-#include "tests/common/cli.h"
 #include "tests/common/temp_dir.h"
 
 namespace iaknn {
@@ -101,9 +102,9 @@ TEST(Cli, SimulateWritesNgsimTrajectoriesAndSummary) {
   const auto summary_path = dir / "out/summary.json";
   ASSERT_TRUE(std::filesystem::exists(summary_path));
   const nlohmann::json j = nlohmann::json::parse(readFile(summary_path));
-  for (const char* key : {"seed", "software_version", "configuration", "mean_speed_mps",
-                          "flow_per_lane_vph", "density_per_lane_vpkm", "lane_changes_per_vehicle_km",
-                          "collisions", "teleports"}) {
+  for (const char* key :
+       {"seed", "software_version", "configuration", "mean_speed_mps", "flow_per_lane_vph",
+        "density_per_lane_vpkm", "lane_changes_per_vehicle_km", "collisions", "teleports"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j.at("seed").get<std::uint64_t>(), 21u);
@@ -138,7 +139,8 @@ TEST(Cli, SameSeedIsByteIdenticalOtherSeedDiffers) {
   const std::string a = readFile(dir / "a/trajectories.csv");
   ASSERT_GT(a.size(), 1000u);
   EXPECT_TRUE(a == readFile(dir / "b/trajectories.csv")) << "same seed, different trajectories";
-  EXPECT_FALSE(a == readFile(dir / "c/trajectories.csv")) << "--seed 22 gave seed 21's trajectories";
+  EXPECT_FALSE(a == readFile(dir / "c/trajectories.csv"))
+      << "--seed 22 gave seed 21's trajectories";
   const nlohmann::json j = nlohmann::json::parse(readFile(dir / "c/summary.json"));
   EXPECT_EQ(j.at("seed").get<std::uint64_t>(), 22u);
 }
@@ -163,7 +165,8 @@ TEST(Cli, DurationOverrideShortensTheRecording) {
   const Result r = iaknn(dir, simulate(scenario, "out", "--duration 3"));
   ASSERT_EQ(r.code, 0) << r.err;
   std::int64_t fmax = 0;
-  for (const auto& row : ngsim::read(dir / "out/trajectories.csv")) fmax = std::max(fmax, row.frame_id);
+  for (const auto& row : ngsim::read(dir / "out/trajectories.csv"))
+    fmax = std::max(fmax, row.frame_id);
   EXPECT_EQ(fmax, 430);  // 40 s warm-up + 3 s at 10 Hz
 }
 
@@ -185,8 +188,9 @@ TEST(Cli, AbsurdScenariosAreRefusedOrNeedYes) {
   TempDir dir;
   // 10 hours: the cost is stated, and --yes is asked for.
   const auto scenario = dir.write("s.yaml", kScenario);
-  for (const std::string& cmd : {simulate(scenario, "out", "--duration 36000"),
-                                "run --scenario " + quote(scenario.string()) + " --model cv --out run --duration 36000"}) {
+  for (const std::string& cmd :
+       {simulate(scenario, "out", "--duration 36000"),
+        "run --scenario " + quote(scenario.string()) + " --model cv --out run --duration 36000"}) {
     SCOPED_TRACE(cmd);
     const Result r = iaknn(dir, cmd);
     EXPECT_EQ(r.code, 2);
@@ -196,11 +200,13 @@ TEST(Cli, AbsurdScenariosAreRefusedOrNeedYes) {
   }
   EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
   // A 10-hour duration in the file is the same.
-  const auto ten_h = dir.write("ten-h.yaml", std::string(kScenario).replace(kScenario.find("duration_s: 15"), 14,
-                                                                         "duration_s: 36000"));
+  const auto ten_h = dir.write(
+      "ten-h.yaml",
+      std::string(kScenario).replace(kScenario.find("duration_s: 15"), 14, "duration_s: 36000"));
   EXPECT_THAT(iaknn(dir, simulate(ten_h, "out")).err, HasSubstr("needs --yes"));
   // 10^6 vehicles per hour: validated with its reason.
-  const auto flood = dir.write("flood.yaml", std::string(kScenario).replace(kScenario.find("2500"), 4, "1000000"));
+  const auto flood =
+      dir.write("flood.yaml", std::string(kScenario).replace(kScenario.find("2500"), 4, "1000000"));
   const Result f = iaknn(dir, simulate(flood, "out"));
   EXPECT_EQ(f.code, 2);
   EXPECT_THAT(f.err, HasSubstr("demand.mainline_vph"));
@@ -211,7 +217,8 @@ TEST(Cli, AbsurdScenariosAreRefusedOrNeedYes) {
   EXPECT_EQ(w.code, 2);
   EXPECT_THAT(w.err, HasSubstr("study_area.end_m"));
   // A suite whose cells add up past 48 h.
-  dir.write("big-suite.yaml", "name: big\nscenarios: [s.yaml]\nseeds: [1, 2, 3]\nduration_s: 86400\n");
+  dir.write("big-suite.yaml",
+            "name: big\nscenarios: [s.yaml]\nseeds: [1, 2, 3]\nduration_s: 86400\n");
   const Result g = iaknn(dir, "generate --suite big-suite.yaml --out gen");
   EXPECT_EQ(g.code, 2);
   EXPECT_THAT(g.err, HasSubstr("suite 'big' simulates 72.0 h"));
@@ -232,12 +239,15 @@ TEST(Cli, VerifyChecksCheckpointsAndDatasets) {
   EXPECT_THAT(bad.err, HasSubstr(junk.string()));
   // fuzz_checkpoint's finding: this corrupt archive made libtorch segfault
   // (exit 139); the checksum now refuses it before torch reads it.
-  const std::string segv = std::string(IAKNN_TEST_DATA_DIR) + "/fuzz/checkpoint-torchscript-segv.pt";
+  const std::string segv =
+      std::string(IAKNN_TEST_DATA_DIR) + "/fuzz/checkpoint-torchscript-segv.pt";
   const Result crash = iaknn(dir, "verify " + quote(segv));
   EXPECT_EQ(crash.code, 2) << crash.err;
   EXPECT_THAT(crash.err, HasSubstr("checksum mismatch"));
-  const Result ev = iaknn(dir, "evaluate --data " + quote(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv") +
-                                   " --model " + quote(segv) + " --out ev");
+  const Result ev =
+      iaknn(dir, "evaluate --data " +
+                     quote(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-sample.csv") +
+                     " --model " + quote(segv) + " --out ev");
   EXPECT_EQ(ev.code, 2) << ev.err;
   // fuzz_dataset's finding: HDF5 segfaults opening this file; it carries no
   // checksum, so it is refused before HDF5 reads it.
@@ -253,6 +263,63 @@ TEST(Cli, VerifyChecksCheckpointsAndDatasets) {
   EXPECT_THAT(other.err, HasSubstr("checkpoints (.pt, .json for cv-kf) and datasets (.h5)"));
 }
 
+TEST(Cli, TorchScriptModelsThatBreakTheContractExitTwoBeforeAnyRun) {
+  TempDir dir;
+  const std::string fixtures = std::string(IAKNN_TEST_DATA_DIR);
+  const std::string ngsim = quote(fixtures + "/ngsim/us101-0750am-sample.csv");
+  const auto text = dir.write("notes.ts", "not TorchScript\n");
+  const std::string wrong = quote(fixtures + "/torchscript/wrong-shape.ts");
+  // The checkpoint that made libtorch segfault, renamed: a .ts carries no
+  // checksum of ours, so the child-process check is what keeps it out.
+  std::filesystem::copy_file(fixtures + "/fuzz/checkpoint-torchscript-segv.pt", dir / "crash.ts");
+  struct Case {
+    std::string cmd, expect;
+  };
+  const std::vector<Case> cases = {
+      {"run --scenario us101-moderate --model cv --model " + quote(text.string()) + " --out r1",
+       "is not a TorchScript module"},
+      {"evaluate --data " + ngsim + " --model " + wrong + " --out e1",
+       "'mean' has shape [2,50,6,3], the contract wants [2,50,6,2]"},
+      {"suite --suite " + quote(std::string(kSourceDir) + "/scenarios/suites/smoke.yaml") +
+           " --model " + wrong + " --out s1",
+       "the contract wants"},
+      {"run --scenario us101-moderate --model crash.ts --out r2", "crashed libtorch"},
+      {"check-model crash.ts", "crashed libtorch"},
+  };
+  for (const Case& c : cases) {
+    const Result r = iaknn(dir, c.cmd);
+    EXPECT_EQ(r.code, 2) << c.cmd << "\n" << r.err;
+    EXPECT_THAT(r.err, HasSubstr(c.expect)) << c.cmd;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "r1" / "run.json"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "s1" / "cells"));
+}
+
+TEST(Cli, SlurmWithoutSbatchExitsTwoAndDryRunPrintsTheScripts) {
+  TempDir dir;
+  const std::string suite = quote(std::string(kSourceDir) + "/scenarios/suites/smoke.yaml");
+  for (const std::string& cmd : {"suite --suite " + suite + " --model cv --out s --slurm",
+                                 "generate --suite " + suite + " --out g --slurm"}) {
+    const Result r = iaknn(dir, cmd, "PATH=/nonexistent");
+    EXPECT_EQ(r.code, 2) << cmd << "\n" << r.err;
+    EXPECT_THAT(r.err, HasSubstr("sbatch is not on the PATH")) << cmd;
+  }
+  const Result d =
+      iaknn(dir, "suite --suite " + suite + " --model cv --out s --slurm --shards 2 --dry-run",
+            "PATH=/nonexistent");
+  ASSERT_EQ(d.code, 0) << d.err;
+  EXPECT_THAT(d.out, HasSubstr("#SBATCH --array=1-2"));
+  EXPECT_THAT(d.out, HasSubstr("--shard \"$SLURM_ARRAY_TASK_ID/2\""));
+  EXPECT_THAT(d.out, HasSubstr("--dependency=afterok:"));
+  EXPECT_THAT(d.out, HasSubstr("--merge " + (dir / "s" / "shards" / "1").string() + " " +
+                               (dir / "s" / "shards" / "2").string()));
+  EXPECT_FALSE(std::filesystem::exists(dir / "s")) << "a dry run writes nothing";
+  const Result many =
+      iaknn(dir, "suite --suite " + suite + " --model cv --out s --slurm --shards 4 --dry-run");
+  EXPECT_EQ(many.code, 2);
+  EXPECT_THAT(many.err, HasSubstr("more than the suite's 3 cells"));
+}
+
 TEST(Cli, UnknownPresetExitsTwoListingPresets) {
   TempDir dir;
   const Result r = iaknn(dir, "simulate --scenario no-such-preset --out out");
@@ -266,8 +333,8 @@ TEST(Cli, MissingNetworkFileExitsTwoAndWritesNoTrajectories) {
   TempDir dir;
   const auto scenario = dir.write("s.yaml", kScenario);
   std::filesystem::create_directories(dir / "no-nets");
-  const Result r =
-      iaknn(dir, simulate(scenario, "out"), "IAKNN_NETWORK_DIR=" + quote((dir / "no-nets").string()));
+  const Result r = iaknn(dir, simulate(scenario, "out"),
+                         "IAKNN_NETWORK_DIR=" + quote((dir / "no-nets").string()));
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_THAT(r.err, HasSubstr((dir / "no-nets" / "us101.net.xml").string()));
   EXPECT_FALSE(std::filesystem::exists(dir / "out/trajectories.csv"));
@@ -315,7 +382,8 @@ TEST(Cli, InspectJsonGivesTheSameFactsAndSaysWhatWasDerived) {
   EXPECT_TRUE(j["derived"].empty());
   EXPECT_EQ(j["rows_per_lane_id"]["4"], 90);
   // The 10-column subset: Lane_ID derived, sizes and class defaulted.
-  const std::string slice = std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv";
+  const std::string slice =
+      std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv";
   const Result s = iaknn(dir, "inspect --json " + quote(slice));
   ASSERT_EQ(s.code, 0) << s.err;
   const auto k = nlohmann::json::parse(s.out);

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# `--slurm` for real: a single-node Slurm cluster on localhost
+# (scripts/slurm-local.sh) runs the smoke suite and the smoke dataset
+# through sbatch. The merged tables must be byte-identical to a local
+# `--jobs 2` run, the generated splits equal to a local `generate`, and a
+# shard that lost a cell is resubmitted alone and resumes.
+#   slurm_test.sh IAKNN WORKDIR
+set -euo pipefail
+IAKNN=$1 WORK=$2
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+SUITE=$ROOT/scenarios/suites/smoke.yaml
+if [ "$(id -u)" -ne 0 ] || ! command -v sbatch > /dev/null || ! PATH=$PATH:/usr/sbin command -v slurmctld > /dev/null; then
+  echo "slurm_test: skipped (needs root and Debian's slurm-wlm and munge: bash scripts/install-deps.sh)"
+  exit 77
+fi
+rm -rf "$WORK"
+mkdir -p "$WORK"
+cd "$WORK"
+trap 'bash "$ROOT/scripts/slurm-local.sh" stop "$WORK/cluster"' EXIT
+eval "$(bash "$ROOT/scripts/slurm-local.sh" start "$WORK/cluster")"
+
+# Waits for a job to end; fails unless it COMPLETED.
+wait_job() {
+  local state=""
+  for _ in $(seq 1200); do
+    state=$(scontrol show job "$1" -o 2> /dev/null | grep -o 'JobState=[A-Z_]*' | head -1 | cut -d= -f2)
+    case $state in
+      COMPLETED) return 0 ;;
+      FAILED | CANCELLED | TIMEOUT | NODE_FAIL | OUT_OF_MEMORY)
+        echo "job $1 ended $state" >&2; return 1 ;;
+    esac
+    sleep 0.5
+  done
+  echo "job $1 still $state after 600 s" >&2
+  return 1
+}
+merge_id() { grep -o 'merge job [0-9]*' "$1" | awk '{print $3}'; }
+same() {
+  for f in results.csv results.json results.md; do
+    cmp "$1/$f" "$2/$f" || { echo "$1/$f and $2/$f differ" >&2; exit 1; }
+  done
+}
+
+MODELS="--model cv --model cv-kf"
+"$IAKNN" suite --suite "$SUITE" $MODELS --out slurm --slurm | tee submit1.log
+grep -q "tasks 1-3 of 1-3" submit1.log
+"$IAKNN" suite --suite "$SUITE" $MODELS --out local --jobs 2 > local.log
+wait_job "$(merge_id submit1.log)" || { tail -n 5 slurm/slurm/*.log >&2; exit 1; }
+same slurm local
+echo "suite: merged tables byte-identical to --jobs 2"
+
+# A shard that lost a cell: only it is resubmitted, it reruns only that
+# cell, and the merge gives the same tables again.
+rm "$(ls -d slurm/shards/2/cells/*/ | head -1)run.json"
+"$IAKNN" suite --suite "$SUITE" $MODELS --out slurm --slurm | tee submit2.log
+grep -q "tasks 2 of 1-3" submit2.log
+wait_job "$(merge_id submit2.log)"
+grep -q ", 0 already done, 1 to run" slurm/slurm/task-2.log
+same slurm local
+echo "suite: a resubmitted shard resumed and the tables are unchanged"
+
+# Nothing left: the merge alone is submitted.
+"$IAKNN" suite --suite "$SUITE" $MODELS --out slurm --slurm | tee submit3.log
+grep -q "every shard of iaknn-suite-smoke is finished" submit3.log
+wait_job "$(merge_id submit3.log)"
+
+# generate: two shards, then the merge writes the splits.
+"$IAKNN" generate --suite "$SUITE" --out gen-slurm --slurm --shards 2 | tee submit4.log
+"$IAKNN" generate --suite "$SUITE" --out gen-local --jobs 2 > gen-local.log
+wait_job "$(merge_id submit4.log)"
+# Each run's file is byte-identical; the splits differ only in the card's
+# timing, so their windows are compared through inspect.
+for r in gen-local/runs/*.h5; do
+  cmp "$r" "gen-slurm/runs/$(basename "$r")"
+done
+for s in train val test; do
+  "$IAKNN" inspect "gen-slurm/$s.h5" | tail -n +2 > "gen-slurm-$s.txt"
+  "$IAKNN" inspect "gen-local/$s.h5" | tail -n +2 > "gen-local-$s.txt"
+  cmp "gen-slurm-$s.txt" "gen-local-$s.txt"
+done
+echo "generate: every run byte-identical to a local generate, the same splits"
