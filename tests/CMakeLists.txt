@@ -37,4 +37,23 @@ iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_te
            LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 add_dependencies(apps_tests iaknn)
 iaknn_test(predictor_tests SOURCES predictor/layers_test.cpp predictor/predictor_test.cpp predictor/trainer_test.cpp
+           predictor/torchscript_test.cpp
            LIBS iaknn_predictor iaknn_core)
+
+# The TorchScript contract and the Python path (examples/python), with
+# Debian's python3-torch and python3-h5py: the smoke suite's data, then
+# Python CV against the built-in cv, then train -> export -> run online.
+set(IAKNN_PY_WORK ${CMAKE_BINARY_DIR}/tests-python)
+foreach(part data cv example)
+  add_test(NAME python.torchscript.${part}
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/python/torchscript_test.sh $<TARGET_FILE:iaknn> ${IAKNN_PY_WORK} ${part})
+  set_tests_properties(python.torchscript.${part} PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo" TIMEOUT 600)
+endforeach()
+set_tests_properties(python.torchscript.data PROPERTIES FIXTURES_SETUP python_smoke_data)
+set_tests_properties(python.torchscript.cv python.torchscript.example PROPERTIES FIXTURES_REQUIRED python_smoke_data)
+
+# --slurm for real, on a single-node cluster on localhost (about a minute).
+add_test(NAME slurm.local_cluster
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tests/slurm/slurm_test.sh $<TARGET_FILE:iaknn> ${CMAKE_BINARY_DIR}/tests-slurm)
+set_tests_properties(slurm.local_cluster PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo" TIMEOUT 900
+                     SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
