@@ -107,8 +107,13 @@ Suite loadSuite(const std::filesystem::path& path) {
     const YAML::Node n = list("models");
     for (std::size_t i = 0; i < n.size(); ++i) {
       const std::string v = r.string(n[i], "models[" + std::to_string(i) + "]");
+      // A model file (checkpoint, cv-kf .json, TorchScript .ts) is relative
+      // to the suite file; a model name is kept.
       const std::filesystem::path rel = path.parent_path() / v;
-      s.models.push_back(v.find('/') != std::string::npos && std::filesystem::exists(rel) ? rel.string() : v);
+      const std::string ext = std::filesystem::path(v).extension().string();
+      const bool file_like = v.find('/') != std::string::npos || ext == ".pt" || ext == ".json" || ext == ".ts" ||
+                             ext == ".torchscript";
+      s.models.push_back(file_like && std::filesystem::exists(rel) ? rel.string() : v);
     }
   }
   s.duration_s = r.optNumber(root, "", "duration_s", 0.0, 0.0, 86400.0);

@@ -22,6 +22,22 @@ case $PART in
     "$IAKNN" run --scenario us101-moderate --warmup 60 --duration 20 --model cv --model cv.ts --out run-cv --quiet \
       --metrics-only > run-cv.log
     $PY "$ROOT/tests/python/compare_metrics.py" run-cv/metrics.json cv cv-python 1e-6
+    # A suite file names the module relative to itself.
+    mkdir -p suite-files
+    cp cv.ts suite-files/
+    cat > suite-files/ts.yaml <<'YAML'
+name: torchscript
+scenarios: [us101-moderate]
+seeds: [1]
+sensor_profiles: [ngsim-like]
+noise_scales: [1.0]
+warmup_s: 60
+duration_s: 20
+models: [cv, cv.ts]
+YAML
+    rm -rf suite-cv
+    "$IAKNN" suite --suite suite-files/ts.yaml --out suite-cv > suite-cv.log
+    $PY "$ROOT/tests/python/compare_metrics.py" suite-cv/cells/*/metrics.json cv cv-python 1e-6
     ;;
   example)
     $PY "$EX/train.py" --data smoke-data --out my_model.pt --epochs 4 --seed 1 | tee train.log
