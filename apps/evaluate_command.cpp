@@ -1,5 +1,9 @@
 // iaknn evaluate: score models on an HDF5 split or a real NGSIM file.
+#include <spdlog/spdlog.h>
+
+#include <chrono>
 #include <cmath>
+#include <future>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -18,6 +22,9 @@
 
 namespace iaknn::apps {
 namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
 struct EvaluateArgs {
   std::string data;
@@ -65,25 +72,53 @@ int runEvaluate(const EvaluateArgs& a) {
   for (const auto& w : windows) ptrs.push_back(&w);
   std::vector<std::string> names;
   std::vector<eval::MetricsAccumulator> metrics;
+  std::vector<nlohmann::ordered_json> timing;
   for (auto& model : models) {
     eval::MetricsAccumulator m(windows[0].horizon, 0.1);
     Progress progress("evaluate " + model->name(), static_cast<double>(ptrs.size()), "windows");
+    // Scoring batch i runs on a second thread while the model predicts
+    // batch i+1, so the model sets the pace.
+    double infer_s = 0.0, score_s = 0.0;
+    std::future<double> scoring;
+    const auto t0 = Clock::now();
     for (std::size_t i = 0; i < ptrs.size(); i += a.batch) {
-      const std::vector<const SceneWindow*> b(ptrs.begin() + i,
-                                              ptrs.begin() + std::min(ptrs.size(), i + a.batch));
-      eval::scoreWindows(model->predict(b), b, &m);
-      progress.update(static_cast<double>(i + b.size()));
+      std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + std::min(ptrs.size(), i + a.batch));
+      const auto ti = Clock::now();
+      predictor::Predictions p = model->predict(b);
+      infer_s += seconds(ti, Clock::now());
+      if (scoring.valid()) score_s += scoring.get();
+      scoring = std::async(std::launch::async, [&m, p = std::move(p), b = std::move(b)] {
+        const auto ts = Clock::now();
+        eval::scoreWindows(p, b, &m);
+        return seconds(ts, Clock::now());
+      });
+      progress.update(static_cast<double>(i + std::min(ptrs.size() - i, static_cast<std::size_t>(a.batch))));
     }
+    if (scoring.valid()) score_s += scoring.get();
     progress.finish();
+    const double wall_s = seconds(t0, Clock::now());
+    spdlog::info("{}: {} windows in {:.1f} s, {:.0f} windows/s (inference {:.1f} s = {:.0f} windows/s; scoring "
+                 "{:.1f} s, beside it)",
+                 model->name(), ptrs.size(), wall_s, ptrs.size() / std::max(wall_s, 1e-9), infer_s,
+                 ptrs.size() / std::max(infer_s, 1e-9), score_s);
+    timing.push_back({{"wall_s", wall_s},
+                      {"windows_per_s", ptrs.size() / std::max(wall_s, 1e-9)},
+                      {"inference_s", infer_s},
+                      {"inference_windows_per_s", ptrs.size() / std::max(infer_s, 1e-9)},
+                      {"scoring_s", score_s},
+                      {"batch_size", a.batch},
+                      {"threads", predictor::threads()}});
     names.push_back(model->name());
     metrics.push_back(std::move(m));
   }
   const nlohmann::ordered_json meta = {{"data", a.data},
                                        {"windows", windows.size()},
                                        {"sensor_profile", a.profile.empty() ? "all" : a.profile}};
+  nlohmann::ordered_json per_model = eval::perModelJson(names, a.models, metrics);
+  for (std::size_t i = 0; i < names.size(); ++i) per_model[names[i]]["timing"] = timing[i];
   const std::string md = eval::writeMetricsReport(
       out, "Evaluation on `" + a.data + "`", std::to_string(windows.size()) + " windows. ", meta,
-      eval::perModelJson(names, a.models, metrics));
+      per_model);
   std::fputs(md.c_str(), stdout);
   std::printf("\nwrote %s/metrics.json, metrics.md, rmse.png\n", out.c_str());
   return kExitOk;

@@ -35,8 +35,8 @@ def main():
     for m in (ma, mb):
         if m not in models:
             sys.exit(f"{path}: no model '{m}' (has {sorted(models)})")
-    a = {k: v for k, v in models[ma].items() if k != "model_spec"}
-    b = {k: v for k, v in models[mb].items() if k != "model_spec"}
+    a = {k: v for k, v in models[ma].items() if k not in ("model_spec", "timing")}
+    b = {k: v for k, v in models[mb].items() if k not in ("model_spec", "timing")}
     diffs = []
     walk(a, b, "", tol, diffs)
     if diffs:

@@ -19,6 +19,12 @@ case $PART in
     $PY "$EX/export.py" --cv --out cv.ts
     "$IAKNN" evaluate --data smoke-data/test.h5 --model cv --model cv.ts --out ev-cv > ev-cv.log
     $PY "$ROOT/tests/python/compare_metrics.py" ev-cv/metrics.json cv cv-python 1e-6
+    # evaluate states each model's speed.
+    $PY -c 'import json, sys; m = json.load(open("ev-cv/metrics.json"))["models"]
+for n in ("cv", "cv-python"):
+    t = m[n]["timing"]
+    assert t["windows_per_s"] > 0 and 0 <= t["inference_s"] <= t["wall_s"], (n, t)'
+    grep -q "cv-python: 2042 windows in .* windows/s" ev-cv.log
     "$IAKNN" run --scenario us101-moderate --warmup 60 --duration 20 --model cv --model cv.ts --out run-cv --quiet \
       --metrics-only > run-cv.log
     $PY "$ROOT/tests/python/compare_metrics.py" run-cv/metrics.json cv cv-python 1e-6
