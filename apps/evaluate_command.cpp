@@ -3,8 +3,8 @@
 
 #include <chrono>
 #include <cmath>
-#include <future>
 #include <cstdio>
+#include <future>
 #include <nlohmann/json.hpp>
 
 #include "apps/commands.h"
@@ -24,7 +24,9 @@ namespace iaknn::apps {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+double seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
 
 struct EvaluateArgs {
   std::string data;
@@ -82,7 +84,8 @@ int runEvaluate(const EvaluateArgs& a) {
     std::future<double> scoring;
     const auto t0 = Clock::now();
     for (std::size_t i = 0; i < ptrs.size(); i += a.batch) {
-      std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + std::min(ptrs.size(), i + a.batch));
+      std::vector<const SceneWindow*> b(ptrs.begin() + i,
+                                        ptrs.begin() + std::min(ptrs.size(), i + a.batch));
       const auto ti = Clock::now();
       predictor::Predictions p = model->predict(b);
       infer_s += seconds(ti, Clock::now());
@@ -92,15 +95,18 @@ int runEvaluate(const EvaluateArgs& a) {
         eval::scoreWindows(p, b, &m);
         return seconds(ts, Clock::now());
       });
-      progress.update(static_cast<double>(i + std::min(ptrs.size() - i, static_cast<std::size_t>(a.batch))));
+      progress.update(
+          static_cast<double>(i + std::min(ptrs.size() - i, static_cast<std::size_t>(a.batch))));
     }
     if (scoring.valid()) score_s += scoring.get();
     progress.finish();
     const double wall_s = seconds(t0, Clock::now());
-    spdlog::info("{}: {} windows in {:.1f} s, {:.0f} windows/s (inference {:.1f} s = {:.0f} windows/s; scoring "
-                 "{:.1f} s, beside it)",
-                 model->name(), ptrs.size(), wall_s, ptrs.size() / std::max(wall_s, 1e-9), infer_s,
-                 ptrs.size() / std::max(infer_s, 1e-9), score_s);
+    spdlog::info(
+        "{}: {} windows in {:.1f} s, {:.0f} windows/s (inference {:.1f} s = {:.0f} windows/s; "
+        "scoring "
+        "{:.1f} s, beside it)",
+        model->name(), ptrs.size(), wall_s, ptrs.size() / std::max(wall_s, 1e-9), infer_s,
+        ptrs.size() / std::max(infer_s, 1e-9), score_s);
     timing.push_back({{"wall_s", wall_s},
                       {"windows_per_s", ptrs.size() / std::max(wall_s, 1e-9)},
                       {"inference_s", infer_s},
@@ -116,9 +122,9 @@ int runEvaluate(const EvaluateArgs& a) {
                                        {"sensor_profile", a.profile.empty() ? "all" : a.profile}};
   nlohmann::ordered_json per_model = eval::perModelJson(names, a.models, metrics);
   for (std::size_t i = 0; i < names.size(); ++i) per_model[names[i]]["timing"] = timing[i];
-  const std::string md = eval::writeMetricsReport(
-      out, "Evaluation on `" + a.data + "`", std::to_string(windows.size()) + " windows. ", meta,
-      per_model);
+  const std::string md =
+      eval::writeMetricsReport(out, "Evaluation on `" + a.data + "`",
+                               std::to_string(windows.size()) + " windows. ", meta, per_model);
   std::fputs(md.c_str(), stdout);
   std::printf("\nwrote %s/metrics.json, metrics.md, rmse.png\n", out.c_str());
   return kExitOk;

@@ -8,28 +8,68 @@ namespace F = torch::nn::functional;
 // ---------------------------------------------------------------- interaction
 InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : options(o) {
   const int in_ch = o.features() + 1;  // + mask channel
-  conv1_ = register_module("conv1", torch::nn::Conv1d(torch::nn::Conv1dOptions(in_ch, o.conv_channels(), 3).padding(1)));
-  conv2_ = register_module("conv2", torch::nn::Conv1d(
-                                        torch::nn::Conv1dOptions(o.conv_channels(), o.conv_channels(), 3).padding(1)));
-  mixer_ = register_module("mixer", torch::nn::Linear(o.conv_channels() * o.agents(), o.mixer_size()));
+  conv1_ = register_module(
+      "conv1", torch::nn::Conv1d(torch::nn::Conv1dOptions(in_ch, o.conv_channels(), 3).padding(1)));
+  conv2_ = register_module(
+      "conv2", torch::nn::Conv1d(
+                   torch::nn::Conv1dOptions(o.conv_channels(), o.conv_channels(), 3).padding(1)));
+  mixer_ =
+      register_module("mixer", torch::nn::Linear(o.conv_channels() * o.agents(), o.mixer_size()));
   mixer_bn_ = register_module("mixer_bn", torch::nn::BatchNorm1d(o.mixer_size()));
   dropout_ = register_module("dropout", torch::nn::Dropout(o.dropout()));
   encoder_ = register_module("encoder", torch::nn::LSTMCell(o.mixer_size(), o.encoder_hidden()));
   // The decoder runs as one fused LSTM over the L steps (input: the encoder
   // state as context at every step), far cheaper than L LSTMCell calls.
   decoder_ = register_module(
-      "decoder", torch::nn::LSTM(torch::nn::LSTMOptions(o.encoder_hidden(), o.decoder_hidden()).batch_first(true)));
+      "decoder",
+      torch::nn::LSTM(
+          torch::nn::LSTMOptions(o.encoder_hidden(), o.decoder_hidden()).batch_first(true)));
   decoder_bn_ = register_module("decoder_bn", torch::nn::BatchNorm1d(o.decoder_hidden()));
   head_ = register_module("head", torch::nn::Linear(o.decoder_hidden(), o.agents() * 2));
   if (o.state_correction()) {
-    correction_ = register_module("correction", torch::nn::Linear(o.encoder_hidden(), o.agents() * 4));
+    correction_ =
+        register_module("correction", torch::nn::Linear(o.encoder_hidden(), o.agents() * 4));
   }
+}
+
+Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor& h0,
+                           const Tensor& c0, int64_t L) {
+  TORCH_CHECK(lstm->options.num_layers() == 1 && !lstm->options.bidirectional() &&
+                  lstm->options.bias() && lstm->options.proj_size() == 0,
+              "decodeConstantInput: a one-layer unidirectional LSTM with biases");
+  auto p = lstm->named_parameters(false);
+  const Tensor gx = torch::linear(x, p["weight_ih_l0"], p["bias_ih_l0"]);
+  const Tensor& w_hh = p["weight_hh_l0"];
+  const Tensor& b_hh = p["bias_hh_l0"];
+  Tensor h = h0, c = c0;
+  std::vector<Tensor> out;
+  out.reserve(L);
+  for (int64_t t = 0; t < L; ++t) {
+    const Tensor gates = torch::linear(h, w_hh, b_hh).add_(gx);
+    auto g = gates.unsafe_chunk(4, 1);
+    const Tensor i = g[0].sigmoid_(), f = g[1].sigmoid_(), cell = g[2].tanh_(), o = g[3].sigmoid_();
+    c = (f * c).add_(i * cell);
+    h = o * c.tanh();
+    out.push_back(h);
+  }
+  return torch::stack(out, 1);
+}
+
+Tensor decodeRepeated(torch::nn::LSTM& lstm, const Tensor& x, const Tensor& h0, const Tensor& c0,
+                      int64_t L) {
+  const auto rows = x.size(0), hidden = lstm->options.hidden_size();
+  const Tensor h = h0.defined() ? h0 : torch::zeros({rows, hidden}, x.options());
+  const Tensor c = c0.defined() ? c0 : torch::zeros({rows, hidden}, x.options());
+  if (!torch::GradMode::is_enabled() && x.is_cpu()) return decodeConstantInput(lstm, x, h, c, L);
+  const Tensor context = x.unsqueeze(1).expand({rows, L, x.size(1)});
+  return std::get<0>(lstm(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
 }
 
 InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& mask) {
   const auto B = x.size(0), H = x.size(1), N = x.size(2), Fe = x.size(3);
   const auto L = options.horizon();
-  TORCH_CHECK(N == options.agents() && Fe == options.features(), "interaction layer: bad input shape");
+  TORCH_CHECK(N == options.agents() && Fe == options.features(),
+              "interaction layer: bad input shape");
   // Social tensor per frame: agents along the convolution axis, features
   // (plus the mask) as channels. All frames at once.
   Tensor s = torch::cat({x, mask.unsqueeze(-1)}, -1).reshape({B * H, N, Fe + 1}).transpose(1, 2);
@@ -50,10 +90,9 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
   // Decoders for all filter steps in one batch [B*H, hidden], unrolled L steps.
   Tensor h = torch::stack(hs, 1).reshape({B * H, -1});
   Tensor c = torch::stack(cs, 1).reshape({B * H, -1});
-  TORCH_CHECK(options.encoder_hidden() == options.decoder_hidden(), "decoder starts from the encoder state");
-  const Tensor context = h.unsqueeze(1).expand({B * H, L, h.size(1)});
-  Tensor d = std::get<0>(decoder_(context, std::make_tuple(h.unsqueeze(0), c.unsqueeze(0))));
-  d = d.reshape({B * H * L, -1});
+  TORCH_CHECK(options.encoder_hidden() == options.decoder_hidden(),
+              "decoder starts from the encoder state");
+  Tensor d = decodeRepeated(decoder_, h, h, c, L).reshape({B * H * L, -1});
   d = decoder_bn_(d);
   InteractionOutput out;
   out.acc = head_(d).reshape({B, H, L, N, 2});
@@ -66,23 +105,26 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
 }
 
 // ---------------------------------------------------------------- motion
-std::pair<Tensor, Tensor> integrateMotion(const Tensor& p0, const Tensor& v0, const Tensor& a, double dt) {
+std::pair<Tensor, Tensor> integrateMotion(const Tensor& p0, const Tensor& v0, const Tensor& a,
+                                          double dt) {
   // a: [..., L, N, 2]; p0, v0: [..., N, 2].
   const int64_t ldim = a.dim() - 3;
   const Tensor v = v0.unsqueeze(ldim) + dt * torch::cumsum(a, ldim);  // v_1..v_L
-  const Tensor v_before = torch::cat({v0.unsqueeze(ldim), v.narrow(ldim, 0, a.size(ldim) - 1)}, ldim);
+  const Tensor v_before =
+      torch::cat({v0.unsqueeze(ldim), v.narrow(ldim, 0, a.size(ldim) - 1)}, ldim);
   const Tensor p = p0.unsqueeze(ldim) + torch::cumsum(v_before * dt + 0.5 * dt * dt * a, ldim);
   return {p, v};
 }
 
-std::pair<Tensor, Tensor> bicycleVelocity(const Tensor& v_long, const Tensor& v_lat, const Tensor& theta) {
+std::pair<Tensor, Tensor> bicycleVelocity(const Tensor& v_long, const Tensor& v_lat,
+                                          const Tensor& theta) {
   const Tensor c = torch::cos(theta), s = torch::sin(theta);
   return {v_long * c - v_lat * s, v_long * s + v_lat * c};
 }
 
 // ---------------------------------------------------------------- filter
-FilterState kalmanPredict(const FilterState& s, const Tensor& u, const Tensor& q11, const Tensor& q12,
-                          const Tensor& q22, double dt) {
+FilterState kalmanPredict(const FilterState& s, const Tensor& u, const Tensor& q11,
+                          const Tensor& q12, const Tensor& q22, double dt) {
   FilterState o;
   o.p = s.p + dt * s.v + 0.5 * dt * dt * u;
   o.v = s.v + dt * u;
@@ -93,8 +135,8 @@ FilterState kalmanPredict(const FilterState& s, const Tensor& u, const Tensor& q
   return o;
 }
 
-FilterState kalmanUpdate(const FilterState& pr, const Tensor& tp, const Tensor& tv, const Tensor& r11,
-                         const Tensor& r12, const Tensor& r22) {
+FilterState kalmanUpdate(const FilterState& pr, const Tensor& tp, const Tensor& tv,
+                         const Tensor& r11, const Tensor& r12, const Tensor& r22) {
   // Innovation covariance S = P⁻ + R (H = I) and its inverse.
   const Tensor s11 = pr.Ppp + r11, s12 = pr.Ppv + r12, s22 = pr.Pvv + r22;
   const Tensor det = s11 * s22 - s12 * s12;
@@ -126,8 +168,9 @@ FilterState kalmanUpdate(const FilterState& pr, const Tensor& tp, const Tensor& 
   return o;
 }
 
-std::pair<Tensor, Tensor> denseKalmanStep(const Tensor& s, const Tensor& P, const Tensor& u, const Tensor& Q,
-                                          const Tensor& R, const Tensor& t, double dt) {
+std::pair<Tensor, Tensor> denseKalmanStep(const Tensor& s, const Tensor& P, const Tensor& u,
+                                          const Tensor& Q, const Tensor& R, const Tensor& t,
+                                          double dt) {
   const int64_t n = s.size(0);  // 4 N L, order (agent, k, axis, [p, v])
   const auto opts = s.options();
   Tensor Fm = torch::eye(n, opts);
@@ -147,8 +190,8 @@ std::pair<Tensor, Tensor> denseKalmanStep(const Tensor& s, const Tensor& P, cons
   return {s_post, P_post};
 }
 
-std::tuple<Tensor, Tensor, Tensor> choleskyToCov(const Tensor& l11_raw, const Tensor& l21, const Tensor& l22_raw,
-                                                 double eps) {
+std::tuple<Tensor, Tensor, Tensor> choleskyToCov(const Tensor& l11_raw, const Tensor& l21,
+                                                 const Tensor& l22_raw, double eps) {
   const Tensor l11 = F::softplus(l11_raw) + eps;
   const Tensor l22 = F::softplus(l22_raw) + eps;
   // [l11 0; l21 l22] [l11 l21; 0 l22]
@@ -164,20 +207,23 @@ std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
   state_ = cell_(x, state_);
   const auto B = x.size(0);
   // Component-major so each factor is a contiguous [B, N, L, 2] block.
-  const Tensor raw = head_(std::get<0>(*state_)).reshape({B, 3, options.agents(), options.horizon(), 2});
+  const Tensor raw =
+      head_(std::get<0>(*state_)).reshape({B, 3, options.agents(), options.horizon(), 2});
   return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
 }
 
-FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor& q11, const Tensor& q12,
-                            const Tensor& q22, const Tensor& r11, const Tensor& r12, const Tensor& r22,
-                            const Tensor& tp, const Tensor& tv, double dt_d) {
-  TORCH_CHECK(s.p.scalar_type() == torch::kFloat && !s.p.requires_grad(), "fusedKalmanStep: float, no grad");
+FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor& q11,
+                            const Tensor& q12, const Tensor& q22, const Tensor& r11,
+                            const Tensor& r12, const Tensor& r22, const Tensor& tp,
+                            const Tensor& tv, double dt_d) {
+  TORCH_CHECK(s.p.scalar_type() == torch::kFloat && !s.p.requires_grad(),
+              "fusedKalmanStep: float, no grad");
   const auto shape = s.p.sizes();
   // Flat, contiguous views of equal length: the loop below vectorises.
   auto flat = [&](const Tensor& t) { return t.expand(shape).contiguous(); };
-  const Tensor P = flat(s.p), V = flat(s.v), A = flat(s.Ppp), Bc = flat(s.Ppv), C = flat(s.Pvv), U = flat(u),
-               Q11 = flat(q11), Q12 = flat(q12), Q22 = flat(q22), R11 = flat(r11), R12 = flat(r12),
-               R22 = flat(r22), TP = flat(tp), TV = flat(tv);
+  const Tensor P = flat(s.p), V = flat(s.v), A = flat(s.Ppp), Bc = flat(s.Ppv), C = flat(s.Pvv),
+               U = flat(u), Q11 = flat(q11), Q12 = flat(q12), Q22 = flat(q22), R11 = flat(r11),
+               R12 = flat(r12), R22 = flat(r22), TP = flat(tp), TV = flat(tv);
   FilterState o;
   o.p = torch::empty_like(P);
   o.v = torch::empty_like(P);
@@ -215,7 +261,8 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
     const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
     const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
     oa[e] = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
-    ob[e] = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) + (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
+    ob[e] = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) +
+                    (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
     oc[e] = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
   }
   return o;
@@ -223,13 +270,17 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
 
 FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
   const int state = o.agents() * o.horizon() * 4;
-  lstm_q_ = register_module("lstm_q", NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
-  lstm_r_ = register_module("lstm_r", NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
+  lstm_q_ = register_module(
+      "lstm_q",
+      NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
+  lstm_r_ = register_module(
+      "lstm_r",
+      NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
   p0_raw_ = register_parameter("p0_raw", torch::zeros({2}));
 }
 
-FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const Tensor& p_meas, const Tensor& v_meas,
-                                      const Tensor& a_meas) {
+FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const Tensor& p_meas,
+                                      const Tensor& v_meas, const Tensor& a_meas) {
   const double dt = options.dt_s();
   const auto B = p_meas.size(0), H = p_meas.size(1), N = p_meas.size(2);
   const int64_t L = options.horizon();
@@ -254,13 +305,14 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   std::vector<Tensor> ps, vars;
   // Inference on CPU floats takes the fused step (same numbers, a fraction
   // of the time); training keeps the autograd-friendly tensor algebra.
-  const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() && p_meas.scalar_type() == torch::kFloat &&
-                     options.fused_inference();
+  const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() &&
+                     p_meas.scalar_type() == torch::kFloat && options.fused_inference();
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
   for (int64_t h = 0; h < H; ++h) {
     // U_{t-1}, held over the horizon; or none (see FilterLayerOptions).
-    const Tensor u = options.use_control() ? a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2)
-                                           : torch::zeros({B, N, 1, 2}, opts);
+    const Tensor u = options.use_control()
+                         ? a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2)
+                         : torch::zeros({B, N, 1, 2}, opts);
     // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
     const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
     const Tensor prior_v = s.v + dt * u;
@@ -277,13 +329,16 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     ps.push_back(s.p);
     vars.push_back(s.Ppp);
   }
-  return {torch::stack(ps, 1).permute({0, 1, 3, 2, 4}), torch::stack(vars, 1).permute({0, 1, 3, 2, 4})};
+  return {torch::stack(ps, 1).permute({0, 1, 3, 2, 4}),
+          torch::stack(vars, 1).permute({0, 1, 3, 2, 4})};
 }
 
 void initIaknnWeights(torch::nn::Module& root) {
   torch::NoGradGuard guard;
-  for (auto& m : root.modules(/*include_self=*/false)) {  // called from constructors: no shared_from_this
-    const bool lstm = m->as<torch::nn::LSTMCell>() != nullptr || m->as<torch::nn::LSTM>() != nullptr;
+  for (auto& m :
+       root.modules(/*include_self=*/false)) {  // called from constructors: no shared_from_this
+    const bool lstm =
+        m->as<torch::nn::LSTMCell>() != nullptr || m->as<torch::nn::LSTM>() != nullptr;
     for (auto& p : m->named_parameters(/*recurse=*/false)) {
       const std::string& name = p.key();
       torch::Tensor& t = p.value();

@@ -22,6 +22,17 @@ struct InteractionLayerOptions {
   TORCH_ARG(bool, state_correction) = false;
 };
 
+// An LSTM decoder fed the same input x [rows, in] at each of L steps from
+// the state (h0, c0) [rows, hidden] (undefined: zeros); returns [rows, L,
+// hidden], batch first. With autograd off on the CPU the input projection
+// is computed once instead of L times (nn::LSTM projects every step's
+// copy), and the cell is ATen's, operation for operation: gates = W_hh h +
+// b_hh + (W_ih x + b_ih), in i, f, g, o order. Otherwise nn::LSTM runs.
+torch::Tensor decodeRepeated(torch::nn::LSTM& lstm, const torch::Tensor& x, const torch::Tensor& h0,
+                             const torch::Tensor& c0, int64_t L);
+torch::Tensor decodeConstantInput(torch::nn::LSTM& lstm, const torch::Tensor& x,
+                                  const torch::Tensor& h0, const torch::Tensor& c0, int64_t L);
+
 struct InteractionOutput {
   torch::Tensor acc;  // [B, H, L, N, 2]
   torch::Tensor dp;   // [B, H, N, 2] position correction (undefined without state_correction)
@@ -99,21 +110,22 @@ struct FilterState {
 FilterState kalmanPredict(const FilterState& s, const torch::Tensor& u, const torch::Tensor& q11,
                           const torch::Tensor& q12, const torch::Tensor& q22, double dt);
 FilterState kalmanUpdate(const FilterState& prior, const torch::Tensor& tp, const torch::Tensor& tv,
-                         const torch::Tensor& r11, const torch::Tensor& r12, const torch::Tensor& r22);
+                         const torch::Tensor& r11, const torch::Tensor& r12,
+                         const torch::Tensor& r22);
 
 // Reference: the same step on the dense (4·N·L)-dimensional state of one
 // scene, with explicit matrices (tests and the benchmark). State order
 // (n, k, axis, [p, v]). s: [4NL], P: [4NL, 4NL], Q, R: [4NL, 4NL], u:
 // [N, L, 2], t: [4NL].
-std::pair<torch::Tensor, torch::Tensor> denseKalmanStep(const torch::Tensor& s, const torch::Tensor& P,
-                                                        const torch::Tensor& u, const torch::Tensor& Q,
-                                                        const torch::Tensor& R, const torch::Tensor& t,
-                                                        double dt);
+std::pair<torch::Tensor, torch::Tensor> denseKalmanStep(
+    const torch::Tensor& s, const torch::Tensor& P, const torch::Tensor& u, const torch::Tensor& Q,
+    const torch::Tensor& R, const torch::Tensor& t, double dt);
 
 // LSTM that emits, per agent, future index and axis, a PSD 2x2 covariance
 // from a lower-triangular Cholesky factor with softplus diagonal (+eps).
 struct NoiseLstmOptions {
-  NoiseLstmOptions(int input, int agents, int horizon) : input_(input), agents_(agents), horizon_(horizon) {}
+  NoiseLstmOptions(int input, int agents, int horizon)
+      : input_(input), agents_(agents), horizon_(horizon) {}
   TORCH_ARG(int, input);
   TORCH_ARG(int, agents);
   TORCH_ARG(int, horizon);
@@ -147,7 +159,8 @@ std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> choleskyToCov(const torc
 // frame of the observation window, with Q_t = LSTM_Q(S⁻_{t0:t}) and
 // R_t = LSTM_R(T_{t0:t}).
 struct FilterLayerOptions {
-  FilterLayerOptions(int agents, int horizon, double dt_s) : agents_(agents), horizon_(horizon), dt_s_(dt_s) {}
+  FilterLayerOptions(int agents, int horizon, double dt_s)
+      : agents_(agents), horizon_(horizon), dt_s_(dt_s) {}
   TORCH_ARG(int, agents);
   TORCH_ARG(int, horizon);
   TORCH_ARG(double, dt_s);
@@ -167,8 +180,9 @@ struct FilterOutput {
 // of memory instead of ~70 tensor ops. Equal to the composed functions up to
 // float rounding (tested). Arguments as theirs; u broadcasts.
 FilterState fusedKalmanStep(const FilterState& s, const torch::Tensor& u, const torch::Tensor& q11,
-                            const torch::Tensor& q12, const torch::Tensor& q22, const torch::Tensor& r11,
-                            const torch::Tensor& r12, const torch::Tensor& r22, const torch::Tensor& tp,
+                            const torch::Tensor& q12, const torch::Tensor& q22,
+                            const torch::Tensor& r11, const torch::Tensor& r12,
+                            const torch::Tensor& r22, const torch::Tensor& tp,
                             const torch::Tensor& tv, double dt);
 
 class FilterLayerImpl : public torch::nn::Module {
@@ -176,8 +190,9 @@ class FilterLayerImpl : public torch::nn::Module {
   explicit FilterLayerImpl(const FilterLayerOptions& o);
   // tp, tv: interaction-aware trajectories T per filter step [B, H, L, N, 2];
   // p_meas, v_meas, a_meas: measured states [B, H, N, 2].
-  FilterOutput forward(const torch::Tensor& tp, const torch::Tensor& tv, const torch::Tensor& p_meas,
-                       const torch::Tensor& v_meas, const torch::Tensor& a_meas);
+  FilterOutput forward(const torch::Tensor& tp, const torch::Tensor& tv,
+                       const torch::Tensor& p_meas, const torch::Tensor& v_meas,
+                       const torch::Tensor& a_meas);
   FilterLayerOptions options;
 
  private:

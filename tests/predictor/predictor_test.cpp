@@ -1,18 +1,21 @@
 // Baselines against closed-form motion, the factory, and checkpoints.
+#include "predictor/predictor.h"
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <functional>
-#include <nlohmann/json.hpp>
 #include <iterator>
-#include <unistd.h>
+#include <nlohmann/json.hpp>
+#include <random>
 
+#include "core/build_config.h"
 #include "core/error.h"
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
-#include "predictor/predictor.h"
 #include "tests/common/windows.h"
 
 namespace iaknn::predictor {
@@ -45,7 +48,8 @@ double maxError(const Predictions& p, const SceneWindow& w) {
   double e = 0;
   for (int k = 0; k < w.horizon; ++k)
     for (int n = 0; n < w.agents; ++n)
-      for (int a = 0; a < 2; ++a) e = std::max(e, static_cast<double>(std::abs(p.meanAt(0, k, n, a) - w.target(k, n, a))));
+      for (int a = 0; a < 2; ++a)
+        e = std::max(e, static_cast<double>(std::abs(p.meanAt(0, k, n, a) - w.target(k, n, a))));
   return e;
 }
 
@@ -139,7 +143,8 @@ TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
   const torch::Tensor m = direct.mean.contiguous();
   // Same weights; the loaded LSTM may pack its weights differently, so allow
   // float rounding.
-  for (std::size_t i = 0; i < p.mean.size(); ++i) ASSERT_NEAR(p.mean[i], m.data_ptr<float>()[i], 1e-4);
+  for (std::size_t i = 0; i < p.mean.size(); ++i)
+    ASSERT_NEAR(p.mean[i], m.data_ptr<float>()[i], 1e-4);
   EXPECT_EQ(loadCheckpoint(path).data_card, c.data_card);
   std::filesystem::remove_all(dir);
 }
@@ -215,7 +220,8 @@ TEST(Checkpoint, MismatchedCheckpointsGiveClearErrors) {
 class CheckpointIntegrity : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() / ("iaknn-ckpt-integrity-" + std::to_string(::getpid()));
+    dir_ = std::filesystem::temp_directory_path() /
+           ("iaknn-ckpt-integrity-" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir_);
     torch::manual_seed(3);
     c_.config = smallConfig("v-lstm");
@@ -317,14 +323,16 @@ TEST_F(CheckpointIntegrity, CheckpointWithoutChecksumIsRefusedUntilUpgraded) {
   // The upgraded file holds the same weights.
   const auto a = c_.model->named_parameters(), z = back.model->named_parameters();
   ASSERT_EQ(a.size(), z.size());
-  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i].value(), z[i].value())) << a[i].key();
+  for (std::size_t i = 0; i < a.size(); ++i)
+    EXPECT_TRUE(torch::equal(a[i].value(), z[i].value())) << a[i].key();
   upgraded = true;
   verifyCheckpoint(path_, true, &upgraded);  // already has one: left alone
   EXPECT_FALSE(upgraded);
 }
 
 TEST(CvKfFile, ChecksumIsWrittenVerifiedAndSurvivesReindenting) {
-  const auto dir = std::filesystem::temp_directory_path() / ("iaknn-cvkf-" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("iaknn-cvkf-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "kf.json").string();
   saveCvKf(path, {0.7, 0.01, 0.02}, "{}");
@@ -353,6 +361,101 @@ TEST(CvKfFile, ChecksumIsWrittenVerifiedAndSurvivesReindenting) {
   EXPECT_EQ(loadCvKf(path).q_m2ps3, 0.8);
   std::filesystem::remove_all(dir);
 }
+
+}  // namespace
+}  // namespace iaknn::predictor
+
+namespace iaknn::predictor {
+namespace {
+
+// Seeded traffic-like windows: six vehicles in three lanes with their own
+// speeds, accelerations and sensor-like jitter; the last agent of every
+// fourth window is padding and two frames of agent 2 are dropped.
+std::vector<SceneWindow> jitteredWindows(int count) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.3);
+  std::uniform_real_distribution<double> speed(8.0, 30.0), accel(-1.5, 1.5);
+  std::vector<SceneWindow> out;
+  for (int b = 0; b < count; ++b) {
+    SceneWindow w = test::blankWindow(20, 50, 6);
+    for (int n = 0; n < 6; ++n) {
+      w.agent_ids[n] = n + 1;
+      const bool padding = n == 5 && b % 4 == 0;
+      const double v = speed(rng), a = accel(rng), x0 = 3.7 * ((n % 3) - 1),
+                   y0 = 12.0 * (n / 3) * (n % 2 ? 1 : -1);
+      for (int h = 0; h < 20; ++h) {
+        if (padding || (n == 2 && (h == 7 || h == 8))) {
+          w.input_mask[h * 6 + n] = 0;
+          continue;
+        }
+        const double t = (h - 19) * 0.1;
+        w.input(h, n, kPx) = static_cast<float>(x0 + noise(rng) * 0.3);
+        w.input(h, n, kPy) = static_cast<float>(y0 + v * t + 0.5 * a * t * t + noise(rng));
+        w.input(h, n, kVx) = static_cast<float>(noise(rng) * 0.2);
+        w.input(h, n, kVy) = static_cast<float>(v + a * t + noise(rng));
+        w.input(h, n, kAx) = static_cast<float>(noise(rng) * 0.1);
+        w.input(h, n, kAy) = static_cast<float>(a + noise(rng));
+        w.input(h, n, kWidth) = 1.8f;
+        w.input(h, n, kLength) = 4.6f;
+        for (int j = 0; j < 5; ++j)
+          w.input(h, n, kFirstDistance + j) = static_cast<float>(10.0 + 5 * j + noise(rng));
+      }
+      if (padding) w.agent_mask[n] = 0;
+    }
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
+// The inference path (constant-input decoder, and for IaKNN the fused
+// filter step) against the training path (nn::LSTM over L copies of the
+// input, the filter's tensor algebra) on every shipped model: the same
+// numbers to 1e-5 (relative).
+class ShippedInference : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ShippedInference, FastPathEqualsTheReferencePath) {
+  const std::string path = std::string(kSourceDir) + "/models/" + GetParam() + ".pt";
+  Checkpoint c = loadCheckpoint(path);
+  c.model->eval();
+  const auto windows = jitteredWindows(48);
+  std::vector<const SceneWindow*> batch;
+  for (const auto& w : windows) batch.push_back(&w);
+  const BatchTensors t = toTensors(batch, c.config);
+  ModelOutput fast, ref;
+  {
+    torch::NoGradGuard no_grad;
+    fast = c.model->predict(t);
+  }
+  ASSERT_TRUE(torch::GradMode::is_enabled());
+  ref = c.model->predict(t);
+  // 1e-5 relative to the value (and absolute below 1): positions reach
+  // 150 m, where one float32 step is already 1.5e-5 m.
+  auto worst = [](const torch::Tensor& a, const torch::Tensor& b) {
+    return ((a.detach() - b.detach()).abs() / b.detach().abs().clamp_min(1.0)).max().item<double>();
+  };
+  const double dmean = worst(fast.mean, ref.mean);
+  EXPECT_LT(dmean, 1e-5) << "max relative |Δmean| " << dmean;
+  std::printf("%s fast vs reference: max |Δmean| %.3g m (relative %.3g)", GetParam().c_str(),
+              (fast.mean - ref.mean.detach()).abs().max().item<double>(), dmean);
+  ASSERT_EQ(fast.cov.defined(), ref.cov.defined());
+  if (fast.cov.defined()) {
+    const double dcov = worst(fast.cov, ref.cov);
+    EXPECT_LT(dcov, 1e-5) << "max relative |Δcov| " << dcov;
+    std::printf(", max |Δcov| %.3g m² (relative %.3g)",
+                (fast.cov - ref.cov.detach()).abs().max().item<double>(), dcov);
+  }
+  std::printf("\n");
+  // Not trivially equal: the two paths do run different code.
+  EXPECT_GT(ref.mean.abs().max().item<double>(), 1.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllShippedModels, ShippedInference,
+                         ::testing::Values("iaknn", "iaknn-nofl", "cs-lstm", "s-lstm", "v-lstm"),
+                         [](const auto& info) {
+                           std::string n = info.param;
+                           for (auto& ch : n) ch = ch == '-' ? '_' : ch;
+                           return n;
+                         });
 
 }  // namespace
 }  // namespace iaknn::predictor
