@@ -84,8 +84,8 @@ int runEvaluate(const EvaluateArgs& a) {
     std::future<double> scoring;
     const auto t0 = Clock::now();
     for (std::size_t i = 0; i < ptrs.size(); i += a.batch) {
-      std::vector<const SceneWindow*> b(ptrs.begin() + i,
-                                        ptrs.begin() + std::min(ptrs.size(), i + a.batch));
+      const std::size_t end = std::min(ptrs.size(), i + a.batch);
+      std::vector<const SceneWindow*> b(ptrs.begin() + i, ptrs.begin() + end);
       const auto ti = Clock::now();
       predictor::Predictions p = model->predict(b);
       infer_s += seconds(ti, Clock::now());
@@ -95,16 +95,14 @@ int runEvaluate(const EvaluateArgs& a) {
         eval::scoreWindows(p, b, &m);
         return seconds(ts, Clock::now());
       });
-      progress.update(
-          static_cast<double>(i + std::min(ptrs.size() - i, static_cast<std::size_t>(a.batch))));
+      progress.update(static_cast<double>(end));
     }
     if (scoring.valid()) score_s += scoring.get();
     progress.finish();
     const double wall_s = seconds(t0, Clock::now());
     spdlog::info(
         "{}: {} windows in {:.1f} s, {:.0f} windows/s (inference {:.1f} s = {:.0f} windows/s; "
-        "scoring "
-        "{:.1f} s, beside it)",
+        "scoring {:.1f} s, beside it)",
         model->name(), ptrs.size(), wall_s, ptrs.size() / std::max(wall_s, 1e-9), infer_s,
         ptrs.size() / std::max(infer_s, 1e-9), score_s);
     timing.push_back({{"wall_s", wall_s},

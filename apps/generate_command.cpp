@@ -87,28 +87,12 @@ bool runDone(const std::filesystem::path& out, const sim::SuiteCell& c, bool ngs
 // --slurm: shard K of N generates its runs into OUT/runs; the merge job is
 // a plain `generate`, which finds every run done and writes the splits.
 int submitGenerate(const GenerateArgs& a, const sim::Suite& suite) {
-  if (!a.shard.empty())
-    throw InputError("--slurm shards the suite itself: drop --shard (use --shards N)");
   const auto cells = suite.cells();
-  const int n = a.slurm.shards > 0 ? a.slurm.shards : static_cast<int>(cells.size());
-  if (n > static_cast<int>(cells.size())) {
-    throw InputError("--shards: " + std::to_string(n) + " is more than the suite's " +
-                     std::to_string(cells.size()) + " runs");
-  }
   const std::filesystem::path out = std::filesystem::absolute(a.out).lexically_normal();
-  SlurmPlan p;
-  p.job_name = "iaknn-generate-" + suite.name;
-  p.dir = out / "slurm";
-  p.work_dir = std::filesystem::current_path();
-  p.shards = n;
-  for (int k = 1; k <= n; ++k) {
-    for (std::size_t i = k - 1; i < cells.size(); i += n) {
-      if (!runDone(out, cells[i], a.ngsim_csv)) {
-        p.pending.push_back(k);
-        break;
-      }
-    }
-  }
+  SlurmPlan p =
+      planShards("iaknn-generate-" + suite.name, out, cells.size(), "runs", a.slurm, a.shard,
+                 [&](std::size_t i, int) { return runDone(out, cells[i], a.ngsim_csv); });
+  const int n = p.shards;
   const std::string self = selfExecutable();
   p.task_argv = {self,      "generate",
                  "--suite", absoluteIfFile(a.suite),

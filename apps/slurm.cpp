@@ -31,13 +31,13 @@ std::string shellQuote(const std::string& s) {
 std::string commandLine(const std::vector<std::string>& argv) {
   std::string line;
   for (const auto& a : argv) {
-    std::string q = a == kSlurmTaskId ? std::string("\"$SLURM_ARRAY_TASK_ID\"") : shellQuote(a);
-    // A task id inside a larger argument (--shard ID/N).
+    // The task id, alone or inside an argument (--shard ID/N), expands in
+    // double quotes; everything else is quoted as is.
     const auto at = a.find(kSlurmTaskId);
-    if (a != kSlurmTaskId && at != std::string::npos) {
-      q = "\"" + a.substr(0, at) + "$SLURM_ARRAY_TASK_ID" + a.substr(at + kSlurmTaskId.size()) +
-          "\"";
-    }
+    const std::string q = at == std::string::npos
+                              ? shellQuote(a)
+                              : "\"" + a.substr(0, at) + "$SLURM_ARRAY_TASK_ID" +
+                                    a.substr(at + kSlurmTaskId.size()) + "\"";
     line += (line.empty() ? "" : " ") + q;
   }
   return line;
@@ -107,6 +107,33 @@ std::string absoluteIfFile(const std::string& spec) {
   if (std::filesystem::is_regular_file(spec, ec))
     return std::filesystem::absolute(spec).lexically_normal().string();
   return spec;
+}
+
+SlurmPlan planShards(const std::string& job_name, const std::filesystem::path& out,
+                     std::size_t cells, const std::string& what, const SlurmOptions& o,
+                     const std::string& shard_flag,
+                     const std::function<bool(std::size_t cell, int shard)>& done) {
+  if (!shard_flag.empty())
+    throw InputError("--slurm shards the suite itself: drop --shard (use --shards N)");
+  const int n = o.shards > 0 ? o.shards : static_cast<int>(cells);
+  if (n > static_cast<int>(cells)) {
+    throw InputError("--shards: " + std::to_string(n) + " is more than the suite's " +
+                     std::to_string(cells) + " " + what);
+  }
+  SlurmPlan p;
+  p.job_name = job_name;
+  p.dir = out / "slurm";
+  p.work_dir = std::filesystem::current_path();
+  p.shards = n;
+  for (int k = 1; k <= n; ++k) {
+    for (std::size_t i = k - 1; i < cells; i += n) {
+      if (!done(i, k)) {
+        p.pending.push_back(k);
+        break;
+      }
+    }
+  }
+  return p;
 }
 
 void addSlurmOptions(CLI::App* cmd, SlurmOptions& o) {

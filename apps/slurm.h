@@ -1,6 +1,7 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,16 @@ struct SlurmPlan {
   std::vector<int> pending;  // shards (1-based) with unfinished cells; only these are submitted
   std::vector<std::string> task_argv, merge_argv;
 };
+
+// The shards of a --slurm submission of `cells` cells (called `what` in
+// messages) into `out` (absolute): SlurmOptions::shards of them (default one per cell;
+// InputError above `cells`, or when --shard was also given), and those
+// holding a cell for which done(cell, shard) is false as pending. Cell i is
+// in shard i % N + 1, as --shard K/N takes them.
+SlurmPlan planShards(const std::string& job_name, const std::filesystem::path& out,
+                     std::size_t cells, const std::string& what, const SlurmOptions& o,
+                     const std::string& shard_flag,
+                     const std::function<bool(std::size_t cell, int shard)>& done);
 
 // Writes DIR/task.sh and DIR/merge.sh and submits them with sbatch (only the
 // pending shards; the merge alone when none is). With dry_run, prints the

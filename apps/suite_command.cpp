@@ -87,29 +87,14 @@ int runMerge(const SuiteArgs& a) {
 // writes OUT's tables from every shard, as --merge does.
 int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
                 const std::vector<std::string>& models) {
-  if (!a.shard.empty())
-    throw InputError("--slurm shards the suite itself: drop --shard (use --shards N)");
   const auto all = suite.cells();
-  const int n = a.slurm.shards > 0 ? a.slurm.shards : static_cast<int>(all.size());
-  if (n > static_cast<int>(all.size())) {
-    throw InputError("--shards: " + std::to_string(n) + " is more than the suite's " +
-                     std::to_string(all.size()) + " cells");
-  }
   const std::filesystem::path out = std::filesystem::absolute(a.out).lexically_normal();
-  SlurmPlan p;
-  p.job_name = "iaknn-suite-" + suite.name;
-  p.dir = out / "slurm";
-  p.work_dir = std::filesystem::current_path();
-  p.shards = n;
-  for (int k = 1; k <= n; ++k) {
-    for (std::size_t i = k - 1; i < all.size(); i += n) {
-      if (!std::filesystem::exists(out / "shards" / std::to_string(k) / "cells" / all[i].key() /
-                                   "run.json")) {
-        p.pending.push_back(k);
-        break;
-      }
-    }
-  }
+  SlurmPlan p = planShards("iaknn-suite-" + suite.name, out, all.size(), "cells", a.slurm, a.shard,
+                           [&](std::size_t i, int k) {
+                             return std::filesystem::exists(out / "shards" / std::to_string(k) /
+                                                            "cells" / all[i].key() / "run.json");
+                           });
+  const int n = p.shards;
   const std::string self = selfExecutable();
   p.task_argv = {self,        "suite",
                  "--suite",   absoluteIfFile(a.suite),

@@ -32,6 +32,8 @@ InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : o
   }
 }
 
+namespace {
+
 Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor& h0,
                            const Tensor& c0, int64_t L) {
   TORCH_CHECK(lstm->options.num_layers() == 1 && !lstm->options.bidirectional() &&
@@ -54,6 +56,8 @@ Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor&
   }
   return torch::stack(out, 1);
 }
+
+}  // namespace
 
 Tensor decodeRepeated(torch::nn::LSTM& lstm, const Tensor& x, const Tensor& h0, const Tensor& c0,
                       int64_t L) {

@@ -30,8 +30,6 @@ struct InteractionLayerOptions {
 // b_hh + (W_ih x + b_ih), in i, f, g, o order. Otherwise nn::LSTM runs.
 torch::Tensor decodeRepeated(torch::nn::LSTM& lstm, const torch::Tensor& x, const torch::Tensor& h0,
                              const torch::Tensor& c0, int64_t L);
-torch::Tensor decodeConstantInput(torch::nn::LSTM& lstm, const torch::Tensor& x,
-                                  const torch::Tensor& h0, const torch::Tensor& c0, int64_t L);
 
 struct InteractionOutput {
   torch::Tensor acc;  // [B, H, L, N, 2]
