@@ -9,6 +9,7 @@ add_executable(iaknn
   generate_command.cpp
   evaluate_command.cpp
   inspect_command.cpp
+  networks_command.cpp
   ngsim_windows_command.cpp
   realism_command.cpp
   simulate_command.cpp

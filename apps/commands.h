@@ -26,5 +26,6 @@ Command addRenderCommand(CLI::App& app);
 Command addRealismCommand(CLI::App& app);
 Command addVerifyCommand(CLI::App& app);
 Command addCheckModelCommand(CLI::App& app);
+Command addNetworksCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

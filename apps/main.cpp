@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addRealismCommand(app),
       iaknn::apps::addVerifyCommand(app),
       iaknn::apps::addCheckModelCommand(app),
+      iaknn::apps::addNetworksCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

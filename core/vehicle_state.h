@@ -11,15 +11,17 @@ enum class VehicleClass : int { kMotorcycle = 1, kCar = 2, kTruck = 3 };
 const char* toString(VehicleClass c);
 
 // Ground truth (or an observation of it) for one vehicle at one instant.
-// Positions are the front-bumper centre in the network frame: x along the
-// direction of travel, y to the left, as SUMO reports them and as NGSIM
-// defines Local_Y (front centre of the vehicle).
+// Positions are the front-bumper centre in the road-aligned frame of the
+// network's reference path: x the arc length along it (NGSIM's Local_Y
+// direction), y the offset to the left of it; heading relative to the road.
+// On a straight network drawn along the x axis (the shipped ones) this is
+// SUMO's own frame (RoadFrame maps between the two).
 struct VehicleState {
   std::string sumo_id;
   std::int64_t id = -1;  // stable integer id, assigned in order of first appearance
   double x_m = 0.0;
   double y_m = 0.0;
-  double heading_rad = 0.0;  // CCW from +x
+  double heading_rad = 0.0;  // CCW from the road's direction
   double speed_mps = 0.0;
   double accel_mps2 = 0.0;   // longitudinal
   std::string lane_id;       // SUMO lane id ("study_3"); empty off-lane

@@ -61,7 +61,8 @@ void PredictionLogWriter::setLanes(const sim::LaneGeometry& g) {
   std::vector<std::string> ids, edges, allowed;
   for (const auto& l : g.lanes) {
     first.push_back(static_cast<std::int64_t>(points.size() / 2));
-    for (const auto& p : l.shape) points.insert(points.end(), {p.x_m, p.y_m});
+    // Road frame, the frame of every position in the log.
+    for (const auto& p : l.road_shape.empty() ? l.shape : l.road_shape) points.insert(points.end(), {p.x_m, p.y_m});
     width.push_back(l.width_m);
     index.push_back(l.index);
     ngsim.push_back(l.ngsim_lane);
@@ -324,7 +325,7 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
       l.width_m = width[i];
       const std::int64_t end = i + 1 < nl ? first[i + 1] : static_cast<std::int64_t>(points.size() / 2);
       if (first[i] < 0 || end < first[i] || static_cast<std::size_t>(end) * 2 > points.size()) fail("bad lane points");
-      for (std::int64_t p = first[i]; p < end; ++p) l.shape.push_back({points[p * 2], points[p * 2 + 1]});
+      for (std::int64_t p = first[i]; p < end; ++p) l.road_shape.push_back({points[p * 2], points[p * 2 + 1]});
       std::istringstream in(allowed[i]);
       for (std::string c; in >> c;) l.allowed.push_back(c);
       log.lanes.lanes.push_back(std::move(l));

@@ -93,9 +93,15 @@ bool isHovLane(const sim::LaneShape& l) {
   return has("hov") && !has("passenger");
 }
 
+// The renderer draws in the road frame: a curved road is drawn straightened
+// along its reference line, so the strips of the fixed view follow the road.
+const std::vector<sim::Point2>& roadShape(const sim::LaneShape& l) {
+  return l.road_shape.empty() ? l.shape : l.road_shape;
+}
+
 std::vector<cv::Point2d> centreLine(const sim::LaneShape& l) {
   std::vector<cv::Point2d> c;
-  for (const auto& p : l.shape) {
+  for (const auto& p : roadShape(l)) {
     const cv::Point2d q(p.x_m, p.y_m);
     if (c.empty() || cv::norm(q - c.back()) > 1e-6) c.push_back(q);
   }
@@ -256,9 +262,10 @@ bool roadYRange(const sim::LaneGeometry& geo, double x0, double x1, double* ymin
   *ymin = 1e300;
   *ymax = -1e300;
   for (const auto& l : geo.lanes) {
-    for (std::size_t i = 1; i < l.shape.size(); ++i) {
-      const auto& a = l.shape[i - 1];
-      const auto& b = l.shape[i];
+    const auto& shape = roadShape(l);
+    for (std::size_t i = 1; i < shape.size(); ++i) {
+      const auto& a = shape[i - 1];
+      const auto& b = shape[i];
       const double lo = std::max(x0, std::min(a.x_m, b.x_m)),
                    hi = std::min(x1, std::max(a.x_m, b.x_m));
       if (lo > hi) continue;

@@ -76,6 +76,7 @@ endfunction()
 iaknn_add_network(us101)
 iaknn_add_network(i80)
 iaknn_add_network(lane1)  # tests: one lane, ends 60 m after the study area
+iaknn_add_network(curve)  # tests: an S-curve with an on-ramp
 
 add_custom_target(networks ALL DEPENDS ${_iaknn_network_files})
 
@@ -84,4 +85,13 @@ target_compile_definitions(iaknn_network_paths INTERFACE
     IAKNN_NETWORK_DIR="${IAKNN_NETWORK_DIR}")
 
 set(IAKNN_NETWORK_DIR "${IAKNN_NETWORK_DIR}" PARENT_SCOPE)
+set(IAKNN_NETWORK_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}" PARENT_SCOPE)
+# The same options for networks the harness builds at run time (given by path).
+set(IAKNN_NETCONVERT_OPTIONS_STR "${IAKNN_NETCONVERT_OPTIONS}" PARENT_SCOPE)
+set(NETCONVERT "${NETCONVERT}" PARENT_SCOPE)
+if(_iaknn_nc_env)
+  set(IAKNN_NETCONVERT_SUMO_HOME "${IAKNN_SUMO_HOME}" PARENT_SCOPE)
+else()
+  set(IAKNN_NETCONVERT_SUMO_HOME "" PARENT_SCOPE)
+endif()
 set(IAKNN_NETWORK_FILES ${_iaknn_network_files} PARENT_SCOPE)

@@ -2,14 +2,14 @@
 # Builds the libFuzzer targets with clang in build-fuzz/ and runs each on its
 # checked-in corpus (tests/fuzz/corpus/TARGET; new inputs go to
 # build-fuzz/fuzz-corpus/TARGET, findings to build-fuzz/fuzz-artifacts/).
-#   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 30 s, all five)
+#   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 30 s, all six)
 # Exits non-zero on the first crash, leak, timeout or sanitizer report.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECS=${1:-30}
 shift || true
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(ngsim scenario suite dataset checkpoint)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(ngsim scenario suite network dataset checkpoint)
 BUILD_DIR=${BUILD_DIR:-build-fuzz}
 export SUMO_HOME=${SUMO_HOME:-/usr/share/sumo}
 CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DIAKNN_FUZZ=ON \

@@ -8,7 +8,7 @@ PACKAGES=(
   sumo sumo-tools
   libtorch-dev libopenblas0-openmp
   libopencv-dev libeigen3-dev libhdf5-dev
-  libyaml-cpp-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
+  libyaml-cpp-dev libexpat1-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-dev   # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh)
   python3-torch python3-h5py   # examples/python: a model of one's own, exported to TorchScript

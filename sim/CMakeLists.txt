@@ -1,6 +1,8 @@
 add_library(iaknn_sim
   libsumo_simulation.cpp
+  net_file.cpp
   network.cpp
+  road_frame.cpp
   ngsim_replay.cpp
   scenario.cpp
   suite.cpp
@@ -13,5 +15,6 @@ add_library(iaknn_sim
   window_export.cpp
 )
 target_include_directories(iaknn_sim PUBLIC ${SUMO_INCLUDE_DIR})
-target_link_libraries(iaknn_sim PUBLIC iaknn_core yaml-cpp PRIVATE ${SUMO_LIBSUMO} ${SUMO_LIBTRACI})
+find_package(EXPAT REQUIRED)
+target_link_libraries(iaknn_sim PUBLIC iaknn_core yaml-cpp PRIVATE EXPAT::EXPAT ${SUMO_LIBSUMO} ${SUMO_LIBTRACI})
 add_dependencies(iaknn_sim networks)

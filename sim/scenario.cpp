@@ -69,8 +69,16 @@ Scenario loadScenario(const std::filesystem::path& path) {
     r.fail("name", "value '" + s.name + "' must be 1 to 40 characters (datasets store it in a fixed-width field)");
   }
   if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
-  s.network = r.choice(root["network"], "network", networkNames());
-  const Network& net = network(s.network);
+  // A catalogue name, or a network folder relative to this file.
+  const std::string net_ref = r.string(root["network"], "network");
+  const Network* net_ptr = nullptr;
+  try {
+    net_ptr = &network(net_ref, path.parent_path());
+  } catch (const InputError& e) {
+    r.fail("network", e.what());
+  }
+  const Network& net = *net_ptr;
+  s.network = net.ref();
   const double seed = r.number(root["seed"], "seed", 0, 4294967295.0);
   if (std::floor(seed) != seed) {
     r.fail("seed", "value " + r.render(root["seed"]) + " must be a whole number in [0, 4294967295]");

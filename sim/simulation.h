@@ -14,11 +14,6 @@ enum class Backend { kLibsumo, kTraci };
 Backend parseBackend(const std::string& name);  // "libsumo" | "traci"; InputError otherwise
 const char* toString(Backend b);
 
-struct Point2 {
-  double x_m = 0.0;
-  double y_m = 0.0;
-};
-
 // One lane of the loaded network, as SUMO built it.
 struct LaneShape {
   std::string lane_id;
@@ -26,15 +21,17 @@ struct LaneShape {
   int index = 0;            // SUMO index, 0 = rightmost
   int ngsim_lane = 0;       // 0 where unmapped
   double width_m = 0.0;
-  std::vector<Point2> shape;  // centre line
+  std::vector<Point2> shape;       // centre line, network frame (as SUMO reports it)
+  std::vector<Point2> road_shape;  // the same in the road frame
   std::vector<std::string> allowed;  // vClasses; empty = all
 };
 
 struct LaneGeometry {
   std::vector<LaneShape> lanes;  // normal lanes only, no junction-internal ones
-  // Lateral position of the left edge of the leftmost study-area lane: the
-  // NGSIM Local_X origin.
+  // Lateral position (road frame) of the left edge of the leftmost
+  // study-area lane: the NGSIM Local_X origin.
   double left_edge_y_m = 0.0;
+  std::shared_ptr<const RoadFrame> frame;  // the network's road frame
 };
 
 struct SimulationOptions {

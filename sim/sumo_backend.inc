@@ -43,6 +43,7 @@ class IAKNN_BACKEND_CLASS : public Simulation {
   void start(const Scenario& scenario) override {
     scenario_ = scenario;
     network_ = &network(scenario.network);
+    frame_ = network_->frame.get();
     if (!std::filesystem::exists(network_->netFile())) {
       throw InputError("network file '" + network_->netFile().string() + "' for network '" +
                        network_->name + "' is missing; build the 'networks' target (cmake --build build)");
@@ -163,10 +164,17 @@ class IAKNN_BACKEND_CLASS : public Simulation {
       return false;
     }
     VehicleState& s = t->state;
-    s.x_m = pos->x;
-    s.y_m = pos->y;
+    const RoadPoint rp = frame_->toRoad(pos->x, pos->y);
+    s.x_m = rp.x_m;
+    s.y_m = rp.y_m;
     if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ANGLE)) {
       s.heading_rad = units::sumoAngleToHeadingRad(a->value);
+      // SUMO's angle is the body's, rear to front: relative to the road under
+      // the body, a car keeping its lane on a curve heads along the road.
+      if (!frame_->straight() || frame_->directionRad(0.0) != 0.0) {
+        s.heading_rad = std::remainder(
+            s.heading_rad - frame_->chordDirectionRad(s.x_m - s.length_m, s.x_m), 2 * M_PI);
+      }
     }
     if (const auto* v = as<libsumo::TraCIDouble>(r, libsumo::VAR_SPEED)) s.speed_mps = v->value;
     if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ACCELERATION)) {
@@ -203,10 +211,14 @@ class IAKNN_BACKEND_CLASS : public Simulation {
       splitLaneId(id, &ls.edge_id, &ls.index);
       ls.ngsim_lane = network_->ngsimLane(ls.edge_id, ls.index);
       ls.width_m = api::Lane::getWidth(id);
-      for (const auto& p : api::Lane::getShape(id).value) ls.shape.push_back({p.x, p.y});
+      for (const auto& p : api::Lane::getShape(id).value) {
+        ls.shape.push_back({p.x, p.y});
+        const RoadPoint rp = frame_->toRoad(p.x, p.y);
+        ls.road_shape.push_back({rp.x_m, rp.y_m});
+      }
       ls.allowed = api::Lane::getAllowed(id);
       if (ls.ngsim_lane == 1) {
-        for (const auto& p : ls.shape) {
+        for (const auto& p : ls.road_shape) {
           if (p.x_m >= scenario_.study_area.start_m && p.x_m <= scenario_.study_area.end_m) {
             left_edge = std::max(left_edge, p.y_m + ls.width_m / 2.0);
           }
@@ -217,11 +229,13 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     std::sort(geometry_.lanes.begin(), geometry_.lanes.end(),
               [](const LaneShape& a, const LaneShape& b) { return a.lane_id < b.lane_id; });
     geometry_.left_edge_y_m = left_edge > -1e299 ? left_edge : 0.0;
+    geometry_.frame = network_->frame;
   }
 
   SimulationOptions options_;
   Scenario scenario_;
   const Network* network_ = nullptr;
+  const RoadFrame* frame_ = nullptr;
   SumoInputs inputs_;
   bool open_ = false;
   std::int64_t end_step_ = 0;

@@ -114,27 +114,33 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
     }
   }
   r << "  </vTypeDistribution>\n";
+  // One flow per descriptor route, in its order: a demand's through routes
+  // share what its off-ramp routes do not take (the scenario's
+  // offramp_share, split by the routes' shares).
   std::vector<std::pair<const RouteSpec*, double>> flows;
-  const double exit_share = net.has_offramp ? s.demand.offramp_share : 0.0;
-  flows.push_back({&net.mainline, s.demand.mainline_vph * (1.0 - exit_share)});
-  if (net.has_offramp) flows.push_back({&net.mainline_exit, s.demand.mainline_vph * exit_share});
-  if (net.has_onramp) {
-    flows.push_back({&net.onramp_through, s.demand.onramp_vph * (1.0 - exit_share)});
-    if (net.has_offramp) flows.push_back({&net.onramp_exit, s.demand.onramp_vph * exit_share});
+  for (const RouteSpec& route : net.routes) {
+    const double demand_vph = route.demand == "onramp" ? s.demand.onramp_vph : s.demand.mainline_vph;
+    int through = 0;
+    bool exits = false;
+    for (const RouteSpec& o : net.routes) {
+      if (o.demand != route.demand) continue;
+      through += o.offramp ? 0 : 1;
+      exits = exits || o.offramp;
+    }
+    const double exit_share = exits ? s.demand.offramp_share : 0.0;
+    flows.push_back({&route, route.offramp ? demand_vph * exit_share * route.share
+                                           : demand_vph * (1.0 - exit_share) / through});
   }
   for (const auto& [route, vph] : flows) {
     r << "  <route id=\"" << route->id << "\" edges=\"" << edgesOf(*route) << "\"/>\n";
   }
   for (const auto& [route, vph] : flows) {
     if (vph <= 0.0) continue;
-    // Random (Poisson) arrivals: real demand is not a metronome. Mainline
-    // vehicles enter at 22 m/s: "max"/"desired" insertion caps inflow near
-    // 1350 veh/h/lane (measured), too little for the moderate and congested
-    // demands.
+    // Random (Poisson) arrivals: real demand is not a metronome.
     r << "  <flow id=\"" << route->id << "\" type=\"mix\" route=\"" << route->id
       << "\" begin=\"0\" end=\"" << num(in.end_time_s, 1) << "\" period=\"exp("
       << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
-      << (route->edges.front() == "onramp" ? "desired" : net.mainline_depart_speed) << "\"/>\n";
+      << route->depart_speed << "\"/>\n";
   }
   r << "</routes>\n";
   writeFileAtomically(in.routes_file, r.str());
@@ -142,7 +148,7 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
   std::ostringstream a;
   a << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<additional>\n";
   if (s.bottleneck_speed_mps > 0.0 && !net.bottleneck_edge.empty()) {
-    const auto& lanes = net.ngsim_lanes.at(net.bottleneck_edge);
+    const auto& lanes = net.net->edge(net.bottleneck_edge)->lanes;
     a << "  <variableSpeedSign id=\"bottleneck\" lanes=\"";
     for (std::size_t i = 0; i < lanes.size(); ++i) {
       a << (i ? " " : "") << net.bottleneck_edge << "_" << i;

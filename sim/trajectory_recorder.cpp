@@ -9,7 +9,10 @@ namespace iaknn::sim {
 
 TrajectoryRecorder::TrajectoryRecorder(const Network& net, const LaneGeometry& geometry,
                                        double study_start_m)
-    : net_(net), left_edge_y_m_(geometry.left_edge_y_m), study_start_m_(study_start_m) {}
+    : net_(net),
+      frame_(geometry.frame ? geometry.frame : net.frame),
+      left_edge_y_m_(geometry.left_edge_y_m),
+      study_start_m_(study_start_m) {}
 
 void TrajectoryRecorder::record(const WorldSnapshot& snap) {
   using units::metresToFeet;
@@ -31,8 +34,11 @@ void TrajectoryRecorder::record(const WorldSnapshot& snap) {
       r.global_time_ms = global_time;
       r.local_x_ft = metresToFeet(left_edge_y_m_ - v.y_m);
       r.local_y_ft = metresToFeet(v.x_m - study_start_m_);
-      r.global_x_ft = metresToFeet(v.x_m);
-      r.global_y_ft = metresToFeet(v.y_m);
+      // Global_X/Y in SUMO's network frame: the road frame mapped back (the
+      // identity on the straight shipped networks).
+      const Point2 g = frame_->toNetwork(v.x_m, v.y_m);
+      r.global_x_ft = metresToFeet(g.x_m);
+      r.global_y_ft = metresToFeet(g.y_m);
       r.length_ft = metresToFeet(v.length_m);
       r.width_ft = metresToFeet(v.width_m);
       r.vclass = static_cast<int>(v.vclass);

@@ -30,6 +30,7 @@ class TrajectoryRecorder {
 
  private:
   const Network& net_;
+  std::shared_ptr<const RoadFrame> frame_;
   double left_edge_y_m_;
   double study_start_m_;
   std::vector<ngsim::Row> rows_;

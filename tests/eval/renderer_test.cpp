@@ -239,6 +239,47 @@ TEST(RendererTest, FixedViewOfUs101StacksStripsAtOneToOneScale) {
             str(Renderer::roadColour()));  // right verge
 }
 
+TEST(RendererTest, FixedViewOfTheCurveFollowsTheRoad) {
+  // The S-curve turns through a radian and back across its 800 m study area.
+  // Drawn in the road frame, its lanes are straight strips and every lane
+  // centre of the study area lands on road, the acceleration lane included.
+  TempDir dir;
+  test::SmallScenario sc;
+  sc.network = "curve";
+  sc.warmup_s = 0;
+  sc.duration_s = 1;
+  sim::SimulationOptions so;
+  so.work_dir = dir.path();
+  auto sim = sim::makeSimulation(so);
+  sim->start(sim::loadScenario(sc.write(dir)));
+  const sim::LaneGeometry geo = sim->laneGeometry();
+  sim->close();
+  bool curved = false;
+  for (const auto& l : geo.lanes) {
+    for (std::size_t i = 1; i < l.shape.size(); ++i) curved = curved || l.shape[i].y_m > 100.0;  // network frame
+  }
+  ASSERT_TRUE(curved);
+  RenderOptions o;
+  o.view_start_m = 0;
+  o.view_end_m = 800;
+  Renderer r(geo, o);
+  const auto ly = [](int i) { return -(i - 0.5) * kLaneW; };
+  RenderFrame f = frameWithHost(1, {vehicle(1, 400, ly(2)), vehicle(2, 600, ly(1))});
+  const Image img = renderOf(r, f);
+  for (double x = 10; x < 795; x += 15) {
+    for (int lane = 1; lane <= 3; ++lane) {
+      if (std::abs(x - 400) < 5 || std::abs(x - 600) < 5) continue;  // the cars
+      EXPECT_COLOUR(img.at(r.toPixel(f, x, ly(lane))), Renderer::roadColour()) << "x " << x << " lane " << lane;
+    }
+    // The verge right of the road: beyond the acceleration lane until it
+    // has ended (x = 146 m, its junction to 154 m).
+    EXPECT_NE(str(img.at(r.toPixel(f, x, x < 160 ? ly(5) : ly(4)))), str(Renderer::roadColour()))
+        << "verge at x " << x;
+  }
+  EXPECT_COLOUR(img.at(r.toPixel(f, 100, ly(4))), Renderer::roadColour());  // acceleration lane
+  EXPECT_COLOUR(img.at(r.toPixel(f, 400, ly(2))), Renderer::hostColour());
+}
+
 TEST(RendererTest, FollowViewKeepsHostAtImageCentre) {
   RenderOptions o;  // 1280x720
   o.view = RenderView::kFollow;

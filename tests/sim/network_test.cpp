@@ -79,28 +79,35 @@ TEST(NetworkTable, EveryEdgeMapsItsLanesToDistinctIdsDescendingByIndex) {
       }
     }
     // Routes use only mapped edges.
-    for (const RouteSpec* r : {&n.mainline, &n.onramp_through, &n.mainline_exit, &n.onramp_exit}) {
-      for (const auto& e : r->edges) EXPECT_TRUE(n.ngsim_lanes.count(e)) << name << " route " << r->id << " edge " << e;
+    for (const RouteSpec& r : n.routes) {
+      for (const auto& e : r.edges) EXPECT_TRUE(n.ngsim_lanes.count(e)) << name << " route " << r.id << " edge " << e;
     }
   }
 }
 
 TEST(NetworkTable, NamesAndUnknownNetwork) {
-  EXPECT_EQ(networkNames(), (std::vector<std::string>{"us101", "i80", "lane1"}));
+  // The catalogue is the folders of networks/ that hold a descriptor.
+  EXPECT_EQ(networkNames(), (std::vector<std::string>{"curve", "i80", "lane1", "us101"}));
   EXPECT_EQ(network("i80").name, "i80");
   const std::string msg = inputErrorOf([] { network("i405"); });
   EXPECT_THAT(msg, HasSubstr("'i405'"));
-  EXPECT_THAT(msg, HasSubstr("us101, i80, lane1"));
+  EXPECT_THAT(msg, HasSubstr("curve, i80, lane1, us101"));
+  EXPECT_THAT(msg, HasSubstr("path of a network folder"));
 }
 
 TEST(NetworkTable, NetFileHonoursTheEnvironmentOverride) {
   const char* old = std::getenv("IAKNN_NETWORK_DIR");
   const std::string saved = old ? old : "";
-  ::setenv("IAKNN_NETWORK_DIR", "/some/where", 1);
-  EXPECT_EQ(network("us101").netFile(), std::filesystem::path("/some/where/us101.net.xml"));
+  const std::filesystem::path built = network("us101").netFile();
+  TempDir dir;
+  std::filesystem::copy_file(built, dir.path() / "us101.net.xml");
+  ::setenv("IAKNN_NETWORK_DIR", dir.path().c_str(), 1);
+  const std::filesystem::path source = std::filesystem::path(network("us101").dir);
+  EXPECT_EQ(loadNetwork(source, true).netFile(), dir.path() / "us101.net.xml");
+  ::setenv("IAKNN_NETWORK_DIR", (dir.path() / "empty").c_str(), 1);
+  EXPECT_THAT(inputErrorOf([&] { loadNetwork(source, true); }), HasSubstr("build the 'networks' target"));
   ::setenv("IAKNN_NETWORK_DIR", "", 1);  // empty = not set
-  EXPECT_EQ(network("i80").netFile().filename(), "i80.net.xml");
-  EXPECT_NE(network("i80").netFile().parent_path(), std::filesystem::path(""));
+  EXPECT_EQ(loadNetwork(source, true).netFile(), built);
   if (old) {
     ::setenv("IAKNN_NETWORK_DIR", saved.c_str(), 1);
   } else {
@@ -137,10 +144,12 @@ TEST(SplitLaneId, Cases) {
 
 class NetworkGeometry : public ::testing::TestWithParam<std::string> {};
 
+// In the road frame (x along the reference path, y to its left), which on
+// the straight networks is SUMO's own frame.
 double meanY(const LaneShape& l) {
   double s = 0;
-  for (const auto& p : l.shape) s += p.y_m;
-  return s / static_cast<double>(l.shape.size());
+  for (const auto& p : l.road_shape) s += p.y_m;
+  return s / static_cast<double>(l.road_shape.size());
 }
 
 TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
@@ -190,9 +199,9 @@ TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
           << lanes[k - 1]->lane_id << " (NGSIM " << lanes[k - 1]->ngsim_lane << ")";
       // Lanes of one edge are parallel: compare point by point where the
       // shapes have the same vertex count.
-      if (lanes[k]->shape.size() == lanes[k - 1]->shape.size()) {
-        for (std::size_t p = 0; p < lanes[k]->shape.size(); ++p) {
-          EXPECT_LT(lanes[k]->shape[p].y_m, lanes[k - 1]->shape[p].y_m);
+      if (lanes[k]->road_shape.size() == lanes[k - 1]->road_shape.size()) {
+        for (std::size_t p = 0; p < lanes[k]->road_shape.size(); ++p) {
+          EXPECT_LT(lanes[k]->road_shape[p].y_m, lanes[k - 1]->road_shape[p].y_m);
         }
       }
     }
@@ -201,7 +210,8 @@ TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
   // of every study-area lane, touching the NGSIM-1 lane's left edge.
   bool saw_lane1 = false;
   for (const auto& l : geo.lanes) {
-    for (const auto& p : l.shape) {
+    ASSERT_EQ(l.road_shape.size(), l.shape.size());
+    for (const auto& p : l.road_shape) {
       if (p.x_m < scenario.study_area.start_m || p.x_m > scenario.study_area.end_m) continue;
       EXPECT_LE(p.y_m + l.width_m / 2.0, geo.left_edge_y_m + 1e-9) << l.lane_id;
       if (l.ngsim_lane == 1) {
@@ -213,7 +223,7 @@ TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
   EXPECT_TRUE(saw_lane1);
 }
 
-INSTANTIATE_TEST_SUITE_P(Networks, NetworkGeometry, ::testing::Values("us101", "i80"));
+INSTANTIATE_TEST_SUITE_P(Networks, NetworkGeometry, ::testing::Values("us101", "i80", "curve"));
 
 TEST(NetworkGeometryI80, HovLaneIsNgsimLaneOneAndExcludesPassengerCars) {
   TempDir dir;

@@ -296,7 +296,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"fractional_seed", "name: t\nnetwork: us101\nseed: 1.5\ndemand: {mainline_vph: 1}\n",
                 {"'seed'", "whole number"}},
         BadCase{"bad_network", "name: t\nnetwork: i405\nseed: 1\ndemand: {mainline_vph: 1000}\n",
-                {"'network'", "'i405'", "us101, i80"}},
+                {"'network'", "'i405'", "curve, i80, lane1, us101"}},
         BadCase{"bad_sensor_profile", kMinimal + "sensor: {profile: lidar}\n",
                 {"'sensor.profile'", "'lidar'", "none, gps, ngsim-like"}},
         BadCase{"bad_collision_action", kMinimal + "sumo: {collision_action: explode}\n",

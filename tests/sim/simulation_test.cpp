@@ -499,25 +499,27 @@ TEST(SimulationBackends, TraciConnectsToAServerStartedByTheUser) {
 // ---- errors ----
 
 TEST(SimulationErrors, MissingNetworkFileIsAnInputErrorNamingTheFile) {
+  // A network whose net file disappears after the scenario was loaded.
   TempDir dir;
-  TempDir empty_nets;
+  std::filesystem::create_directories(dir / "mine");
+  std::filesystem::copy_file(network("lane1").netFile(), dir / "mine" / "road.net.xml");
+  dir.write("mine/network.yaml",
+            "name: mine\nnet_file: road.net.xml\nreference_path: [road]\norigin: {edge: road, offset_m: 1000}\n"
+            "study_area: {start_m: 0, end_m: 640}\nroutes: [{id: main, edges: [road]}]\n");
   SmallScenario sc;
+  sc.network = "./mine";
+  sc.onramp_vph = 0;
+  sc.mainline_vph = 500;
   const Scenario s = loadScenario(sc.write(dir));
-  const char* old = std::getenv("IAKNN_NETWORK_DIR");
-  const std::string saved = old ? old : "";
-  ::setenv("IAKNN_NETWORK_DIR", empty_nets.path().c_str(), 1);
+  std::filesystem::remove(dir / "mine" / "road.net.xml");
   for (Backend b : {Backend::kLibsumo, Backend::kTraci}) {
     auto sim = makeSimulation(optionsIn(dir, b));
     const std::string msg = inputErrorOf([&] { sim->start(s); });
-    EXPECT_THAT(msg, HasSubstr((empty_nets.path() / "us101.net.xml").string())) << toString(b);
-    EXPECT_THAT(msg, HasSubstr("us101")) << toString(b);
+    EXPECT_THAT(msg, HasSubstr((dir / "mine" / "road.net.xml").string())) << toString(b);
+    EXPECT_THAT(msg, HasSubstr("network 'mine'")) << toString(b);
   }
-  if (old) {
-    ::setenv("IAKNN_NETWORK_DIR", saved.c_str(), 1);
-  } else {
-    ::unsetenv("IAKNN_NETWORK_DIR");
-  }
-  // And with the real networks it starts again in this process.
+  // With the file back it starts again in this process.
+  std::filesystem::copy_file(network("lane1").netFile(), dir / "mine" / "road.net.xml");
   auto sim = makeSimulation(optionsIn(dir));
   EXPECT_NO_THROW(sim->start(s));
   EXPECT_TRUE(sim->step());

@@ -1,0 +1,78 @@
+#pragma once
+#include <vector>
+
+namespace iaknn::sim {
+
+struct Point2 {
+  double x_m = 0.0;
+  double y_m = 0.0;
+};
+
+// A point, or a vehicle state, in the road-aligned frame: x is the arc length
+// along the reference line (NGSIM's Local_Y direction), y the signed offset
+// from it, + to the left of travel; heading is relative to the road.
+struct RoadPoint {
+  double x_m = 0.0;
+  double y_m = 0.0;
+};
+
+// The road-aligned frame of one reference line: the geometry of a network's
+// mainline edges, joined in order. A Frenet frame with the normals blended
+// linearly along each segment, so that x and y are continuous across the
+// polyline's vertices (projecting on the nearest segment would make x jump by
+// about d·θ at each vertex: 0.1 m at 10 m off a 400 m-radius curve drawn
+// every 5 m).
+//
+// On a straight reference line the frame is a rigid motion of the network
+// frame; where that line is the x axis (the shipped networks) the two are
+// equal to the last bit: collinear segments are merged, and each segment
+// keeps the network point where the road x is 0 as its anchor.
+class RoadFrame {
+ public:
+  RoadFrame() = default;
+  // `line`: the reference polyline in network coordinates (at least two
+  // distinct points); `origin_arc_m`: the arc length along it where road x = 0.
+  RoadFrame(const std::vector<Point2>& line, double origin_arc_m);
+
+  // Network -> road. Points beyond the ends continue the end segments.
+  RoadPoint toRoad(double x_m, double y_m) const;
+  // Road -> network: the inverse of toRoad() on the road.
+  Point2 toNetwork(double x_m, double y_m) const;
+  // Direction of the reference line's chord at road x, CCW from the
+  // network's +x axis: what a car keeping its lane is heading (SUMO's lanes
+  // are offsets of these chords).
+  double directionRad(double x_m) const;
+
+  // Direction of the reference line's chord from road x0 to x1 (x0 < x1),
+  // CCW from the network's +x axis: the road's direction under a car body
+  // that spans them.
+  double chordDirectionRad(double x0_m, double x1_m) const;
+
+  double startX() const { return start_x_m_; }  // road x of the line's first point
+  double endX() const { return end_x_m_; }      // and of its last
+  bool straight() const { return segments_.size() == 1; }
+  const std::vector<Point2>& line() const { return line_; }
+
+ private:
+  struct Segment {
+    double ax = 0, ay = 0;        // start point
+    double ex = 0, ey = 0;        // end - start
+    double length_m = 0;
+    double ux = 0, uy = 0;        // unit tangent
+    double x0_m = 0;              // road x of the start point
+    double m0x = 0, m0y = 0;      // unit normals (left) at the start and end vertices
+    double m1x = 0, m1y = 0;
+    double anchor_x = 0, anchor_y = 0;  // network point at road x = 0 on this line
+    bool bent = false;            // m0 != m1
+  };
+  // Parameter t in [0, 1] (unclamped) of the point on segment s whose
+  // blended normal passes through p.
+  double solveT(const Segment& s, double px, double py) const;
+  RoadPoint onSegment(const Segment& s, double px, double py, double* t) const;
+
+  std::vector<Point2> line_;
+  std::vector<Segment> segments_;
+  double start_x_m_ = 0.0, end_x_m_ = 0.0;
+};
+
+}  // namespace iaknn::sim
