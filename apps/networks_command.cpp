@@ -54,12 +54,18 @@ int describe(const sim::Network& n, bool json) {
     j["hov_lanes"] = n.hov_lanes;
     j["global_time_epoch_ms"] = n.global_time_epoch_ms;
     for (const auto& r : n.routes) {
-      j["routes"].push_back({{"id", r.id}, {"edges", r.edges}, {"demand", r.demand}, {"offramp", r.offramp},
-                             {"share", r.share}, {"depart_speed", r.depart_speed}});
+      j["routes"].push_back({{"id", r.id},
+                             {"edges", r.edges},
+                             {"demand", r.demand},
+                             {"offramp", r.offramp},
+                             {"share", r.share},
+                             {"depart_speed", r.depart_speed}});
     }
     for (const auto& [id, e] : n.net->edges) {
       const auto [lo, hi] = edgeRange(n, e);
-      nlohmann::json je{{"id", id}, {"lanes", e.lanes.size()}, {"ngsim_lanes", n.ngsim_lanes.at(id)},
+      nlohmann::json je{{"id", id},
+                        {"lanes", e.lanes.size()},
+                        {"ngsim_lanes", n.ngsim_lanes.at(id)},
                         {"road_x_m", {lo, hi}}};
       for (const auto& l : e.lanes) {
         if (!restriction(l).empty()) je["restrictions"][l.id] = restriction(l);
@@ -73,10 +79,10 @@ int describe(const sim::Network& n, bool json) {
   if (!n.description.empty()) std::printf("             %s\n", n.description.c_str());
   std::printf("folder       %s\n", n.dir.string().c_str());
   std::printf("net file     %s\n", n.net_file.string().c_str());
-  std::printf("reference    %s (road x %.1f .. %.1f m, %s)\n", join(n.reference_path).c_str(), n.min_x_m, n.max_x_m,
-              n.frame->straight() ? "straight" : "curved");
-  std::printf("study area   x %.1f .. %.1f m (%.0f m), %d lanes for per-lane flow\n", n.study_start_m,
-              n.study_end_m, n.study_end_m - n.study_start_m, n.mainline_lanes);
+  std::printf("reference    %s (road x %.1f .. %.1f m, %s)\n", join(n.reference_path).c_str(),
+              n.min_x_m, n.max_x_m, n.frame->straight() ? "straight" : "curved");
+  std::printf("study area   x %.1f .. %.1f m (%.0f m), %d lanes for per-lane flow\n",
+              n.study_start_m, n.study_end_m, n.study_end_m - n.study_start_m, n.mainline_lanes);
   if (!n.bottleneck_edge.empty()) std::printf("bottleneck   %s\n", n.bottleneck_edge.c_str());
   if (!n.hov_lanes.empty()) {
     std::vector<std::string> h;
@@ -85,9 +91,10 @@ int describe(const sim::Network& n, bool json) {
   }
   std::printf("\nroutes\n");
   for (const auto& r : n.routes) {
-    std::printf("  %-12s %-8s %-18s departSpeed %-7s %s\n", r.id.c_str(), r.demand.c_str(),
-                r.offramp ? ("off-ramp, share " + std::to_string(r.share).substr(0, 4)).c_str() : "through",
-                r.depart_speed.c_str(), join(r.edges).c_str());
+    std::printf(
+        "  %-12s %-8s %-18s departSpeed %-7s %s\n", r.id.c_str(), r.demand.c_str(),
+        r.offramp ? ("off-ramp, share " + std::to_string(r.share).substr(0, 4)).c_str() : "through",
+        r.depart_speed.c_str(), join(r.edges).c_str());
   }
   std::printf("\nedges (lanes listed rightmost first, as NGSIM Lane_IDs)\n");
   std::printf("  %-14s %5s  %-20s %s\n", "edge", "lanes", "NGSIM ids", "road x (m)");
@@ -96,7 +103,8 @@ int describe(const sim::Network& n, bool json) {
     std::printf("  %-14s %5zu  %-20s %.1f .. %.1f\n", id.c_str(), e.lanes.size(),
                 lanesText(n.ngsim_lanes.at(id)).c_str(), lo, hi);
     for (const auto& l : e.lanes) {
-      if (!restriction(l).empty()) std::printf("    %s: %s\n", l.id.c_str(), restriction(l).c_str());
+      if (!restriction(l).empty())
+        std::printf("    %s: %s\n", l.id.c_str(), restriction(l).c_str());
     }
   }
   return 0;
@@ -105,31 +113,35 @@ int describe(const sim::Network& n, bool json) {
 }  // namespace
 
 Command addNetworksCommand(CLI::App& app) {
-  CLI::App* cmd = app.add_subcommand(
-      "networks", "List the catalogue networks, or describe one (by name or folder): edges, lanes, study area, routes");
+  CLI::App* cmd = app.add_subcommand("networks",
+                                     "List the catalogue networks, or describe one (by name or "
+                                     "folder): edges, lanes, study area, routes");
   auto network = std::make_shared<std::string>();
   auto json = std::make_shared<bool>(false);
   cmd->add_option("network", *network, "Catalogue name (us101) or network folder (./my-road)");
   cmd->add_flag("--json", *json, "Machine-readable output");
-  return {cmd, [=] {
-            if (!network->empty()) return describe(sim::network(*network), *json);
-            if (*json) {
-              nlohmann::json j = nlohmann::json::array();
-              for (const auto& name : sim::networkNames()) {
-                const auto& n = sim::network(name);
-                j.push_back({{"name", n.name}, {"description", n.description}, {"folder", n.dir.string()}});
-              }
-              std::printf("%s\n", j.dump(2).c_str());
-              return 0;
-            }
-            for (const auto& name : sim::networkNames()) {
-              const auto& n = sim::network(name);
-              std::printf("%-8s %s\n", n.name.c_str(), n.description.c_str());
-            }
-            std::printf("\nA scenario names one of these, or a network folder (network: ../my-roads/weave); "
-                        "`iaknn networks NAME` describes one.\n");
-            return 0;
-          }};
+  return {
+      cmd, [=] {
+        if (!network->empty()) return describe(sim::network(*network), *json);
+        if (*json) {
+          nlohmann::json j = nlohmann::json::array();
+          for (const auto& name : sim::networkNames()) {
+            const auto& n = sim::network(name);
+            j.push_back(
+                {{"name", n.name}, {"description", n.description}, {"folder", n.dir.string()}});
+          }
+          std::printf("%s\n", j.dump(2).c_str());
+          return 0;
+        }
+        for (const auto& name : sim::networkNames()) {
+          const auto& n = sim::network(name);
+          std::printf("%-8s %s\n", n.name.c_str(), n.description.c_str());
+        }
+        std::printf(
+            "\nA scenario names one of these, or a network folder (network: ../my-roads/weave); "
+            "`iaknn networks NAME` describes one.\n");
+        return 0;
+      }};
 }
 
 }  // namespace iaknn::apps

@@ -39,7 +39,8 @@ struct Parser {
   }
   void fail(const std::string& what) {
     if (error.empty()) {
-      error = path.string() + ": line " + std::to_string(XML_GetCurrentLineNumber(xml)) + ": " + what;
+      error =
+          path.string() + ": line " + std::to_string(XML_GetCurrentLineNumber(xml)) + ": " + what;
     }
     XML_StopParser(xml, XML_FALSE);
   }
@@ -84,7 +85,8 @@ struct Parser {
       if (const char* sh = attr(a, "shape")) {
         e.geometry = shape(sh, "edge '" + std::string(id) + "' shape");
       }
-      if (!net.edges.emplace(e.id, std::move(e)).second) return fail("edge '" + std::string(id) + "' given twice");
+      if (!net.edges.emplace(e.id, std::move(e)).second)
+        return fail("edge '" + std::string(id) + "' given twice");
       edge = &net.edges.at(id);
     } else if (std::strcmp(name, "lane") == 0 && edge != nullptr) {
       NetLane l;
@@ -129,12 +131,14 @@ NetFile readNetFile(const std::filesystem::path& path) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
   if (!f) {
     throw InputError("network file '" + path.string() + "' cannot be read (" +
-                     (std::filesystem::exists(path) ? std::strerror(errno) : "it does not exist") + ")");
+                     (std::filesystem::exists(path) ? std::strerror(errno) : "it does not exist") +
+                     ")");
   }
   Parser p;
   p.path = path;
   p.net.path = path;
-  std::unique_ptr<XML_ParserStruct, void (*)(XML_Parser)> xml(XML_ParserCreate(nullptr), &XML_ParserFree);
+  std::unique_ptr<XML_ParserStruct, void (*)(XML_Parser)> xml(XML_ParserCreate(nullptr),
+                                                              &XML_ParserFree);
   p.xml = xml.get();
   XML_SetUserData(p.xml, &p);
   XML_SetElementHandler(
@@ -155,7 +159,8 @@ NetFile readNetFile(const std::filesystem::path& path) {
   if (!p.error.empty()) throw InputError(p.error);
   if (p.net.edges.empty()) throw InputError(path.string() + ": no edges; is this a SUMO .net.xml?");
   for (auto& [id, e] : p.net.edges) {
-    std::sort(e.lanes.begin(), e.lanes.end(), [](const NetLane& a, const NetLane& b) { return a.index < b.index; });
+    std::sort(e.lanes.begin(), e.lanes.end(),
+              [](const NetLane& a, const NetLane& b) { return a.index < b.index; });
     if (e.lanes.empty()) throw InputError(path.string() + ": edge '" + id + "' has no lanes");
     for (std::size_t i = 0; i < e.lanes.size(); ++i) {
       if (e.lanes[i].index != static_cast<int>(i)) {
@@ -166,8 +171,8 @@ NetFile readNetFile(const std::filesystem::path& path) {
     if (e.geometry.empty()) {
       const auto a = p.junctions.find(e.from), b = p.junctions.find(e.to);
       if (a == p.junctions.end() || b == p.junctions.end()) {
-        throw InputError(path.string() + ": edge '" + id + "' has no shape and its junctions '" + e.from +
-                         "', '" + e.to + "' are not in the file");
+        throw InputError(path.string() + ": edge '" + id + "' has no shape and its junctions '" +
+                         e.from + "', '" + e.to + "' are not in the file");
       }
       e.geometry = {a->second, b->second};
     }

@@ -14,7 +14,7 @@ namespace iaknn::sim {
 // to validate a network descriptor and to build its road frame.
 struct NetLane {
   std::string id;
-  int index = 0;  // 0 = rightmost
+  int index = 0;         // 0 = rightmost
   double width_m = 3.2;  // SUMO's default lane width
   double length_m = 0.0;
   std::vector<Point2> shape;
@@ -25,10 +25,10 @@ struct NetLane {
 
 struct NetEdge {
   std::string id;
-  std::string from, to;           // junction ids
-  std::vector<Point2> geometry;   // the edge's line: junction to junction, or its shape
+  std::string from, to;          // junction ids
+  std::vector<Point2> geometry;  // the edge's line: junction to junction, or its shape
   std::string spread_type = "right";
-  std::vector<NetLane> lanes;     // by index
+  std::vector<NetLane> lanes;  // by index
 };
 
 struct NetFile {

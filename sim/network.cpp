@@ -35,8 +35,10 @@ fs::path builtDir() {
 
 fs::path cacheDir() {
   if (const char* d = std::getenv("IAKNN_CACHE_DIR"); d && *d) return fs::path(d) / "networks";
-  if (const char* d = std::getenv("XDG_CACHE_HOME"); d && *d) return fs::path(d) / "iaknn" / "networks";
-  if (const char* d = std::getenv("HOME"); d && *d) return fs::path(d) / ".cache" / "iaknn" / "networks";
+  if (const char* d = std::getenv("XDG_CACHE_HOME"); d && *d)
+    return fs::path(d) / "iaknn" / "networks";
+  if (const char* d = std::getenv("HOME"); d && *d)
+    return fs::path(d) / ".cache" / "iaknn" / "networks";
   return fs::temp_directory_path() / "iaknn-cache" / "networks";
 }
 
@@ -82,8 +84,9 @@ std::string lastLines(const std::string& text, int n) {
 // Runs netconvert on a descriptor's plain-XML sources into the cache, keyed
 // by the sources' content and the options, so an edit rebuilds and a rerun
 // does not.
-fs::path buildNet(const YamlReader& r, const std::string& name, const std::vector<std::string>& inputs,
-                  const std::vector<fs::path>& files, const std::vector<std::string>& extra_options) {
+fs::path buildNet(const YamlReader& r, const std::string& name,
+                  const std::vector<std::string>& inputs, const std::vector<fs::path>& files,
+                  const std::vector<std::string>& extra_options) {
   std::vector<std::string> options = splitOptions(kNetconvertOptions);
   options.insert(options.end(), extra_options.begin(), extra_options.end());
   Sha256 h;
@@ -98,7 +101,9 @@ fs::path buildNet(const YamlReader& r, const std::string& name, const std::vecto
   if (fs::exists(out)) return out;
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) r.fail("sources", "cannot create the network cache '" + dir.string() + "' (" + ec.message() + "); set IAKNN_CACHE_DIR");
+  if (ec)
+    r.fail("sources", "cannot create the network cache '" + dir.string() + "' (" + ec.message() +
+                          "); set IAKNN_CACHE_DIR");
   const std::string stem = "." + out.filename().string() + "." + std::to_string(::getpid());
   const fs::path tmp = dir / (stem + ".tmp");
   const fs::path log = dir / (stem + ".log");
@@ -140,8 +145,8 @@ fs::path buildNet(const YamlReader& r, const std::string& name, const std::vecto
   return out;
 }
 
-std::vector<std::string> stringList(const YamlReader& r, const YAML::Node& n, const std::string& field,
-                                    bool allow_scalar) {
+std::vector<std::string> stringList(const YamlReader& r, const YAML::Node& n,
+                                    const std::string& field, bool allow_scalar) {
   std::vector<std::string> out;
   if (allow_scalar && n.IsScalar()) return {r.string(n, field)};
   if (!n.IsSequence() || n.size() == 0) {
@@ -153,11 +158,12 @@ std::vector<std::string> stringList(const YamlReader& r, const YAML::Node& n, co
   return out;
 }
 
-int wholeNumber(const YamlReader& r, const YAML::Node& n, const std::string& field, int lo, int hi) {
+int wholeNumber(const YamlReader& r, const YAML::Node& n, const std::string& field, int lo,
+                int hi) {
   const double v = r.number(n, field, lo, hi);
   if (std::floor(v) != v) {
-    r.fail(field, "value " + YamlReader::render(n) + " must be a whole number in [" + std::to_string(lo) +
-                      ", " + std::to_string(hi) + "]");
+    r.fail(field, "value " + YamlReader::render(n) + " must be a whole number in [" +
+                      std::to_string(lo) + ", " + std::to_string(hi) + "]");
   }
   return static_cast<int>(v);
 }
@@ -176,7 +182,8 @@ const NetEdge& requireEdge(const YamlReader& r, const Network& n, const std::str
                            const std::string& id) {
   const NetEdge* e = n.net->edge(id);
   if (e == nullptr) {
-    r.fail(field, "edge '" + id + "' is not in " + n.net_file.string() + "; its edges: " + someEdges(*n.net));
+    r.fail(field, "edge '" + id + "' is not in " + n.net_file.string() +
+                      "; its edges: " + someEdges(*n.net));
   }
   return *e;
 }
@@ -190,8 +197,9 @@ void requireConnected(const YamlReader& r, const Network& n, const std::string& 
       for (const auto& [a, b] : n.net->connections) {
         if (a == edges[i - 1]) next += (next.empty() ? "" : ", ") + b;
       }
-      r.fail(field, "does not connect: no lane of edge '" + edges[i - 1] + "' leads to '" + edges[i] +
-                        "'; from '" + edges[i - 1] + "' one can reach: " + (next.empty() ? "(nothing)" : next));
+      r.fail(field, "does not connect: no lane of edge '" + edges[i - 1] + "' leads to '" +
+                        edges[i] + "'; from '" + edges[i - 1] +
+                        "' one can reach: " + (next.empty() ? "(nothing)" : next));
     }
   }
 }
@@ -199,13 +207,15 @@ void requireConnected(const YamlReader& r, const Network& n, const std::string& 
 bool validId(const std::string& s) {
   if (s.empty() || s.size() > 64) return false;
   for (char c : s) {
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.')) return false;
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
+      return false;
   }
   return true;
 }
 
 bool validDepartSpeed(const std::string& s) {
-  static const std::set<std::string> kWords = {"desired", "max", "avg", "random", "speedLimit", "last"};
+  static const std::set<std::string> kWords = {"desired", "max",        "avg",
+                                               "random",  "speedLimit", "last"};
   if (kWords.count(s)) return true;
   char* end = nullptr;
   const double v = std::strtod(s.c_str(), &end);
@@ -226,7 +236,8 @@ int Network::ngsimLane(const std::string& edge_id, int lane_index) const {
 Network loadNetwork(const fs::path& dir_in, bool catalogue) {
   const fs::path dir = fs::absolute(dir_in).lexically_normal();
   const fs::path desc = dir / kDescriptorName;
-  if (!fs::is_directory(dir)) throw InputError("network folder '" + dir.string() + "' does not exist");
+  if (!fs::is_directory(dir))
+    throw InputError("network folder '" + dir.string() + "' does not exist");
   if (!fs::exists(desc)) {
     throw InputError("network folder '" + dir.string() + "' has no " + kDescriptorName +
                      " (the descriptor; see networks/README.md)");
@@ -250,13 +261,15 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     r.fail("name", "value '" + n.name + "' must be 1 to 40 letters, digits, '_', '-' or '.'");
   }
   if (catalogue && n.name != dir.filename().string()) {
-    r.fail("name", "value '" + n.name + "' must equal the catalogue folder's name '" + dir.filename().string() + "'");
+    r.fail("name", "value '" + n.name + "' must equal the catalogue folder's name '" +
+                       dir.filename().string() + "'");
   }
   if (root["description"].IsDefined()) n.description = r.string(root["description"], "description");
 
   // The net: a ready .net.xml, or plain-XML sources for netconvert.
   const bool has_net = root["net_file"].IsDefined(), has_sources = root["sources"].IsDefined();
-  if (has_net == has_sources) r.fail(has_net ? "net_file" : "sources", "give exactly one of net_file and sources");
+  if (has_net == has_sources)
+    r.fail(has_net ? "net_file" : "sources", "give exactly one of net_file and sources");
   if (root["netconvert_options"].IsDefined() && !has_sources) {
     r.fail("netconvert_options", "applies to sources only, not to a ready net_file");
   }
@@ -273,13 +286,16 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     }
     std::vector<std::string> inputs;
     std::vector<fs::path> files;
-    for (const auto& [key, option] : std::vector<std::pair<std::string, std::string>>{
-             {"nodes", "--node-files"}, {"edges", "--edge-files"}, {"connections", "--connection-files"},
-             {"types", "--type-files"}}) {
+    for (const auto& [key, option] :
+         std::vector<std::pair<std::string, std::string>>{{"nodes", "--node-files"},
+                                                          {"edges", "--edge-files"},
+                                                          {"connections", "--connection-files"},
+                                                          {"types", "--type-files"}}) {
       if (!s[key].IsDefined()) continue;
       for (const auto& f : stringList(r, s[key], "sources." + key, true)) {
         const fs::path p = dir / f;
-        if (!fs::is_regular_file(p)) r.fail("sources." + key, "file '" + p.string() + "' does not exist");
+        if (!fs::is_regular_file(p))
+          r.fail("sources." + key, "file '" + p.string() + "' does not exist");
         inputs.push_back(option);
         files.push_back(p);
       }
@@ -323,7 +339,8 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     const std::string e = r.string(o["edge"], "origin.edge");
     const auto it = std::find(n.reference_path.begin(), n.reference_path.end(), e);
     if (it == n.reference_path.end()) {
-      r.fail("origin.edge", "edge '" + e + "' is not on the reference path; allowed: " + joinNames(n.reference_path));
+      r.fail("origin.edge", "edge '" + e + "' is not on the reference path; allowed: " +
+                                joinNames(n.reference_path));
     }
     origin_arc = edge_arc[static_cast<std::size_t>(it - n.reference_path.begin())].first +
                  r.optNumber(o, "origin", "offset_m", 0.0, -1e6, 1e6);
@@ -339,21 +356,24 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
   {
     const YAML::Node s = root["study_area"];
     r.checkKeys(s, "study_area", {"start_m", "end_m"});
-    if (!s["start_m"].IsDefined() || !s["end_m"].IsDefined()) r.fail("study_area", "needs start_m and end_m");
-    const std::string range = " (the reference path runs from x = " + YamlReader::fmt(n.min_x_m) + " to " +
-                              YamlReader::fmt(n.max_x_m) + " m in the road frame)";
+    if (!s["start_m"].IsDefined() || !s["end_m"].IsDefined())
+      r.fail("study_area", "needs start_m and end_m");
+    const std::string range = " (the reference path runs from x = " + YamlReader::fmt(n.min_x_m) +
+                              " to " + YamlReader::fmt(n.max_x_m) + " m in the road frame)";
     const auto along = [&](const char* key) {
       const double v = r.number(s[key], std::string("study_area.") + key, -1e9, 1e9);
       if (v < n.min_x_m || v > n.max_x_m) {
-        r.fail(std::string("study_area.") + key, "value " + YamlReader::fmt(v) + " is off the reference path" + range);
+        r.fail(std::string("study_area.") + key,
+               "value " + YamlReader::fmt(v) + " is off the reference path" + range);
       }
       return v;
     };
     n.study_start_m = along("start_m");
     n.study_end_m = along("end_m");
     if (n.study_end_m - n.study_start_m < 50.0) {
-      r.fail("study_area", "end_m must be at least 50 m past start_m (got " + YamlReader::fmt(n.study_start_m) +
-                               " .. " + YamlReader::fmt(n.study_end_m) + ")");
+      r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
+                               YamlReader::fmt(n.study_start_m) + " .. " +
+                               YamlReader::fmt(n.study_end_m) + ")");
     }
   }
 
@@ -361,9 +381,10 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
   if (root["mainline_depart_speed"].IsDefined()) {
     n.mainline_depart_speed = r.string(root["mainline_depart_speed"], "mainline_depart_speed");
     if (!validDepartSpeed(n.mainline_depart_speed)) {
-      r.fail("mainline_depart_speed", "value '" + n.mainline_depart_speed +
-                                          "' is not a SUMO departSpeed; allowed: a speed in m/s (0 to 100), "
-                                          "desired, max, avg, random, speedLimit, last");
+      r.fail("mainline_depart_speed",
+             "value '" + n.mainline_depart_speed +
+                 "' is not a SUMO departSpeed; allowed: a speed in m/s (0 to 100), "
+                 "desired, max, avg, random, speedLimit, last");
     }
   }
 
@@ -379,23 +400,29 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
       if (!q["id"].IsDefined() || !q["edges"].IsDefined()) r.fail(f, "needs id and edges");
       RouteSpec route;
       route.id = r.string(q["id"], f + ".id");
-      if (!validId(route.id)) r.fail(f + ".id", "value '" + route.id + "' must be letters, digits, '_', '-' or '.'");
-      if (!ids.insert(route.id).second) r.fail(f + ".id", "route '" + route.id + "' is given twice");
+      if (!validId(route.id))
+        r.fail(f + ".id", "value '" + route.id + "' must be letters, digits, '_', '-' or '.'");
+      if (!ids.insert(route.id).second)
+        r.fail(f + ".id", "route '" + route.id + "' is given twice");
       route.edges = stringList(r, q["edges"], f + ".edges", false);
       requireConnected(r, n, f + ".edges", route.edges);
-      if (q["demand"].IsDefined()) route.demand = r.choice(q["demand"], f + ".demand", {"mainline", "onramp"});
+      if (q["demand"].IsDefined())
+        route.demand = r.choice(q["demand"], f + ".demand", {"mainline", "onramp"});
       if (q["offramp"].IsDefined()) {
         const std::string v = r.choice(q["offramp"], f + ".offramp", {"true", "false"});
         route.offramp = v == "true";
       }
       route.share = r.optNumber(q, f, "share", 1.0, 0.0, 1.0, true);
-      if (q["share"].IsDefined() && !route.offramp) r.fail(f + ".share", "applies to off-ramp routes only");
+      if (q["share"].IsDefined() && !route.offramp)
+        r.fail(f + ".share", "applies to off-ramp routes only");
       route.depart_speed = route.demand == "onramp" ? "desired" : n.mainline_depart_speed;
       if (q["depart_speed"].IsDefined()) {
         route.depart_speed = r.string(q["depart_speed"], f + ".depart_speed");
         if (!validDepartSpeed(route.depart_speed)) {
-          r.fail(f + ".depart_speed", "value '" + route.depart_speed + "' is not a SUMO departSpeed; allowed: a "
-                                      "speed in m/s (0 to 100), desired, max, avg, random, speedLimit, last");
+          r.fail(f + ".depart_speed",
+                 "value '" + route.depart_speed +
+                     "' is not a SUMO departSpeed; allowed: a "
+                     "speed in m/s (0 to 100), desired, max, avg, random, speedLimit, last");
         }
       }
       n.routes.push_back(route);
@@ -413,7 +440,8 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
       }
       if (given != 0 && (given != count || std::abs(sum - 1.0) > 1e-9)) {
         r.fail("routes", "the shares of the " + key + " off-ramp routes must be given for all " +
-                             std::to_string(count) + " of them and sum to 1 (got " + YamlReader::fmt(sum) + ")");
+                             std::to_string(count) + " of them and sum to 1 (got " +
+                             YamlReader::fmt(sum) + ")");
       }
       for (auto& route : n.routes) {
         if (route.demand == key && route.offramp && given == 0) route.share = 1.0 / count;
@@ -454,11 +482,13 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
         const double b = leftBorder(l, p);
         if (std::abs(left_edge - b) < std::abs(left_edge - nearest)) nearest = b;
       }
-      const int k = l.width_m > 0 && nearest < 1e299
-                        ? std::max(0, static_cast<int>(std::floor((left_edge - nearest) / l.width_m + 0.5)))
-                        : 0;
+      const int k =
+          l.width_m > 0 && nearest < 1e299
+              ? std::max(0, static_cast<int>(std::floor((left_edge - nearest) / l.width_m + 0.5)))
+              : 0;
       std::vector<int> ids(e.lanes.size());
-      for (std::size_t j = 0; j < ids.size(); ++j) ids[j] = static_cast<int>(ids.size() - 1 - j) + 1 + k;
+      for (std::size_t j = 0; j < ids.size(); ++j)
+        ids[j] = static_cast<int>(ids.size() - 1 - j) + 1 + k;
       n.ngsim_lanes[id] = ids;
     }
     if (root["ngsim_lanes"].IsDefined()) {
@@ -469,8 +499,9 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
         const std::string f = "ngsim_lanes." + edge;
         const NetEdge& e = requireEdge(r, n, f, edge);
         if (!kv.second.IsSequence() || kv.second.size() != e.lanes.size()) {
-          r.fail(f, "must list one NGSIM Lane_ID per lane of edge '" + edge + "', rightmost (SUMO index 0) first: " +
-                        std::to_string(e.lanes.size()) + " numbers");
+          r.fail(f, "must list one NGSIM Lane_ID per lane of edge '" + edge +
+                        "', rightmost (SUMO index 0) first: " + std::to_string(e.lanes.size()) +
+                        " numbers");
         }
         std::vector<int> ids;
         for (std::size_t j = 0; j < kv.second.size(); ++j) {
@@ -494,8 +525,9 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
         if (it == ids.end()) continue;
         const NetLane& l = e.lanes[static_cast<std::size_t>(it - ids.begin())];
         if (!l.allows("hov") || l.allows("passenger")) {
-          r.fail(f, "lane " + std::to_string(id) + " is not HOV-only on edge '" + edge + "': " + l.id +
-                        " in " + n.net_file.string() + " must allow 'hov' and not 'passenger'");
+          r.fail(f, "lane " + std::to_string(id) + " is not HOV-only on edge '" + edge +
+                        "': " + l.id + " in " + n.net_file.string() +
+                        " must allow 'hov' and not 'passenger'");
         }
       }
       n.hov_lanes.push_back(id);

@@ -28,14 +28,14 @@ struct RouteSpec {
 struct Network {
   std::string name;
   std::string description;
-  std::filesystem::path dir;         // the network's folder
-  std::filesystem::path descriptor;  // dir / network.yaml
-  std::filesystem::path net_file;    // the .net.xml SUMO loads
-  bool catalogue = false;            // one of networks/ (named by name, not by path)
+  std::filesystem::path dir;                // the network's folder
+  std::filesystem::path descriptor;         // dir / network.yaml
+  std::filesystem::path net_file;           // the .net.xml SUMO loads
+  bool catalogue = false;                   // one of networks/ (named by name, not by path)
   std::vector<std::string> reference_path;  // mainline edges, in order
-  double study_start_m = 0.0;  // road x range of the study area
+  double study_start_m = 0.0;               // road x range of the study area
   double study_end_m = 0.0;
-  double min_x_m = 0.0;        // road x range of the reference path
+  double min_x_m = 0.0;  // road x range of the reference path
   double max_x_m = 0.0;
   bool has_onramp = false;
   bool has_offramp = false;
@@ -45,7 +45,7 @@ struct Network {
   std::vector<RouteSpec> routes;
   // edge id -> NGSIM Lane_ID for each SUMO lane index (0 = rightmost)
   std::map<std::string, std::vector<int>> ngsim_lanes;
-  int mainline_lanes = 0;      // lanes counted for per-lane flow/density
+  int mainline_lanes = 0;  // lanes counted for per-lane flow/density
   // SUMO departSpeed of mainline flows: 22 m/s lets the presets reach their
   // demand (insertion at "desired" caps inflow); "desired" starts test
   // traffic at its free speed.

@@ -20,7 +20,8 @@ RoadFrame::RoadFrame(const std::vector<Point2>& line, double origin_arc_m) {
   // whatever the edges it is cut into.
   constexpr double kMinSegmentM = 0.05;
   for (const Point2& p : line) {
-    if (!line_.empty() && std::hypot(p.x_m - line_.back().x_m, p.y_m - line_.back().y_m) < kMinSegmentM) {
+    if (!line_.empty() &&
+        std::hypot(p.x_m - line_.back().x_m, p.y_m - line_.back().y_m) < kMinSegmentM) {
       continue;
     }
     if (line_.size() >= 2) {
@@ -54,7 +55,7 @@ RoadFrame::RoadFrame(const std::vector<Point2>& line, double origin_arc_m) {
     };
     for (std::size_t i = 0; i + 1 < line_.size(); ++i) {
       const double L = len(i);
-      const double before = i > 0 ? len(i - 1) : L;              // neighbour at the start vertex
+      const double before = i > 0 ? len(i - 1) : L;                // neighbour at the start vertex
       const double after = i + 2 < line_.size() ? len(i + 1) : L;  // and at the end vertex
       const double c1 = i > 0 && L > 1.5 * before ? before : 0.0;
       const double c2 = i + 2 < line_.size() && L > 1.5 * after ? L - after : L;
@@ -196,7 +197,8 @@ Point2 RoadFrame::toNetwork(double x_m, double y_m) const {
     i = it == segments_.begin() ? 0 : static_cast<std::size_t>(it - segments_.begin()) - 1;
   }
   const Segment& s = segments_[i];
-  const bool beyond = (i == 0 && x_m < s.x0_m) || (i + 1 == segments_.size() && x_m > s.x0_m + s.length_m);
+  const bool beyond =
+      (i == 0 && x_m < s.x0_m) || (i + 1 == segments_.size() && x_m > s.x0_m + s.length_m);
   if (!s.bent || beyond) {
     return {s.anchor_x + x_m * s.ux - y_m * s.uy, s.anchor_y + x_m * s.uy + y_m * s.ux};
   }

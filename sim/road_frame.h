@@ -55,15 +55,15 @@ class RoadFrame {
 
  private:
   struct Segment {
-    double ax = 0, ay = 0;        // start point
-    double ex = 0, ey = 0;        // end - start
+    double ax = 0, ay = 0;  // start point
+    double ex = 0, ey = 0;  // end - start
     double length_m = 0;
-    double ux = 0, uy = 0;        // unit tangent
-    double x0_m = 0;              // road x of the start point
-    double m0x = 0, m0y = 0;      // unit normals (left) at the start and end vertices
+    double ux = 0, uy = 0;    // unit tangent
+    double x0_m = 0;          // road x of the start point
+    double m0x = 0, m0y = 0;  // unit normals (left) at the start and end vertices
     double m1x = 0, m1y = 0;
     double anchor_x = 0, anchor_y = 0;  // network point at road x = 0 on this line
-    bool bent = false;            // m0 != m1
+    bool bent = false;                  // m0 != m1
   };
   // Parameter t in [0, 1] (unclamped) of the point on segment s whose
   // blended normal passes through p.

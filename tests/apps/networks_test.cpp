@@ -45,16 +45,18 @@ std::string sCurveEdges() {
     s << " " << cx - R * std::sin(psi) << "," << cy + R * std::cos(psi);
   }
   s << " " << cx + 300 << "," << cy + R;
-  return "<edges>\n  <edge id=\"road\" from=\"a\" to=\"b\" priority=\"3\" numLanes=\"1\" speed=\"25.00\" "
-         "width=\"3.70\" spreadType=\"center\" shape=\"" + s.str() + "\"/>\n</edges>\n";
+  return "<edges>\n  <edge id=\"road\" from=\"a\" to=\"b\" priority=\"3\" numLanes=\"1\" "
+         "speed=\"25.00\" "
+         "width=\"3.70\" spreadType=\"center\" shape=\"" +
+         s.str() + "\"/>\n</edges>\n";
 }
 
 std::string sCurveNodes() {
   const double R = 400.0;
   const double cx = 2 * R * std::sin(1.0), cy = R - R * std::cos(1.0) - R * std::cos(1.0);
   std::ostringstream s;
-  s << "<nodes>\n  <node id=\"a\" x=\"-1000\" y=\"0\"/>\n  <node id=\"b\" x=\"" << cx + 300 << "\" y=\"" << cy + R
-    << "\"/>\n</nodes>\n";
+  s << "<nodes>\n  <node id=\"a\" x=\"-1000\" y=\"0\"/>\n  <node id=\"b\" x=\"" << cx + 300
+    << "\" y=\"" << cy + R << "\"/>\n</nodes>\n";
   return s.str();
 }
 
@@ -70,7 +72,8 @@ void writeRoad(const TempDir& dir) {
             "study_area: {start_m: 0, end_m: 800}   # both arcs\n"
             "routes: [{id: main, edges: [road], demand: mainline}]\n");
   // The constant-speed traffic of the lane1 fixture, on this road.
-  std::string s = readFile(std::filesystem::path(kSourceDir) / "tests" / "fixtures" / "lane1-constant.yaml");
+  std::string s =
+      readFile(std::filesystem::path(kSourceDir) / "tests" / "fixtures" / "lane1-constant.yaml");
   s.replace(s.find("network: lane1"), 14, "network: ../roads/scurve");
   s.replace(s.find("name: lane1-constant"), 20, "name: scurve-constant");
   dir.write("scenarios/scurve-constant.yaml", s);
@@ -86,7 +89,8 @@ TEST(OwnNetworkTest, ACurvedRoadFromATemporaryFolderRunsAndCvIsExactInTheRoadFra
   EXPECT_THAT(info.out, HasSubstr("reference    road (road x -1000.0 .. 1100.0 m, curved)"));
   EXPECT_THAT(info.out, HasSubstr("study area   x 0.0 .. 800.0 m"));
 
-  const auto sim = iaknn(dir, "simulate --scenario scenarios/scurve-constant.yaml --duration 40 --out sim", env);
+  const auto sim =
+      iaknn(dir, "simulate --scenario scenarios/scurve-constant.yaml --duration 40 --out sim", env);
   ASSERT_EQ(sim.code, 0) << sim.err;
   const auto rows = ngsim::read((dir / "sim" / "trajectories.csv").string());
   ASSERT_GT(rows.size(), 1000u);
@@ -111,7 +115,8 @@ TEST(OwnNetworkTest, ACurvedRoadFromATemporaryFolderRunsAndCvIsExactInTheRoadFra
   }
   EXPECT_GT(turn, 0.95);
 
-  const auto run = iaknn(dir, "run --scenario scenarios/scurve-constant.yaml --model cv --out run --quiet", env);
+  const auto run =
+      iaknn(dir, "run --scenario scenarios/scurve-constant.yaml --model cv --out run --quiet", env);
   ASSERT_EQ(run.code, 0) << run.err;
   const auto m = nlohmann::json::parse(readFile(dir / "run" / "metrics.json"));
   const auto& host = m["models"]["cv"]["host"];
@@ -123,17 +128,20 @@ TEST(OwnNetworkTest, ACurvedRoadFromATemporaryFolderRunsAndCvIsExactInTheRoadFra
   EXPECT_THAT(readFile(dir / "run" / "scenario.resolved.yaml"),
               HasSubstr("network: " + (dir / "roads" / "scurve").string()));
   // render re-draws a frame of it from predictions.h5.
-  const auto png = iaknn(dir, "render --run run --snapshot 70 --width 640 --height 360 --out frame.png", env);
+  const auto png =
+      iaknn(dir, "render --run run --snapshot 70 --width 640 --height 360 --out frame.png", env);
   ASSERT_EQ(png.code, 0) << png.err;
   EXPECT_TRUE(std::filesystem::exists(dir / "frame.png"));
 
   // generate and suite take it through a suite file that names the scenario.
   dir.write("suites/s.yaml",
-            "name: s\nscenarios: [../scenarios/scurve-constant.yaml]\nseeds: [1, 2, 3]\nsensor_profiles: [gps]\n"
+            "name: s\nscenarios: [../scenarios/scurve-constant.yaml]\nseeds: [1, 2, "
+            "3]\nsensor_profiles: [gps]\n"
             "noise_scales: [1]\nmodels: [cv]\nwarmup_s: 45\nduration_s: 20\ncadence_s: 1.0\n");
   const auto gen = iaknn(dir, "generate --suite suites/s.yaml --out data", env);
   ASSERT_EQ(gen.code, 0) << gen.err;
-  for (const char* split : {"train.h5", "val.h5", "test.h5"}) EXPECT_TRUE(std::filesystem::exists(dir / "data" / split));
+  for (const char* split : {"train.h5", "val.h5", "test.h5"})
+    EXPECT_TRUE(std::filesystem::exists(dir / "data" / split));
   const auto suite = iaknn(dir, "suite --suite suites/s.yaml --out suite", env);
   ASSERT_EQ(suite.code, 0) << suite.err;
   EXPECT_THAT(readFile(dir / "suite" / "results.csv"), HasSubstr("scurve-constant"));

@@ -25,7 +25,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static const fs::path dir = [] {
     const fs::path d = iaknn::fuzz::scratch("net");
     fs::create_directories(d);
-    ::setenv("IAKNN_CACHE_DIR", (d / "cache").c_str(), 1);  // netconvert output stays in the scratch dir
+    ::setenv("IAKNN_CACHE_DIR", (d / "cache").c_str(),
+             1);  // netconvert output stays in the scratch dir
     return d;
   }();
   static const std::string us101 = [] {

@@ -38,7 +38,8 @@ global_time_epoch_ms: 1118847000000
 ngsim_lanes: {onramp: [7], offramp: [8]}
 )";
 
-std::filesystem::path us101Copy(const TempDir& dir, const std::string& from = "", const std::string& to = "") {
+std::filesystem::path us101Copy(const TempDir& dir, const std::string& from = "",
+                                const std::string& to = "") {
   std::filesystem::create_directories(dir / "mine");
   std::filesystem::copy_file(network("us101").netFile(), dir / "mine" / "road.net.xml",
                              std::filesystem::copy_options::overwrite_existing);
@@ -92,23 +93,32 @@ TEST(NetworkDescriptor, LaneNumbersDefaultToTheOrderAcrossTheRoad) {
 
 TEST(NetworkDescriptor, BadDescriptorsNameTheFileFieldAndWhatIsAllowed) {
   TempDir dir;
-  std::string e = loadError(dir, "bottleneck_edge: bneck", "bottleneck_edge: bneck\nspeed_limit: 3");
-  EXPECT_THAT(e, HasSubstr("network.yaml: field 'speed_limit': unknown key; allowed keys here are: name,"));
+  std::string e =
+      loadError(dir, "bottleneck_edge: bneck", "bottleneck_edge: bneck\nspeed_limit: 3");
+  EXPECT_THAT(
+      e, HasSubstr("network.yaml: field 'speed_limit': unknown key; allowed keys here are: name,"));
 
-  e = loadError(dir, "[up, study, down, bneck, exit]\norigin", "[up, study, dwn, bneck, exit]\norigin");
+  e = loadError(dir, "[up, study, down, bneck, exit]\norigin",
+                "[up, study, dwn, bneck, exit]\norigin");
   EXPECT_THAT(e, HasSubstr("field 'reference_path[2]': edge 'dwn' is not in"));
   EXPECT_THAT(e, HasSubstr("road.net.xml; its edges: bneck, down, exit"));
 
   e = loadError(dir, "end_m: 640", "end_m: 2000");
-  EXPECT_THAT(e, HasSubstr("field 'study_area.end_m': value 2000 is off the reference path (the reference path "
-                           "runs from x = -1000 to 1740 m"));
+  EXPECT_THAT(
+      e, HasSubstr(
+             "field 'study_area.end_m': value 2000 is off the reference path (the reference path "
+             "runs from x = -1000 to 1740 m"));
   e = loadError(dir, "start_m: 0", "start_m: -1200");
   EXPECT_THAT(e, HasSubstr("field 'study_area.start_m'"));
 
-  e = loadError(dir, "edges: [up, study, offramp], demand: mainline", "edges: [up, down, offramp], demand: mainline");
-  EXPECT_THAT(e, HasSubstr("field 'routes[1].edges': does not connect: no lane of edge 'up' leads to 'down'; "
-                           "from 'up' one can reach: study"));
-  e = loadError(dir, "reference_path: [up, study, down, bneck, exit]", "reference_path: [up, study, offramp, bneck]");
+  e = loadError(dir, "edges: [up, study, offramp], demand: mainline",
+                "edges: [up, down, offramp], demand: mainline");
+  EXPECT_THAT(
+      e,
+      HasSubstr("field 'routes[1].edges': does not connect: no lane of edge 'up' leads to 'down'; "
+                "from 'up' one can reach: study"));
+  e = loadError(dir, "reference_path: [up, study, down, bneck, exit]",
+                "reference_path: [up, study, offramp, bneck]");
   EXPECT_THAT(e, HasSubstr("field 'reference_path': does not connect"));
 
   e = loadError(dir, "net_file: road.net.xml", "net_file: elsewhere.net.xml");
@@ -116,23 +126,31 @@ TEST(NetworkDescriptor, BadDescriptorsNameTheFileFieldAndWhatIsAllowed) {
   EXPECT_THAT(e, HasSubstr("elsewhere.net.xml' does not exist"));
 
   e = loadError(dir, "ngsim_lanes: {onramp: [7], offramp: [8]}", "ngsim_lanes: {study: [1, 2]}");
-  EXPECT_THAT(e, HasSubstr("field 'ngsim_lanes.study': must list one NGSIM Lane_ID per lane of edge 'study', "
-                           "rightmost (SUMO index 0) first: 6 numbers"));
+  EXPECT_THAT(
+      e,
+      HasSubstr("field 'ngsim_lanes.study': must list one NGSIM Lane_ID per lane of edge 'study', "
+                "rightmost (SUMO index 0) first: 6 numbers"));
 
   e = loadError(dir, "mainline_lanes: 6", "hov_lanes: [1]");
   EXPECT_THAT(e, HasSubstr("field 'hov_lanes[0]': lane 1 is not HOV-only on edge 'up': up_4"));
 
   e = loadError(dir, "origin: {edge: study}", "origin: {edge: onramp}");
-  EXPECT_THAT(e, HasSubstr("field 'origin.edge': edge 'onramp' is not on the reference path; allowed: up, study"));
+  EXPECT_THAT(
+      e,
+      HasSubstr(
+          "field 'origin.edge': edge 'onramp' is not on the reference path; allowed: up, study"));
 
   e = loadError(dir, "demand: onramp}\n  - {id: ramp_exit", "demand: ramp}\n  - {id: ramp_exit");
-  EXPECT_THAT(e, HasSubstr("field 'routes[2].demand': value 'ramp' is not allowed; allowed values: mainline, onramp"));
+  EXPECT_THAT(e, HasSubstr("field 'routes[2].demand': value 'ramp' is not allowed; allowed values: "
+                           "mainline, onramp"));
 
-  e = loadError(dir, "net_file: road.net.xml", "net_file: road.net.xml\nsources: {nodes: a.nod.xml, edges: a.edg.xml}");
+  e = loadError(dir, "net_file: road.net.xml",
+                "net_file: road.net.xml\nsources: {nodes: a.nod.xml, edges: a.edg.xml}");
   EXPECT_THAT(e, HasSubstr("give exactly one of net_file and sources"));
 
   e = loadError(dir, "mainline_depart_speed: 22", "mainline_depart_speed: fast");
-  EXPECT_THAT(e, HasSubstr("field 'mainline_depart_speed': value 'fast' is not a SUMO departSpeed"));
+  EXPECT_THAT(e,
+              HasSubstr("field 'mainline_depart_speed': value 'fast' is not a SUMO departSpeed"));
 
   // A net file that is not a net.
   us101Copy(dir);
@@ -148,17 +166,20 @@ TEST(NetworkDescriptor, BadDescriptorsNameTheFileFieldAndWhatIsAllowed) {
 
 TEST(NetworkDescriptor, OffRampSharesOfOneDemandSumToOne) {
   TempDir dir;
-  const auto folder = us101Copy(dir, "demand: mainline, offramp: true}", "demand: mainline, offramp: true, share: 0.5}");
+  const auto folder = us101Copy(dir, "demand: mainline, offramp: true}",
+                                "demand: mainline, offramp: true, share: 0.5}");
   EXPECT_THAT(inputErrorOf([&] { loadNetwork(folder); }),
-              HasSubstr("the shares of the mainline off-ramp routes must be given for all 1 of them and sum to 1 (got 0.5)"));
+              HasSubstr("the shares of the mainline off-ramp routes must be given for all 1 of "
+                        "them and sum to 1 (got 0.5)"));
 }
 
 TEST(NetworkDescriptor, AScenarioNamesANetworkByPathRelativeToItself) {
   TempDir dir;
   us101Copy(dir);
-  const auto scen = dir.write("scenarios/s.yaml",
-                              "name: s\nnetwork: ../mine\nseed: 1\nduration_s: 10\nwarmup_s: 0\n"
-                              "demand: {mainline_vph: 3000, onramp_vph: 100, offramp_share: 0.1}\n");
+  const auto scen =
+      dir.write("scenarios/s.yaml",
+                "name: s\nnetwork: ../mine\nseed: 1\nduration_s: 10\nwarmup_s: 0\n"
+                "demand: {mainline_vph: 3000, onramp_vph: 100, offramp_share: 0.1}\n");
   const Scenario s = loadScenario(scen);
   EXPECT_EQ(s.network, (dir / "mine").string());
   EXPECT_EQ(network(s.network).name, "mine");
@@ -170,13 +191,16 @@ TEST(NetworkDescriptor, AScenarioNamesANetworkByPathRelativeToItself) {
   EXPECT_THAT(routes, HasSubstr("period=\"exp(0.750000)\""));  // 3000 * 0.9 / 3600
   EXPECT_THAT(routes, HasSubstr("period=\"exp(0.083333)\""));  // 3000 * 0.1 / 3600
 
-  dir.write("scenarios/bad.yaml", "name: s\nnetwork: ../nothere\nseed: 1\ndemand: {mainline_vph: 3000}\n");
+  dir.write("scenarios/bad.yaml",
+            "name: s\nnetwork: ../nothere\nseed: 1\ndemand: {mainline_vph: 3000}\n");
   const std::string e = inputErrorOf([&] { loadScenario(dir / "scenarios" / "bad.yaml"); });
-  EXPECT_THAT(e, HasSubstr("bad.yaml: field 'network': network folder '" + (dir / "nothere").string() +
-                           "' does not exist"));
-  dir.write("scenarios/bad2.yaml", "name: s\nnetwork: weave\nseed: 1\ndemand: {mainline_vph: 3000}\n");
+  EXPECT_THAT(e, HasSubstr("bad.yaml: field 'network': network folder '" +
+                           (dir / "nothere").string() + "' does not exist"));
+  dir.write("scenarios/bad2.yaml",
+            "name: s\nnetwork: weave\nseed: 1\ndemand: {mainline_vph: 3000}\n");
   EXPECT_THAT(inputErrorOf([&] { loadScenario(dir / "scenarios" / "bad2.yaml"); }),
-              HasSubstr("unknown network 'weave'; allowed: curve, i80, lane1, us101, or the path of a network folder"));
+              HasSubstr("unknown network 'weave'; allowed: curve, i80, lane1, us101, or the path "
+                        "of a network folder"));
 }
 
 TEST(NetworkDescriptor, PlainXmlSourcesAreBuiltOnceIntoTheCache) {
@@ -186,11 +210,13 @@ TEST(NetworkDescriptor, PlainXmlSourcesAreBuiltOnceIntoTheCache) {
   ::setenv("IAKNN_CACHE_DIR", (dir / "cache").c_str(), 1);
   const std::filesystem::path src = network("lane1").dir;
   std::filesystem::create_directories(dir / "road");
-  for (const char* f : {"lane1.nod.xml", "lane1.edg.xml"}) std::filesystem::copy_file(src / f, dir / "road" / f);
-  dir.write("road/network.yaml",
-            "name: road\nsources: {nodes: lane1.nod.xml, edges: lane1.edg.xml}\nreference_path: [road]\n"
-            "origin: {edge: road, offset_m: 1000}\nstudy_area: {start_m: 0, end_m: 640}\n"
-            "routes: [{id: main, edges: [road]}]\n");
+  for (const char* f : {"lane1.nod.xml", "lane1.edg.xml"})
+    std::filesystem::copy_file(src / f, dir / "road" / f);
+  dir.write(
+      "road/network.yaml",
+      "name: road\nsources: {nodes: lane1.nod.xml, edges: lane1.edg.xml}\nreference_path: [road]\n"
+      "origin: {edge: road, offset_m: 1000}\nstudy_area: {start_m: 0, end_m: 640}\n"
+      "routes: [{id: main, edges: [road]}]\n");
   const Network a = loadNetwork(dir / "road");
   EXPECT_EQ(a.net_file.parent_path(), dir / "cache" / "networks");
   ASSERT_TRUE(std::filesystem::exists(a.net_file));
@@ -200,8 +226,9 @@ TEST(NetworkDescriptor, PlainXmlSourcesAreBuiltOnceIntoTheCache) {
   EXPECT_EQ(a.ngsim_lanes, network("lane1").ngsim_lanes);
   EXPECT_EQ(a.mainline_lanes, 1);
   // An edit to a source builds a new net.
-  dir.write("road/lane1.edg.xml", test::readFile(src / "lane1.edg.xml").replace(
-                                      test::readFile(src / "lane1.edg.xml").find("25.00"), 5, "20.00"));
+  dir.write("road/lane1.edg.xml",
+            test::readFile(src / "lane1.edg.xml")
+                .replace(test::readFile(src / "lane1.edg.xml").find("25.00"), 5, "20.00"));
   EXPECT_NE(loadNetwork(dir / "road").net_file, a.net_file);
   // netconvert's own complaint reaches the user.
   dir.write("road/lane1.nod.xml", "<nodes><node id='start' x='0' y='0'/></nodes>");
@@ -221,7 +248,8 @@ Point2 alongLane(const NetLane& l, double pos_m) {
   for (std::size_t i = 1; i < l.shape.size(); ++i) {
     const double dx = l.shape[i].x_m - l.shape[i - 1].x_m, dy = l.shape[i].y_m - l.shape[i - 1].y_m;
     const double len = std::hypot(dx, dy);
-    if (pos_m <= len) return {l.shape[i - 1].x_m + dx * pos_m / len, l.shape[i - 1].y_m + dy * pos_m / len};
+    if (pos_m <= len)
+      return {l.shape[i - 1].x_m + dx * pos_m / len, l.shape[i - 1].y_m + dy * pos_m / len};
     pos_m -= len;
   }
   return l.shape.back();
@@ -233,7 +261,8 @@ TEST(CurveNetwork, ItsRoadFrameFollowsTheSCurve) {
   EXPECT_EQ(n.reference_path, (std::vector<std::string>{"up", "acc", "arc_a", "arc_b", "down"}));
   EXPECT_EQ(n.mainline_lanes, 3);
   EXPECT_EQ(n.ngsim_lanes.at("acc"), (std::vector<int>{4, 3, 2, 1}));
-  EXPECT_EQ(n.ngsim_lanes.at("onramp"), (std::vector<int>{4}));  // it runs into the acceleration lane
+  EXPECT_EQ(n.ngsim_lanes.at("onramp"),
+            (std::vector<int>{4}));  // it runs into the acceleration lane
   // The road turns left by 1 rad, then back.
   EXPECT_NEAR(n.frame->directionRad(-100), 0.0, 1e-9);
   EXPECT_NEAR(n.frame->directionRad(400), 1.0, 0.02);
@@ -266,10 +295,10 @@ TEST(CurveNetwork, TheNeighbourhoodOfAHandPlacedVehicleIsTheExpectedFive) {
     double pos_m;    // along the SUMO lane
   };
   const std::vector<Placed> placed = {
-      {1, 1, 120.0},                                         // host, middle lane
-      {2, 1, 135.0}, {3, 1, 100.0},                          // ahead and behind in its lane
-      {4, 2, 124.0}, {5, 2, 112.0}, {6, 0, 128.0},           // beside it, left and right
-      {7, 1, 170.0}, {8, 0, 60.0}, {9, 2, 190.0},            // further away
+      {1, 1, 120.0},                                // host, middle lane
+      {2, 1, 135.0}, {3, 1, 100.0},                 // ahead and behind in its lane
+      {4, 2, 124.0}, {5, 2, 112.0}, {6, 0, 128.0},  // beside it, left and right
+      {7, 1, 170.0}, {8, 0, 60.0},  {9, 2, 190.0},  // further away
   };
   WorldSnapshot truth;
   truth.step = 0;
@@ -282,7 +311,8 @@ TEST(CurveNetwork, TheNeighbourhoodOfAHandPlacedVehicleIsTheExpectedFive) {
     const RoadPoint r = n.frame->toRoad(front.x_m, front.y_m);
     v.x_m = r.x_m;
     v.y_m = r.y_m;
-    v.heading_rad = std::atan2(front.y_m - behind.y_m, front.x_m - behind.x_m) - n.frame->directionRad(r.x_m);
+    v.heading_rad =
+        std::atan2(front.y_m - behind.y_m, front.x_m - behind.x_m) - n.frame->directionRad(r.x_m);
     v.speed_mps = 20;
     v.length_m = 4.5;
     v.width_m = 1.8;

@@ -31,7 +31,8 @@ TEST(RoadFrame, StraightLineAlongXIsTheNetworkFrameToTheLastBit) {
 TEST(RoadFrame, RotatedStraightLineIsARigidMotion) {
   const double a = 0.7;  // rad
   const RoadFrame f({{10, 20}, {10 + 500 * std::cos(a), 20 + 500 * std::sin(a)}}, 100.0);
-  const RoadPoint r = f.toRoad(10 + 300 * std::cos(a) - 4 * std::sin(a), 20 + 300 * std::sin(a) + 4 * std::cos(a));
+  const RoadPoint r =
+      f.toRoad(10 + 300 * std::cos(a) - 4 * std::sin(a), 20 + 300 * std::sin(a) + 4 * std::cos(a));
   EXPECT_NEAR(r.x_m, 200.0, 1e-9);
   EXPECT_NEAR(r.y_m, 4.0, 1e-9);
   EXPECT_NEAR(f.directionRad(50), a, 1e-12);
