@@ -4,14 +4,17 @@
 //      trajectory dump (--fcd-output) of the same scenario;
 //   2. the libsumo backend against the TraCI backend, in steps per second;
 //   3. `iaknn generate` of one run against `iaknn simulate`, and windows/s.
-// Usage: harness_bench [--scenario NAME] [--duration S] [--iaknn PATH]
+// Usage: harness_bench [--scenario NAME] [--duration S] [--iaknn PATH] [--repeats N]
+//                      [--parts simulate,backends,generate]
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "core/build_config.h"
 #include "core/dataset.h"
@@ -64,55 +67,120 @@ double stepsPerSecond(sim::Backend backend, const sim::Scenario& s, const fs::pa
 
 }  // namespace
 
+// Median and range of repeated measurements: these machines are noisy (the
+// same binary once gave 0.78 and 3.23 for libsumo against TraCI).
+struct Spread {
+  std::vector<double> v;
+  double median() const {
+    std::vector<double> w = v;
+    std::sort(w.begin(), w.end());
+    const std::size_t n = w.size();
+    return n % 2 ? w[n / 2] : 0.5 * (w[n / 2 - 1] + w[n / 2]);
+  }
+  std::string text() const {
+    const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+    char b[96];
+    std::snprintf(b, sizeof b, "%8.2f  (%.2f .. %.2f over %zu)", median(), *lo, *hi, v.size());
+    return b;
+  }
+};
+
+Spread ratios(const std::vector<double>& a, const std::vector<double>& b) {
+  Spread r;
+  for (std::size_t i = 0; i < a.size(); ++i) r.v.push_back(a[i] / b[i]);
+  return r;
+}
+
 int main(int argc, char** argv) {
   std::string name = "us101-congested";
   double duration = 300.0;
-  std::string iaknn_bin = (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
+  int repeats = 3;
+  std::string parts = "simulate,backends,generate";
+  std::string iaknn_bin =
+      (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
-    if (k == "--scenario") name = argv[i + 1];
-    else if (k == "--duration") duration = std::atof(argv[i + 1]);
-    else if (k == "--iaknn") iaknn_bin = argv[i + 1];
+    if (k == "--scenario")
+      name = argv[i + 1];
+    else if (k == "--duration")
+      duration = std::atof(argv[i + 1]);
+    else if (k == "--iaknn")
+      iaknn_bin = argv[i + 1];
+    else if (k == "--repeats")
+      repeats = std::max(1, std::atoi(argv[i + 1]));
+    else if (k == "--parts")
+      parts = argv[i + 1];
   }
+  const bool part_sim = parts.find("simulate") != std::string::npos;
+  const bool part_backends = parts.find("backends") != std::string::npos;
+  const bool part_generate = parts.find("generate") != std::string::npos;
   sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(name));
   s.duration_s = duration;
   const fs::path dir = fs::temp_directory_path() / ("iaknn-bench-" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  std::printf("scenario %s: %.0f s warm-up + %.0f s at %.1f s steps\n", s.name.c_str(), s.warmup_s,
-              s.duration_s, s.step_length_s);
+  std::printf(
+      "scenario %s: %.0f s warm-up + %.0f s at %.1f s steps; each figure the median of %d runs "
+      "(range)\n",
+      s.name.c_str(), s.warmup_s, s.duration_s, s.step_length_s, repeats);
 
-  // 1. simulate vs sumo --fcd-output (both write every vehicle every step;
-  // ours only the study area, in NGSIM format, plus the summary).
+  // Interleaved repeats, so that a slow spell of the machine hits both sides
+  // of a ratio alike.
   const auto inputs = sim::writeSumoInputs(s, dir / "ref");
-  const double t_sumo = timeCommand(std::string(kSumoBinary) + " -c " + inputs.config_file.string() +
-                                    " --fcd-output " + (dir / "fcd.xml").string() + " > /dev/null 2>&1");
-  const double t_sim = timeCommand(iaknn_bin + " simulate --scenario " + s.source.string() +
-                                   " --duration " + std::to_string(duration) + " --out " +
-                                   (dir / "sim").string() + " > /dev/null 2>&1");
-  std::printf("sumo --fcd-output      %8.2f s\n", t_sumo);
-  std::printf("iaknn simulate          %8.2f s\n", t_sim);
-  std::printf("ratio simulate / sumo   %8.2f  (target <= 1.0)\n\n", t_sim / t_sumo);
-
-  // 2. libsumo vs TraCI stepping, same scenario and seed.
-  double vs = 0;
-  const double sps_libsumo = stepsPerSecond(sim::Backend::kLibsumo, s, dir / "libsumo", &vs);
-  const double sps_traci = stepsPerSecond(sim::Backend::kTraci, s, dir / "traci", nullptr);
-  const double steps = (s.warmup_s + s.duration_s) / s.step_length_s;
-  std::printf("libsumo                 %8.0f steps/s  (%.2f us per vehicle-step, %.0f vehicles on average)\n",
-              sps_libsumo, 1e6 / (sps_libsumo * vs / steps), vs / steps);
-  std::printf("traci (subscriptions)   %8.0f steps/s\n", sps_traci);
-  std::printf("ratio libsumo / traci   %8.2f\n", sps_libsumo / sps_traci);
-
-  // 3. generate (sensor + window builder + HDF5) against simulate, same
-  // scenario and seed; windows per second.
   const std::string cell = dir.string() + "/cell.h5";
-  const double t_gen = timeCommand(iaknn_bin + " generate-cell --scenario " + s.source.string() +
-                                   " --seed " + std::to_string(s.seed) + " --sensor ngsim-like --duration " +
-                                   std::to_string(duration) + " --out " + cell + " > /dev/null 2>&1");
-  const auto windows = readDatasetInfo(cell).windows;
-  std::printf("\niaknn generate (1 run)  %8.2f s, %lld windows, %.0f windows/s\n", t_gen,
-              static_cast<long long>(windows), windows / t_gen);
-  std::printf("ratio generate / simulate %6.2f  (target <= 1.5)\n", t_gen / t_sim);
+  std::vector<double> t_sumo, t_sim, sps_libsumo, sps_traci, t_gen;
+  double vs = 0;
+  std::int64_t windows = 0;
+  for (int r = 0; r < repeats; ++r) {
+    // 1. simulate vs sumo --fcd-output (both write every vehicle every step;
+    // ours only the study area, in NGSIM format, plus the summary).
+    if (part_sim || part_generate) {
+      t_sumo.push_back(timeCommand(std::string(kSumoBinary) + " -c " + inputs.config_file.string() +
+                                   " --fcd-output " + (dir / "fcd.xml").string() +
+                                   " > /dev/null 2>&1"));
+      t_sim.push_back(timeCommand(iaknn_bin + " simulate --scenario " + s.source.string() +
+                                  " --duration " + std::to_string(duration) + " --out " +
+                                  (dir / "sim").string() + " > /dev/null 2>&1"));
+    }
+    // 2. libsumo vs TraCI stepping, same scenario and seed.
+    if (part_backends) {
+      sps_libsumo.push_back(stepsPerSecond(sim::Backend::kLibsumo, s, dir / "libsumo", &vs));
+      sps_traci.push_back(stepsPerSecond(sim::Backend::kTraci, s, dir / "traci", nullptr));
+    }
+    // 3. generate (sensor + window builder + HDF5) against simulate.
+    if (part_generate) {
+      fs::remove(cell);
+      t_gen.push_back(timeCommand(iaknn_bin + " generate-cell --scenario " + s.source.string() +
+                                  " --seed " + std::to_string(s.seed) +
+                                  " --sensor ngsim-like --duration " + std::to_string(duration) +
+                                  " --out " + cell + " > /dev/null 2>&1"));
+      windows = readDatasetInfo(cell).windows;
+    }
+    std::fprintf(stderr, "run %d of %d done\n", r + 1, repeats);
+  }
+  const double steps = (s.warmup_s + s.duration_s) / s.step_length_s;
+  if (part_sim || part_generate) {
+    std::printf("sumo --fcd-output         %s s\n", Spread{t_sumo}.text().c_str());
+    std::printf("iaknn simulate            %s s\n", Spread{t_sim}.text().c_str());
+    std::printf("ratio simulate / sumo     %s  (target <= 1.0)\n\n",
+                ratios(t_sim, t_sumo).text().c_str());
+  }
+  if (part_backends) {
+    const double lib = Spread{sps_libsumo}.median();
+    std::printf(
+        "libsumo (getters)         %s steps/s  (%.2f us per vehicle-step, %.0f vehicles on "
+        "average)\n",
+        Spread{sps_libsumo}.text().c_str(), 1e6 / (lib * vs / steps), vs / steps);
+    std::printf("traci (subscriptions)     %s steps/s\n", Spread{sps_traci}.text().c_str());
+    std::printf("ratio libsumo / traci     %s  (target >= 1.5)\n\n",
+                ratios(sps_libsumo, sps_traci).text().c_str());
+  }
+  if (part_generate) {
+    std::printf("iaknn generate (1 run)    %s s, %lld windows, %.0f windows/s\n",
+                Spread{t_gen}.text().c_str(), static_cast<long long>(windows),
+                windows / Spread{t_gen}.median());
+    std::printf("ratio generate / simulate %s  (target <= 1.5)\n",
+                ratios(t_gen, t_sim).text().c_str());
+  }
   fs::remove_all(dir);
   return 0;
 }

@@ -7,6 +7,9 @@
 
 #define IAKNN_SUMO_NS libsumo
 #define IAKNN_BACKEND_CLASS LibsumoSimulation
+// In process, per-vehicle getters beat subscriptions (see sumo_backend.inc);
+// over a socket they would be one round trip each, so TraCI subscribes.
+#define IAKNN_SUMO_DIRECT_GETTERS 1
 #include "sim/sumo_backend.inc"
 
 namespace iaknn::sim {

@@ -18,7 +18,7 @@ namespace {
 
 namespace api = IAKNN_SUMO_NS;
 
-const std::vector<int>& subscribedVars() {
+[[maybe_unused]] const std::vector<int>& subscribedVars() {
   static const std::vector<int> kVars = {
       libsumo::VAR_POSITION,     libsumo::VAR_ANGLE,         libsumo::VAR_SPEED,
       libsumo::VAR_ACCELERATION, libsumo::VAR_LANE_ID,       libsumo::VAR_LANE_INDEX,
@@ -27,7 +27,7 @@ const std::vector<int>& subscribedVars() {
 }
 
 template <class T>
-const T* as(const libsumo::TraCIResults& r, int var) {
+[[maybe_unused]] const T* as(const libsumo::TraCIResults& r, int var) {
   const auto it = r.find(var);
   if (it == r.end()) return nullptr;
   return dynamic_cast<const T*>(it->second.get());
@@ -91,14 +91,38 @@ class IAKNN_BACKEND_CLASS : public Simulation {
           by_sumo_id_.erase(it);
         }
       }
-      const libsumo::SubscriptionResults results = api::Vehicle::getAllSubscriptionResults();
       next.vehicles.reserve(active_.size());
+#ifdef IAKNN_SUMO_DIRECT_GETTERS
+      // In process, a getter is a lookup and a read; the subscription
+      // machinery would serialise every value through tcpip::Storage and
+      // build a map of result objects per vehicle per step.
+      for (auto& [stable_id, v] : active_) {
+        const std::string& id = v.state.sumo_id;
+        Raw raw;
+        const libsumo::TraCIPosition pos = api::Vehicle::getPosition(id);
+        raw.x = pos.x;
+        raw.y = pos.y;
+        raw.lane_id = api::Vehicle::getLaneID(id);
+        if (raw.lane_id.empty() || raw.x == libsumo::INVALID_DOUBLE_VALUE) continue;  // teleporting
+        raw.angle = api::Vehicle::getAngle(id);
+        raw.speed = api::Vehicle::getSpeed(id);
+        raw.accel = api::Vehicle::getAcceleration(id);
+        raw.lane_index = api::Vehicle::getLaneIndex(id);
+        raw.lateral = api::Vehicle::getLateralLanePosition(id);
+        fill(raw, &v);
+        next.vehicles.push_back(v.state);
+      }
+#else
+      const libsumo::SubscriptionResults results = api::Vehicle::getAllSubscriptionResults();
       for (auto& [stable_id, v] : active_) {
         const auto it = results.find(v.state.sumo_id);
         if (it == results.end()) continue;
-        if (!fill(it->second, &v)) continue;  // teleporting: off the network
+        Raw raw;
+        if (!unpack(it->second, &raw)) continue;  // teleporting: off the network
+        fill(raw, &v);
         next.vehicles.push_back(v.state);
       }
+#endif
       snapshot_ = std::move(next);
     } catch (const libsumo::TraCIException& e) {
       throw RuntimeFailure(std::string("SUMO failed at t = ") + std::to_string(snapshot_.time_s) +
@@ -151,44 +175,60 @@ class IAKNN_BACKEND_CLASS : public Simulation {
                          : (vclass == "motorcycle" || vclass == "moped") ? VehicleClass::kMotorcycle
                                                                           : VehicleClass::kCar;
     t.state.hov = vclass == "hov";
+#ifndef IAKNN_SUMO_DIRECT_GETTERS
     api::Vehicle::subscribe(sumo_id, subscribedVars());
+#endif
     by_sumo_id_[sumo_id] = t.state.id;
     active_.emplace(t.state.id, std::move(t));
   }
 
-  bool fill(const libsumo::TraCIResults& r, Tracked* t) {
+  // One vehicle's values for a step, from subscription results or getters.
+  struct Raw {
+    double x = 0, y = 0, angle = 0, speed = 0, accel = 0, lateral = 0;
+    int lane_index = -1;
+    std::string lane_id;
+  };
+
+  static bool unpack(const libsumo::TraCIResults& r, Raw* raw) {
     const auto* pos = as<libsumo::TraCIPosition>(r, libsumo::VAR_POSITION);
     const auto* lane = as<libsumo::TraCIString>(r, libsumo::VAR_LANE_ID);
     if (pos == nullptr || lane == nullptr || lane->value.empty() ||
         pos->x == libsumo::INVALID_DOUBLE_VALUE) {
       return false;
     }
+    raw->x = pos->x;
+    raw->y = pos->y;
+    raw->lane_id = lane->value;
+    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ANGLE)) raw->angle = a->value;
+    if (const auto* v = as<libsumo::TraCIDouble>(r, libsumo::VAR_SPEED)) raw->speed = v->value;
+    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ACCELERATION)) raw->accel = a->value;
+    if (const auto* i = as<libsumo::TraCIInt>(r, libsumo::VAR_LANE_INDEX)) raw->lane_index = i->value;
+    if (const auto* l = as<libsumo::TraCIDouble>(r, libsumo::VAR_LANEPOSITION_LAT)) raw->lateral = l->value;
+    return true;
+  }
+
+  void fill(const Raw& raw, Tracked* t) {
     VehicleState& s = t->state;
-    const RoadPoint rp = frame_->toRoad(pos->x, pos->y);
+    const RoadPoint rp = frame_->toRoad(raw.x, raw.y);
     s.x_m = rp.x_m;
     s.y_m = rp.y_m;
-    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ANGLE)) {
-      s.heading_rad = units::sumoAngleToHeadingRad(a->value);
-      // SUMO's angle is the body's, rear to front: relative to the road under
-      // the body, a car keeping its lane on a curve heads along the road.
-      if (!frame_->straight() || frame_->directionRad(0.0) != 0.0) {
-        s.heading_rad = std::remainder(
-            s.heading_rad - frame_->chordDirectionRad(s.x_m - s.length_m, s.x_m), 2 * M_PI);
-      }
+    s.heading_rad = units::sumoAngleToHeadingRad(raw.angle);
+    // SUMO's angle is the body's, rear to front: relative to the road under
+    // the body, a car keeping its lane on a curve heads along the road.
+    if (!frame_->straight() || frame_->directionRad(0.0) != 0.0) {
+      s.heading_rad =
+          std::remainder(s.heading_rad - frame_->chordDirectionRad(s.x_m - s.length_m, s.x_m), 2 * M_PI);
     }
-    if (const auto* v = as<libsumo::TraCIDouble>(r, libsumo::VAR_SPEED)) s.speed_mps = v->value;
-    if (const auto* a = as<libsumo::TraCIDouble>(r, libsumo::VAR_ACCELERATION)) {
-      s.accel_mps2 = a->value;
-    }
-    if (const auto* i = as<libsumo::TraCIInt>(r, libsumo::VAR_LANE_INDEX)) s.lane_index = i->value;
-    if (const auto* l = as<libsumo::TraCIDouble>(r, libsumo::VAR_LANEPOSITION_LAT)) {
-      s.lateral_offset_m = l->value;
-    }
-    s.lane_id = lane->value;
+    s.speed_mps = raw.speed;
+    s.accel_mps2 = raw.accel;
+    s.lane_index = raw.lane_index;
+    s.lateral_offset_m = raw.lateral;
+    const std::string& lane_id = raw.lane_id;
+    s.lane_id = lane_id;
     std::string edge;
     int index = 0;
     int ngsim = 0;
-    if (lane->value[0] != ':' && splitLaneId(lane->value, &edge, &index)) {
+    if (lane_id[0] != ':' && splitLaneId(lane_id, &edge, &index)) {
       ngsim = network_->ngsimLane(edge, index);
     }
     // On a junction-internal lane keep the lane the vehicle came from, so the
@@ -198,7 +238,6 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     s.ngsim_lane = ngsim;
     s.in_study_area = ngsim != 0 && s.x_m >= scenario_.study_area.start_m &&
                       s.x_m <= scenario_.study_area.end_m;
-    return true;
   }
 
   void readGeometry() {
