@@ -346,7 +346,53 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
                  r.optNumber(o, "origin", "offset_m", 0.0, -1e6, 1e6);
   }
   try {
-    n.frame = std::make_shared<const RoadFrame>(line, origin_arc);
+    auto frame = std::make_shared<RoadFrame>(line, origin_arc);
+    // Distance along the road as SUMO moves cars: each path edge's lanes
+    // are as long as the edge (its centre line), which on a curve differs
+    // from the reference line's arc by the edge's factor. Straight edges
+    // agree to SUMO's 1 cm rounding and keep x the arc length, exactly.
+    std::vector<std::pair<double, double>> knots;
+    bool scaled = false;
+    for (const auto& id : n.reference_path) {
+      const NetEdge& e = *n.net->edge(id);
+      const NetLane* lane = nullptr;
+      double best = 1e300;
+      for (const NetLane& l : e.lanes) {
+        if (l.shape.size() < 2) continue;
+        double sum = 0.0;
+        for (const auto& p : l.shape) sum += std::abs(frame->toRoad(p.x_m, p.y_m).y_m);
+        if (sum / l.shape.size() < best) best = sum / l.shape.size(), lane = &l;
+      }
+      if (lane == nullptr) continue;
+      double a = frame->toRoad(lane->shape.front().x_m, lane->shape.front().y_m).x_m;
+      const double b = frame->toRoad(lane->shape.back().x_m, lane->shape.back().y_m).x_m;
+      if (!(b > a) || !(lane->length_m > 0)) continue;
+      // Only a bent edge is rescaled: on a straight one all lanes are equally
+      // long and what differs (a few cm) is where junctions cut them.
+      bool straight_edge = true;
+      for (std::size_t k = 2; k < e.geometry.size(); ++k) {
+        const double ux = e.geometry[k - 1].x_m - e.geometry[k - 2].x_m,
+                     uy = e.geometry[k - 1].y_m - e.geometry[k - 2].y_m;
+        const double vx = e.geometry[k].x_m - e.geometry[k - 1].x_m,
+                     vy = e.geometry[k].y_m - e.geometry[k - 1].y_m;
+        straight_edge = straight_edge && std::abs(ux * vy - uy * vx) <=
+                                             1e-9 * std::hypot(ux, uy) * std::hypot(vx, vy);
+      }
+      const bool same = straight_edge || std::abs(lane->length_m - (b - a)) <= 0.015;
+      const double factor = same ? 1.0 : lane->length_m / (b - a);
+      scaled = scaled || !same;
+      if (!knots.empty() && a <= knots.back().first) {
+        // Edges that meet without a junction gap (or overlap by its
+        // rounding): continue from the last knot.
+        if (!(b > knots.back().first)) continue;
+        a = knots.back().first;
+      } else {
+        knots.push_back({a, knots.empty() ? a : knots.back().second + (a - knots.back().first)});
+      }
+      knots.push_back({b, knots.back().second + (same ? b - a : (b - a) * factor)});
+    }
+    if (scaled) frame->setDistance(knots);
+    n.frame = frame;
   } catch (const InputError& e) {
     r.fail("reference_path", std::string("its geometry is degenerate: ") + e.what());
   }

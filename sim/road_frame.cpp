@@ -142,6 +142,12 @@ RoadPoint RoadFrame::onSegment(const Segment& s, double px, double py, double* t
 }
 
 RoadPoint RoadFrame::toRoad(double x_m, double y_m) const {
+  RoadPoint r = toRoadArc(x_m, y_m);
+  if (!knots_.empty()) r.x_m = toDistance(r.x_m);
+  return r;
+}
+
+RoadPoint RoadFrame::toRoadArc(double x_m, double y_m) const {
   if (segments_.size() == 1) return onSegment(segments_[0], x_m, y_m, nullptr);
   // The segment nearest the point, then its neighbours while the projection
   // falls off its ends.
@@ -189,7 +195,8 @@ RoadPoint RoadFrame::toRoad(double x_m, double y_m) const {
   return r;
 }
 
-Point2 RoadFrame::toNetwork(double x_m, double y_m) const {
+Point2 RoadFrame::toNetwork(double x_road_m, double y_m) const {
+  const double x_m = knots_.empty() ? x_road_m : toArc(x_road_m);
   std::size_t i = 0;
   if (segments_.size() > 1) {
     const auto it = std::upper_bound(segments_.begin(), segments_.end(), x_m,
@@ -208,7 +215,8 @@ Point2 RoadFrame::toNetwork(double x_m, double y_m) const {
   return {s.ax + t * s.ex + y_m * nx / len, s.ay + t * s.ey + y_m * ny / len};
 }
 
-double RoadFrame::directionRad(double x_m) const {
+double RoadFrame::directionRad(double x_road_m) const {
+  const double x_m = knots_.empty() ? x_road_m : toArc(x_road_m);
   std::size_t i = 0;
   if (segments_.size() > 1) {
     const auto it = std::upper_bound(segments_.begin(), segments_.end(), x_m,
@@ -228,6 +236,52 @@ double RoadFrame::chordDirectionRad(double x0_m, double x1_m) const {
   const Point2 a = toNetwork(x0_m, 0.0), b = toNetwork(x1_m, 0.0);
   if (std::hypot(b.x_m - a.x_m, b.y_m - a.y_m) < 1e-9) return directionRad(x1_m);
   return std::atan2(b.y_m - a.y_m, b.x_m - a.x_m);
+}
+
+void RoadFrame::setDistance(std::vector<std::pair<double, double>> knots) {
+  bool identity = true;
+  for (std::size_t i = 1; i < knots.size(); ++i) {
+    if (!(knots[i].first > knots[i - 1].first) || !(knots[i].second > knots[i - 1].second)) {
+      throw InputError("road distance knots must increase");
+    }
+    identity =
+        identity && knots[i].second - knots[i - 1].second == knots[i].first - knots[i - 1].first;
+  }
+  if (identity) {
+    knots_.clear();
+    return;
+  }
+  knots_ = std::move(knots);
+  const double shift = toDistance(0.0);
+  for (auto& k : knots_) k.second -= shift;
+  start_x_m_ = toDistance(start_x_m_);
+  end_x_m_ = toDistance(end_x_m_);
+}
+
+namespace {
+
+// Piecewise-linear map through (from, to) knots, slope 1 beyond the ends.
+template <class From, class To>
+double remap(const std::vector<std::pair<double, double>>& k, double v, From from, To to) {
+  if (v <= from(k.front())) return to(k.front()) + (v - from(k.front()));
+  if (v >= from(k.back())) return to(k.back()) + (v - from(k.back()));
+  const auto it =
+      std::upper_bound(k.begin(), k.end(), v, [&](double x, const auto& p) { return x < from(p); });
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  return to(a) + (v - from(a)) * (to(b) - to(a)) / (from(b) - from(a));
+}
+
+}  // namespace
+
+double RoadFrame::toDistance(double arc_x) const {
+  return remap(
+      knots_, arc_x, [](const auto& p) { return p.first; }, [](const auto& p) { return p.second; });
+}
+
+double RoadFrame::toArc(double x) const {
+  return remap(
+      knots_, x, [](const auto& p) { return p.second; }, [](const auto& p) { return p.first; });
 }
 
 }  // namespace iaknn::sim

@@ -1,4 +1,5 @@
 #pragma once
+#include <utility>
 #include <vector>
 
 namespace iaknn::sim {
@@ -33,6 +34,16 @@ class RoadFrame {
   // `line`: the reference polyline in network coordinates (at least two
   // distinct points); `origin_arc_m`: the arc length along it where road x = 0.
   RoadFrame(const std::vector<Point2>& line, double origin_arc_m);
+
+  // Measures x as SUMO measures distance along the road instead of as arc
+  // length along the reference line: SUMO gives every lane of an edge the
+  // edge's length, taken along its centre line, and moves a car along its
+  // lane by that length, so on a curve the distance a car covers differs
+  // from the reference line's arc length by the edge's factor (1.4 % on the
+  // curve network's arcs). `knots` are (arc x, distance) pairs, increasing,
+  // mapped piecewise linearly, slope 1 beyond them; the distance at arc x 0
+  // must be 0. Without knots (or all slopes 1) x is the arc length.
+  void setDistance(std::vector<std::pair<double, double>> knots);
 
   // Network -> road. Points beyond the ends continue the end segments.
   RoadPoint toRoad(double x_m, double y_m) const;
@@ -69,7 +80,12 @@ class RoadFrame {
   // blended normal passes through p.
   double solveT(const Segment& s, double px, double py) const;
   RoadPoint onSegment(const Segment& s, double px, double py, double* t) const;
+  RoadPoint toRoadArc(double x_m, double y_m) const;  // x as arc length
 
+  double toDistance(double arc_x) const;
+  double toArc(double x) const;
+
+  std::vector<std::pair<double, double>> knots_;  // (arc x, distance); empty = identity
   std::vector<Point2> line_;
   std::vector<Segment> segments_;
   double start_x_m_ = 0.0, end_x_m_ = 0.0;

@@ -85,6 +85,26 @@ TEST(OnlineRunTest, ConstantVelocityIsExactOnConstantSpeedSingleLaneWithoutNoise
   EXPECT_GT(rn.metrics[0].rmse(true, 5), 0.05);
 }
 
+TEST(OnlineRunTest, ConstantVelocityHoldsInTheRoadFrameOfTheThreeLaneCurve) {
+  // On the S-curve every lane moves along x at the car's speed, because x is
+  // distance as SUMO measures it (each edge's length, for all its lanes):
+  // CV stays close through both arcs, in every lane. What remains comes from
+  // the junctions, whose internal lanes SUMO gives lengths of their own
+  // (measured: 0.036 m at 1 s, 0.126 m at 5 s). Measured as arc length along
+  // the left edge instead, x ran 1.4-1.9 % fast or slow per edge and CV
+  // missed by 0.41 m at 1 s and 1.76 m at 5 s.
+  TempDir dir;
+  const sim::Scenario s = sim::loadScenario(fixture("curve-constant.yaml"));
+  auto cv = predictor::makePredictor("cv");
+  auto o = quietOptions("none");
+  o.sim.work_dir = dir / "sumo";
+  const auto r = eval::runOnline(s, {cv.get()}, {"cv"}, o);
+  ASSERT_GT(r.counts.windows, 300);
+  for (int t = 1; t <= 5; ++t) {
+    EXPECT_LT(r.metrics[0].rmse(true, t), 0.04 * t) << t << " s";
+  }
+}
+
 TEST(OnlineRunTest, OracleScoresZeroSoFramesAlignExactly) {
   TempDir dir;
   sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));

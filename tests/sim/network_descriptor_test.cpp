@@ -267,7 +267,10 @@ TEST(CurveNetwork, ItsRoadFrameFollowsTheSCurve) {
   EXPECT_NEAR(n.frame->directionRad(-100), 0.0, 1e-9);
   EXPECT_NEAR(n.frame->directionRad(400), 1.0, 0.02);
   EXPECT_NEAR(n.frame->directionRad(1000), 0.0, 1e-9);
-  EXPECT_NEAR(n.max_x_m - n.min_x_m, 1600.0, 0.5);
+  // 1,600 m along the left edge; as SUMO measures the edges (along their
+  // centre lines) the outer and inner arcs nearly cancel.
+  EXPECT_NEAR(n.max_x_m - n.min_x_m, 1600.0, 1.0);
+  EXPECT_NE(n.max_x_m - n.min_x_m, 1600.0);
   // Every lane of the mainline keeps its lateral place in the road frame
   // along the whole curve: lane k's centre at -(k - 0.5) 3.7 m.
   for (const auto& edge : n.reference_path) {

@@ -179,7 +179,7 @@ TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
     EXPECT_EQ(l.ngsim_lane, net.ngsimLane(l.edge_id, l.index));
     // Every lane of the built network is in the table (else the recorder
     // would drop vehicles on it).
-    EXPECT_NE(l.ngsim_lane, 0) << "lane not mapped in sim/network.cpp";
+    EXPECT_NE(l.ngsim_lane, 0) << "lane without an NGSIM id in the network descriptor";
     by_edge[l.edge_id].push_back(&l);
   }
   // Every edge in the table exists, with the table's lane count.

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <random>
 
+#include "core/error.h"
+
 namespace iaknn::sim {
 namespace {
 
@@ -102,6 +104,27 @@ TEST(RoadFrame, PointsBeyondTheEndsContinueTheEndSegments) {
   const Point2 g = f.toNetwork(r.x_m, r.y_m);
   EXPECT_NEAR(g.x_m, -30.0, 1e-9);
   EXPECT_NEAR(g.y_m, 2.0, 1e-9);
+}
+
+TEST(RoadFrame, DistanceKnotsStretchXAndInvert) {
+  // A straight line whose middle 100 m SUMO counts as 102 m.
+  RoadFrame f({{0, 0}, {300, 0}}, 50.0);
+  f.setDistance({{0.0, 0.0}, {100.0, 100.0}, {200.0, 202.0}});
+  EXPECT_DOUBLE_EQ(f.toRoad(50.0, 1.0).x_m, 0.0);    // the origin stays 0
+  EXPECT_DOUBLE_EQ(f.toRoad(100.0, 1.0).x_m, 50.0);  // slope 1 before the stretch
+  EXPECT_DOUBLE_EQ(f.toRoad(200.0, 1.0).x_m, 151.0);
+  EXPECT_DOUBLE_EQ(f.toRoad(280.0, 1.0).x_m, 232.0);  // slope 1 after it
+  EXPECT_DOUBLE_EQ(f.toRoad(280.0, 1.0).y_m, 1.0);
+  EXPECT_DOUBLE_EQ(f.endX(), 252.0);
+  for (double x = -40; x < 240; x += 13.7) {
+    const Point2 g = f.toNetwork(x, -3.0);
+    EXPECT_NEAR(f.toRoad(g.x_m, g.y_m).x_m, x, 1e-9);
+  }
+  // Slopes of 1 throughout are no remap at all.
+  RoadFrame id({{0, 0}, {300, 0}}, 50.0);
+  id.setDistance({{0.0, 7.0}, {100.0, 107.0}});
+  EXPECT_EQ(id.toRoad(123.456, 2.0).x_m, 123.456 - 50.0);
+  EXPECT_THROW(id.setDistance({{0.0, 0.0}, {0.0, 1.0}}), InputError);
 }
 
 }  // namespace
