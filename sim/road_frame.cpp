@@ -141,6 +141,13 @@ RoadPoint RoadFrame::onSegment(const Segment& s, double px, double py, double* t
   return {s.x0_m + t * s.length_m, ((px - cx) * nx + (py - cy) * ny) / len};
 }
 
+std::size_t RoadFrame::segmentAt(double arc_x) const {
+  if (segments_.size() == 1) return 0;
+  const auto it = std::upper_bound(segments_.begin(), segments_.end(), arc_x,
+                                   [](double x, const Segment& s) { return x < s.x0_m; });
+  return it == segments_.begin() ? 0 : static_cast<std::size_t>(it - segments_.begin()) - 1;
+}
+
 RoadPoint RoadFrame::toRoad(double x_m, double y_m) const {
   RoadPoint r = toRoadArc(x_m, y_m);
   if (!knots_.empty()) r.x_m = toDistance(r.x_m);
@@ -197,12 +204,7 @@ RoadPoint RoadFrame::toRoadArc(double x_m, double y_m) const {
 
 Point2 RoadFrame::toNetwork(double x_road_m, double y_m) const {
   const double x_m = knots_.empty() ? x_road_m : toArc(x_road_m);
-  std::size_t i = 0;
-  if (segments_.size() > 1) {
-    const auto it = std::upper_bound(segments_.begin(), segments_.end(), x_m,
-                                     [](double x, const Segment& s) { return x < s.x0_m; });
-    i = it == segments_.begin() ? 0 : static_cast<std::size_t>(it - segments_.begin()) - 1;
-  }
+  const std::size_t i = segmentAt(x_m);
   const Segment& s = segments_[i];
   const bool beyond =
       (i == 0 && x_m < s.x0_m) || (i + 1 == segments_.size() && x_m > s.x0_m + s.length_m);
@@ -217,12 +219,7 @@ Point2 RoadFrame::toNetwork(double x_road_m, double y_m) const {
 
 double RoadFrame::directionRad(double x_road_m) const {
   const double x_m = knots_.empty() ? x_road_m : toArc(x_road_m);
-  std::size_t i = 0;
-  if (segments_.size() > 1) {
-    const auto it = std::upper_bound(segments_.begin(), segments_.end(), x_m,
-                                     [](double x, const Segment& s) { return x < s.x0_m; });
-    i = it == segments_.begin() ? 0 : static_cast<std::size_t>(it - segments_.begin()) - 1;
-  }
+  const std::size_t i = segmentAt(x_m);
   // The chord's direction, not the blended normal's: SUMO gives a vehicle
   // the direction of the lane segment it is on, and lanes are offsets of
   // these chords, so a car keeping its lane has heading 0 relative to the

@@ -81,6 +81,7 @@ class RoadFrame {
   double solveT(const Segment& s, double px, double py) const;
   RoadPoint onSegment(const Segment& s, double px, double py, double* t) const;
   RoadPoint toRoadArc(double x_m, double y_m) const;  // x as arc length
+  std::size_t segmentAt(double arc_x) const;          // the segment holding arc x
 
   double toDistance(double arc_x) const;
   double toArc(double x) const;

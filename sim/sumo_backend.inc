@@ -44,6 +44,9 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     scenario_ = scenario;
     network_ = &network(scenario.network);
     frame_ = network_->frame.get();
+    // Only a frame that is not SUMO's own changes headings (the shipped
+    // networks keep SUMO's angles to the bit).
+    road_turns_ = !frame_->straight() || frame_->directionRad(0.0) != 0.0;
     if (!std::filesystem::exists(network_->netFile())) {
       throw InputError("network file '" + network_->netFile().string() + "' for network '" +
                        network_->name + "' is missing; build the 'networks' target (cmake --build build)");
@@ -215,7 +218,7 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     s.heading_rad = units::sumoAngleToHeadingRad(raw.angle);
     // SUMO's angle is the body's, rear to front: relative to the road under
     // the body, a car keeping its lane on a curve heads along the road.
-    if (!frame_->straight() || frame_->directionRad(0.0) != 0.0) {
+    if (road_turns_) {
       s.heading_rad =
           std::remainder(s.heading_rad - frame_->chordDirectionRad(s.x_m - s.length_m, s.x_m), 2 * M_PI);
     }
@@ -275,6 +278,7 @@ class IAKNN_BACKEND_CLASS : public Simulation {
   Scenario scenario_;
   const Network* network_ = nullptr;
   const RoadFrame* frame_ = nullptr;
+  bool road_turns_ = false;
   SumoInputs inputs_;
   bool open_ = false;
   std::int64_t end_step_ = 0;

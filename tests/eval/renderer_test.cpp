@@ -46,21 +46,24 @@ sim::LaneGeometry straightRoad(int n, double x0, double x1, bool leftmost_hov = 
   return g;
 }
 
-// The real US-101 lanes, as SUMO builds them (one short libsumo start).
+// A network's real lanes, as SUMO builds them (one short libsumo start).
+sim::LaneGeometry builtLanes(const std::string& network) {
+  TempDir dir;
+  test::SmallScenario sc;
+  sc.network = network;
+  sc.warmup_s = 0;
+  sc.duration_s = 1;
+  sim::SimulationOptions o;
+  o.work_dir = dir.path();
+  auto sim = sim::makeSimulation(o);
+  sim->start(sim::loadScenario(sc.write(dir)));
+  sim::LaneGeometry g = sim->laneGeometry();
+  sim->close();
+  return g;
+}
+
 const sim::LaneGeometry& us101() {
-  static const sim::LaneGeometry geo = [] {
-    TempDir dir;
-    test::SmallScenario sc;
-    sc.warmup_s = 0;
-    sc.duration_s = 1;
-    sim::SimulationOptions o;
-    o.work_dir = dir.path();
-    auto sim = sim::makeSimulation(o);
-    sim->start(sim::loadScenario(sc.write(dir)));
-    sim::LaneGeometry g = sim->laneGeometry();
-    sim->close();
-    return g;
-  }();
+  static const sim::LaneGeometry geo = builtLanes("us101");
   return geo;
 }
 
@@ -243,17 +246,7 @@ TEST(RendererTest, FixedViewOfTheCurveFollowsTheRoad) {
   // The S-curve turns through a radian and back across its 800 m study area.
   // Drawn in the road frame, its lanes are straight strips and every lane
   // centre of the study area lands on road, the acceleration lane included.
-  TempDir dir;
-  test::SmallScenario sc;
-  sc.network = "curve";
-  sc.warmup_s = 0;
-  sc.duration_s = 1;
-  sim::SimulationOptions so;
-  so.work_dir = dir.path();
-  auto sim = sim::makeSimulation(so);
-  sim->start(sim::loadScenario(sc.write(dir)));
-  const sim::LaneGeometry geo = sim->laneGeometry();
-  sim->close();
+  const sim::LaneGeometry geo = builtLanes("curve");
   bool curved = false;
   for (const auto& l : geo.lanes) {
     for (std::size_t i = 1; i < l.shape.size(); ++i) curved = curved || l.shape[i].y_m > 100.0;  // network frame
