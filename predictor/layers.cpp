@@ -207,14 +207,67 @@ NoiseLstmImpl::NoiseLstmImpl(const NoiseLstmOptions& o) : options(o) {
   head_ = register_module("head", torch::nn::Linear(o.hidden(), o.agents() * o.horizon() * 2 * 3));
 }
 
-std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
+Tensor NoiseLstmImpl::forwardRaw(const Tensor& x) {
   state_ = cell_(x, state_);
-  const auto B = x.size(0);
-  // Component-major so each factor is a contiguous [B, N, L, 2] block.
-  const Tensor raw =
-      head_(std::get<0>(*state_)).reshape({B, 3, options.agents(), options.horizon(), 2});
+  // Component-major so each factor is a contiguous [N, L, 2] block per scene.
+  return head_(std::get<0>(*state_))
+      .reshape({x.size(0), 3, options.agents(), options.horizon(), 2});
+}
+
+std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
+  const Tensor raw = forwardRaw(x);
   return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
 }
+
+namespace {
+
+// One element of kalmanPredict then kalmanUpdate (Joseph form), the
+// algebra of those functions operation for operation.
+struct KalmanElement {
+  float p, v, ppp, ppv, pvv;
+};
+inline KalmanElement kalmanElement(float p, float v, float pa, float pb, float pc, float u,
+                                   float qa, float qb, float qc, float r11, float r12, float r22,
+                                   float tp, float tv, float dt) {
+  const float half_dt2 = 0.5f * dt * dt;
+  // Predict (kalmanPredict).
+  const float pp = p + dt * v + half_dt2 * u, pv = v + dt * u;
+  const float a = pa + 2.0f * dt * pb + dt * dt * pc + qa;
+  const float b = pb + dt * pc + qb;
+  const float c = pc + qc;
+  // Update (kalmanUpdate).
+  const float s11 = a + r11, s12 = b + r12, s22 = c + r22;
+  const float det = s11 * s22 - s12 * s12;
+  const float i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
+  const float k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
+  const float k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
+  const float yp = tp - pp, yv = tv - pv;
+  KalmanElement o;
+  o.p = pp + k11 * yp + k12 * yv;
+  o.v = pv + k21 * yp + k22 * yv;
+  const float a11 = 1.0f - k11, a12 = -k12, a21 = -k21, a22 = 1.0f - k22;
+  const float m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
+  const float m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
+  const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
+  const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
+  o.ppp = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
+  o.ppv = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) +
+                  (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
+  o.pvv = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
+  return o;
+}
+
+FilterState emptyStateLike(const Tensor& p) {
+  FilterState o;
+  o.p = torch::empty_like(p, torch::MemoryFormat::Contiguous);
+  o.v = torch::empty_like(o.p);
+  o.Ppp = torch::empty_like(o.p);
+  o.Ppv = torch::empty_like(o.p);
+  o.Pvv = torch::empty_like(o.p);
+  return o;
+}
+
+}  // namespace
 
 FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor& q11,
                             const Tensor& q12, const Tensor& q22, const Tensor& r11,
@@ -223,18 +276,13 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
   TORCH_CHECK(s.p.scalar_type() == torch::kFloat && !s.p.requires_grad(),
               "fusedKalmanStep: float, no grad");
   const auto shape = s.p.sizes();
-  // Flat, contiguous views of equal length: the loop below vectorises.
+  // Flat, contiguous views of equal length.
   auto flat = [&](const Tensor& t) { return t.expand(shape).contiguous(); };
   const Tensor P = flat(s.p), V = flat(s.v), A = flat(s.Ppp), Bc = flat(s.Ppv), C = flat(s.Pvv),
                U = flat(u), Q11 = flat(q11), Q12 = flat(q12), Q22 = flat(q22), R11 = flat(r11),
                R12 = flat(r12), R22 = flat(r22), TP = flat(tp), TV = flat(tv);
-  FilterState o;
-  o.p = torch::empty_like(P);
-  o.v = torch::empty_like(P);
-  o.Ppp = torch::empty_like(P);
-  o.Ppv = torch::empty_like(P);
-  o.Pvv = torch::empty_like(P);
-  const float dt = static_cast<float>(dt_d), half_dt2 = 0.5f * dt * dt;
+  FilterState o = emptyStateLike(P);
+  const float dt = static_cast<float>(dt_d);
   const float *p = P.data_ptr<float>(), *v = V.data_ptr<float>(), *pa = A.data_ptr<float>(),
               *pb = Bc.data_ptr<float>(), *pc = C.data_ptr<float>(), *uu = U.data_ptr<float>(),
               *qa = Q11.data_ptr<float>(), *qb = Q12.data_ptr<float>(), *qc = Q22.data_ptr<float>(),
@@ -244,30 +292,76 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
         *ob = o.Ppv.data_ptr<float>(), *oc = o.Pvv.data_ptr<float>();
   const int64_t n = P.numel();
   for (int64_t e = 0; e < n; ++e) {
-    // Predict (kalmanPredict).
-    const float pp = p[e] + dt * v[e] + half_dt2 * uu[e], pv = v[e] + dt * uu[e];
-    const float a = pa[e] + 2.0f * dt * pb[e] + dt * dt * pc[e] + qa[e];
-    const float b = pb[e] + dt * pc[e] + qb[e];
-    const float c = pc[e] + qc[e];
-    // Update (kalmanUpdate), Joseph form.
-    const float r11 = ra[e], r12 = rb[e], r22 = rc[e];
-    const float s11 = a + r11, s12 = b + r12, s22 = c + r22;
-    const float det = s11 * s22 - s12 * s12;
-    const float i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
-    const float k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
-    const float k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
-    const float yp = tpp[e] - pp, yv = tvv[e] - pv;
-    op[e] = pp + k11 * yp + k12 * yv;
-    ov[e] = pv + k21 * yp + k22 * yv;
-    const float a11 = 1.0f - k11, a12 = -k12, a21 = -k21, a22 = 1.0f - k22;
-    const float m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
-    const float m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
-    const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
-    const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
-    oa[e] = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
-    ob[e] = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) +
-                    (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
-    oc[e] = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
+    const KalmanElement k = kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], qa[e], qb[e],
+                                          qc[e], ra[e], rb[e], rc[e], tpp[e], tvv[e], dt);
+    op[e] = k.p;
+    ov[e] = k.v;
+    oa[e] = k.ppp;
+    ob[e] = k.ppv;
+    oc[e] = k.pvv;
+  }
+  return o;
+}
+
+FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor& q_raw,
+                            const Tensor& r_raw, const Tensor& tp, const Tensor& tv, double dt_d,
+                            double eps_q_d, double eps_r_d) {
+  TORCH_CHECK(s.p.scalar_type() == torch::kFloat && !s.p.requires_grad() && s.p.dim() == 4,
+              "fusedFilterStep: float [B, N, L, 2], no grad");
+  const int64_t B = s.p.size(0), N = s.p.size(1), L = s.p.size(2);
+  const int64_t E = N * L * 2;  // elements of one scene
+  auto contiguous = [](const Tensor& t) { return t.is_contiguous() ? t : t.contiguous(); };
+  const Tensor P = contiguous(s.p), V = contiguous(s.v), A = contiguous(s.Ppp),
+               Bc = contiguous(s.Ppv), C = contiguous(s.Pvv), Q = contiguous(q_raw),
+               R = contiguous(r_raw);
+  const Tensor U = u.expand({B, N, L, 2}).contiguous();
+  // T_t: one contiguous [N, L, 2] block per scene, scenes a stride apart.
+  TORCH_CHECK(tp.sizes() == s.p.sizes() && tv.sizes() == s.p.sizes() && tp.stride(3) == 1 &&
+                  tp.stride(2) == 2 && tp.stride(1) == 2 * L && tv.strides() == tp.strides(),
+              "fusedFilterStep: T_t must be [B, N, L, 2] with contiguous scenes");
+  TORCH_CHECK(Q.sizes() == torch::IntArrayRef({B, 3, N, L, 2}) && R.sizes() == Q.sizes(),
+              "fusedFilterStep: raw factors must be [B, 3, N, L, 2]");
+  // The diagonal factors' softplus as vectorised torch ops, [B, 2, N, L, 2]:
+  // libm's log1p/exp per element in the loop below made inference 1.7x
+  // slower (measured).
+  const Tensor Qs = torch::stack({F::softplus(Q.select(1, 0)), F::softplus(Q.select(1, 2))}, 1);
+  const Tensor Rs = torch::stack({F::softplus(R.select(1, 0)), F::softplus(R.select(1, 2))}, 1);
+  FilterState o = emptyStateLike(P);
+  const float dt = static_cast<float>(dt_d), eps_q = static_cast<float>(eps_q_d),
+              eps_r = static_cast<float>(eps_r_d);
+  const int64_t t_stride = tp.stride(0);
+  for (int64_t b = 0; b < B; ++b) {
+    const int64_t off = b * E;
+    // __restrict and ivdep: without them GCC does not vectorise a loop over
+    // this many pointers (it gives up on the runtime alias checks).
+    const float* __restrict p = P.data_ptr<float>() + off, * __restrict v = V.data_ptr<float>() + off, * __restrict pa = A.data_ptr<float>() + off, * __restrict pb = Bc.data_ptr<float>() + off, * __restrict pc = C.data_ptr<float>() + off, * __restrict uu = U.data_ptr<float>() + off;
+    const float* __restrict q = Q.data_ptr<float>() + b * 3 * E, * __restrict r =
+                                                                     R.data_ptr<float>() +
+                                                                     b * 3 * E;
+    const float* __restrict qs = Qs.data_ptr<float>() + b * 2 * E, * __restrict rs =
+                                                                       Rs.data_ptr<float>() +
+                                                                       b * 2 * E;
+    const float* __restrict tpp = tp.data_ptr<float>() + b * t_stride, * __restrict tvv =
+                                                                           tv.data_ptr<float>() +
+                                                                           b * t_stride;
+    float *__restrict op = o.p.data_ptr<float>() + off, *__restrict ov = o.v.data_ptr<float>() + off,
+                      *__restrict oa = o.Ppp.data_ptr<float>() + off, *__restrict ob = o.Ppv.data_ptr<float>() + off,
+                      *__restrict oc = o.Pvv.data_ptr<float>() + off;
+#pragma GCC ivdep
+    for (int64_t e = 0; e < E; ++e) {
+      // choleskyToCov: [l11 0; l21 l22] times its transpose.
+      const float ql11 = qs[e] + eps_q, ql21 = q[E + e], ql22 = qs[E + e] + eps_q;
+      const float rl11 = rs[e] + eps_r, rl21 = r[E + e], rl22 = rs[E + e] + eps_r;
+      const KalmanElement o_e =
+          kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], ql11 * ql11, ql11 * ql21,
+                        ql21 * ql21 + ql22 * ql22, rl11 * rl11, rl11 * rl21,
+                        rl21 * rl21 + rl22 * rl22, tpp[e], tvv[e], dt);
+      op[e] = o_e.p;
+      ov[e] = o_e.v;
+      oa[e] = o_e.ppp;
+      ob[e] = o_e.ppv;
+      oc[e] = o_e.pvv;
+    }
   }
   return o;
 }
@@ -323,11 +417,12 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
     const Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
-    auto [q11, q12, q22] = lstm_q_(q_in);
-    auto [r11, r12, r22] = lstm_r_(r_in);
     if (fused) {
-      s = fusedKalmanStep(s, u, q11, q12, q22, r11, r12, r22, obs_p, obs_v, dt);
+      s = fusedFilterStep(s, u, lstm_q_->forwardRaw(q_in), lstm_r_->forwardRaw(r_in), obs_p, obs_v,
+                          dt, lstm_q_->options.eps(), lstm_r_->options.eps());
     } else {
+      auto [q11, q12, q22] = lstm_q_(q_in);
+      auto [r11, r12, r22] = lstm_r_(r_in);
       s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), obs_p, obs_v, r11, r12, r22);
     }
     ps.push_back(s.p);

@@ -137,6 +137,9 @@ class NoiseLstmImpl : public torch::nn::Module {
   // One step: x [B, input] -> (c11, c12, c22) each [B, N, L, 2]; carries
   // its own (h, c) between calls; reset() before each sequence.
   std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> forward(const torch::Tensor& x);
+  // The same step before choleskyToCov: the raw factors [B, 3, N, L, 2]
+  // (l11_raw, l21, l22_raw), for fusedFilterStep.
+  torch::Tensor forwardRaw(const torch::Tensor& x);
   void reset() { state_.reset(); }
   NoiseLstmOptions options;
 
@@ -182,6 +185,16 @@ FilterState fusedKalmanStep(const FilterState& s, const torch::Tensor& u, const 
                             const torch::Tensor& r11, const torch::Tensor& r12,
                             const torch::Tensor& r22, const torch::Tensor& tp,
                             const torch::Tensor& tv, double dt);
+
+// Inference only: fusedKalmanStep fed straight from the noise LSTMs' raw
+// Cholesky factors q_raw, r_raw [B, 3, N, L, 2] (choleskyToCov per element
+// inside the pass) and from T_t as strided [B, N, L, 2] views (tp, tv), so
+// no operand is copied or materialised first. u: [B, N, 1, 2]. Equal to
+// choleskyToCov + fusedKalmanStep up to float rounding (tested).
+FilterState fusedFilterStep(const FilterState& s, const torch::Tensor& u,
+                            const torch::Tensor& q_raw, const torch::Tensor& r_raw,
+                            const torch::Tensor& tp, const torch::Tensor& tv, double dt,
+                            double eps_q, double eps_r);
 
 class FilterLayerImpl : public torch::nn::Module {
  public:

@@ -1,11 +1,12 @@
 // Motion layer exactness, structured vs dense Kalman filter, PSD invariants,
 // and gradients through the filter into LSTM_Q / LSTM_R.
+#include "predictor/layers.h"
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include <random>
 
-#include "predictor/layers.h"
 #include "predictor/models.h"
 
 namespace iaknn::predictor {
@@ -16,7 +17,7 @@ const auto kD = torch::TensorOptions().dtype(torch::kDouble);
 TEST(MotionLayer, ExactOnConstantAcceleration) {
   const double dt = 0.1;
   const int L = 50;
-  const torch::Tensor p0 = torch::tensor({{1.5, -2.0}, {0.0, 10.0}}, kD);   // [N=2, 2]
+  const torch::Tensor p0 = torch::tensor({{1.5, -2.0}, {0.0, 10.0}}, kD);  // [N=2, 2]
   const torch::Tensor v0 = torch::tensor({{0.3, 25.0}, {-0.2, 12.0}}, kD);
   const torch::Tensor a1 = torch::tensor({{0.05, -1.5}, {0.0, 2.0}}, kD);
   const torch::Tensor a = a1.unsqueeze(0).expand({L, 2, 2});  // [L, N, 2]
@@ -32,7 +33,8 @@ TEST(MotionLayer, ExactOnConstantAcceleration) {
 
 TEST(MotionLayer, BicycleTransformRotatesBodyVelocity) {
   const torch::Tensor th = torch::tensor({0.0, M_PI / 2, M_PI / 6}, kD);
-  auto [vx, vy] = bicycleVelocity(torch::tensor({10.0, 10.0, 2.0}, kD), torch::tensor({0.0, 1.0, 0.0}, kD), th);
+  auto [vx, vy] =
+      bicycleVelocity(torch::tensor({10.0, 10.0, 2.0}, kD), torch::tensor({0.0, 1.0, 0.0}, kD), th);
   EXPECT_NEAR(vx[0].item<double>(), 10.0, 1e-12);
   EXPECT_NEAR(vy[0].item<double>(), 0.0, 1e-12);
   EXPECT_NEAR(vx[1].item<double>(), -1.0, 1e-12);  // v_x cos θ − v_y sin θ
@@ -42,7 +44,8 @@ TEST(MotionLayer, BicycleTransformRotatesBodyVelocity) {
 }
 
 // Random symmetric PSD 2x2 blocks (a, b, c) with a c - b² > 0.
-std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> randomPsd(std::vector<int64_t> shape, double scale) {
+std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> randomPsd(std::vector<int64_t> shape,
+                                                                  double scale) {
   const torch::Tensor l11 = torch::rand(shape, kD) * scale + 0.05;
   const torch::Tensor l21 = (torch::rand(shape, kD) - 0.5) * scale;
   const torch::Tensor l22 = torch::rand(shape, kD) * scale + 0.05;
@@ -50,9 +53,12 @@ std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> randomPsd(std::vector<in
 }
 
 // Dense index of (agent n, future k, axis) and component (0 = p, 1 = v).
-int64_t idx(int64_t n, int64_t k, int64_t axis, int64_t comp, int64_t L) { return ((n * L + k) * 2 + axis) * 2 + comp; }
+int64_t idx(int64_t n, int64_t k, int64_t axis, int64_t comp, int64_t L) {
+  return ((n * L + k) * 2 + axis) * 2 + comp;
+}
 
-torch::Tensor denseFromBlocks(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& c, int64_t N, int64_t L) {
+torch::Tensor denseFromBlocks(const torch::Tensor& a, const torch::Tensor& b,
+                              const torch::Tensor& c, int64_t N, int64_t L) {
   torch::Tensor M = torch::zeros({4 * N * L, 4 * N * L}, kD);
   for (int64_t n = 0; n < N; ++n)
     for (int64_t k = 0; k < L; ++k)
@@ -86,12 +92,15 @@ TEST(FilterLayer, StructuredEqualsDenseInDouble) {
     const torch::Tensor u = torch::randn({1, N, 1, 2}, kD);
     const torch::Tensor tp = torch::randn(shape, kD) * 10, tv = torch::randn(shape, kD) * 5;
     s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), tp, tv, r11, r12, r22);
-    auto [sd2, Pd2] = denseKalmanStep(sd, Pd, u[0].expand({N, L, 2}), denseFromBlocks(q11, q12, q22, N, L),
-                                      denseFromBlocks(r11, r12, r22, N, L), denseVector(tp, tv, N, L), dt);
+    auto [sd2, Pd2] =
+        denseKalmanStep(sd, Pd, u[0].expand({N, L, 2}), denseFromBlocks(q11, q12, q22, N, L),
+                        denseFromBlocks(r11, r12, r22, N, L), denseVector(tp, tv, N, L), dt);
     sd = sd2;
     Pd = Pd2;
-    EXPECT_LT((denseVector(s.p, s.v, N, L) - sd).abs().max().item<double>(), 1e-6) << "step " << step;
-    EXPECT_LT((denseFromBlocks(s.Ppp, s.Ppv, s.Pvv, N, L) - Pd).abs().max().item<double>(), 1e-6) << "step " << step;
+    EXPECT_LT((denseVector(s.p, s.v, N, L) - sd).abs().max().item<double>(), 1e-6)
+        << "step " << step;
+    EXPECT_LT((denseFromBlocks(s.Ppp, s.Ppv, s.Pvv, N, L) - Pd).abs().max().item<double>(), 1e-6)
+        << "step " << step;
   }
   // The dense filter keeps the block structure (independent 2x2 filters).
   const torch::Tensor off = Pd - denseFromBlocks(s.Ppp, s.Ppv, s.Pvv, N, L);
@@ -104,10 +113,12 @@ TEST(FilterLayer, CovariancesStaySymmetricPsdForRandomInputs) {
   for (int trial = 0; trial < 20; ++trial) {
     // Q and R straight from raw network outputs of any size.
     const double spread = 0.1 + trial;
-    auto [q11, q12, q22] = choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
-                                         torch::randn(shape, kD) * spread, 1e-4);
-    auto [r11, r12, r22] = choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
-                                         torch::randn(shape, kD) * spread, 1e-4);
+    auto [q11, q12, q22] =
+        choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
+                      torch::randn(shape, kD) * spread, 1e-4);
+    auto [r11, r12, r22] =
+        choleskyToCov(torch::randn(shape, kD) * spread, torch::randn(shape, kD) * spread,
+                      torch::randn(shape, kD) * spread, 1e-4);
     for (const auto& [a, b, c] : {std::make_tuple(q11, q12, q22), std::make_tuple(r11, r12, r22)}) {
       EXPECT_GT(a.min().item<double>(), 0.0);
       EXPECT_GE((a * c - b * b).min().item<double>(), 0.0);
@@ -115,8 +126,8 @@ TEST(FilterLayer, CovariancesStaySymmetricPsdForRandomInputs) {
     auto [p11, p12, p22] = randomPsd(shape, spread);
     FilterState s{torch::randn(shape, kD), torch::randn(shape, kD), p11, p12, p22};
     for (int step = 0; step < 5; ++step) {
-      s = kalmanUpdate(kalmanPredict(s, torch::randn({16, 6, 1, 2}, kD), q11, q12, q22, 0.1), torch::randn(shape, kD),
-                       torch::randn(shape, kD), r11, r12, r22);
+      s = kalmanUpdate(kalmanPredict(s, torch::randn({16, 6, 1, 2}, kD), q11, q12, q22, 0.1),
+                       torch::randn(shape, kD), torch::randn(shape, kD), r11, r12, r22);
       EXPECT_GT(s.Ppp.min().item<double>(), 0.0) << "trial " << trial;
       EXPECT_GT(s.Pvv.min().item<double>(), 0.0) << "trial " << trial;
       const double rel = ((s.Ppp * s.Pvv - s.Ppv * s.Ppv) / (s.Ppp * s.Pvv)).min().item<double>();
@@ -161,13 +172,16 @@ TEST(FilterLayer, FusedInferenceStepEqualsTheTensorAlgebra) {
   torch::NoGradGuard g;
   for (auto& p : f->named_parameters()) p.value().normal_(0.0, 0.2);  // non-trivial Q and R
   const auto opts = torch::TensorOptions().dtype(torch::kFloat);
-  const torch::Tensor p_meas = torch::randn({B, H, N, 2}, opts) * 20, v_meas = torch::randn({B, H, N, 2}, opts) * 5;
+  const torch::Tensor p_meas = torch::randn({B, H, N, 2}, opts) * 20,
+                      v_meas = torch::randn({B, H, N, 2}, opts) * 5;
   const torch::Tensor a_meas = torch::randn({B, H, N, 2}, opts);
-  const torch::Tensor tp = torch::randn({B, H, L, N, 2}, opts) * 30, tv = torch::randn({B, H, L, N, 2}, opts) * 5;
+  const torch::Tensor tp = torch::randn({B, H, L, N, 2}, opts) * 30,
+                      tv = torch::randn({B, H, L, N, 2}, opts) * 5;
   const FilterOutput fused = f->forward(tp, tv, p_meas, v_meas, a_meas);
   f->options.fused_inference(false);
   const FilterOutput plain = f->forward(tp, tv, p_meas, v_meas, a_meas);
-  const double scale_p = plain.p.abs().max().item<double>(), scale_v = plain.var.abs().max().item<double>();
+  const double scale_p = plain.p.abs().max().item<double>(),
+               scale_v = plain.var.abs().max().item<double>();
   EXPECT_GT(scale_v, 0.0);
   EXPECT_LT((fused.p - plain.p).abs().max().item<double>(), 1e-5 * scale_p);
   EXPECT_LT((fused.var - plain.var).abs().max().item<double>(), 1e-5 * scale_v);
@@ -175,14 +189,32 @@ TEST(FilterLayer, FusedInferenceStepEqualsTheTensorAlgebra) {
   // for a state with non-zero cross covariance.
   const torch::Tensor r = torch::randn({B, N, L, 2}, opts);
   FilterState s{r * 10, r * 3 + 1, r.abs() + 0.5, r * 0.1, r.abs() + 0.2};
-  const torch::Tensor u = torch::randn({B, N, 1, 2}, opts), q_raw = torch::randn({B, 3, N, L, 2}, opts),
+  const torch::Tensor u = torch::randn({B, N, 1, 2}, opts),
+                      q_raw = torch::randn({B, 3, N, L, 2}, opts),
                       r_raw = torch::randn({B, 3, N, L, 2}, opts), t_p = r * 11, t_v = r * 2;
-  auto [q11, q12, q22] = choleskyToCov(q_raw.select(1, 0), q_raw.select(1, 1), q_raw.select(1, 2), 1e-4);
-  auto [r11, r12, r22] = choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), 1e-4);
+  auto [q11, q12, q22] =
+      choleskyToCov(q_raw.select(1, 0), q_raw.select(1, 1), q_raw.select(1, 2), 1e-4);
+  auto [r11, r12, r22] =
+      choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), 1e-4);
   const FilterState a = fusedKalmanStep(s, u, q11, q12, q22, r11, r12, r22, t_p, t_v, 0.1);
-  const FilterState b = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, 0.1), t_p, t_v, r11, r12, r22);
-  for (auto [x, y] : {std::pair{a.p, b.p}, {a.v, b.v}, {a.Ppp, b.Ppp}, {a.Ppv, b.Ppv}, {a.Pvv, b.Pvv}}) {
+  const FilterState b =
+      kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, 0.1), t_p, t_v, r11, r12, r22);
+  for (auto [x, y] :
+       {std::pair{a.p, b.p}, {a.v, b.v}, {a.Ppp, b.Ppp}, {a.Ppv, b.Ppv}, {a.Pvv, b.Pvv}}) {
     EXPECT_LT((x - y).abs().max().item<double>(), 1e-4 * (1.0 + y.abs().max().item<double>()));
+  }
+  // The step from the raw Cholesky factors, with T_t a strided view of a
+  // [B, H, N, L, 2] tensor as the layer passes it, against choleskyToCov +
+  // fusedKalmanStep on contiguous copies.
+  const torch::Tensor t_all = torch::randn({B, 3, N, L, 2}, opts) * 11;
+  const FilterState c =
+      fusedFilterStep(s, u, q_raw, r_raw, t_all.select(1, 1), t_all.select(1, 2), 0.1, 1e-4, 1e-4);
+  const FilterState d =
+      fusedKalmanStep(s, u, q11, q12, q22, r11, r12, r22, t_all.select(1, 1).contiguous(),
+                      t_all.select(1, 2).contiguous(), 0.1);
+  for (auto [x, y] :
+       {std::pair{c.p, d.p}, {c.v, d.v}, {c.Ppp, d.Ppp}, {c.Ppv, d.Ppv}, {c.Pvv, d.Pvv}}) {
+    EXPECT_LT((x - y).abs().max().item<double>(), 1e-5 * (1.0 + y.abs().max().item<double>()));
   }
 }
 
@@ -205,7 +237,8 @@ TEST(FilterLayer, GradientsReachLstmQAndLstmRAndMatchFiniteDifferences) {
   int checked = 0;
   for (auto& p : model->named_parameters()) {
     const std::string& name = p.key();
-    if (name.find("lstm_q") == std::string::npos && name.find("lstm_r") == std::string::npos) continue;
+    if (name.find("lstm_q") == std::string::npos && name.find("lstm_r") == std::string::npos)
+      continue;
     torch::Tensor w = p.value();
     ASSERT_TRUE(w.grad().defined()) << name;
     EXPECT_GT(w.grad().abs().sum().item<double>(), 0.0) << name << " gets no gradient";
