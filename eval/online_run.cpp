@@ -28,7 +28,9 @@ namespace iaknn::eval {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 // Vehicles drawn and logged: the study area plus a margin, so the follow
 // camera and the edges of the fixed view are populated; the sensor observes
@@ -84,7 +86,8 @@ std::string sensorLabel(const std::string& profile, double scale) {
 
 }  // namespace
 
-OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
+OnlineRunResult runOnline(const sim::Scenario& scenario,
+                          const std::vector<predictor::Predictor*>& models,
                           const std::vector<std::string>& specs, const OnlineRunOptions& o) {
   const auto t_start = Clock::now();
   OnlineRunResult res;
@@ -99,7 +102,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
   const int L = spec.horizon_frames;
   const auto cadence_steps = std::max<std::int64_t>(1, std::llround(o.cadence_s / dt));
   const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / dt));
-  const auto last_step = static_cast<std::int64_t>(std::llround((scenario.warmup_s + scenario.duration_s) / dt));
+  const auto last_step =
+      static_cast<std::int64_t>(std::llround((scenario.warmup_s + scenario.duration_s) / dt));
 
   auto simulation = sim::makeSimulation(o.sim);
   simulation->start(scenario);
@@ -132,13 +136,20 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
     log = std::make_unique<PredictionLogWriter>(o.predictions_path, log_header);
     log->setLanes(simulation->laneGeometry());
   }
-  scorer.on_complete = [&log](const ScoredWindow& w) {
-    if (log) log->addWindow(w);
+  // Completed windows go to predictions.h5 from inside observe(); their
+  // compression counts as recording, not scoring.
+  double log_windows_s = 0.0;
+  scorer.on_complete = [&log, &log_windows_s](const ScoredWindow& w) {
+    if (!log) return;
+    const auto t0 = Clock::now();
+    log->addWindow(w);
+    log_windows_s += since(t0);
   };
 
   std::unique_ptr<sim::TrajectoryRecorder> recorder;
   if (!o.trajectories_path.empty()) {
-    recorder = std::make_unique<sim::TrajectoryRecorder>(net, simulation->laneGeometry(), scenario.study_area.start_m);
+    recorder = std::make_unique<sim::TrajectoryRecorder>(net, simulation->laneGeometry(),
+                                                         scenario.study_area.start_m);
   }
 
   // Video: the renderer draws what the frame builder knows at each step.
@@ -163,7 +174,9 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
     fo.follow_id = o.video.follow_id;
     frames = std::make_unique<FrameBuilder>(fo);
     video_from = o.video.from_s >= 0 ? std::llround(o.video.from_s / dt) : warmup_steps + 1;
-    video_to = o.video.to_s >= 0 ? std::min<std::int64_t>(last_step, std::llround(o.video.to_s / dt)) : last_step;
+    video_to = o.video.to_s >= 0
+                   ? std::min<std::int64_t>(last_step, std::llround(o.video.to_s / dt))
+                   : last_step;
     frame_stride = std::max<std::int64_t>(1, std::llround(1.0 / (ro.fps * dt)));
     if (o.video.snapshot_s >= 0) snapshot_step = std::llround(o.video.snapshot_s / dt);
     if (!o.video.path.empty()) {
@@ -172,7 +185,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
         res.video_path = writer->path().string();
         res.video_fallback = writer->fallbackUsed();
         if (writer->fallbackUsed()) {
-          spdlog::warn("H.264 (avc1) is not available in this OpenCV build; writing MJPG to {}", res.video_path);
+          spdlog::warn("H.264 (avc1) is not available in this OpenCV build; writing MJPG to {}",
+                       res.video_path);
         }
       } catch (const InputError& e) {
         res.video_error = e.what();
@@ -197,13 +211,16 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
     const WorldSnapshot& truth = it.truth;
     if (truth.step == warmup_steps) res.times.warmup_done_s = since(t_start);
     auto t0 = Clock::now();
+    const double logged_before = log_windows_s;
     scorer.observe(truth);
-    res.times.scoring_s += since(t0);
+    res.times.scoring_s += since(t0) - (log_windows_s - logged_before);
+    res.times.recording_s += log_windows_s - logged_before;
 
     const bool in_video = frames && truth.step >= video_from && truth.step <= video_to;
     // Fed from the first logged step on, so that `iaknn render` (which
     // starts there) picks the same focus and draws the same frames.
-    const bool feed = frames && truth.step > warmup_steps - H && truth.step <= std::max(video_to, snapshot_step);
+    const bool feed =
+        frames && truth.step > warmup_steps - H && truth.step <= std::max(video_to, snapshot_step);
     if (feed) {
       t0 = Clock::now();
       std::vector<RenderVehicle> vs;
@@ -233,7 +250,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
         res.times.model_s[m] += since(t0);
         for (float v : preds[m].mean) {
           if (!std::isfinite(v)) {
-            throw RuntimeFailure("model '" + res.models[m] + "' predicted a non-finite position at t = " +
+            throw RuntimeFailure("model '" + res.models[m] +
+                                 "' predicted a non-finite position at t = " +
                                  std::to_string(truth.time_s) + " s (corrupt weights or inputs?)");
           }
         }
@@ -253,7 +271,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
     if (frames && (in_video || truth.step == snapshot_step)) {
       t0 = Clock::now();
       std::vector<ModelRmse> rmse;
-      for (std::size_t m = 0; m < models.size(); ++m) rmse.push_back({res.models[m], scorer.metrics(m).rmseOverall(true)});
+      for (std::size_t m = 0; m < models.size(); ++m)
+        rmse.push_back({res.models[m], scorer.metrics(m).rmseOverall(true)});
       frames->setRmse(std::move(rmse));
       if (writer && in_video && (truth.step - video_from) % frame_stride == 0) {
         try {
@@ -299,7 +318,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predi
         t0 = Clock::now();
         it.observed = sensor.observe(truth);
         builder.push(truth, it.observed);
-        if (truth.step > warmup_steps && truth.step % cadence_steps == 0 && truth.step + L <= last_step) {
+        if (truth.step > warmup_steps && truth.step % cadence_steps == 0 &&
+            truth.step + L <= last_step) {
           for (std::int64_t host : builder.eligibleHosts(truth.step)) {
             auto w = builder.build(host, truth.step);
             if (!w) continue;

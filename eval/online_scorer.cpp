@@ -1,14 +1,14 @@
 #include "eval/online_scorer.h"
 
 #include <cmath>
-#include <unordered_map>
 
 #include "core/error.h"
 #include "sim/window_builder.h"
 
 namespace iaknn::eval {
 
-OnlineScorer::OnlineScorer(std::vector<std::string> models, int horizon_frames, int agents, double dt_s)
+OnlineScorer::OnlineScorer(std::vector<std::string> models, int horizon_frames, int agents,
+                           double dt_s)
     : models_(std::move(models)), horizon_(horizon_frames), agents_(agents) {
   for (std::size_t i = 0; i < models_.size(); ++i) metrics_.emplace_back(horizon_frames, dt_s);
 }
@@ -19,9 +19,10 @@ void OnlineScorer::submit(int model, const std::vector<const SceneWindow*>& batc
   if (model < 0 || model >= M) throw std::logic_error("OnlineScorer: model index out of range");
   if (batch.empty()) return;
   if (p.batch != static_cast<int>(batch.size()) || p.horizon != horizon_ || p.agents != agents_) {
-    throw InputError("model '" + models_[model] + "' predicted " + std::to_string(p.horizon) + " frames × " +
-                     std::to_string(p.agents) + " agents; the run needs " + std::to_string(horizon_) +
-                     " × " + std::to_string(agents_) + " (checkpoint trained for another window shape?)");
+    throw InputError("model '" + models_[model] + "' predicted " + std::to_string(p.horizon) +
+                     " frames × " + std::to_string(p.agents) + " agents; the run needs " +
+                     std::to_string(horizon_) + " × " + std::to_string(agents_) +
+                     " (checkpoint trained for another window shape?)");
   }
   const std::size_t L = horizon_, N = agents_;
   if (model == 0) {
@@ -48,7 +49,8 @@ void OnlineScorer::submit(int model, const std::vector<const SceneWindow*>& batc
       queue_.push_back(std::move(e));
     }
   }
-  if (queue_.size() < batch.size()) throw std::logic_error("OnlineScorer: model 0 must submit first");
+  if (queue_.size() < batch.size())
+    throw std::logic_error("OnlineScorer: model 0 must submit first");
   last_batch_ = batch.size();
   const std::size_t first = queue_.size() - batch.size();
   for (std::size_t b = 0; b < batch.size(); ++b) {
@@ -58,32 +60,56 @@ void OnlineScorer::submit(int model, const std::vector<const SceneWindow*>& batc
     }
     const std::size_t mean_n = L * N * 2, cov_n = L * N * 3;
     e.w.mean[model].assign(p.mean.begin() + b * mean_n, p.mean.begin() + (b + 1) * mean_n);
-    if (p.has_cov()) e.w.cov[model].assign(p.cov.begin() + b * cov_n, p.cov.begin() + (b + 1) * cov_n);
+    if (p.has_cov())
+      e.w.cov[model].assign(p.cov.begin() + b * cov_n, p.cov.begin() + (b + 1) * cov_n);
     ++e.submitted;
   }
 }
 
 std::vector<const ScoredWindow*> OnlineScorer::lastBatch() const {
   std::vector<const ScoredWindow*> out;
-  for (std::size_t i = queue_.size() - std::min(last_batch_, queue_.size()); i < queue_.size(); ++i) {
+  for (std::size_t i = queue_.size() - std::min(last_batch_, queue_.size()); i < queue_.size();
+       ++i) {
     out.push_back(&queue_[i].w);
   }
   return out;
 }
 
+const VehicleState* OnlineScorer::TruthIndex::find(std::int64_t id) const {
+  if (id >= 0 && static_cast<std::size_t>(id) < dense.size()) return dense[id];
+  const auto it = sparse.find(id);
+  return it == sparse.end() ? nullptr : it->second;
+}
+
+void OnlineScorer::TruthIndex::reset(const WorldSnapshot& truth) {
+  for (std::int64_t id : filled) dense[id] = nullptr;
+  filled.clear();
+  sparse.clear();
+  for (const VehicleState& v : truth.vehicles) {
+    // Stable ids are small and dense (assigned in order of appearance), so
+    // a flat table indexed by id beats a hash; anything else goes to the map.
+    if (v.id >= 0 && v.id < kDenseIds) {
+      if (static_cast<std::size_t>(v.id) >= dense.size())
+        dense.resize(std::max<std::size_t>(v.id + 1, dense.size() * 2), nullptr);
+      dense[v.id] = &v;
+      filled.push_back(v.id);
+    } else {
+      sparse.emplace(v.id, &v);
+    }
+  }
+}
+
 void OnlineScorer::observe(const WorldSnapshot& truth) {
   last_batch_ = 0;
   if (queue_.empty()) return;
-  std::unordered_map<std::int64_t, const VehicleState*> by_id;
-  by_id.reserve(truth.vehicles.size() * 2);
-  for (const VehicleState& v : truth.vehicles) by_id.emplace(v.id, &v);
+  index_.reset(truth);
   const int M = static_cast<int>(models_.size());
   const int N = agents_;
   for (Pending& e : queue_) {
     if (e.complete) continue;
     const std::int64_t k = truth.step - e.w.frame - 1;
     if (k < 0) continue;  // submitted at this step: its future starts next step
-    if (k >= horizon_) {   // a step was skipped: nothing more can be scored
+    if (k >= horizon_) {  // a step was skipped: nothing more can be scored
       finish(e);
       continue;
     }
@@ -91,13 +117,13 @@ void OnlineScorer::observe(const WorldSnapshot& truth) {
     for (int n = 0; n < N; ++n) {
       AgentState& a = e.agents[n];
       if (!a.alive) continue;
-      const auto it = by_id.find(e.w.agent_ids[n]);
-      if (it == by_id.end()) {
+      const VehicleState* v = index_.find(e.w.agent_ids[n]);
+      if (!v) {
         a.alive = false;  // left the simulation: scored up to here
         continue;
       }
       any_alive = true;
-      const auto [cx, cy] = sim::centreOf(*it->second);
+      const auto [cx, cy] = sim::centreOf(*v);
       float tx = 0, ty = 0;
       sim::toScene(cx, cy, e.w.origin_x_m, e.w.origin_y_m, &tx, &ty);
       const std::size_t pi = (static_cast<std::size_t>(k) * N + n);

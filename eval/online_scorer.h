@@ -3,6 +3,7 @@
 #include <deque>
 #include <functional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "core/scene_window.h"
@@ -40,7 +41,8 @@ class OnlineScorer {
 
   // One model's predictions for the windows of one prediction time. Model 0
   // queues the windows; models 1.. must then submit the same batch.
-  void submit(int model, const std::vector<const SceneWindow*>& batch, const predictor::Predictions& p);
+  void submit(int model, const std::vector<const SceneWindow*>& batch,
+              const predictor::Predictions& p);
   // Call once per step, in step order, before submitting that step's
   // predictions.
   void observe(const WorldSnapshot& truth);
@@ -48,11 +50,11 @@ class OnlineScorer {
   // Counts of agents (host or not) whose prediction ended because the agent
   // left before the last horizon frame.
   struct Counts {
-    std::int64_t windows = 0;             // prediction times × hosts
+    std::int64_t windows = 0;  // prediction times × hosts
     std::int64_t host_left_early = 0;
-    std::int64_t agents_predicted = 0;    // unmasked agents over all windows
-    std::int64_t agents_left_early = 0;   // host included
-    std::int64_t host_never_scored = 0;   // host gone before its first future frame
+    std::int64_t agents_predicted = 0;   // unmasked agents over all windows
+    std::int64_t agents_left_early = 0;  // host included
+    std::int64_t host_never_scored = 0;  // host gone before its first future frame
   };
   const Counts& counts() const { return counts_; }
   const MetricsAccumulator& metrics(int model) const { return metrics_[model]; }
@@ -78,11 +80,22 @@ class OnlineScorer {
   };
   void finish(Pending& p);
 
+  // The truth of the current step by stable id, rebuilt once per observe().
+  struct TruthIndex {
+    static constexpr std::int64_t kDenseIds = std::int64_t{1} << 24;
+    std::vector<const VehicleState*> dense;  // by id; ids are assigned 1, 2, ...
+    std::vector<std::int64_t> filled;        // the entries of dense set this step
+    std::unordered_map<std::int64_t, const VehicleState*> sparse;  // ids outside dense
+    void reset(const WorldSnapshot& truth);
+    const VehicleState* find(std::int64_t id) const;
+  };
+
   std::vector<std::string> models_;
   int horizon_, agents_;
   std::vector<MetricsAccumulator> metrics_;
   std::deque<Pending> queue_;
   std::size_t last_batch_ = 0;
+  TruthIndex index_;
   Counts counts_;
 };
 

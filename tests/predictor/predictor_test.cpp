@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
+#include "predictor/runtime.h"
 #include "tests/common/windows.h"
 
 namespace iaknn::predictor {
@@ -447,6 +448,42 @@ TEST_P(ShippedInference, FastPathEqualsTheReferencePath) {
   std::printf("\n");
   // Not trivially equal: the two paths do run different code.
   EXPECT_GT(ref.mean.abs().max().item<double>(), 1.0);
+}
+
+// A fixed thread count repeats its bits, and one and two threads agree to
+// 1e-5 but not bit for bit (OpenBLAS blocks the products differently): why
+// the online loop keeps one thread count for a whole run instead of
+// switching to two whenever the SUMO thread waits, which would make a run's
+// bits depend on timing.
+TEST_P(ShippedInference, TwoThreadsRepeatTheirBitsAndEqualOneThreadTo1e5) {
+  const std::string path = std::string(kSourceDir) + "/models/" + GetParam() + ".pt";
+  Checkpoint c = loadCheckpoint(path);
+  c.model->eval();
+  const auto windows = jitteredWindows(96);
+  std::vector<const SceneWindow*> batch;
+  for (const auto& w : windows) batch.push_back(&w);
+  const BatchTensors t = toTensors(batch, c.config);
+  torch::NoGradGuard no_grad;
+  const int before = threads();
+  setThreads(1);
+  const ModelOutput one = c.model->predict(t);
+  setThreads(2);
+  ASSERT_EQ(threads(), 2);
+  const ModelOutput two = c.model->predict(t);
+  const ModelOutput two_again = c.model->predict(t);
+  setThreads(before);
+  EXPECT_TRUE(torch::equal(two.mean, two_again.mean));
+  auto worst = [](const torch::Tensor& a, const torch::Tensor& b) {
+    return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item<double>();
+  };
+  std::printf("%s 1 vs 2 threads: max relative |Δmean| %.3g", GetParam().c_str(),
+              worst(one.mean, two.mean));
+  if (one.cov.defined()) std::printf(", |Δcov| %.3g", worst(one.cov, two.cov));
+  std::printf("\n");
+  EXPECT_LT(worst(one.mean, two.mean), 1e-5);
+  if (one.cov.defined()) {
+    EXPECT_LT(worst(one.cov, two.cov), 1e-5);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(AllShippedModels, ShippedInference,
