@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/spread.h"
 #include "core/build_config.h"
 #include "core/dataset.h"
 #include "sim/scenario.h"
@@ -67,29 +68,8 @@ double stepsPerSecond(sim::Backend backend, const sim::Scenario& s, const fs::pa
 
 }  // namespace
 
-// Median and range of repeated measurements: these machines are noisy (the
-// same binary once gave 0.78 and 3.23 for libsumo against TraCI).
-struct Spread {
-  std::vector<double> v;
-  double median() const {
-    std::vector<double> w = v;
-    std::sort(w.begin(), w.end());
-    const std::size_t n = w.size();
-    return n % 2 ? w[n / 2] : 0.5 * (w[n / 2 - 1] + w[n / 2]);
-  }
-  std::string text() const {
-    const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-    char b[96];
-    std::snprintf(b, sizeof b, "%8.2f  (%.2f .. %.2f over %zu)", median(), *lo, *hi, v.size());
-    return b;
-  }
-};
-
-Spread ratios(const std::vector<double>& a, const std::vector<double>& b) {
-  Spread r;
-  for (std::size_t i = 0; i < a.size(); ++i) r.v.push_back(a[i] / b[i]);
-  return r;
-}
+using bench::Spread;
+using bench::ratios;
 
 int main(int argc, char** argv) {
   std::string name = "us101-congested";

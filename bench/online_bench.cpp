@@ -1,11 +1,22 @@
-// Online-loop benchmark (a timed harness run, not a unit test). On one
-// scenario (default us101-congested) it measures:
-//   1. the harness without predictors (sensor, windows every 1 s, scoring,
-//      predictions.h5 frames, NGSIM trajectories) against `iaknn simulate`;
-//   2. IaKNN + CV predicting every eligible host every 1 s: the real-time
-//      factor and where the time goes;
-//   3. the same every 0.1 s (a shorter recording).
-// Usage: online_bench [--scenario NAME] [--duration S] [--duration-fast S] [--model CKPT] [--overhead-only]
+// Online-loop benchmark (timed harness runs, not a unit test). It prints
+// every online figure of the project's speed table, each the median and
+// range of --repeats runs (interleaved, so a slow spell of the machine hits
+// every part alike):
+//   overhead  the loop without predictors (sensor, windows every 1 s,
+//             scoring, predictions.h5 frames, NGSIM trajectories) against
+//             `iaknn simulate` of the same scenario (target <= 1.2);
+//   online    IaKNN + CV predicting every eligible host every 1 s: real-time
+//             factor overall (target >= 10) and after the warm-up (>= 4);
+//   long      the same with --duration-long s recorded (more hosts as the
+//             queue grows; target >= 10 overall);
+//   fast      IaKNN + CV every 0.1 s, --duration-fast s recorded: real-time
+//             factor after the warm-up (target >= 1, the sensor rate);
+//   main      the main job (scripts/main.sh: us101-moderate, IaKNN, CS-LSTM
+//             and CV every 1 s, 180 s, predictions.h5 and trajectories
+//             written): real-time factor (target >= 10) and file size.
+// Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]
+//                     [--duration-fast S] [--model CKPT] [--threads N]
+//                     [--repeats N] [--parts overhead,online,long,fast,main]
 #include <malloc.h>
 #include <unistd.h>
 
@@ -13,8 +24,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <string>
 
+#include "bench/spread.h"
 #include "core/build_config.h"
 #include "eval/online_run.h"
 #include "predictor/predictor.h"
@@ -22,6 +35,7 @@
 #include "sim/scenario.h"
 
 using namespace iaknn;
+using bench::Spread;
 namespace fs = std::filesystem;
 
 namespace {
@@ -35,24 +49,26 @@ double timeCommand(const std::string& cmd) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void report(const char* label, const sim::Scenario& s, const eval::OnlineRunResult& r) {
+double realTime(const eval::OnlineRunResult& r) { return r.simulated_s / r.times.total_s; }
+double afterWarmup(const sim::Scenario& s, const eval::OnlineRunResult& r) {
+  const double t = r.times.total_s - r.times.warmup_done_s;
+  return t > 0 ? s.duration_s / t : 0.0;
+}
+
+// Where one run's time went (the last repeat's, as an example).
+void breakdown(const char* label, const eval::OnlineRunResult& r) {
   const auto& t = r.times;
-  const double rtf = r.simulated_s / t.total_s;
-  const double phase = (t.total_s - t.warmup_done_s) > 0 ? s.duration_s / (t.total_s - t.warmup_done_s) : 0;
-  std::printf("%s\n", label);
-  std::printf("  %lld windows at %lld prediction times (batch up to %zu)\n", static_cast<long long>(r.counts.windows),
-              static_cast<long long>(r.prediction_times), r.max_batch);
-  std::printf("  wall %.1f s for %.0f simulated s: real-time factor %.1fx (target >= 10x); "
-              "after the warm-up alone %.1fx\n",
-              t.total_s, r.simulated_s, rtf, phase);
-  std::printf("  thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 %.1f s\n",
+  std::printf("  %s: %lld windows at %lld prediction times (batch up to %zu); wall %.1f s for %.0f simulated s\n",
+              label, static_cast<long long>(r.counts.windows), static_cast<long long>(r.prediction_times), r.max_batch,
+              t.total_s, r.simulated_s);
+  std::printf("    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 %.1f s\n",
               t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
-  std::printf("  thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s, t.recording_s, t.video_s);
+  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s, t.recording_s, t.video_s);
   for (std::size_t m = 0; m < r.models.size(); ++m) {
     std::printf(", %s %.1f s (%.0f scenes/s)", r.models[m].c_str(), t.model_s[m],
                 t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
   }
-  std::printf("\n\n");
+  std::printf("\n");
 }
 
 }  // namespace
@@ -61,58 +77,111 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 256 << 20);  // as the iaknn binary does (apps/main.cpp)
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);
-  std::string name = "us101-congested", model = "iaknn";
-  double duration = 120.0, duration_fast = 20.0;
-  bool overhead_only = false;
+  std::string name = "us101-congested", model = "iaknn", parts = "overhead,online,long,fast,main";
+  double duration = 120.0, duration_long = 300.0, duration_fast = 20.0;
+  int repeats = 3, threads = 1;
   std::string iaknn_bin = (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     if (k == "--scenario") name = argv[i + 1];
     else if (k == "--duration") duration = std::atof(argv[i + 1]);
+    else if (k == "--duration-long") duration_long = std::atof(argv[i + 1]);
     else if (k == "--duration-fast") duration_fast = std::atof(argv[i + 1]);
     else if (k == "--model") model = argv[i + 1];
+    else if (k == "--threads") threads = std::atoi(argv[i + 1]);
+    else if (k == "--repeats") repeats = std::max(1, std::atoi(argv[i + 1]));
+    else if (k == "--parts") parts = argv[i + 1];
+    else {
+      std::fprintf(stderr, "online_bench: unknown option '%s'\n", k.c_str());
+      return 2;
+    }
   }
-  for (int i = 1; i < argc; ++i) overhead_only |= std::string(argv[i]) == "--overhead-only";
-  predictor::setThreads(1);
-  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(name));
-  s.duration_s = duration;
+  auto part = [&](const char* p) { return ("," + parts + ",").find("," + std::string(p) + ",") != std::string::npos; };
+  predictor::setThreads(threads);
+  const sim::Scenario base = sim::loadScenario(sim::resolveScenarioPath(name));
+  const sim::Scenario main_job = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
   const fs::path dir = fs::temp_directory_path() / ("iaknn-online-bench-" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  std::printf("scenario %s: %.0f s warm-up + %.0f s, 2 cores, torch threads 1\n\n", s.name.c_str(), s.warmup_s,
-              s.duration_s);
+  std::printf("%s %s; scenario %s (%.0f s warm-up); torch threads %d on the model thread; medians of %d runs "
+              "(range)\n\n",
+              "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads, repeats);
 
-  const double t_sim = timeCommand(iaknn_bin + " simulate --scenario " + s.source.string() + " --duration " +
-                                   std::to_string(duration) + " --out " + (dir / "sim").string() + " > /dev/null 2>&1");
-  eval::OnlineRunOptions o;
-  o.sensor_profile = "ngsim-like";
-  o.cadence_s = 1.0;
-  o.progress = false;
-  o.sim.work_dir = dir / "bare";
-  o.predictions_path = dir / "bare.h5";
-  o.trajectories_path = dir / "bare.csv";
-  const auto bare = eval::runOnline(s, {}, {}, o);
-  std::printf("iaknn simulate                      %7.1f s\n", t_sim);
-  std::printf("online loop without predictors      %7.1f s\n", bare.times.total_s);
-  std::printf("ratio (harness overhead)            %7.2f  (target <= 1.3)\n", bare.times.total_s / t_sim);
-  report("  of which:", s, bare);
-
-  if (overhead_only) {
-    fs::remove_all(dir);
-    return 0;
-  }
   auto iaknn = predictor::makePredictor(model);
   auto cv = predictor::makePredictor("cv");
-  o.sim.work_dir = dir / "one";
-  o.predictions_path.clear();
-  o.trajectories_path.clear();
-  const auto one = eval::runOnline(s, {iaknn.get(), cv.get()}, {model, "cv"}, o);
-  report("IaKNN + CV, every eligible host every 1 s:", s, one);
+  auto cs_lstm = predictor::makePredictor("cs-lstm");
+  std::map<std::string, Spread> fig;
+  std::map<std::string, eval::OnlineRunResult> last;
+  eval::OnlineRunOptions o;
+  o.sensor_profile = "ngsim-like";
+  o.progress = false;
+  for (int rep = 0; rep < repeats; ++rep) {
+    std::fprintf(stderr, "repeat %d of %d\n", rep + 1, repeats);
+    if (part("overhead")) {
+      sim::Scenario s = base;
+      s.duration_s = duration;
+      fig["simulate_s"].v.push_back(timeCommand(iaknn_bin + " simulate --scenario " + s.source.string() +
+                                                " --duration " + std::to_string(duration) + " --out " +
+                                                (dir / "sim").string() + " > /dev/null 2>&1"));
+      o.cadence_s = 1.0;
+      o.sim.work_dir = dir / "bare";
+      o.predictions_path = dir / "bare.h5";
+      o.trajectories_path = dir / "bare.csv";
+      last["overhead"] = eval::runOnline(s, {}, {}, o);
+      fig["bare_s"].v.push_back(last["overhead"].times.total_s);
+    }
+    o.predictions_path.clear();
+    o.trajectories_path.clear();
+    for (const auto& [key, secs, cadence] : {std::tuple<std::string, double, double>{"online", duration, 1.0},
+                                             {"long", duration_long, 1.0},
+                                             {"fast", duration_fast, 0.1}}) {
+      if (!part(key.c_str())) continue;
+      sim::Scenario s = base;
+      s.duration_s = secs;
+      o.cadence_s = cadence;
+      o.sim.work_dir = dir / key;
+      last[key] = eval::runOnline(s, {iaknn.get(), cv.get()}, {model, "cv"}, o);
+      fig[key + "_rt"].v.push_back(realTime(last[key]));
+      fig[key + "_after"].v.push_back(afterWarmup(s, last[key]));
+    }
+    if (part("main")) {
+      sim::Scenario s = main_job;
+      s.duration_s = 180.0;
+      o.cadence_s = 1.0;
+      o.sim.work_dir = dir / "main";
+      o.predictions_path = dir / "main.h5";
+      o.trajectories_path = dir / "main.csv";
+      last["main"] = eval::runOnline(s, {iaknn.get(), cs_lstm.get(), cv.get()}, {model, "cs-lstm", "cv"}, o);
+      fig["main_rt"].v.push_back(realTime(last["main"]));
+      fig["main_mb"].v.push_back(static_cast<double>(fs::file_size(o.predictions_path)) / 1e6);
+      o.predictions_path.clear();
+      o.trajectories_path.clear();
+    }
+  }
 
-  s.duration_s = duration_fast;
-  o.cadence_s = 0.1;
-  o.sim.work_dir = dir / "fast";
-  const auto fast = eval::runOnline(s, {iaknn.get(), cv.get()}, {model, "cv"}, o);
-  report("IaKNN + CV, every eligible host every 0.1 s (shorter recording):", s, fast);
+  std::printf("%-66s %s\n", "figure", "median  (range)");
+  auto row = [&](const std::string& label, const Spread& v, const char* target) {
+    if (!v.v.empty()) std::printf("%-66s %s  %s\n", label.c_str(), v.text().c_str(), target);
+  };
+  row("iaknn simulate, s", fig["simulate_s"], "");
+  row("online loop without predictors, s", fig["bare_s"], "");
+  row("  ratio loop without predictors / simulate", bench::ratios(fig["bare_s"].v, fig["simulate_s"].v),
+      "target <= 1.2");
+  char b[160];
+  std::snprintf(b, sizeof b, "IaKNN + CV every 1 s, %.0f s recorded: real-time factor", duration);
+  row(b, fig["online_rt"], "target >= 10");
+  row("  after the warm-up alone", fig["online_after"], "target >= 4");
+  std::snprintf(b, sizeof b, "IaKNN + CV every 1 s, %.0f s recorded: real-time factor", duration_long);
+  row(b, fig["long_rt"], "target >= 10");
+  row("  after the warm-up alone", fig["long_after"], "");
+  std::snprintf(b, sizeof b, "IaKNN + CV every 0.1 s, %.0f s recorded: real-time factor", duration_fast);
+  row(b, fig["fast_rt"], "");
+  row("  after the warm-up alone", fig["fast_after"], "target >= 1");
+  row("main job (us101-moderate, 3 models, 180 s): real-time factor", fig["main_rt"], "target >= 10");
+  row("  predictions.h5, MB", fig["main_mb"], "target <= 50, lossless");
+  std::printf("\nwhere the time went (last repeat):\n");
+  for (const char* k : {"overhead", "online", "long", "fast", "main"}) {
+    if (last.count(k)) breakdown(k, last[k]);
+  }
   fs::remove_all(dir);
   return 0;
 }
