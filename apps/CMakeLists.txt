@@ -10,6 +10,7 @@ add_executable(iaknn
   evaluate_command.cpp
   inspect_command.cpp
   networks_command.cpp
+  sensors_command.cpp
   ngsim_windows_command.cpp
   realism_command.cpp
   simulate_command.cpp

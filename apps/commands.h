@@ -27,5 +27,6 @@ Command addRealismCommand(CLI::App& app);
 Command addVerifyCommand(CLI::App& app);
 Command addCheckModelCommand(CLI::App& app);
 Command addNetworksCommand(CLI::App& app);
+Command addSensorsCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

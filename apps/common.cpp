@@ -35,6 +35,9 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_option("--noise-scale", a.noise_scale,
                   "Multiplies every sensor sigma (overrides the file)")
       ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--sensor-set", a.sensor_set,
+                  "FIELD=VALUE: set one sensor parameter after the profile's scaling (repeatable; "
+                  "`iaknn sensors` lists them)");
   cmd->add_option("--cadence", a.cadence_s, "Seconds between prediction times (overrides the file)")
       ->check(CLI::Range(0.1, 60.0));
   cmd->add_option("--backend", a.backend, "libsumo (in-process) or traci")

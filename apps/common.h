@@ -22,6 +22,7 @@ struct RunArgs {
   long long seed = -1;
   std::string sensor;         // empty: the scenario's
   double noise_scale = -1.0;  // < 0: the scenario's
+  std::vector<std::string> sensor_set;  // FIELD=VALUE overrides of single sensor parameters
   double cadence_s = -1.0;    // <= 0: the scenario's
   std::string backend = "libsumo";
   std::string traci;

@@ -20,6 +20,7 @@
 #include "core/error.h"
 #include "core/progress.h"
 #include "core/yaml_reader.h"
+#include "sim/sensor.h"
 #include "sim/suite.h"
 #include "sim/window_export.h"
 
@@ -31,6 +32,7 @@ struct CellArgs {
   std::uint64_t seed = 0;
   std::string profile = "ngsim-like";
   double noise_scale = 1.0;
+  std::vector<std::string> sensor_set;  // FIELD=VALUE
   double duration_s = 0.0;
   double warmup_s = -1.0;
   double cadence_s = 1.0;
@@ -46,6 +48,8 @@ int runCell(const CellArgs& a) {
   sim::ExportOptions o;
   o.sensor_profile = a.profile;
   o.noise_scale = a.noise_scale;
+  for (const auto& s : a.sensor_set)
+    o.sensor_overrides.push_back(sim::parseSensorSetting(s, "--sensor-set"));
   o.cadence_s = a.cadence_s;
   o.spec.dt_s = s.step_length_s;
   o.spec.history_frames = static_cast<int>(std::lround(s.hosts.history_s / s.step_length_s));
@@ -155,6 +159,9 @@ int runGenerate(const GenerateArgs& a) {
       args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
     if (a.ngsim_csv) args.push_back("--ngsim-csv");
+    for (const auto& [field, value] : c.sensor_overrides) {
+      args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
+    }
     jobs.push_back({args, {}, c.key()});
   }
   std::size_t done = 0;
@@ -265,6 +272,7 @@ Command addGenerateCellCommand(CLI::App& app) {
   cmd->add_option("--seed", a->seed)->required();
   cmd->add_option("--sensor", a->profile)->check(CLI::IsMember(sim::sensorProfiles()));
   cmd->add_option("--noise-scale", a->noise_scale)->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--sensor-set", a->sensor_set);
   cmd->add_option("--duration", a->duration_s);
   cmd->add_option("--warmup", a->warmup_s);
   cmd->add_option("--cadence", a->cadence_s)->check(CLI::PositiveNumber);

@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addVerifyCommand(app),
       iaknn::apps::addCheckModelCommand(app),
       iaknn::apps::addNetworksCommand(app),
+      iaknn::apps::addSensorsCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

@@ -14,6 +14,7 @@
 #include "eval/metrics.h"
 #include "eval/prediction_log.h"
 #include "eval/renderer.h"
+#include "sim/sensor.h"
 
 namespace iaknn::apps {
 namespace {
@@ -32,16 +33,20 @@ int runRender(const RenderArgs& a) {
   const std::filesystem::path dir(a.run);
   const eval::PredictionLog log = eval::readPredictionLog(dir / "predictions.h5");
   const auto& h = log.header;
-  if (log.truth.empty()) throw InputError("'" + (dir / "predictions.h5").string() + "' holds no frames to render");
-  if (log.lanes.lanes.empty()) throw InputError("'" + (dir / "predictions.h5").string() + "' holds no lane geometry");
+  if (log.truth.empty())
+    throw InputError("'" + (dir / "predictions.h5").string() + "' holds no frames to render");
+  if (log.lanes.lanes.empty())
+    throw InputError("'" + (dir / "predictions.h5").string() + "' holds no lane geometry");
   const double dt = h.dt_s;
   const std::int64_t first = log.truth.begin()->first, last = log.truth.rbegin()->first;
   const std::int64_t from = a.from_s >= 0 ? std::llround(a.from_s / dt) : first + h.history_frames;
-  const std::int64_t to = a.to_s >= 0 ? std::min<std::int64_t>(last, std::llround(a.to_s / dt)) : last;
+  const std::int64_t to =
+      a.to_s >= 0 ? std::min<std::int64_t>(last, std::llround(a.to_s / dt)) : last;
   const std::int64_t snapshot = a.snapshot_s >= 0 ? std::llround(a.snapshot_s / dt) : -1;
   if (snapshot >= 0 && (snapshot < first || snapshot > last)) {
-    throw InputError("--snapshot: " + std::to_string(a.snapshot_s) + " s is outside the recorded frames (" +
-                     std::to_string(first * dt) + " to " + std::to_string(last * dt) + " s)");
+    throw InputError("--snapshot: " + std::to_string(a.snapshot_s) +
+                     " s is outside the recorded frames (" + std::to_string(first * dt) + " to " +
+                     std::to_string(last * dt) + " s)");
   }
   if (snapshot < 0 && from > to) throw InputError("--from/--to: empty time range");
 
@@ -56,9 +61,7 @@ int runRender(const RenderArgs& a) {
   eval::FrameBuilderOptions fo;
   fo.models = h.models;
   fo.scenario = h.scenario;
-  char sensor[64];
-  std::snprintf(sensor, sizeof sensor, "%s x%g", h.sensor_profile.c_str(), h.noise_scale);
-  fo.sensor = sensor;
+  fo.sensor = sim::SensorSpec{h.sensor_profile, h.noise_scale, h.sensor_overrides}.label();
   fo.history_frames = h.history_frames;
   fo.horizon_frames = h.horizon_frames;
   fo.follow_id = a.follow_id;
@@ -70,13 +73,15 @@ int runRender(const RenderArgs& a) {
     video_path = a.out.empty() ? dir / "video.mp4" : std::filesystem::path(a.out);
     writer = std::make_unique<eval::VideoWriter>(video_path, ro.fps, ro.width_px, ro.height_px);
     if (writer->fallbackUsed()) {
-      spdlog::warn("H.264 (avc1) is not available in this OpenCV build; writing MJPG to {}", writer->path().string());
+      spdlog::warn("H.264 (avc1) is not available in this OpenCV build; writing MJPG to {}",
+                   writer->path().string());
     }
   }
   // Windows by prediction step, in the order the run made them.
   std::multimap<std::int64_t, const eval::ScoredWindow*> by_frame;
   for (const auto& w : log.windows) by_frame.emplace(w.frame, &w);
-  std::vector<eval::MetricsAccumulator> running(h.models.size(), eval::MetricsAccumulator(h.horizon_frames, dt));
+  std::vector<eval::MetricsAccumulator> running(h.models.size(),
+                                                eval::MetricsAccumulator(h.horizon_frames, dt));
   const std::int64_t stride = std::max<std::int64_t>(1, std::llround(1.0 / (ro.fps * dt)));
   const int L = h.horizon_frames, N = h.agents;
   Progress progress("render", static_cast<double>(to - first + 1), "steps");
@@ -99,14 +104,16 @@ int runRender(const RenderArgs& a) {
       const std::size_t pi = static_cast<std::size_t>(step - w.frame - 1) * N;  // host = agent 0
       if (!w.truth_mask[pi]) continue;
       for (std::size_t m = 0; m < h.models.size(); ++m) {
-        running[m].addPoint(static_cast<int>(step - w.frame - 1), true, w.mean[m][pi * 2] - w.truth[pi * 2],
+        running[m].addPoint(static_cast<int>(step - w.frame - 1), true,
+                            w.mean[m][pi * 2] - w.truth[pi * 2],
                             w.mean[m][pi * 2 + 1] - w.truth[pi * 2 + 1], nullptr);
       }
     }
     const auto [b, e] = by_frame.equal_range(step);
     for (auto it = b; it != e; ++it) frames.addPrediction(*it->second);
     std::vector<eval::ModelRmse> rmse;
-    for (std::size_t m = 0; m < h.models.size(); ++m) rmse.push_back({h.models[m], running[m].rmseOverall(true)});
+    for (std::size_t m = 0; m < h.models.size(); ++m)
+      rmse.push_back({h.models[m], running[m].rmseOverall(true)});
     frames.setRmse(std::move(rmse));
     if (writer && step >= from && step <= to && (step - from) % stride == 0) {
       writer->write(renderer.render(frames.frame()));
@@ -135,14 +142,21 @@ int runRender(const RenderArgs& a) {
 
 Command addRenderCommand(CLI::App& app) {
   auto a = std::make_shared<RenderArgs>();
-  CLI::App* cmd = app.add_subcommand("render", "Re-render a finished run's video or one frame from its predictions.h5");
-  cmd->add_option("--run", a->run, "Output directory of `iaknn run`")->required()->check(CLI::ExistingDirectory);
-  cmd->add_option("--out", a->out, "Video file (.mp4) or, with --snapshot, PNG (default: in the run directory)");
-  cmd->add_option("--follow", a->follow_id, "Vehicle id to follow and highlight")->check(CLI::Range(0LL, 1LL << 40));
-  cmd->add_option("--view", a->view, "fixed (study area) or follow")->check(CLI::IsMember({"fixed", "follow"}));
+  CLI::App* cmd = app.add_subcommand(
+      "render", "Re-render a finished run's video or one frame from its predictions.h5");
+  cmd->add_option("--run", a->run, "Output directory of `iaknn run`")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--out", a->out,
+                  "Video file (.mp4) or, with --snapshot, PNG (default: in the run directory)");
+  cmd->add_option("--follow", a->follow_id, "Vehicle id to follow and highlight")
+      ->check(CLI::Range(0LL, 1LL << 40));
+  cmd->add_option("--view", a->view, "fixed (study area) or follow")
+      ->check(CLI::IsMember({"fixed", "follow"}));
   cmd->add_option("--from", a->from_s, "Start, simulated seconds")->check(CLI::NonNegativeNumber);
   cmd->add_option("--to", a->to_s, "End, simulated seconds")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--snapshot", a->snapshot_s, "Write one PNG at this simulated time instead of a video")
+  cmd->add_option("--snapshot", a->snapshot_s,
+                  "Write one PNG at this simulated time instead of a video")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--width", a->width_px, "Width in pixels")->check(CLI::Range(320, 7680));
   cmd->add_option("--height", a->height_px, "Height in pixels")->check(CLI::Range(240, 4320));

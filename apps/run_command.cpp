@@ -9,15 +9,16 @@
 
 #include "apps/commands.h"
 #include "apps/common.h"
-#include "core/yaml_reader.h"
 #include "core/atomic_file.h"
 #include "core/build_config.h"
 #include "core/error.h"
+#include "core/yaml_reader.h"
 #include "eval/online_run.h"
 #include "eval/run_report.h"
 #include "predictor/predictor.h"
 #include "predictor/runtime.h"
 #include "sim/scenario.h"
+#include "sim/sensor.h"
 
 namespace iaknn::apps {
 namespace {
@@ -31,8 +32,16 @@ int runRun(const RunArgs& a) {
   eval::OnlineRunOptions o;
   o.sensor_profile = a.sensor.empty() ? scenario.sensor.profile : a.sensor;
   o.noise_scale = a.noise_scale >= 0 ? a.noise_scale : scenario.sensor.noise_scale;
+  // --sensor replaces the scenario's whole sensor (its overrides too), as a
+  // suite cell's sensor does; --sensor-set then sets single fields.
+  if (a.sensor.empty()) o.sensor_overrides = scenario.sensor.overrides;
+  for (const auto& s : a.sensor_set)
+    o.sensor_overrides.push_back(sim::parseSensorSetting(s, "--sensor-set"));
+  const sim::SensorSpec sensor_spec{o.sensor_profile, o.noise_scale, o.sensor_overrides};
+  sensor_spec.params();  // an invalid combination fails now, not after the warm-up
   o.cadence_s = a.cadence_s > 0 ? a.cadence_s : scenario.prediction.cadence_s;
-  if (std::abs(o.cadence_s / scenario.step_length_s - std::round(o.cadence_s / scenario.step_length_s)) > 1e-6) {
+  if (std::abs(o.cadence_s / scenario.step_length_s -
+               std::round(o.cadence_s / scenario.step_length_s)) > 1e-6) {
     throw InputError("--cadence: " + std::to_string(o.cadence_s) + " s is not a whole number of " +
                      std::to_string(scenario.step_length_s) + " s steps");
   }
@@ -65,12 +74,14 @@ int runRun(const RunArgs& a) {
     }
   }
 
-  auto file_sink = std::make_shared<spdlog::sinks::basic_file_sink_mt>((out / "run.log").string(), true);
+  auto file_sink =
+      std::make_shared<spdlog::sinks::basic_file_sink_mt>((out / "run.log").string(), true);
   spdlog::default_logger()->sinks().push_back(file_sink);
-  spdlog::info("run {} (seed {}, {} s warm-up + {} s), sensor {} x{}, cadence {} s, backend {}, {} model(s), "
-               "software {}",
-               scenario.name, scenario.seed, scenario.warmup_s, scenario.duration_s, o.sensor_profile,
-               o.noise_scale, o.cadence_s, a.backend, models.size(), kVersion);
+  spdlog::info(
+      "run {} (seed {}, {} s warm-up + {} s), sensor {}, cadence {} s, backend {}, {} model(s), "
+      "software {}",
+      scenario.name, scenario.seed, scenario.warmup_s, scenario.duration_s, sensor_spec.label(),
+      o.cadence_s, a.backend, models.size(), kVersion);
   const eval::OnlineRunResult r = eval::runOnline(scenario, models, a.models, o);
 
   const auto& c = r.counts;
@@ -89,7 +100,8 @@ int runRun(const RunArgs& a) {
                                   {"recording_s", r.times.recording_s},
                                   {"video_s", r.times.video_s},
                                   {"total_s", r.times.total_s}};
-  for (std::size_t m = 0; m < r.models.size(); ++m) times["model_s"][r.models[m]] = r.times.model_s[m];
+  for (std::size_t m = 0; m < r.models.size(); ++m)
+    times["model_s"][r.models[m]] = r.times.model_s[m];
   const double rtf = r.times.total_s > 0 ? r.simulated_s / r.times.total_s : 0.0;
   nlohmann::ordered_json meta = {{"scenario", scenario.name},
                                  {"seed", scenario.seed},
@@ -101,14 +113,19 @@ int runRun(const RunArgs& a) {
                                  {"backend", a.backend},
                                  {"windows", c.windows},
                                  {"counts", counts}};
-  const std::string intro = "Online run of `" + scenario.name + "` (seed " + std::to_string(scenario.seed) +
-                            ", sensor " + o.sensor_profile + " x" + YamlReader::fmt(o.noise_scale) +
-                            ", a prediction every " + YamlReader::fmt(o.cadence_s) + " s for every eligible host): " +
-                            std::to_string(c.windows) + " windows; " + std::to_string(c.host_left_early) +
-                            " hosts left the simulation before their 5 s and are scored for the horizons they "
-                            "reached.\n\n";
-  const std::string md = eval::writeMetricsReport(out, "Online run: " + scenario.name, intro, meta,
-                                                  eval::perModelJson(r.models, a.models, r.metrics));
+  nlohmann::ordered_json overrides = nlohmann::ordered_json::object();
+  for (const auto& [k, v] : o.sensor_overrides) overrides[k] = v;
+  if (!o.sensor_overrides.empty()) meta["sensor_overrides"] = overrides;
+  const std::string intro =
+      "Online run of `" + scenario.name + "` (seed " + std::to_string(scenario.seed) + ", sensor " +
+      sensor_spec.label() + ", a prediction every " + YamlReader::fmt(o.cadence_s) +
+      " s for every eligible host): " + std::to_string(c.windows) + " windows; " +
+      std::to_string(c.host_left_early) +
+      " hosts left the simulation before their 5 s and are scored for the horizons they "
+      "reached.\n\n";
+  const std::string md =
+      eval::writeMetricsReport(out, "Online run: " + scenario.name, intro, meta,
+                               eval::perModelJson(r.models, a.models, r.metrics));
   nlohmann::ordered_json run = {{"software_version", kVersion},
                                 {"scenario", scenario.name},
                                 {"scenario_file", scenario.source.string()},
@@ -125,21 +142,27 @@ int runRun(const RunArgs& a) {
                                 {"real_time_factor", rtf},
                                 {"times", times},
                                 {"counts", counts}};
+  if (!o.sensor_overrides.empty()) run["sensor_overrides"] = overrides;
   if (!r.video_path.empty()) {
-    run["video"] = {{"path", r.video_path}, {"frames", r.video_frames}, {"codec", r.video_fallback ? "MJPG" : "avc1"}};
+    run["video"] = {{"path", r.video_path},
+                    {"frames", r.video_frames},
+                    {"codec", r.video_fallback ? "MJPG" : "avc1"}};
   }
   writeFileAtomically(out / "scenario.resolved.yaml", sim::toYaml(scenario));
   writeFileAtomically(out / "run.json", run.dump(2) + "\n");
   if (!a.quiet) std::fputs(md.c_str(), stdout);
-  std::printf("\n%lld steps in %.1f s (%.1fx real time). Thread 1: SUMO %.1f s, sensor+windows %.1f s, "
-              "waiting %.1f s; thread 2: scoring %.1f s",
-              static_cast<long long>(r.steps), r.times.total_s, rtf, r.times.sumo_s, r.times.sensor_windows_s,
-              r.times.producer_wait_s, r.times.scoring_s);
-  for (std::size_t m = 0; m < r.models.size(); ++m) std::printf(", %s %.1f s", r.models[m].c_str(), r.times.model_s[m]);
-  std::printf("\nreport: %s (metrics.json, %srmse.png, calibration.png)\n", (out / "metrics.md").c_str(),
-              a.metrics_only ? "" : "predictions.h5, ");
+  std::printf(
+      "\n%lld steps in %.1f s (%.1fx real time). Thread 1: SUMO %.1f s, sensor+windows %.1f s, "
+      "waiting %.1f s; thread 2: scoring %.1f s",
+      static_cast<long long>(r.steps), r.times.total_s, rtf, r.times.sumo_s,
+      r.times.sensor_windows_s, r.times.producer_wait_s, r.times.scoring_s);
+  for (std::size_t m = 0; m < r.models.size(); ++m)
+    std::printf(", %s %.1f s", r.models[m].c_str(), r.times.model_s[m]);
+  std::printf("\nreport: %s (metrics.json, %srmse.png, calibration.png)\n",
+              (out / "metrics.md").c_str(), a.metrics_only ? "" : "predictions.h5, ");
   if (!r.video_path.empty()) {
-    std::printf("video: %s (%lld frames, %s)\n", r.video_path.c_str(), static_cast<long long>(r.video_frames),
+    std::printf("video: %s (%lld frames, %s)\n", r.video_path.c_str(),
+                static_cast<long long>(r.video_frames),
                 r.video_fallback ? "MJPG fallback: H.264 unavailable" : "H.264");
   }
   if (!r.video_error.empty()) throw InputError(r.video_error + " (the metrics were written)");
@@ -150,7 +173,8 @@ int runRun(const RunArgs& a) {
 
 Command addRunCommand(CLI::App& app) {
   auto a = std::make_shared<RunArgs>();
-  CLI::App* cmd = app.add_subcommand("run", "Online loop: predict every eligible host in SUMO, score against the future");
+  CLI::App* cmd = app.add_subcommand(
+      "run", "Online loop: predict every eligible host in SUMO, score against the future");
   addRunOptions(cmd, *a);
   return {cmd, [a] { return runRun(*a); }};
 }

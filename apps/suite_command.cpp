@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <tuple>
 
@@ -143,6 +144,12 @@ int runSuite(const SuiteArgs& a) {
       continue;
     }
     std::filesystem::create_directories(dir);
+    if (!c.sweep_axis.empty()) {
+      // What the report groups this cell by (run.json does not know it).
+      const nlohmann::ordered_json cell = {{"sweep_axis", c.sweep_axis},
+                                           {"sweep_level", c.sweep_level}};
+      writeFileAtomically(dir / "cell.json", cell.dump(2) + "\n");
+    }
     std::vector<std::string> args = {self,
                                      "run",
                                      "--scenario",
@@ -165,6 +172,9 @@ int runSuite(const SuiteArgs& a) {
     if (suite.duration_s > 0)
       args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
     if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+    for (const auto& [field, value] : c.sensor_overrides) {
+      args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
+    }
     for (const auto& m : models) args.insert(args.end(), {"--model", m});
     jobs.push_back({args, out / "cells" / (c.key() + ".log"), c.key()});
   }

@@ -15,20 +15,28 @@ using h5::QuietHdf5;
 
 hid_t nativeType(H5Type t) {
   switch (t) {
-    case H5Type::kFloat32: return H5T_NATIVE_FLOAT;
-    case H5Type::kFloat64: return H5T_NATIVE_DOUBLE;
-    case H5Type::kInt64: return H5T_NATIVE_INT64;
-    case H5Type::kUInt8: return H5T_NATIVE_UINT8;
+    case H5Type::kFloat32:
+      return H5T_NATIVE_FLOAT;
+    case H5Type::kFloat64:
+      return H5T_NATIVE_DOUBLE;
+    case H5Type::kInt64:
+      return H5T_NATIVE_INT64;
+    case H5Type::kUInt8:
+      return H5T_NATIVE_UINT8;
   }
   return H5T_NATIVE_FLOAT;
 }
 
 std::size_t typeSize(H5Type t) {
   switch (t) {
-    case H5Type::kFloat32: return 4;
-    case H5Type::kFloat64: return 8;
-    case H5Type::kInt64: return 8;
-    case H5Type::kUInt8: return 1;
+    case H5Type::kFloat32:
+      return 4;
+    case H5Type::kFloat64:
+      return 8;
+    case H5Type::kInt64:
+      return 8;
+    case H5Type::kUInt8:
+      return 1;
   }
   return 4;
 }
@@ -47,7 +55,9 @@ struct H5TableWriter::Impl {
   std::map<std::string, Array> arrays;
   bool committed = false;
 
-  void fail(const std::string& what) const { throw RuntimeFailure("HDF5 '" + path.string() + "': " + what); }
+  void fail(const std::string& what) const {
+    throw RuntimeFailure("HDF5 '" + path.string() + "': " + what);
+  }
   hid_t object(const std::string& name) {
     if (name.empty() || name == "/") return file;
     const auto it = arrays.find(name);
@@ -60,7 +70,8 @@ H5TableWriter::H5TableWriter(std::filesystem::path path) : impl_(std::make_uniqu
   QuietHdf5 quiet;
   impl_->path = std::move(path);
   impl_->tmp = impl_->path.string() + ".tmp-" + std::to_string(::getpid());
-  impl_->file = Id(H5Fcreate(impl_->tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+  impl_->file =
+      Id(H5Fcreate(impl_->tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
   if (impl_->file < 0) {
     throw InputError("cannot create '" + impl_->path.string() + "' (is the directory writable?)");
   }
@@ -75,7 +86,8 @@ H5TableWriter::~H5TableWriter() {
   }
 }
 
-void H5TableWriter::create(const std::string& name, H5Type type, const std::vector<std::size_t>& row_dims) {
+void H5TableWriter::create(const std::string& name, H5Type type,
+                           const std::vector<std::size_t>& row_dims) {
   QuietHdf5 quiet;
   Impl::Array a;
   a.type = type;
@@ -99,7 +111,9 @@ void H5TableWriter::create(const std::string& name, H5Type type, const std::vect
   H5Pset_obj_track_times(plist, false);  // the same log gives the same bytes
   Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl, 1);
-  a.ds = Id(H5Dcreate2(impl_->file, name.c_str(), nativeType(type), space, lcpl, plist, H5P_DEFAULT), H5Dclose);
+  a.ds =
+      Id(H5Dcreate2(impl_->file, name.c_str(), nativeType(type), space, lcpl, plist, H5P_DEFAULT),
+         H5Dclose);
   if (a.ds < 0) impl_->fail("cannot create array '" + name + "'");
   impl_->arrays[name] = std::move(a);
 }
@@ -130,7 +144,8 @@ std::size_t H5TableWriter::rows(const std::string& name) const {
   return it == impl_->arrays.end() ? 0 : it->second.rows;
 }
 
-void H5TableWriter::attribute(const std::string& object, const std::string& name, const std::string& value) {
+void H5TableWriter::attribute(const std::string& object, const std::string& name,
+                              const std::string& value) {
   QuietHdf5 quiet;
   const hid_t obj = impl_->object(object);
   if (obj < 0) impl_->fail("attribute on unknown object '" + object + "'");
@@ -139,7 +154,8 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
   Id space(H5Screate(H5S_SCALAR), H5Sclose);
   Id attr(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
   const std::string v = value.empty() ? std::string(1, '\0') : value;
-  if (attr < 0 || H5Awrite(attr, type, v.data()) < 0) impl_->fail("cannot write attribute '" + name + "'");
+  if (attr < 0 || H5Awrite(attr, type, v.data()) < 0)
+    impl_->fail("cannot write attribute '" + name + "'");
 }
 
 void H5TableWriter::attribute(const std::string& object, const std::string& name, double value) {
@@ -147,17 +163,22 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
   const hid_t obj = impl_->object(object);
   if (obj < 0) impl_->fail("attribute on unknown object '" + object + "'");
   Id space(H5Screate(H5S_SCALAR), H5Sclose);
-  Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-  if (attr < 0 || H5Awrite(attr, H5T_NATIVE_DOUBLE, &value) < 0) impl_->fail("cannot write attribute '" + name + "'");
+  Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT),
+          H5Aclose);
+  if (attr < 0 || H5Awrite(attr, H5T_NATIVE_DOUBLE, &value) < 0)
+    impl_->fail("cannot write attribute '" + name + "'");
 }
 
-void H5TableWriter::attribute(const std::string& object, const std::string& name, std::int64_t value) {
+void H5TableWriter::attribute(const std::string& object, const std::string& name,
+                              std::int64_t value) {
   QuietHdf5 quiet;
   const hid_t obj = impl_->object(object);
   if (obj < 0) impl_->fail("attribute on unknown object '" + object + "'");
   Id space(H5Screate(H5S_SCALAR), H5Sclose);
-  Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_INT64, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-  if (attr < 0 || H5Awrite(attr, H5T_NATIVE_INT64, &value) < 0) impl_->fail("cannot write attribute '" + name + "'");
+  Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_INT64, space, H5P_DEFAULT, H5P_DEFAULT),
+          H5Aclose);
+  if (attr < 0 || H5Awrite(attr, H5T_NATIVE_INT64, &value) < 0)
+    impl_->fail("cannot write attribute '" + name + "'");
 }
 
 void H5TableWriter::commit() {
@@ -174,7 +195,9 @@ void H5TableWriter::commit() {
 struct H5TableReader::Impl {
   std::filesystem::path path;
   Id file;
-  [[noreturn]] void fail(const std::string& what) const { throw InputError("'" + path.string() + "': " + what); }
+  [[noreturn]] void fail(const std::string& what) const {
+    throw InputError("'" + path.string() + "': " + what);
+  }
 
   template <class T>
   std::vector<T> read(const std::string& name, hid_t type, H5T_class_t klass) const {
@@ -207,7 +230,8 @@ struct H5TableReader::Impl {
   }
 };
 
-H5TableReader::H5TableReader(std::filesystem::path path) : impl_(std::make_unique<Impl>()), path_(path) {
+H5TableReader::H5TableReader(std::filesystem::path path)
+    : impl_(std::make_unique<Impl>()), path_(path) {
   QuietHdf5 quiet;
   impl_->path = path;
   if (!std::filesystem::exists(path)) impl_->fail("no such file");
@@ -256,7 +280,15 @@ std::vector<std::uint8_t> H5TableReader::bytes(const std::string& n) const {
   return impl_->read<std::uint8_t>(n, H5T_NATIVE_UINT8, H5T_INTEGER);
 }
 
-std::string H5TableReader::stringAttribute(const std::string& object, const std::string& name) const {
+bool H5TableReader::hasAttribute(const std::string& object, const std::string& name) const {
+  QuietHdf5 quiet;
+  Id holder;
+  const hid_t obj = impl_->open(object, &holder);
+  return H5Aexists(obj, name.c_str()) > 0;
+}
+
+std::string H5TableReader::stringAttribute(const std::string& object,
+                                           const std::string& name) const {
   QuietHdf5 quiet;
   Id holder;
   Id a = impl_->attr(object, name, &holder);
@@ -288,10 +320,12 @@ std::vector<std::string> H5TableReader::members(const std::string& group) const 
   H5Gget_info(g, &info);
   std::vector<std::string> out;
   for (hsize_t i = 0; i < info.nlinks; ++i) {
-    const ssize_t n = H5Lget_name_by_idx(g, ".", H5_INDEX_CRT_ORDER, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+    const ssize_t n =
+        H5Lget_name_by_idx(g, ".", H5_INDEX_CRT_ORDER, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
     if (n < 0) {
       // Creation order is not tracked: fall back to name order.
-      const ssize_t m = H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+      const ssize_t m =
+          H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
       std::string s(static_cast<std::size_t>(std::max<ssize_t>(m, 0)) + 1, '\0');
       H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, s.data(), s.size(), H5P_DEFAULT);
       s.resize(std::strlen(s.c_str()));

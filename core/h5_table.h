@@ -57,6 +57,7 @@ class H5TableReader {
   std::vector<double> doubles(const std::string& name) const;
   std::vector<std::int64_t> int64s(const std::string& name) const;
   std::vector<std::uint8_t> bytes(const std::string& name) const;
+  bool hasAttribute(const std::string& object, const std::string& name) const;
   std::string stringAttribute(const std::string& object, const std::string& name) const;
   double numberAttribute(const std::string& object, const std::string& name) const;
   // Names of the direct members of a group.

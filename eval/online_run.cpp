@@ -78,12 +78,6 @@ class BoundedQueue {
   bool closed_ = false;
 };
 
-std::string sensorLabel(const std::string& profile, double scale) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%s x%g", profile.c_str(), scale);
-  return b;
-}
-
 }  // namespace
 
 OnlineRunResult runOnline(const sim::Scenario& scenario,
@@ -108,7 +102,8 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   auto simulation = sim::makeSimulation(o.sim);
   simulation->start(scenario);
   const sim::Network& net = sim::network(scenario.network);
-  sim::Sensor sensor = sim::makeRunSensor(scenario, o.sensor_profile, o.noise_scale);
+  const sim::SensorSpec sensor_spec{o.sensor_profile, o.noise_scale, o.sensor_overrides};
+  sim::Sensor sensor = sim::makeRunSensor(scenario, sensor_spec);
   sim::WindowBuilder builder(spec);
   OnlineScorer scorer(res.models, L, spec.agents, dt);
   const double view_start = scenario.study_area.start_m - kViewMarginM;
@@ -128,6 +123,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
     log_header.seed = scenario.seed;
     log_header.sensor_profile = o.sensor_profile;
     log_header.noise_scale = o.noise_scale;
+    log_header.sensor_overrides = o.sensor_overrides;
     log_header.cadence_s = cadence_steps * dt;
     log_header.software_version = kVersion;
     log_header.configuration = sim::toYaml(scenario);
@@ -168,7 +164,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
     FrameBuilderOptions fo;
     fo.models = res.models;
     fo.scenario = scenario.name;
-    fo.sensor = sensorLabel(o.sensor_profile, o.noise_scale);
+    fo.sensor = sensor_spec.label();
     fo.history_frames = spec.history_frames;
     fo.horizon_frames = L;
     fo.follow_id = o.video.follow_id;

@@ -27,7 +27,8 @@ struct VideoOptions {
 struct OnlineRunOptions {
   std::string sensor_profile = "ngsim-like";
   double noise_scale = 1.0;
-  double cadence_s = 1.0;  // prediction cadence
+  std::vector<std::pair<std::string, double>> sensor_overrides;  // sim::SensorSpec::overrides
+  double cadence_s = 1.0;                                        // prediction cadence
   sim::SimulationOptions sim;
   std::filesystem::path predictions_path;   // predictions.h5; empty = not written
   std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
@@ -72,7 +73,9 @@ struct OnlineRunResult {
 // times are those after the warm-up whose whole horizon fits in the run, so
 // only vehicles leaving cut a prediction short. No models: the harness alone
 // (benchmarks).
-OnlineRunResult runOnline(const sim::Scenario& scenario, const std::vector<predictor::Predictor*>& models,
-                          const std::vector<std::string>& model_specs, const OnlineRunOptions& options);
+OnlineRunResult runOnline(const sim::Scenario& scenario,
+                          const std::vector<predictor::Predictor*>& models,
+                          const std::vector<std::string>& model_specs,
+                          const OnlineRunOptions& options);
 
 }  // namespace iaknn::eval

@@ -1,6 +1,8 @@
 #include "eval/prediction_log.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <sstream>
 
 #include "core/error.h"
@@ -62,7 +64,8 @@ void PredictionLogWriter::setLanes(const sim::LaneGeometry& g) {
   for (const auto& l : g.lanes) {
     first.push_back(static_cast<std::int64_t>(points.size() / 2));
     // Road frame, the frame of every position in the log.
-    for (const auto& p : l.road_shape.empty() ? l.shape : l.road_shape) points.insert(points.end(), {p.x_m, p.y_m});
+    for (const auto& p : l.road_shape.empty() ? l.shape : l.road_shape)
+      points.insert(points.end(), {p.x_m, p.y_m});
     width.push_back(l.width_m);
     index.push_back(l.index);
     ngsim.push_back(l.ngsim_lane);
@@ -96,7 +99,8 @@ void PredictionLogWriter::createModelArrays() {
     o.create(g + "/mean", H5Type::kFloat32, {L, N, 2});
     if (has_cov_[m]) o.create(g + "/cov", H5Type::kFloat32, {L, N, 3});
     o.attribute(g + "/mean", "name", header_.models[m]);
-    o.attribute(g + "/mean", "spec", m < header_.model_specs.size() ? header_.model_specs[m] : header_.models[m]);
+    o.attribute(g + "/mean", "spec",
+                m < header_.model_specs.size() ? header_.model_specs[m] : header_.models[m]);
   }
 }
 
@@ -111,9 +115,10 @@ void PredictionLogWriter::addFrame(const WorldSnapshot& truth, const WorldSnapsh
     if (cx < header_.view_start_m || cx > header_.view_end_m) continue;
     t_step_.push_back(truth.step);
     t_id_.push_back(v.id);
-    t_state_.insert(t_state_.end(), {static_cast<float>(cx), static_cast<float>(cy),
-                                     static_cast<float>(v.heading_rad), static_cast<float>(v.length_m),
-                                     static_cast<float>(v.width_m)});
+    t_state_.insert(
+        t_state_.end(),
+        {static_cast<float>(cx), static_cast<float>(cy), static_cast<float>(v.heading_rad),
+         static_cast<float>(v.length_m), static_cast<float>(v.width_m)});
     t_class_.push_back(static_cast<std::uint8_t>(static_cast<int>(v.vclass) + (v.hov ? 16 : 0)));
   }
   for (const VehicleState& v : observed.vehicles) {
@@ -198,6 +203,15 @@ void PredictionLogWriter::close() {
   o.attribute("", "seed", static_cast<std::int64_t>(h.seed));
   o.attribute("", "sensor_profile", h.sensor_profile);
   o.attribute("", "noise_scale", h.noise_scale);
+  if (!h.sensor_overrides.empty()) {
+    std::string text;
+    for (const auto& [k, v] : h.sensor_overrides) {
+      char b[64];
+      std::snprintf(b, sizeof b, "%.17g", v);
+      text += (text.empty() ? "" : "\n") + k + "=" + b;
+    }
+    o.attribute("", "sensor_overrides", text);
+  }
   o.attribute("", "cadence_s", h.cadence_s);
   o.attribute("", "software_version", h.software_version);
   o.attribute("", "configuration", h.configuration);
@@ -232,6 +246,15 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
   h.seed = static_cast<std::uint64_t>(r.numberAttribute("", "seed"));
   h.sensor_profile = r.stringAttribute("", "sensor_profile");
   h.noise_scale = r.numberAttribute("", "noise_scale");
+  if (r.hasAttribute("", "sensor_overrides")) {
+    for (const std::string& line : splitLines(r.stringAttribute("", "sensor_overrides"))) {
+      const auto eq = line.find('=');
+      if (eq == std::string::npos)
+        fail("attribute sensor_overrides: line '" + line + "' is not FIELD=VALUE");
+      h.sensor_overrides.emplace_back(line.substr(0, eq),
+                                      std::strtod(line.c_str() + eq + 1, nullptr));
+    }
+  }
   h.cadence_s = r.numberAttribute("", "cadence_s");
   h.software_version = r.stringAttribute("", "software_version");
   h.configuration = r.stringAttribute("", "configuration");
@@ -277,7 +300,8 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
     w.cov.resize(M);
     for (std::size_t m = 0; m < M; ++m) {
       w.mean[m].assign(mean[m].begin() + i * L * N * 2, mean[m].begin() + (i + 1) * L * N * 2);
-      if (!cov[m].empty()) w.cov[m].assign(cov[m].begin() + i * L * N * 3, cov[m].begin() + (i + 1) * L * N * 3);
+      if (!cov[m].empty())
+        w.cov[m].assign(cov[m].begin() + i * L * N * 3, cov[m].begin() + (i + 1) * L * N * 3);
     }
   }
   const auto ts = r.int64s("frames/truth/step");
@@ -288,8 +312,8 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
     fail("the frames/truth arrays disagree in length");
   }
   for (std::size_t i = 0; i < ts.size(); ++i) {
-    log.truth[ts[i]].push_back(
-        {tid[i], tst[i * 5], tst[i * 5 + 1], tst[i * 5 + 2], tst[i * 5 + 3], tst[i * 5 + 4], tcl[i]});
+    log.truth[ts[i]].push_back({tid[i], tst[i * 5], tst[i * 5 + 1], tst[i * 5 + 2], tst[i * 5 + 3],
+                                tst[i * 5 + 4], tcl[i]});
   }
   if (r.has("lanes/first_point")) {
     const auto first = r.int64s("lanes/first_point");
@@ -311,8 +335,8 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
       }
     }
     const std::size_t nl = first.size();
-    if (width.size() != nl || index.size() != nl || ngsim.size() != nl || ids.size() != nl || edges.size() != nl ||
-        (nl > 0 && allowed.size() != nl)) {
+    if (width.size() != nl || index.size() != nl || ngsim.size() != nl || ids.size() != nl ||
+        edges.size() != nl || (nl > 0 && allowed.size() != nl)) {
       fail("the lanes/ arrays disagree in length");
     }
     log.lanes.left_edge_y_m = r.numberAttribute("lanes/first_point", "left_edge_y_m");
@@ -323,9 +347,12 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
       l.index = static_cast<int>(index[i]);
       l.ngsim_lane = static_cast<int>(ngsim[i]);
       l.width_m = width[i];
-      const std::int64_t end = i + 1 < nl ? first[i + 1] : static_cast<std::int64_t>(points.size() / 2);
-      if (first[i] < 0 || end < first[i] || static_cast<std::size_t>(end) * 2 > points.size()) fail("bad lane points");
-      for (std::int64_t p = first[i]; p < end; ++p) l.road_shape.push_back({points[p * 2], points[p * 2 + 1]});
+      const std::int64_t end =
+          i + 1 < nl ? first[i + 1] : static_cast<std::int64_t>(points.size() / 2);
+      if (first[i] < 0 || end < first[i] || static_cast<std::size_t>(end) * 2 > points.size())
+        fail("bad lane points");
+      for (std::int64_t p = first[i]; p < end; ++p)
+        l.road_shape.push_back({points[p * 2], points[p * 2 + 1]});
       std::istringstream in(allowed[i]);
       for (std::string c; in >> c;) l.allowed.push_back(c);
       log.lanes.lanes.push_back(std::move(l));
@@ -334,8 +361,10 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
   const auto os = r.int64s("frames/observed/step");
   const auto oid = r.int64s("frames/observed/id");
   const auto oxy = r.floats("frames/observed/xy");
-  if (oid.size() != os.size() || oxy.size() != os.size() * 2) fail("the frames/observed arrays disagree in length");
-  for (std::size_t i = 0; i < os.size(); ++i) log.observed[os[i]].push_back({oid[i], oxy[i * 2], oxy[i * 2 + 1]});
+  if (oid.size() != os.size() || oxy.size() != os.size() * 2)
+    fail("the frames/observed arrays disagree in length");
+  for (std::size_t i = 0; i < os.size(); ++i)
+    log.observed[os[i]].push_back({oid[i], oxy[i * 2], oxy[i * 2 + 1]});
   return log;
 }
 
@@ -362,7 +391,8 @@ std::vector<MetricsAccumulator> rescore(const PredictionLog& log) {
         }
         if (reached == 0) continue;
         if (n == 0) host_scored = true;
-        out[m].addTrajectory(n == 0, sum / reached, w.truth_mask[static_cast<std::size_t>(L - 1) * N + n] != 0, last);
+        out[m].addTrajectory(n == 0, sum / reached,
+                             w.truth_mask[static_cast<std::size_t>(L - 1) * N + n] != 0, last);
       }
       out[m].addWindow();
       if (!host_scored) out[m].addDropped();

@@ -36,7 +36,7 @@ namespace iaknn::eval {
 // re-score reproduces the run exactly.
 // File attributes: format = "iaknn-predictions", format_version, dt_s,
 // history_frames, horizon_frames, agents, models (one name per line),
-// scenario, seed, sensor_profile, noise_scale, cadence_s, software_version,
+// scenario, seed, sensor_profile, noise_scale, [sensor_overrides], cadence_s, software_version,
 // configuration (resolved scenario YAML), view_start_m, view_end_m.
 inline constexpr int kPredictionLogVersion = 1;
 
@@ -47,6 +47,9 @@ struct PredictionLogHeader {
   std::string scenario, sensor_profile, software_version, configuration, network;
   std::uint64_t seed = 0;
   double noise_scale = 1.0, cadence_s = 1.0;
+  // sim::SensorSpec::overrides; attribute sensor_overrides ("FIELD=VALUE"
+  // per line), present only when there are any.
+  std::vector<std::pair<std::string, double>> sensor_overrides;
   double view_start_m = 0.0, view_end_m = 0.0;  // x range of the recorded frames
 };
 
@@ -90,7 +93,7 @@ struct ObservedRow {
 struct PredictionLog {
   PredictionLogHeader header;
   sim::LaneGeometry lanes;
-  std::vector<ScoredWindow> windows;  // in completion order
+  std::vector<ScoredWindow> windows;                          // in completion order
   std::map<std::int64_t, std::vector<TruthRow>> truth;        // step -> rows
   std::map<std::int64_t, std::vector<ObservedRow>> observed;  // step -> rows
 };

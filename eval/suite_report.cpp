@@ -4,12 +4,11 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
-#include <tuple>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
-
-#include <nlohmann/json.hpp>
+#include <tuple>
 
 #include "core/atomic_file.h"
 #include "core/build_config.h"
@@ -68,7 +67,8 @@ std::string conditionOf(const std::string& scenario) {
 CellResult readCellResult(const std::filesystem::path& dir) {
   const auto path = dir / "metrics.json";
   std::ifstream in(path);
-  if (!in) throw InputError("suite cell '" + dir.string() + "': no metrics.json (unfinished cell?)");
+  if (!in)
+    throw InputError("suite cell '" + dir.string() + "': no metrics.json (unfinished cell?)");
   try {
     const nlohmann::ordered_json j = nlohmann::ordered_json::parse(in);
     CellResult c;
@@ -78,6 +78,12 @@ CellResult readCellResult(const std::filesystem::path& dir) {
     c.sensor_profile = j.at("sensor_profile").get<std::string>();
     c.seed = j.at("seed").get<std::uint64_t>();
     c.noise_scale = j.at("noise_scale").get<double>();
+    if (std::filesystem::exists(dir / "cell.json")) {
+      std::ifstream cf(dir / "cell.json");
+      const nlohmann::json cj = nlohmann::json::parse(cf);
+      c.sweep_axis = cj.at("sweep_axis").get<std::string>();
+      c.sweep_level = cj.at("sweep_level").get<double>();
+    }
     for (const auto& [name, m] : j.at("models").items()) {
       c.models.push_back(name);
       c.metrics.push_back(MetricsAccumulator::fromRaw(m.at("accumulator")));
@@ -92,41 +98,58 @@ CellResult readCellResult(const std::filesystem::path& dir) {
 
 std::string writeSuiteReport(const std::filesystem::path& dir, const std::string& suite_name,
                              std::vector<CellResult> cells) {
-  std::sort(cells.begin(), cells.end(), [](const CellResult& a, const CellResult& b) { return a.key < b.key; });
+  std::sort(cells.begin(), cells.end(),
+            [](const CellResult& a, const CellResult& b) { return a.key < b.key; });
   if (cells.empty()) throw InputError("suite '" + suite_name + "': no finished cells to report");
 
   // Per-cell rows.
   std::ostringstream csv;
-  csv << "cell,scenario,condition,seed,sensor_profile,noise_scale,model,windows,rmse_1s_m,rmse_2s_m,rmse_3s_m,"
+  bool sweeps = false;
+  for (const CellResult& c : cells) sweeps |= !c.sweep_axis.empty();
+  csv << "cell,scenario,condition,seed,sensor_profile,noise_scale,"
+      << (sweeps ? "sweep_axis,sweep_level," : "")
+      << "model,windows,rmse_1s_m,rmse_2s_m,rmse_3s_m,"
          "rmse_4s_m,rmse_5s_m,ade_m,fde_m,miss_rate,nll_5s,coverage_1sigma_5s,coverage_2sigma_5s\n";
   nlohmann::ordered_json jcells = nlohmann::ordered_json::array();
   // Aggregates: (model, sensor, noise) and (condition, model, sensor, noise).
-  using Key = std::tuple<std::string, std::string, std::string, double>;  // condition ("" = all), model, sensor, noise
+  // condition ("" = all), model, sensor, noise, sweep axis ("" = none), level
+  using Key = std::tuple<std::string, std::string, std::string, double, std::string, double>;
   std::map<Key, MetricsAccumulator> agg;
   std::vector<std::string> model_order;
   std::set<std::string> conditions;
   for (const CellResult& c : cells) {
-    nlohmann::ordered_json jc = {{"cell", c.key},          {"scenario", c.scenario},
-                                 {"condition", c.condition}, {"seed", c.seed},
-                                 {"sensor_profile", c.sensor_profile}, {"noise_scale", c.noise_scale}};
+    nlohmann::ordered_json jc = {{"cell", c.key},
+                                 {"scenario", c.scenario},
+                                 {"condition", c.condition},
+                                 {"seed", c.seed},
+                                 {"sensor_profile", c.sensor_profile},
+                                 {"noise_scale", c.noise_scale}};
+    if (!c.sweep_axis.empty()) {
+      jc["sweep_axis"] = c.sweep_axis;
+      jc["sweep_level"] = c.sweep_level;
+    }
     conditions.insert(c.condition);
     for (std::size_t m = 0; m < c.models.size(); ++m) {
       const std::string& name = c.models[m];
-      if (std::find(model_order.begin(), model_order.end(), name) == model_order.end()) model_order.push_back(name);
+      if (std::find(model_order.begin(), model_order.end(), name) == model_order.end())
+        model_order.push_back(name);
       const nlohmann::json j = c.metrics[m].toJson();
-      csv << c.key << "," << c.scenario << "," << c.condition << "," << c.seed << "," << c.sensor_profile << ","
-          << scale(c.noise_scale) << "," << name << "," << j["windows"].get<std::int64_t>();
+      csv << c.key << "," << c.scenario << "," << c.condition << "," << c.seed << ","
+          << c.sensor_profile << "," << scale(c.noise_scale) << ",";
+      if (sweeps)
+        csv << c.sweep_axis << "," << (c.sweep_axis.empty() ? "" : scale(c.sweep_level)) << ",";
+      csv << name << "," << j["windows"].get<std::int64_t>();
       for (int s = 1; s <= 5; ++s) csv << "," << num(c.metrics[m].rmse(true, s));
       auto val = [&](const char* k) {
         const auto& v = j["host"][k];
         return v.is_number() ? v.get<double>() : NAN;
       };
-      csv << "," << num(val("ade_m")) << "," << num(val("fde_m")) << "," << num(val("miss_rate")) << ","
-          << num(at5(j, "nll")) << "," << num(at5(j, "coverage_1sigma")) << "," << num(at5(j, "coverage_2sigma"))
-          << "\n";
+      csv << "," << num(val("ade_m")) << "," << num(val("fde_m")) << "," << num(val("miss_rate"))
+          << "," << num(at5(j, "nll")) << "," << num(at5(j, "coverage_1sigma")) << ","
+          << num(at5(j, "coverage_2sigma")) << "\n";
       jc["models"][name] = hostSummary(c.metrics[m]);
       for (const std::string& cond : {std::string(), c.condition}) {
-        const Key k{cond, name, c.sensor_profile, c.noise_scale};
+        const Key k{cond, name, c.sensor_profile, c.noise_scale, c.sweep_axis, c.sweep_level};
         auto it = agg.find(k);
         if (it == agg.end()) {
           agg.emplace(k, c.metrics[m]);
@@ -140,26 +163,42 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
 
   nlohmann::ordered_json jagg = nlohmann::ordered_json::array();
   std::ostringstream md;
-  md << "# Suite " << suite_name << "\n\n" << cells.size()
-     << " cells. Host RMSE in metres at each horizon, merged over scenarios and seeds; NLL in nats; coverage "
+  md << "# Suite " << suite_name << "\n\n"
+     << cells.size()
+     << " cells. Host RMSE in metres at each horizon, merged over scenarios and seeds; NLL in "
+        "nats; coverage "
         "= share of ground truth inside the 1σ / 2σ ellipse at 5 s (calibrated: 39 % / 86 %).\n\n";
   auto table = [&](const std::string& cond) {
-    md << "| model | sensor | noise | windows | 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | NLL 5 s | 1σ / 2σ 5 s |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    md << "| model | sensor | noise |" << (sweeps ? " sweep |" : "")
+       << " windows | 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | NLL 5 s | 1σ / 2σ 5 s |\n"
+       << "|---|---|---|" << (sweeps ? "---|" : "") << "---|---|---|---|---|---|---|---|---|---|\n";
     for (const std::string& model : model_order) {
       for (const auto& [k, m] : agg) {
         if (std::get<0>(k) != cond || std::get<1>(k) != model) continue;
         const nlohmann::json j = m.toJson();
-        md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | "
-           << j["windows"].get<std::int64_t>() << " |";
+        md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | ";
+        if (sweeps)
+          md << (std::get<4>(k).empty() ? "–" : std::get<4>(k) + " = " + scale(std::get<5>(k)))
+             << " | ";
+        md << j["windows"].get<std::int64_t>() << " |";
         auto cell = [](double x) { return std::isfinite(x) ? num(x, 2) : std::string("–"); };
         for (int s = 1; s <= 5; ++s) md << " " << cell(m.rmse(true, s)) << " |";
-        auto v = [&](const char* key) { return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN; };
-        md << " " << cell(v("ade_m")) << " | " << cell(v("fde_m")) << " | " << cell(at5(j, "nll")) << " | ";
+        auto v = [&](const char* key) {
+          return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN;
+        };
+        md << " " << cell(v("ade_m")) << " | " << cell(v("fde_m")) << " | " << cell(at5(j, "nll"))
+           << " | ";
         const double c1 = at5(j, "coverage_1sigma"), c2 = at5(j, "coverage_2sigma");
-        md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–") << " |\n";
-        nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond}, {"model", model},
-                                    {"sensor_profile", std::get<2>(k)}, {"noise_scale", std::get<3>(k)}};
+        md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–")
+           << " |\n";
+        nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond},
+                                    {"model", model},
+                                    {"sensor_profile", std::get<2>(k)},
+                                    {"noise_scale", std::get<3>(k)}};
+        if (!std::get<4>(k).empty()) {
+          e["sweep_axis"] = std::get<4>(k);
+          e["sweep_level"] = std::get<5>(k);
+        }
         e["host"] = hostSummary(m);
         jagg.push_back(e);
       }
@@ -177,19 +216,25 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
   // Plots.
   std::set<std::string> sensors;
   std::set<double> noises;
+  std::map<std::string, std::set<double>> axes;  // sweep axis -> levels
   for (const auto& [k, m] : agg) {
+    if (!std::get<4>(k).empty()) {
+      axes[std::get<4>(k)].insert(std::get<5>(k));
+      continue;
+    }
     sensors.insert(std::get<2>(k));
     noises.insert(std::get<3>(k));
   }
   std::vector<Series> horizon, calib;
   auto merged = [&](const std::string& cond, const std::string& model, const std::string& sensor,
                     double noise) -> const MetricsAccumulator* {
-    const auto it = agg.find(Key{cond, model, sensor, noise});
+    const auto it = agg.find(Key{cond, model, sensor, noise, "", 0.0});
     return it == agg.end() ? nullptr : &it->second;
   };
-  // RMSE vs horizon at the noise scale closest to 1 of the first sensor.
-  const std::string sensor0 = *sensors.begin();
-  double noise_ref = *noises.begin();
+  // RMSE vs horizon at the noise scale closest to 1 of the first sensor
+  // (cells outside any sweep; a suite of sweeps alone has none).
+  const std::string sensor0 = sensors.empty() ? std::string() : *sensors.begin();
+  double noise_ref = noises.empty() ? 1.0 : *noises.begin();
   for (double n : noises) noise_ref = std::abs(n - 1.0) < std::abs(noise_ref - 1.0) ? n : noise_ref;
   for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
     const MetricsAccumulator* m = merged("", model_order[mi], sensor0, noise_ref);
@@ -202,20 +247,27 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
     horizon.push_back(s);
     appendCalibrationSeries(model_order[mi], m->raw(), static_cast<int>(mi), &calib);
   }
-  writeLinePlot(dir / "rmse_horizon.png",
-                "Host RMSE vs horizon (" + sensor0 + " x" + scale(noise_ref) + ", suite " + suite_name + ")",
-                "horizon [s]", "RMSE [m]", horizon);
+  if (!horizon.empty())
+    writeLinePlot(dir / "rmse_horizon.png",
+                  "Host RMSE vs horizon (" + sensor0 + " x" + scale(noise_ref) + ", suite " +
+                      suite_name + ")",
+                  "horizon [s]", "RMSE [m]", horizon);
   if (!calib.empty()) {
     appendCalibratedReference(&calib);
-    writeLinePlot(dir / "calibration.png", "Host truth inside the 1s / 2s ellipse (" + sensor0 + " x" +
-                                               scale(noise_ref) + "); grey = calibrated",
+    writeLinePlot(dir / "calibration.png",
+                  "Host truth inside the 1s / 2s ellipse (" + sensor0 + " x" + scale(noise_ref) +
+                      "); grey = calibrated",
                   "horizon [s]", "coverage", calib);
   }
   auto noisePlot = [&](const std::string& cond, const std::filesystem::path& file) {
     std::vector<Series> out;
     for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
       for (const std::string& sensor : sensors) {
-        Series s{model_order[mi] + (sensors.size() > 1 ? " " + sensor : ""), {}, {}, false, static_cast<int>(mi)};
+        Series s{model_order[mi] + (sensors.size() > 1 ? " " + sensor : ""),
+                 {},
+                 {},
+                 false,
+                 static_cast<int>(mi)};
         for (double n : noises) {
           const MetricsAccumulator* m = merged(cond, model_order[mi], sensor, n);
           if (!m) continue;
@@ -225,16 +277,50 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
         if (!s.x.empty()) out.push_back(s);
       }
     }
-    writeLinePlot(file, "Host RMSE at 5 s vs noise scale (" + (cond.empty() ? std::string("all conditions") : cond) + ")",
+    writeLinePlot(file,
+                  "Host RMSE at 5 s vs noise scale (" +
+                      (cond.empty() ? std::string("all conditions") : cond) + ")",
                   "noise scale", "RMSE at 5 s [m]", out);
   };
   if (noises.size() > 1) {
     noisePlot("", dir / "rmse5_noise.png");
-    for (const std::string& cond : conditions) noisePlot(cond, dir / ("rmse5_noise_" + cond + ".png"));
+    for (const std::string& cond : conditions)
+      noisePlot(cond, dir / ("rmse5_noise_" + cond + ".png"));
+  }
+  // One plot per sweep axis: host RMSE at 5 s against the axis's level,
+  // over all conditions, one line per model (and sensor × noise scale when
+  // the suite has several).
+  std::set<std::pair<std::string, double>> bases;
+  for (const auto& [k, m] : agg) {
+    if (!std::get<4>(k).empty()) bases.insert({std::get<2>(k), std::get<3>(k)});
+  }
+  for (const auto& [axis, levels] : axes) {
+    std::vector<Series> out;
+    for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
+      for (const auto& [sensor, noise] : bases) {
+        Series s{model_order[mi] + (bases.size() > 1 ? " " + sensor + " x" + scale(noise) : ""),
+                 {},
+                 {},
+                 false,
+                 static_cast<int>(mi)};
+        for (double level : levels) {
+          const auto it = agg.find(Key{"", model_order[mi], sensor, noise, axis, level});
+          if (it == agg.end()) continue;
+          s.x.push_back(level);
+          s.y.push_back(it->second.rmse(true, 5));
+        }
+        if (!s.x.empty()) out.push_back(s);
+      }
+    }
+    writeLinePlot(dir / ("rmse5_sweep_" + axis + ".png"),
+                  "Host RMSE at 5 s vs " + axis + " (suite " + suite_name + ")", axis,
+                  "RMSE at 5 s [m]", out);
   }
 
-  nlohmann::ordered_json results = {{"suite", suite_name}, {"software_version", kVersion},
-                                    {"cells", jcells},     {"aggregates", jagg}};
+  nlohmann::ordered_json results = {{"suite", suite_name},
+                                    {"software_version", kVersion},
+                                    {"cells", jcells},
+                                    {"aggregates", jagg}};
   writeFileAtomically(dir / "results.csv", csv.str());
   writeFileAtomically(dir / "results.json", results.dump(2) + "\n");
   writeFileAtomically(dir / "results.md", md.str());

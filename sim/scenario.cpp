@@ -11,29 +11,28 @@
 #include "core/error.h"
 #include "core/yaml_reader.h"
 #include "sim/network.h"
+#include "sim/sensor.h"
 
 namespace iaknn::sim {
 namespace {
 
 Distribution distribution(const YamlReader& r, const YAML::Node& parent, const std::string& field,
-                            const std::string& key, Distribution def, double lo,
-                            double hi) {
-    const YAML::Node n = parent[key];
-    if (!n.IsDefined()) return def;
-    const std::string f = YamlReader::sub(field, key);
-    r.checkKeys(n, f, {"mean", "std", "min", "max"});
-    Distribution d = def;
-    d.mean = r.optNumber(n, f, "mean", def.mean, lo, hi);
-    d.std = r.optNumber(n, f, "std", def.std, 0.0, hi - lo);
-    d.min = r.optNumber(n, f, "min", std::min(def.min, d.mean), lo, hi);
-    d.max = r.optNumber(n, f, "max", std::max(def.max, d.mean), lo, hi);
-    if (!(d.min <= d.mean && d.mean <= d.max)) {
-      r.fail(f, "needs min <= mean <= max, got min " + YamlReader::fmt(d.min) + ", mean " + YamlReader::fmt(d.mean) +
-                  ", max " + YamlReader::fmt(d.max));
-    }
-    return d;
+                          const std::string& key, Distribution def, double lo, double hi) {
+  const YAML::Node n = parent[key];
+  if (!n.IsDefined()) return def;
+  const std::string f = YamlReader::sub(field, key);
+  r.checkKeys(n, f, {"mean", "std", "min", "max"});
+  Distribution d = def;
+  d.mean = r.optNumber(n, f, "mean", def.mean, lo, hi);
+  d.std = r.optNumber(n, f, "std", def.std, 0.0, hi - lo);
+  d.min = r.optNumber(n, f, "min", std::min(def.min, d.mean), lo, hi);
+  d.max = r.optNumber(n, f, "max", std::max(def.max, d.mean), lo, hi);
+  if (!(d.min <= d.mean && d.mean <= d.max)) {
+    r.fail(f, "needs min <= mean <= max, got min " + YamlReader::fmt(d.min) + ", mean " +
+                  YamlReader::fmt(d.mean) + ", max " + YamlReader::fmt(d.max));
   }
-
+  return d;
+}
 
 VehicleClassMix defaultMix(VehicleClass c) {
   // NGSIM-like sizes (US-101/I-80 v_length, v_Width distributions).
@@ -55,9 +54,9 @@ Scenario loadScenario(const std::filesystem::path& path) {
   const YamlReader r(path);
   if (!root.IsMap()) r.fail("(top level)", "a scenario file must be a YAML mapping");
   r.checkKeys(root, "",
-              {"name", "description", "network", "seed", "duration_s", "warmup_s",
-               "step_length_s", "demand", "bottleneck_speed_mps", "hov_share", "vehicle_mix",
-               "drivers", "study_area", "sensor", "hosts", "prediction", "sumo"});
+              {"name", "description", "network", "seed", "duration_s", "warmup_s", "step_length_s",
+               "demand", "bottleneck_speed_mps", "hov_share", "vehicle_mix", "drivers",
+               "study_area", "sensor", "hosts", "prediction", "sumo"});
 
   Scenario s;
   s.source = path;
@@ -66,7 +65,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
   }
   s.name = r.string(root["name"], "name");
   if (s.name.empty() || s.name.size() > 40) {
-    r.fail("name", "value '" + s.name + "' must be 1 to 40 characters (datasets store it in a fixed-width field)");
+    r.fail("name", "value '" + s.name +
+                       "' must be 1 to 40 characters (datasets store it in a fixed-width field)");
   }
   if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
   // A catalogue name, or a network folder relative to this file.
@@ -81,7 +81,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
   s.network = net.ref();
   const double seed = r.number(root["seed"], "seed", 0, 4294967295.0);
   if (std::floor(seed) != seed) {
-    r.fail("seed", "value " + r.render(root["seed"]) + " must be a whole number in [0, 4294967295]");
+    r.fail("seed",
+           "value " + r.render(root["seed"]) + " must be a whole number in [0, 4294967295]");
   }
   s.seed = static_cast<std::uint64_t>(seed);
   s.step_length_s = r.optNumber(root, "", "step_length_s", 0.1, 0.01, 1.0);
@@ -96,11 +97,14 @@ Scenario loadScenario(const std::filesystem::path& path) {
     // Above the bound the message gives the reason; below 0 it is the usual range error.
     const double asked_vph = r.number(d["mainline_vph"], "demand.mainline_vph", -1e300, 1e300);
     if (asked_vph > max_vph) {
-      r.fail("demand.mainline_vph",
-             "value " + YamlReader::fmt(asked_vph) + " is more than network '" + s.network + "'s " +
-                 std::to_string(net.mainline_lanes) + " lanes can take (" + YamlReader::fmt(kMaxLaneDemandVph) +
-                 " veh/h per lane, above any freeway's capacity; SUMO would queue the excess without bound); "
-                 "allowed: 0 to " + YamlReader::fmt(max_vph));
+      r.fail("demand.mainline_vph", "value " + YamlReader::fmt(asked_vph) +
+                                        " is more than network '" + s.network + "'s " +
+                                        std::to_string(net.mainline_lanes) + " lanes can take (" +
+                                        YamlReader::fmt(kMaxLaneDemandVph) +
+                                        " veh/h per lane, above any freeway's capacity; SUMO would "
+                                        "queue the excess without bound); "
+                                        "allowed: 0 to " +
+                                        YamlReader::fmt(max_vph));
     }
     s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, max_vph);
     s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
@@ -120,7 +124,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
 
   // Vehicle mix: a mapping class -> {share, length_m, width_m, max_speed_mps}.
   const std::vector<std::pair<std::string, VehicleClass>> classes = {
-      {"car", VehicleClass::kCar}, {"truck", VehicleClass::kTruck},
+      {"car", VehicleClass::kCar},
+      {"truck", VehicleClass::kTruck},
       {"motorcycle", VehicleClass::kMotorcycle}};
   if (root["vehicle_mix"].IsDefined()) {
     const YAML::Node mix = root["vehicle_mix"];
@@ -144,19 +149,22 @@ Scenario loadScenario(const std::filesystem::path& path) {
   double total_share = 0.0;
   for (const auto& m : s.vehicle_mix) total_share += m.share;
   if (std::abs(total_share - 1.0) > 1e-6) {
-    r.fail("vehicle_mix", "shares add up to " + YamlReader::fmt(total_share) + "; they must add up to 1");
+    r.fail("vehicle_mix",
+           "shares add up to " + YamlReader::fmt(total_share) + "; they must add up to 1");
   }
 
   if (root["drivers"].IsDefined()) {
     const YAML::Node n = root["drivers"];
     const std::string f = "drivers";
-    r.checkKeys(n, f,
-                {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s",
-                 "min_gap_m", "car_follow_model", "idm_delta", "krauss_sigma", "lc_keep_right", "lc_assertive", "lc_cooperative",
-                 "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
+    r.checkKeys(
+        n, f,
+        {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
+         "car_follow_model", "idm_delta", "krauss_sigma", "lc_keep_right", "lc_assertive",
+         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
     DriverParams& d = s.drivers;
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
-    if (std::floor(types) != types) r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
+    if (std::floor(types) != types)
+      r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
     d.types_per_class = static_cast<int>(types);
     d.speed_factor = distribution(r, n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
     d.accel_mps2 = distribution(r, n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
@@ -164,7 +172,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
     d.headway_s = distribution(r, n, f, "headway_s", d.headway_s, 0.3, 4.0);
     d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
     if (n["car_follow_model"].IsDefined()) {
-      d.car_follow_model = r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "Krauss"});
+      d.car_follow_model =
+          r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "Krauss"});
     }
     d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
     d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
@@ -194,8 +203,21 @@ Scenario loadScenario(const std::filesystem::path& path) {
 
   if (root["sensor"].IsDefined()) {
     const YAML::Node n = root["sensor"];
-    r.checkKeys(n, "sensor", {"profile", "noise_scale"});
-    if (n["profile"].IsDefined()) s.sensor.profile = r.choice(n["profile"], "sensor.profile", sensorProfiles());
+    r.checkKeys(n, "sensor", {"profile", "noise_scale", "overrides", "params"});
+    if (n["params"].IsDefined()) {
+      // A full parameter set: every field not given is the "none" profile's.
+      if (n["profile"].IsDefined() || n["overrides"].IsDefined()) {
+        r.fail("sensor.params",
+               "give either params (a full parameter set) or profile with overrides, not both");
+      }
+      s.sensor.profile = "none";
+      s.sensor.overrides = readSensorOverrides(r, n["params"], "sensor.params");
+    } else {
+      if (n["profile"].IsDefined())
+        s.sensor.profile = r.choice(n["profile"], "sensor.profile", sensorProfiles());
+      if (n["overrides"].IsDefined())
+        s.sensor.overrides = readSensorOverrides(r, n["overrides"], "sensor.overrides");
+    }
     s.sensor.noise_scale = r.optNumber(n, "sensor", "noise_scale", 1.0, 0.0, 100.0);
   }
   if (root["hosts"].IsDefined()) {
@@ -233,7 +255,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
 std::filesystem::path resolveScenarioPath(const std::string& name_or_path) {
   const std::filesystem::path p(name_or_path);
   if (std::filesystem::exists(p)) return p;
-  const std::filesystem::path preset = std::filesystem::path(kScenarioDir) / (name_or_path + ".yaml");
+  const std::filesystem::path preset =
+      std::filesystem::path(kScenarioDir) / (name_or_path + ".yaml");
   if (p.extension().empty() && std::filesystem::exists(preset)) return preset;
   std::string names;
   if (std::filesystem::is_directory(kScenarioDir)) {
@@ -243,7 +266,8 @@ std::filesystem::path resolveScenarioPath(const std::string& name_or_path) {
     }
     for (const auto& n : found) names += (names.empty() ? "" : ", ") + n;
   }
-  throw InputError("scenario '" + name_or_path + "' is neither a file nor a preset; presets: " + names);
+  throw InputError("scenario '" + name_or_path +
+                   "' is neither a file nor a preset; presets: " + names);
 }
 
 std::string toYaml(const Scenario& s) {
@@ -299,7 +323,13 @@ std::string toYaml(const Scenario& s) {
     << s.study_area.end_m << YAML::EndMap;
   e << YAML::Key << "sensor" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
     << "profile" << YAML::Value << s.sensor.profile << YAML::Key << "noise_scale" << YAML::Value
-    << s.sensor.noise_scale << YAML::EndMap;
+    << s.sensor.noise_scale;
+  if (!s.sensor.overrides.empty()) {
+    e << YAML::Key << "overrides" << YAML::Value << YAML::Flow << YAML::BeginMap;
+    for (const auto& [k, v] : s.sensor.overrides) e << YAML::Key << k << YAML::Value << v;
+    e << YAML::EndMap;
+  }
+  e << YAML::EndMap;
   e << YAML::Key << "hosts" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
     << "history_s" << YAML::Value << s.hosts.history_s << YAML::Key << "horizon_s" << YAML::Value
     << s.hosts.horizon_s << YAML::EndMap;
@@ -318,6 +348,29 @@ RunCost runCost(const Scenario& s) {
   c.vehicles = (s.demand.mainline_vph + s.demand.onramp_vph) * c.simulated_s / 3600.0;
   c.longest_run_s = c.simulated_s;
   return c;
+}
+
+std::vector<std::pair<std::string, double>> readSensorOverrides(const YamlReader& r,
+                                                                const YAML::Node& n,
+                                                                const std::string& field) {
+  r.requireMap(n, field);
+  std::vector<std::pair<std::string, double>> out;
+  for (const auto& kv : n) {
+    if (!kv.first.IsScalar())
+      r.fail(field, "key " + YamlReader::render(kv.first) + " is not a sensor parameter name");
+    const std::string name = kv.first.Scalar();
+    const std::string sub = YamlReader::sub(field, name);
+    const auto& fields = sensorFields();
+    if (std::none_of(fields.begin(), fields.end(),
+                     [&](const SensorField& f) { return f.name == name; })) {
+      r.fail(sub, sensorFieldError(name, 0.0));
+    }
+    const double v = r.number(kv.second, sub, -1e300, 1e300);
+    const std::string error = sensorFieldError(name, v);
+    if (!error.empty()) r.fail(sub, error);
+    out.emplace_back(name, v);
+  }
+  return out;
 }
 
 }  // namespace iaknn::sim

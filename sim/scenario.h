@@ -36,7 +36,7 @@ struct DriverParams {
   // speed on a free road (IDM only approaches it), which tests need.
   std::string car_follow_model = "IDM";  // IDM | Krauss
   double idm_delta = 4.0;
-  double krauss_sigma = 0.5;  // driver imperfection, Krauss only
+  double krauss_sigma = 0.5;   // driver imperfection, Krauss only
   double lc_keep_right = 0.0;  // US freeways: no keep-right rule
   double lc_assertive = 1.5;
   double lc_cooperative = 1.0;
@@ -59,8 +59,11 @@ struct StudyArea {
 };
 
 struct SensorConfig {
-  std::string profile = "none";  // none | gps | ngsim-like
+  std::string profile = "none";  // none | gps | ngsim-like | rough-video
   double noise_scale = 1.0;
+  // Single SensorParams fields set after the preset's scaling (sensor.h,
+  // SensorSpec); `sensor: {params: {...}}` is profile none plus these.
+  std::vector<std::pair<std::string, double>> overrides;
 };
 
 struct HostSelection {
@@ -107,8 +110,8 @@ Scenario loadScenario(const std::filesystem::path& path);
 
 // What a run of a scenario will simulate, stated before a huge one starts.
 struct RunCost {
-  double simulated_s = 0.0;  // warm-up + recorded
-  double vehicles = 0.0;     // expected insertions (all demand over the simulated time)
+  double simulated_s = 0.0;    // warm-up + recorded
+  double vehicles = 0.0;       // expected insertions (all demand over the simulated time)
   double longest_run_s = 0.0;  // of the runs summed here
   RunCost& operator+=(const RunCost& o) {
     simulated_s += o.simulated_s;
@@ -135,6 +138,22 @@ std::filesystem::path resolveScenarioPath(const std::string& name_or_path);
 
 // The resolved scenario as YAML text (recorded in run outputs).
 std::string toYaml(const Scenario& s);
+
+}  // namespace iaknn::sim
+namespace YAML {
+class Node;
+}
+namespace iaknn {
+class YamlReader;
+}
+namespace iaknn::sim {
+
+// A mapping of SensorParams fields to numbers (a scenario's
+// sensor.overrides, a suite's sensor_overrides), in file order; every name
+// and value checked, the error naming the file and field.
+std::vector<std::pair<std::string, double>> readSensorOverrides(const YamlReader& r,
+                                                                const YAML::Node& n,
+                                                                const std::string& field);
 
 inline const std::vector<std::string>& sensorProfiles() {
   static const std::vector<std::string> kProfiles = {"none", "gps", "ngsim-like", "rough-video"};

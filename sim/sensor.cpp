@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 #include "core/error.h"
 #include "core/units.h"
@@ -100,6 +102,169 @@ SensorParams sensorPreset(const std::string& profile, double k) {
   throw InputError("sensor profile '" + profile + "' is not known; allowed: " + names);
 }
 
+namespace {
+
+// name, kind, range, meaning, and where the field lives.
+struct FieldEntry {
+  SensorField f;
+  double SensorParams::*number = nullptr;
+  int SensorParams::*integer = nullptr;
+  bool SensorParams::*flag = nullptr;
+};
+
+const std::vector<FieldEntry>& fieldTable() {
+  using P = SensorParams;
+  auto num = [](const char* n, double P::*m, double lo, double hi, const char* doc) {
+    return FieldEntry{{n, "number", lo, hi, doc}, m, nullptr, nullptr};
+  };
+  auto integer = [](const char* n, int P::*m, double lo, double hi, const char* doc) {
+    return FieldEntry{{n, "integer", lo, hi, doc}, nullptr, m, nullptr};
+  };
+  auto flag = [](const char* n, bool P::*m, const char* doc) {
+    return FieldEntry{{n, "flag", 0, 1, doc}, nullptr, nullptr, m};
+  };
+  static const std::vector<FieldEntry> t = {
+      num("white_long_sigma_m", &P::white_long_sigma_m, 0, 100,
+          "stage 1: white position noise along the road"),
+      num("white_lat_sigma_m", &P::white_lat_sigma_m, 0, 100,
+          "stage 1: white position noise across the road"),
+      num("gm_long_sigma_m", &P::gm_long_sigma_m, 0, 100,
+          "stage 2: Gauss-Markov bias along the road"),
+      num("gm_lat_sigma_m", &P::gm_lat_sigma_m, 0, 100,
+          "stage 2: Gauss-Markov bias across the road"),
+      num("gm_tau_s", &P::gm_tau_s, 0.01, 3600, "stage 2: bias correlation time"),
+      integer("gm_order", &P::gm_order, 1, 2, "stage 2: 1 (AR(1)) or 2 (smooth cascade)"),
+      num("jitter_rate_hz", &P::jitter_rate_hz, 0, 100,
+          "stage 2b: tracking-jitter events per vehicle-second"),
+      num("jitter_duration_s", &P::jitter_duration_s, 0.01, 60, "stage 2b: length of one event"),
+      num("jitter_long_amp_m", &P::jitter_long_amp_m, 0, 100,
+          "stage 2b: event size along the road"),
+      num("jitter_lat_amp_m", &P::jitter_lat_amp_m, 0, 100, "stage 2b: event size across the road"),
+      num("hetero_time_amp", &P::hetero_time_amp, 0, 10, "stage 3: σ modulation over time"),
+      num("hetero_time_period_s", &P::hetero_time_period_s, 0.1, 1e5, "stage 3: its period"),
+      num("hetero_space_amp", &P::hetero_space_amp, 0, 10, "stage 3: σ modulation between cameras"),
+      num("hetero_camera_spacing_m", &P::hetero_camera_spacing_m, 1, 1e5,
+          "stage 3: camera spacing"),
+      flag("derive_kinematics", &P::derive_kinematics,
+           "stage 4: 1 = speeds from differenced positions, 0 = read"),
+      num("speed_sigma_mps", &P::speed_sigma_mps, 0, 100, "stage 4 (read): speed noise"),
+      num("accel_sigma_mps2", &P::accel_sigma_mps2, 0, 100, "stage 4 (read): acceleration noise"),
+      num("heading_sigma_rad", &P::heading_sigma_rad, 0, 3.2, "stage 4 (read): heading noise"),
+      integer("derive_speed_frames", &P::derive_speed_frames, 1, 100,
+              "stage 4 (derived): speed difference span"),
+      integer("derive_accel_frames", &P::derive_accel_frames, 1, 100,
+              "stage 4 (derived): acceleration span"),
+      num("accel_limit_mps2", &P::accel_limit_mps2, 0.1, 1000,
+          "stage 4 (derived): acceleration saturation"),
+      num("length_sigma_m", &P::length_sigma_m, 0, 10, "stage 5: per-vehicle length error"),
+      num("width_sigma_m", &P::width_sigma_m, 0, 10, "stage 5: per-vehicle width error"),
+      num("dropout_prob", &P::dropout_prob, 0, 1,
+          "stage 6: probability a vehicle is missed in a frame"),
+      num("outlier_prob", &P::outlier_prob, 0, 1, "stage 6: probability of a one-frame outlier"),
+      num("outlier_sigma_m", &P::outlier_sigma_m, 0, 1000, "stage 6: outlier size"),
+  };
+  return t;
+}
+
+const FieldEntry* findField(const std::string& name) {
+  for (const auto& e : fieldTable()) {
+    if (e.f.name == name) return &e;
+  }
+  return nullptr;
+}
+
+std::string fmtNumber(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+}  // namespace
+
+const std::vector<SensorField>& sensorFields() {
+  static const std::vector<SensorField> fields = [] {
+    std::vector<SensorField> out;
+    for (const auto& e : fieldTable()) out.push_back(e.f);
+    return out;
+  }();
+  return fields;
+}
+
+std::string sensorFieldError(const std::string& name, double v) {
+  const FieldEntry* e = findField(name);
+  if (!e) {
+    std::string names;
+    for (const auto& f : fieldTable()) names += (names.empty() ? "" : ", ") + f.f.name;
+    return "'" + name + "' is not a sensor parameter; allowed: " + names;
+  }
+  if (!std::isfinite(v) || v < e->f.min || v > e->f.max ||
+      (e->f.kind != "number" && std::floor(v) != v)) {
+    const std::string range =
+        e->f.kind == "flag" ? "0 or 1"
+        : e->f.kind == "integer"
+            ? "a whole number in [" + fmtNumber(e->f.min) + ", " + fmtNumber(e->f.max) + "]"
+            : "[" + fmtNumber(e->f.min) + ", " + fmtNumber(e->f.max) + "]";
+    return "value " + fmtNumber(v) + " of '" + name + "' is out of range; allowed: " + range +
+           " (" + e->f.doc + ")";
+  }
+  return "";
+}
+
+double sensorField(const SensorParams& p, const std::string& name) {
+  const FieldEntry* e = findField(name);
+  if (!e) throw InputError(sensorFieldError(name, 0.0));
+  if (e->number) return p.*e->number;
+  if (e->integer) return p.*e->integer;
+  return p.*e->flag ? 1.0 : 0.0;
+}
+
+void setSensorField(SensorParams& p, const std::string& name, double v, const std::string& where) {
+  const std::string error = sensorFieldError(name, v);
+  if (!error.empty()) throw InputError(where.empty() ? error : where + ": " + error);
+  const FieldEntry& e = *findField(name);
+  if (e.number)
+    p.*e.number = v;
+  else if (e.integer)
+    p.*e.integer = static_cast<int>(v);
+  else
+    p.*e.flag = v != 0.0;
+}
+
+SensorParams SensorSpec::params() const {
+  SensorParams p = sensorPreset(profile, noise_scale);
+  for (const auto& [name, value] : overrides) setSensorField(p, name, value, "sensor override");
+  return p;
+}
+
+std::string SensorSpec::label() const {
+  std::string s = profile + " x" + fmtNumber(noise_scale);
+  if (!overrides.empty()) {
+    s += " {";
+    for (std::size_t i = 0; i < overrides.size(); ++i) {
+      s += (i ? ", " : "") + overrides[i].first + "=" + fmtNumber(overrides[i].second);
+    }
+    s += "}";
+  }
+  return s;
+}
+
+std::pair<std::string, double> parseSensorSetting(const std::string& text,
+                                                  const std::string& where) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) {
+    throw InputError(where + ": '" + text + "' is not FIELD=VALUE (for example dropout_prob=0.05)");
+  }
+  const std::string name = text.substr(0, eq), value = text.substr(eq + 1);
+  char* end = nullptr;
+  const double v = std::strtod(value.c_str(), &end);
+  if (end == value.c_str() || *end != '\0') {
+    throw InputError(where + ": value '" + value + "' of '" + name + "' is not a number");
+  }
+  const std::string error = sensorFieldError(name, v);
+  if (!error.empty()) throw InputError(where + ": " + error);
+  return {name, v};
+}
+
 Sensor::Sensor(SensorParams params, double step_s, std::uint64_t seed)
     : params_(params), step_s_(step_s), rng_(seed ^ 0xD1B54A32D192ED03ULL) {}
 
@@ -182,7 +347,8 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
         const double size = 0.75 + 0.5 * (2.0 * std::fmod(j, 0.5));
         return (j < 0.5 ? -1.0 : 1.0) * amp_m * size;
       };
-      tr.jitters.push_back({truth.time_s, amp(p.jitter_long_amp_m, j_long), amp(p.jitter_lat_amp_m, j_lat)});
+      tr.jitters.push_back(
+          {truth.time_s, amp(p.jitter_long_amp_m, j_long), amp(p.jitter_lat_amp_m, j_lat)});
     }
     double jit_long = 0.0, jit_lat = 0.0;
     for (auto j = tr.jitters.begin(); j != tr.jitters.end();) {
@@ -201,9 +367,11 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
         1.0 + p.hetero_time_amp *
                   std::sin(2.0 * units::kPi * truth.time_s / p.hetero_time_period_s + tr.phase);
     const double space_factor =
-        1.0 + p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
+        1.0 +
+        p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
     const double scale = time_factor * space_factor;
-    double e_long = scale * (p.white_long_sigma_m * w_long + p.gm_long_sigma_m * tr.gm_long + jit_long);
+    double e_long =
+        scale * (p.white_long_sigma_m * w_long + p.gm_long_sigma_m * tr.gm_long + jit_long);
     double e_lat = scale * (p.white_lat_sigma_m * w_lat + p.gm_lat_sigma_m * tr.gm_lat + jit_lat);
     if (u_out < p.outlier_prob) {
       e_long += p.outlier_sigma_m * o_long;
@@ -225,7 +393,8 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
       // Speed over the acceleration span, kept for the next differences.
       const double speed_a =
           aback != tr.positions.end()
-              ? std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) / (ka * step_s_)
+              ? std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) /
+                    (ka * step_s_)
               : t.speed_mps;
       tr.speeds[truth.step] = speed_a;
       if (back != tr.positions.end()) {

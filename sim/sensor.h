@@ -3,6 +3,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/vehicle_state.h"
@@ -52,9 +53,9 @@ struct SensorParams {
   // are the centred versions of 4 and 2 frames; an online sensor cannot look
   // ahead, so its values are those, 2 frames (0.2 s) late.
   bool derive_kinematics = false;
-  double speed_sigma_mps = 0.0;     // read mode
-  double accel_sigma_mps2 = 0.0;    // read mode
-  double heading_sigma_rad = 0.0;   // read mode
+  double speed_sigma_mps = 0.0;    // read mode
+  double accel_sigma_mps2 = 0.0;   // read mode
+  double heading_sigma_rad = 0.0;  // read mode
   int derive_speed_frames = 5;
   int derive_accel_frames = 5;
   double accel_limit_mps2 = 11.2 * 0.3048;
@@ -74,6 +75,45 @@ struct SensorParams {
 // and sensor.cpp, with all σ and probabilities scaled by noise_scale.
 // InputError for unknown names.
 SensorParams sensorPreset(const std::string& profile, double noise_scale);
+
+// ---- Sensors as data: every SensorParams field by name ------------------
+// The one place a sensor parameter is named, ranged and validated
+// (scenario files, suite files, --sensor-set and sweeps all come here).
+struct SensorField {
+  std::string name;
+  std::string kind;  // "number", "integer" or "flag" (0 or 1)
+  double min = 0.0, max = 0.0;
+  std::string doc;
+};
+const std::vector<SensorField>& sensorFields();
+// The value of one field as a number (flags 0/1). InputError naming the
+// allowed fields for an unknown name.
+double sensorField(const SensorParams& p, const std::string& name);
+// What is wrong with setting a field to a value ("" when nothing): an
+// unknown name with the allowed ones, or a value out of its range.
+std::string sensorFieldError(const std::string& name, double value);
+// Sets one field; InputError with sensorFieldError's message, prefixed by
+// `where` (a file and field path) when given.
+void setSensorField(SensorParams& p, const std::string& name, double value,
+                    const std::string& where = "");
+
+// A sensor as a scenario, suite or command line gives it: a named preset at
+// a noise scale, then overrides of single fields (absolute values, applied
+// after the preset's scaling, in order). A full parameter set is the
+// preset "none" (all zero) plus overrides.
+struct SensorSpec {
+  std::string profile = "ngsim-like";
+  double noise_scale = 1.0;
+  std::vector<std::pair<std::string, double>> overrides;
+  // The parameters; InputError for an unknown profile or field, or a value
+  // out of range.
+  SensorParams params() const;
+  // "ngsim-like x1", "ngsim-like x1 {dropout_prob=0.05}".
+  std::string label() const;
+};
+// Parses "FIELD=VALUE" (--sensor-set); InputError naming the flag.
+std::pair<std::string, double> parseSensorSetting(const std::string& text,
+                                                  const std::string& where);
 
 // Vehicles farther than this along the road from the study area are not
 // observed: none can be a window's host (inside the study area) or its
@@ -107,7 +147,7 @@ class Sensor {
     double phase = 0.0;
     double length_err = 0.0, width_err = 0.0;
     std::map<std::int64_t, std::pair<double, double>> positions;  // step -> noisy (x, y)
-    std::map<std::int64_t, double> speeds;                       // step -> speed over accel frames
+    std::map<std::int64_t, double> speeds;                        // step -> speed over accel frames
     std::int64_t last_step = -1;
   };
   SensorParams params_;

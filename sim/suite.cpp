@@ -1,5 +1,6 @@
 #include "sim/suite.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <map>
@@ -7,6 +8,7 @@
 
 #include "core/yaml_reader.h"
 #include "sim/scenario.h"
+#include "sim/sensor.h"
 
 namespace iaknn::sim {
 
@@ -14,6 +16,7 @@ std::string SuiteCell::key() const {
   std::ostringstream o;
   o << scenario << "-s" << seed << "-" << sensor_profile << "-x" << std::fixed
     << std::setprecision(2) << noise_scale;
+  if (!sweep_axis.empty()) o << "-" << sweep_axis << "=" << YamlReader::fmt(sweep_level);
   return o.str();
 }
 
@@ -34,7 +37,19 @@ std::vector<SuiteCell> Suite::cells() const {
       const std::string split = i < n - n_val - n_test ? "train" : i < n - n_test ? "val" : "test";
       for (const auto& profile : sensor_profiles) {
         for (double scale : noise_scales) {
-          out.push_back({sc, name, seeds[i], profile, scale, split});
+          SuiteCell c{sc, name, seeds[i], profile, scale, split, sensor_overrides, "", 0.0};
+          if (sweep.empty()) out.push_back(c);
+          for (const SweepAxis& axis : sweep) {
+            for (std::size_t l = 0; l < axis.levels(); ++l) {
+              SuiteCell p = c;
+              p.sweep_axis = axis.name;
+              p.sweep_level = axis.level[l];
+              for (std::size_t f = 0; f < axis.fields.size(); ++f) {
+                p.sensor_overrides.emplace_back(axis.fields[f], axis.values[f][l]);
+              }
+              out.push_back(std::move(p));
+            }
+          }
         }
       }
     }
@@ -46,8 +61,10 @@ Suite loadSuite(const std::filesystem::path& path) {
   const YAML::Node root = YamlReader::load(path, "suite");
   const YamlReader r(path);
   if (!root.IsMap()) r.fail("(top level)", "a suite file must be a YAML mapping");
-  r.checkKeys(root, "", {"name", "description", "scenarios", "seeds", "sensor_profiles",
-                         "noise_scales", "duration_s", "warmup_s", "cadence_s", "splits", "models"});
+  r.checkKeys(
+      root, "",
+      {"name", "description", "scenarios", "seeds", "sensor_profiles", "noise_scales",
+       "sensor_overrides", "sweep", "duration_s", "warmup_s", "cadence_s", "splits", "models"});
   Suite s;
   s.source = path;
   for (const char* key : {"name", "scenarios", "seeds"}) {
@@ -83,7 +100,8 @@ Suite loadSuite(const std::filesystem::path& path) {
       const double v = r.number(n[i], field, 0, 4294967295.0);
       if (std::floor(v) != v) r.fail(field, "must be a whole number in [0, 4294967295]");
       for (auto prev : s.seeds) {
-        if (prev == static_cast<std::uint64_t>(v)) r.fail(field, "seed " + YamlReader::fmt(v) + " is listed twice");
+        if (prev == static_cast<std::uint64_t>(v))
+          r.fail(field, "seed " + YamlReader::fmt(v) + " is listed twice");
       }
       s.seeds.push_back(static_cast<std::uint64_t>(v));
     }
@@ -100,7 +118,89 @@ Suite loadSuite(const std::filesystem::path& path) {
     const YAML::Node n = list("noise_scales");
     s.noise_scales.clear();
     for (std::size_t i = 0; i < n.size(); ++i) {
-      s.noise_scales.push_back(r.number(n[i], "noise_scales[" + std::to_string(i) + "]", 0.0, 100.0));
+      s.noise_scales.push_back(
+          r.number(n[i], "noise_scales[" + std::to_string(i) + "]", 0.0, 100.0));
+    }
+  }
+  if (root["sensor_overrides"].IsDefined()) {
+    s.sensor_overrides = readSensorOverrides(r, root["sensor_overrides"], "sensor_overrides");
+  }
+  if (root["sweep"].IsDefined()) {
+    const YAML::Node n = root["sweep"];
+    r.requireMap(n, "sweep");
+    if (n.size() == 0) r.fail("sweep", "must name at least one axis");
+    // A parameter's values at the levels (name empty: the level list itself,
+    // whose numbers must differ, as they name the cells).
+    auto levels = [&](const YAML::Node& list, const std::string& field, const std::string& name,
+                      bool distinct) {
+      if (!list.IsSequence() || list.size() == 0)
+        r.fail(field, "must be a non-empty list of levels");
+      std::vector<double> v;
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        const std::string f = field + "[" + std::to_string(i) + "]";
+        v.push_back(r.number(list[i], f, -1e300, 1e300));
+        const std::string error = name.empty() ? std::string() : sensorFieldError(name, v.back());
+        if (!error.empty()) r.fail(f, error);
+        for (std::size_t j = 0; distinct && j + 1 < v.size(); ++j) {
+          if (v[j] == v.back())
+            r.fail(f, "level " + YamlReader::fmt(v.back()) + " is listed twice");
+        }
+      }
+      return v;
+    };
+    auto known = [](const std::string& name) {
+      const auto& fields = sensorFields();
+      return std::any_of(fields.begin(), fields.end(),
+                         [&](const SensorField& f) { return f.name == name; });
+    };
+    for (const auto& kv : n) {
+      SweepAxis axis;
+      axis.name = kv.first.Scalar();
+      const std::string field = YamlReader::sub("sweep", axis.name);
+      if (axis.name.empty() || axis.name.find_first_not_of(
+                                   "abcdefghijklmnopqrstuvwxyz0123456789_") != std::string::npos) {
+        r.fail(field,
+               "an axis name is lower-case letters, digits and '_' (it names cells and plots)");
+      }
+      if (kv.second.IsSequence()) {  // gm_long_sigma_m: [0, 0.5, 1]
+        if (!known(axis.name))
+          r.fail(field,
+                 sensorFieldError(axis.name, 0.0) + " (or give a stage: {FIELD: [levels], ...})");
+        axis.fields = {axis.name};
+        axis.values = {levels(kv.second, field, axis.name, true)};
+        axis.level = axis.values.front();
+      } else if (kv.second.IsMap()) {
+        // white: {level: [0, 1, 10], white_long_sigma_m: [...], white_lat_sigma_m: [...]}
+        for (const auto& f : kv.second) {
+          const std::string name = f.first.Scalar(), sub = YamlReader::sub(field, name);
+          if (name == "level") {
+            axis.level = levels(f.second, sub, "", true);
+            continue;
+          }
+          if (!known(name))
+            r.fail(sub, sensorFieldError(name, 0.0) + "; or 'level' (the axis's own numbers)");
+          axis.fields.push_back(name);
+          axis.values.push_back(levels(f.second, sub, name, false));
+        }
+        if (axis.fields.empty()) r.fail(field, "must name at least one sensor parameter");
+        if (axis.level.empty()) {  // the first parameter's values name the levels
+          axis.level = levels(kv.second[axis.fields.front()],
+                              YamlReader::sub(field, axis.fields.front()), "", true);
+        }
+        for (std::size_t f = 0; f < axis.fields.size(); ++f) {
+          if (axis.values[f].size() != axis.level.size()) {
+            r.fail(YamlReader::sub(field, axis.fields[f]),
+                   "has " + std::to_string(axis.values[f].size()) + " values for " +
+                       std::to_string(axis.level.size()) +
+                       " levels (the parameters of one axis step together)");
+          }
+        }
+      } else {
+        r.fail(field,
+               "must be a list of levels of that parameter, or a mapping of parameters to parallel "
+               "lists");
+      }
+      s.sweep.push_back(std::move(axis));
     }
   }
   if (root["models"].IsDefined()) {
@@ -111,8 +211,8 @@ Suite loadSuite(const std::filesystem::path& path) {
       // to the suite file; a model name is kept.
       const std::filesystem::path rel = path.parent_path() / v;
       const std::string ext = std::filesystem::path(v).extension().string();
-      const bool file_like = v.find('/') != std::string::npos || ext == ".pt" || ext == ".json" || ext == ".ts" ||
-                             ext == ".torchscript";
+      const bool file_like = v.find('/') != std::string::npos || ext == ".pt" || ext == ".json" ||
+                             ext == ".ts" || ext == ".torchscript";
       s.models.push_back(file_like && std::filesystem::exists(rel) ? rel.string() : v);
     }
   }

@@ -15,7 +15,21 @@ struct SuiteCell {
   std::string sensor_profile;
   double noise_scale = 1.0;
   std::string split;  // train | val | test
-  std::string key() const;  // file-name safe, unique within a suite
+  // The suite's sensor_overrides, then the sweep point's fields.
+  std::vector<std::pair<std::string, double>> sensor_overrides;
+  std::string sweep_axis;    // empty: not a sweep cell
+  double sweep_level = 0.0;  // SweepAxis::level at this point
+  std::string key() const;   // file-name safe, unique within a suite
+};
+
+// One axis of a suite's sweep: one or more SensorParams fields stepped
+// together through parallel lists of levels.
+struct SweepAxis {
+  std::string name;                         // a field name, or a stage name
+  std::vector<std::string> fields;          // fields set at each level
+  std::vector<std::vector<double>> values;  // [field][level]
+  std::vector<double> level;                // what the cells and plots call each level
+  std::size_t levels() const { return level.size(); }
 };
 
 struct Suite {
@@ -26,6 +40,11 @@ struct Suite {
   std::vector<std::uint64_t> seeds;
   std::vector<std::string> sensor_profiles = {"ngsim-like"};
   std::vector<double> noise_scales = {1.0};
+  // Set on every cell's sensor after its profile's scaling.
+  std::vector<std::pair<std::string, double>> sensor_overrides;
+  // One-at-a-time axes: every profile × noise scale cell is run once per
+  // level of every axis (the other axes at the profile's values).
+  std::vector<SweepAxis> sweep;
   double duration_s = 0.0;  // 0 = each scenario's own
   double warmup_s = -1.0;   // < 0 = each scenario's own
   double cadence_s = 1.0;
@@ -34,7 +53,8 @@ struct Suite {
   std::vector<std::string> models;
   double train_share = 0.7, val_share = 0.15, test_share = 0.15;
 
-  // Cells in a fixed order (scenario, seed, profile, scale). Splits are by
+  // Cells in a fixed order (scenario, seed, profile, scale, sweep axis,
+  // level). Splits are by
   // simulation run (scenario + seed): every profile and noise scale of one
   // run lands in the same split, so no traffic is seen by two splits.
   std::vector<SuiteCell> cells() const;

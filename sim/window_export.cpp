@@ -9,21 +9,25 @@ namespace iaknn::sim {
 
 std::uint64_t sensorSeed(const Scenario& s) { return s.seed * 0x2545F4914F6CDD1DULL + 0x51ED; }
 
-Sensor makeRunSensor(const Scenario& scenario, const std::string& profile, double noise_scale) {
-  Sensor sensor(sensorPreset(profile, noise_scale), scenario.step_length_s, sensorSeed(scenario));
-  sensor.restrictTo(scenario.study_area.start_m - kSensorReachM, scenario.study_area.end_m + kSensorReachM);
+Sensor makeRunSensor(const Scenario& scenario, const SensorSpec& spec) {
+  Sensor sensor(spec.params(), scenario.step_length_s, sensorSeed(scenario));
+  sensor.restrictTo(scenario.study_area.start_m - kSensorReachM,
+                    scenario.study_area.end_m + kSensorReachM);
   return sensor;
 }
 
-std::vector<SceneWindow> collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+std::vector<SceneWindow> collectWindows(const Scenario& scenario,
+                                        const SimulationOptions& sim_options,
                                         const ExportOptions& o,
                                         const std::function<void(double)>& on_step) {
   auto simulation = makeSimulation(sim_options);
   simulation->start(scenario);
-  Sensor sensor = makeRunSensor(scenario, o.sensor_profile, o.noise_scale);
+  Sensor sensor = makeRunSensor(scenario, {o.sensor_profile, o.noise_scale, o.sensor_overrides});
   WindowBuilder builder(o.spec);
-  const auto cadence_steps = static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
-  const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
+  const auto cadence_steps =
+      static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
+  const auto warmup_steps =
+      static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
   std::vector<SceneWindow> windows;
   const bool csv = !o.ngsim_truth_csv.empty() || !o.ngsim_observed_csv.empty();
   const Network& net = network(scenario.network);
@@ -47,7 +51,8 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
       auto w = builder.build(host, step);
       if (!w) continue;
       bool host_future = true;
-      for (int k = 0; k < o.spec.horizon_frames; ++k) host_future &= w->target_mask[k * o.spec.agents] != 0;
+      for (int k = 0; k < o.spec.horizon_frames; ++k)
+        host_future &= w->target_mask[k * o.spec.agents] != 0;
       if (!host_future) continue;  // host left the network before its horizon
       w->scenario = scenario.name;
       w->seed = scenario.seed;

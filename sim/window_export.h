@@ -13,6 +13,7 @@ namespace iaknn::sim {
 struct ExportOptions {
   std::string sensor_profile = "ngsim-like";
   double noise_scale = 1.0;
+  std::vector<std::pair<std::string, double>> sensor_overrides;  // SensorSpec::overrides
   double cadence_s = 1.0;  // one window per eligible host every cadence_s
   WindowSpec spec;
   // When set, the recorded (post-warm-up) study area is also written in
@@ -25,7 +26,8 @@ struct ExportOptions {
 // every window whose history and full-horizon ground truth lie inside the
 // run. The online loop uses the same Sensor and WindowBuilder calls.
 // on_step(time_s) is called after every step (progress).
-std::vector<SceneWindow> collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+std::vector<SceneWindow> collectWindows(const Scenario& scenario,
+                                        const SimulationOptions& sim_options,
                                         const ExportOptions& options,
                                         const std::function<void(double)>& on_step = {});
 
@@ -33,8 +35,8 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario, const Simulati
 // seed, so that noise differs between runs but repeats for a run.
 std::uint64_t sensorSeed(const Scenario& scenario);
 
-// The sensor of a run (export and online alike): the profile at the scale,
+// The sensor of a run (export and online alike): the spec's parameters,
 // seeded by sensorSeed, observing the study area ± kSensorReachM.
-Sensor makeRunSensor(const Scenario& scenario, const std::string& profile, double noise_scale);
+Sensor makeRunSensor(const Scenario& scenario, const SensorSpec& spec);
 
 }  // namespace iaknn::sim

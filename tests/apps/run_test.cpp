@@ -26,7 +26,9 @@ std::string fixture(const std::string& name) {
   return (std::filesystem::path(kSourceDir) / "tests" / "fixtures" / name).string();
 }
 
-nlohmann::json readJson(const std::filesystem::path& p) { return nlohmann::json::parse(readFile(p)); }
+nlohmann::json readJson(const std::filesystem::path& p) {
+  return nlohmann::json::parse(readFile(p));
+}
 
 std::vector<std::filesystem::path> tempFiles(const std::filesystem::path& dir) {
   std::vector<std::filesystem::path> out;
@@ -38,13 +40,16 @@ std::vector<std::filesystem::path> tempFiles(const std::filesystem::path& dir) {
 
 TEST(RunCommandTest, WritesMetricsInTheEvaluateSchemaPredictionsAndProvenance) {
   TempDir dir;
-  const auto r = iaknn(dir, "run --scenario us101-moderate --warmup 60 --duration 12 --model cv --model cv-kf "
-                            "--sensor gps --seed 5 --out out");
+  const auto r =
+      iaknn(dir,
+            "run --scenario us101-moderate --warmup 60 --duration 12 --model cv --model cv-kf "
+            "--sensor gps --seed 5 --out out");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("| cv-kf |"));
   EXPECT_THAT(r.out, HasSubstr("real time"));
-  for (const char* f : {"metrics.json", "metrics.md", "predictions.h5", "trajectories.csv", "rmse.png",
-                        "calibration.png", "run.json", "run.log", "scenario.resolved.yaml"}) {
+  for (const char* f :
+       {"metrics.json", "metrics.md", "predictions.h5", "trajectories.csv", "rmse.png",
+        "calibration.png", "run.json", "run.log", "scenario.resolved.yaml"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / "out" / f)) << f;
   }
   const auto m = readJson(dir / "out" / "metrics.json");
@@ -54,7 +59,8 @@ TEST(RunCommandTest, WritesMetricsInTheEvaluateSchemaPredictionsAndProvenance) {
     const auto& j = m["models"][model];
     EXPECT_GT(j["windows"].get<int>(), 20) << model;
     for (const char* group : {"host", "all"}) {
-      for (int t = 1; t <= 5; ++t) EXPECT_TRUE(j[group]["rmse_m"][std::to_string(t)].is_number()) << model;
+      for (int t = 1; t <= 5; ++t)
+        EXPECT_TRUE(j[group]["rmse_m"][std::to_string(t)].is_number()) << model;
       for (const char* k : {"ade_m", "fde_m", "miss_rate", "predictions", "complete_predictions"}) {
         EXPECT_TRUE(j[group].contains(k)) << model << " " << k;
       }
@@ -75,12 +81,14 @@ TEST(RunCommandTest, WritesMetricsInTheEvaluateSchemaPredictionsAndProvenance) {
 
 TEST(RunCommandTest, BadModelFailsBeforeSimulatingAndNamesIt) {
   TempDir dir;
-  const auto r = iaknn(dir, "run --scenario us101-moderate --model cv --model no/such/model.pt --out out");
+  const auto r =
+      iaknn(dir, "run --scenario us101-moderate --model cv --model no/such/model.pt --out out");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("no/such/model.pt"));
   EXPECT_FALSE(std::filesystem::exists(dir / "out" / "metrics.json"));
   const auto bad = dir.write("bad.pt", "not a checkpoint");
-  const auto r2 = iaknn(dir, "run --scenario us101-moderate --model " + quote(bad.string()) + " --out out");
+  const auto r2 =
+      iaknn(dir, "run --scenario us101-moderate --model " + quote(bad.string()) + " --out out");
   EXPECT_EQ(r2.code, 2) << r2.err;
   EXPECT_THAT(r2.err, HasSubstr("bad.pt"));
 }
@@ -91,10 +99,12 @@ TEST(RunCommandTest, SumoDyingMidRunIsAClearErrorAndLeavesNoOutputThatLooksCompl
   // The TraCI backend runs a SUMO server (found by this run's own input
   // files); kill it mid-run (SIGKILL: a crash, not a polite stop).
   const std::string script =
-      "cd " + quote(dir.path().string()) + "; env SUMO_HOME=/usr/share/sumo " + quote(IAKNN_BINARY) +
+      "cd " + quote(dir.path().string()) + "; env SUMO_HOME=/usr/share/sumo " +
+      quote(IAKNN_BINARY) +
       " run --scenario us101-moderate --duration 300 --model cv --backend traci --out out "
       ">run.stdout 2>run.stderr & pid=$!; "
-      "for i in $(seq 1 200); do s=$(pgrep -f -- \"sumo --net-file .*$(pwd)/out/sumo/\"); [ -n \"$s\" ] && break; "
+      "for i in $(seq 1 200); do s=$(pgrep -f -- \"sumo --net-file .*$(pwd)/out/sumo/\"); [ -n "
+      "\"$s\" ] && break; "
       "sleep 0.05; done; "
       "sleep 2; kill -KILL $s; wait $pid; echo $? >rc";
   ASSERT_EQ(std::system(("bash -c " + quote(script)).c_str()), 0);
@@ -109,11 +119,12 @@ TEST(RunCommandTest, SumoDyingMidRunIsAClearErrorAndLeavesNoOutputThatLooksCompl
 TEST(RunCommandTest, VideoWithoutDisplayHasOneFramePerStepAndRenderReproducesTheLiveFrame) {
   TempDir dir;
   // lane1: 45 s warm-up + 30 s, so the video (after the warm-up) is 30 s.
-  const auto r = iaknn(dir,
-                       "run --scenario " + quote(fixture("lane1-constant.yaml")) +
-                           " --warmup 45 --duration 30 --model cv --model cv-kf --sensor gps --video --snapshot 62 "
-                           "--width 640 --height 360 --out out",
-                       "-u DISPLAY");
+  const auto r = iaknn(
+      dir,
+      "run --scenario " + quote(fixture("lane1-constant.yaml")) +
+          " --warmup 45 --duration 30 --model cv --model cv-kf --sensor gps --video --snapshot 62 "
+          "--width 640 --height 360 --out out",
+      "-u DISPLAY");
   ASSERT_EQ(r.code, 0) << r.err;
   const auto run = readJson(dir / "out" / "run.json");
   const std::string video = (dir / run["video"]["path"].get<std::string>()).string();
@@ -126,7 +137,8 @@ TEST(RunCommandTest, VideoWithoutDisplayHasOneFramePerStepAndRenderReproducesThe
   EXPECT_EQ(static_cast<int>(cap.get(cv::CAP_PROP_FRAME_COUNT)), 300);
 
   // Re-rendered from predictions.h5 alone, the frame at 62 s is the same image.
-  const auto rr = iaknn(dir, "render --run out --snapshot 62 --width 640 --height 360 --out again.png", "-u DISPLAY");
+  const auto rr = iaknn(
+      dir, "render --run out --snapshot 62 --width 640 --height 360 --out again.png", "-u DISPLAY");
   ASSERT_EQ(rr.code, 0) << rr.err;
   const cv::Mat live = cv::imread((dir / "out" / "snapshot.png").string());
   const cv::Mat replay = cv::imread((dir / "again.png").string());
@@ -144,8 +156,10 @@ TEST(RunCommandTest, VideoWithoutDisplayHasOneFramePerStepAndRenderReproducesThe
 
 TEST(RunCommandTest, UnwritableVideoPathIsAClearErrorAndTheMetricsAreStillWritten) {
   TempDir dir;
-  const auto r = iaknn(dir, "run --scenario " + quote(fixture("lane1-constant.yaml")) +
-                                " --warmup 45 --duration 10 --model cv --video-out /nonexistent-dir/v.mp4 --out out");
+  const auto r = iaknn(
+      dir,
+      "run --scenario " + quote(fixture("lane1-constant.yaml")) +
+          " --warmup 45 --duration 10 --model cv --video-out /nonexistent-dir/v.mp4 --out out");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("/nonexistent-dir/v.mp4"));
   EXPECT_TRUE(std::filesystem::exists(dir / "out" / "metrics.json"));
@@ -178,8 +192,10 @@ TEST(SuiteCommandTest, JobsShardsAndMergeGiveTheSameTable) {
   ASSERT_EQ(a.code, 0) << a.err;
   ASSERT_EQ(b.code, 0) << b.err;
   int n1 = 0, n2 = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir / "shard1" / "cells")) n1 += e.is_directory();
-  for (const auto& e : std::filesystem::directory_iterator(dir / "shard2" / "cells")) n2 += e.is_directory();
+  for (const auto& e : std::filesystem::directory_iterator(dir / "shard1" / "cells"))
+    n1 += e.is_directory();
+  for (const auto& e : std::filesystem::directory_iterator(dir / "shard2" / "cells"))
+    n2 += e.is_directory();
   EXPECT_EQ(n1, 2);
   EXPECT_EQ(n2, 2);
   const auto m = iaknn(dir, "suite --merge shard1 shard2 --out merged");
@@ -199,12 +215,77 @@ TEST(SuiteCommandTest, JobsShardsAndMergeGiveTheSameTable) {
   EXPECT_TRUE(seen2);
 }
 
+// A sweep over one sensor parameter: its cells are keyed by the level, the
+// table groups by it, and a cell equals `iaknn run` with the same
+// --sensor-set by hand, to the last digit.
+TEST(SuiteCommandTest, ASweepsMergedTableEqualsAHandRunOfItsCells) {
+  TempDir dir;
+  const std::string suite =
+      "name: sweep-lane1\n"
+      "scenarios: [" +
+      fixture("lane1-constant.yaml") +
+      "]\n"
+      "seeds: [1]\n"
+      "sensor_profiles: [gps]\n"
+      "sensor_overrides: {outlier_prob: 0}\n"
+      "sweep:\n"
+      "  gm_long_sigma_m: [0, 3]\n"
+      "  white: {level: [0, 10], white_long_sigma_m: [0, 1], white_lat_sigma_m: [0, 0.5]}\n"
+      "models: [cv]\n"
+      "duration_s: 30\n"
+      "warmup_s: 45\n";
+  dir.write("sweep.yaml", suite);
+  const auto r = iaknn(dir, "suite --suite sweep.yaml --out out --jobs 2");
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* cell :
+       {"lane1-constant-s1-gps-x1.00-gm_long_sigma_m=0",
+        "lane1-constant-s1-gps-x1.00-gm_long_sigma_m=3", "lane1-constant-s1-gps-x1.00-white=0",
+        "lane1-constant-s1-gps-x1.00-white=10"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "out" / "cells" / cell / "run.json")) << cell;
+  }
+  for (const char* f : {"rmse5_sweep_gm_long_sigma_m.png", "rmse5_sweep_white.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "out" / f)) << f;
+  }
+  EXPECT_THAT(readFile(dir / "out" / "results.md"), HasSubstr("gm_long_sigma_m = 3"));
+  const auto j = readJson(dir / "out" / "results.json");
+  auto aggregate = [&](const std::string& axis, double level) {
+    for (const auto& e : j["aggregates"]) {
+      if (e["condition"] == "all" && e["model"] == "cv" && e.value("sweep_axis", "") == axis &&
+          e["sweep_level"] == level) {
+        return e["host"]["rmse_m"]["5"].get<double>();
+      }
+    }
+    ADD_FAILURE() << "no aggregate for " << axis << " = " << level;
+    return 0.0;
+  };
+  auto byHand = [&](const std::string& out, const std::string& sets) {
+    const auto h = iaknn(
+        dir, "run --scenario " + quote(fixture("lane1-constant.yaml")) +
+                 " --seed 1 --sensor gps --noise-scale 1 --sensor-set outlier_prob=0 " + sets +
+                 " --model cv --duration 30 --warmup 45 --cadence 1 --metrics-only --quiet --out " +
+                 out);
+    EXPECT_EQ(h.code, 0) << h.err;
+    const auto m = readJson(dir / out / "metrics.json");
+    EXPECT_EQ(m["sensor_overrides"].size(),
+              1u + (sets.find("white") != std::string::npos ? 2u : 1u));
+    return m["models"]["cv"]["host"]["rmse_m"]["5"].get<double>();
+  };
+  const double gm3 = byHand("gm3", "--sensor-set gm_long_sigma_m=3");
+  const double white10 =
+      byHand("white10", "--sensor-set white_long_sigma_m=1 --sensor-set white_lat_sigma_m=0.5");
+  EXPECT_EQ(aggregate("gm_long_sigma_m", 3.0), gm3);
+  EXPECT_EQ(aggregate("white", 10.0), white10);
+  // And the levels do what they say: a 3 m bias hurts CV far more than none.
+  EXPECT_GT(gm3, aggregate("gm_long_sigma_m", 0.0) + 0.5);
+}
+
 TEST(SuiteCommandTest, AnInterruptedSuiteResumesAndKeepsFinishedCells) {
   TempDir dir;
   ASSERT_EQ(iaknn(dir, suiteArgs("full", "--jobs 1")).code, 0);
   // Start a suite in its own process group, stop it as soon as one cell is done.
-  const std::string cmd = "cd " + quote(dir.path().string()) + " && exec setsid env SUMO_HOME=/usr/share/sumo " +
-                          quote(IAKNN_BINARY) + " " + suiteArgs("part", "--jobs 1") + " >/dev/null 2>&1";
+  const std::string cmd = "cd " + quote(dir.path().string()) +
+                          " && exec setsid env SUMO_HOME=/usr/share/sumo " + quote(IAKNN_BINARY) +
+                          " " + suiteArgs("part", "--jobs 1") + " >/dev/null 2>&1";
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
@@ -238,7 +319,8 @@ TEST(SuiteCommandTest, AnInterruptedSuiteResumesAndKeepsFinishedCells) {
 
 TEST(SuiteCommandTest, BadSuiteFilesAndShardsAreClearErrors) {
   TempDir dir;
-  const auto unknown = dir.write("a.yaml", "name: a\nscenarios: [us101-mild]\nseeds: [1]\nmodels: [cv]\nmodles: [cv]\n");
+  const auto unknown = dir.write(
+      "a.yaml", "name: a\nscenarios: [us101-mild]\nseeds: [1]\nmodels: [cv]\nmodles: [cv]\n");
   auto r = iaknn(dir, "suite --suite " + quote(unknown.string()) + " --out o");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("modles"));
@@ -246,7 +328,8 @@ TEST(SuiteCommandTest, BadSuiteFilesAndShardsAreClearErrors) {
   r = iaknn(dir, "suite --suite " + quote(nomodels.string()) + " --out o");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("models"));
-  const auto badmodel = dir.write("c.yaml", "name: c\nscenarios: [us101-mild]\nseeds: [1]\nmodels: [cv, nope.pt]\n");
+  const auto badmodel =
+      dir.write("c.yaml", "name: c\nscenarios: [us101-mild]\nseeds: [1]\nmodels: [cv, nope.pt]\n");
   r = iaknn(dir, "suite --suite " + quote(badmodel.string()) + " --out o");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("nope.pt"));

@@ -7,6 +7,7 @@
 #include "core/build_config.h"
 #include "core/error.h"
 #include "sim/network.h"
+#include "sim/sensor.h"
 #include "tests/common/temp_dir.h"
 
 namespace iaknn::sim {
@@ -186,39 +187,40 @@ TEST(ScenarioRoundTrip, PresetsSurviveToYamlAndReload) {
 
 TEST(ScenarioRoundTrip, NonDefaultValuesInEverySectionSurvive) {
   TempDir dir;
-  const auto f = dir.write("full.yaml",
-                           "name: full-test\n"
-                           "description: \"every section: set, with: colons\"\n"
-                           "network: i80\n"
-                           "seed: 4294967295\n"
-                           "duration_s: 12.3\n"
-                           "warmup_s: 0\n"
-                           "step_length_s: 0.05\n"
-                           "demand: {mainline_vph: 1234.5, onramp_vph: 321}\n"
-                           "bottleneck_speed_mps: 11.1\n"
-                           "hov_share: 0.15\n"
-                           "vehicle_mix:\n"
-                           "  car: {share: 0.7, length_m: {mean: 4.4, std: 0.3, min: 3.9, max: 5.1}}\n"
-                           "  truck: {share: 0.3, width_m: {mean: 2.4}, max_speed_mps: 25}\n"
-                           "  motorcycle: {share: 0}\n"
-                           "drivers:\n"
-                           "  types_per_class: 3\n"
-                           "  speed_factor: {mean: 1.1, std: 0.05, min: 0.9, max: 1.25}\n"
-                           "  accel_mps2: {mean: 1.7}\n"
-                           "  decel_mps2: {mean: 3.0, std: 0.1, min: 2.0, max: 4.0}\n"
-                           "  headway_s: {mean: 1.1, std: 0.2, min: 0.6, max: 1.8}\n"
-                           "  min_gap_m: {mean: 2.5, std: 0.2, min: 1.5, max: 3.5}\n"
-                           "  idm_delta: 3.5\n"
-                           "  lc_keep_right: 0.25\n"
-                           "  lc_assertive: 2.0\n"
-                           "  lc_cooperative: 0.5\n"
-                           "  lc_speed_gain: 1.5\n"
-                           "  lane_change_duration_s: 2.5\n"
-                           "study_area: {start_m: 10, end_m: 400}\n"
-                           "sensor: {profile: gps, noise_scale: 2.5}\n"
-                           "hosts: {history_s: 3, horizon_s: 4}\n"
-                           "prediction: {cadence_s: 0.5}\n"
-                           "sumo: {collision_action: teleport, time_to_teleport_s: -1}\n");
+  const auto f =
+      dir.write("full.yaml",
+                "name: full-test\n"
+                "description: \"every section: set, with: colons\"\n"
+                "network: i80\n"
+                "seed: 4294967295\n"
+                "duration_s: 12.3\n"
+                "warmup_s: 0\n"
+                "step_length_s: 0.05\n"
+                "demand: {mainline_vph: 1234.5, onramp_vph: 321}\n"
+                "bottleneck_speed_mps: 11.1\n"
+                "hov_share: 0.15\n"
+                "vehicle_mix:\n"
+                "  car: {share: 0.7, length_m: {mean: 4.4, std: 0.3, min: 3.9, max: 5.1}}\n"
+                "  truck: {share: 0.3, width_m: {mean: 2.4}, max_speed_mps: 25}\n"
+                "  motorcycle: {share: 0}\n"
+                "drivers:\n"
+                "  types_per_class: 3\n"
+                "  speed_factor: {mean: 1.1, std: 0.05, min: 0.9, max: 1.25}\n"
+                "  accel_mps2: {mean: 1.7}\n"
+                "  decel_mps2: {mean: 3.0, std: 0.1, min: 2.0, max: 4.0}\n"
+                "  headway_s: {mean: 1.1, std: 0.2, min: 0.6, max: 1.8}\n"
+                "  min_gap_m: {mean: 2.5, std: 0.2, min: 1.5, max: 3.5}\n"
+                "  idm_delta: 3.5\n"
+                "  lc_keep_right: 0.25\n"
+                "  lc_assertive: 2.0\n"
+                "  lc_cooperative: 0.5\n"
+                "  lc_speed_gain: 1.5\n"
+                "  lane_change_duration_s: 2.5\n"
+                "study_area: {start_m: 10, end_m: 400}\n"
+                "sensor: {profile: gps, noise_scale: 2.5}\n"
+                "hosts: {history_s: 3, horizon_s: 4}\n"
+                "prediction: {cadence_s: 0.5}\n"
+                "sumo: {collision_action: teleport, time_to_teleport_s: -1}\n");
   const Scenario a = loadScenario(f);
   // Spot-check that the file's values were taken (not the defaults).
   EXPECT_EQ(a.seed, 4294967295u);
@@ -232,12 +234,43 @@ TEST(ScenarioRoundTrip, NonDefaultValuesInEverySectionSurvive) {
   expectSameScenario(a, b);
 }
 
+TEST(ScenarioSensor, OverridesAndFullParameterSetsParseAndSurviveToYaml) {
+  TempDir dir;
+  const Scenario a = loadScenario(
+      dir.write("over.yaml", kMinimal + "sensor: {profile: ngsim-like, noise_scale: 2, overrides: "
+                                        "{dropout_prob: 0.05, gm_order: 1}}\n"));
+  EXPECT_EQ(a.sensor.profile, "ngsim-like");
+  ASSERT_EQ(a.sensor.overrides.size(), 2u);
+  EXPECT_EQ(a.sensor.overrides[0], (std::pair<std::string, double>{"dropout_prob", 0.05}));
+  EXPECT_EQ(a.sensor.overrides[1], (std::pair<std::string, double>{"gm_order", 1.0}));
+  const SensorParams p =
+      SensorSpec{a.sensor.profile, a.sensor.noise_scale, a.sensor.overrides}.params();
+  EXPECT_EQ(p.dropout_prob, 0.05);  // overridden, not scaled
+  EXPECT_EQ(p.gm_order, 1);
+  EXPECT_EQ(p.gm_long_sigma_m, sensorPreset("ngsim-like", 2.0).gm_long_sigma_m);  // the rest scaled
+  const Scenario b = loadScenario(dir.write("copy.yaml", toYaml(a)));
+  EXPECT_EQ(b.sensor.overrides, a.sensor.overrides);
+  // A full parameter set: the "none" profile (all zero) plus the fields given.
+  const Scenario c = loadScenario(dir.write(
+      "full.yaml", kMinimal + "sensor: {params: {white_long_sigma_m: 0.3, dropout_prob: 0.01}}\n"));
+  EXPECT_EQ(c.sensor.profile, "none");
+  const SensorParams q =
+      SensorSpec{c.sensor.profile, c.sensor.noise_scale, c.sensor.overrides}.params();
+  EXPECT_EQ(q.white_long_sigma_m, 0.3);
+  EXPECT_EQ(q.dropout_prob, 0.01);
+  EXPECT_EQ(q.gm_long_sigma_m, 0.0);
+  // A file without overrides writes the same YAML as before they existed.
+  EXPECT_EQ(toYaml(loadScenario(dir.write("plain.yaml", kMinimal + "sensor: {profile: gps}\n")))
+                .find("overrides"),
+            std::string::npos);
+}
+
 TEST(ScenarioDistribution, MeanAboveDefaultMaxWidensTheRange) {
   TempDir dir;
   // Only mean given, above the default max (2.0): max follows the mean so the
   // distribution stays valid.
-  const Scenario s = loadScenario(
-      dir.write("widen.yaml", kMinimal + "drivers: {accel_mps2: {mean: 3.0}}\n"));
+  const Scenario s =
+      loadScenario(dir.write("widen.yaml", kMinimal + "drivers: {accel_mps2: {mean: 3.0}}\n"));
   EXPECT_EQ(s.drivers.accel_mps2.mean, 3.0);
   EXPECT_EQ(s.drivers.accel_mps2.max, 3.0);
   EXPECT_EQ(s.drivers.accel_mps2.min, 0.8);
@@ -272,7 +305,8 @@ const std::string kTopKeys =
 INSTANTIATE_TEST_SUITE_P(
     Scenario, ScenarioBadField,
     ::testing::Values(
-        BadCase{"unknown_top_level_key", kMinimal + "durations: 5\n",
+        BadCase{"unknown_top_level_key",
+                kMinimal + "durations: 5\n",
                 {"'durations'", "unknown key", kTopKeys}},
         BadCase{"unknown_nested_key",
                 "name: t\nnetwork: us101\nseed: 1\ndemand: {mainline_vph: 1000, foo: 2}\n",
@@ -280,62 +314,99 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"unknown_deep_key",
                 kMinimal + "vehicle_mix: {car: {share: 1, length_m: {mean: 4, mode: 4}}}\n",
                 {"'vehicle_mix.car.length_m.mode'", "mean, std, min, max"}},
-        BadCase{"string_for_number", kMinimal + "step_length_s: fast\n",
+        BadCase{"string_for_number",
+                kMinimal + "step_length_s: fast\n",
                 {"'step_length_s'", "'fast'", "not a number", "[0.01, 1]"}},
-        BadCase{"list_for_number", kMinimal + "warmup_s: [1, 2]\n",
+        BadCase{"list_for_number",
+                kMinimal + "warmup_s: [1, 2]\n",
                 {"'warmup_s'", "not a number", "[0, 3600]"}},
-        BadCase{"out_of_range", kMinimal + "step_length_s: 5\n",
+        BadCase{"out_of_range",
+                kMinimal + "step_length_s: 5\n",
                 {"'step_length_s'", "'5'", "out of range", "[0.01, 1]"}},
-        BadCase{"zero_duration_open_interval", kMinimal + "duration_s: 0\n",
+        BadCase{"zero_duration_open_interval",
+                kMinimal + "duration_s: 0\n",
                 {"'duration_s'", "out of range", "(0, 86400]"}},
         BadCase{"nested_out_of_range",
                 kMinimal + "vehicle_mix: {car: {share: 1, width_m: {max: 9}}}\n",
                 {"'vehicle_mix.car.width_m.max'", "'9'", "[0.5, 3.5]"}},
-        BadCase{"negative_seed", "name: t\nnetwork: us101\nseed: -1\ndemand: {mainline_vph: 1}\n",
+        BadCase{"negative_seed",
+                "name: t\nnetwork: us101\nseed: -1\ndemand: {mainline_vph: 1}\n",
                 {"'seed'", "[0, 4294967295]"}},
-        BadCase{"fractional_seed", "name: t\nnetwork: us101\nseed: 1.5\ndemand: {mainline_vph: 1}\n",
+        BadCase{"fractional_seed",
+                "name: t\nnetwork: us101\nseed: 1.5\ndemand: {mainline_vph: 1}\n",
                 {"'seed'", "whole number"}},
-        BadCase{"bad_network", "name: t\nnetwork: i405\nseed: 1\ndemand: {mainline_vph: 1000}\n",
+        BadCase{"bad_network",
+                "name: t\nnetwork: i405\nseed: 1\ndemand: {mainline_vph: 1000}\n",
                 {"'network'", "'i405'", "curve, i80, lane1, us101"}},
-        BadCase{"bad_sensor_profile", kMinimal + "sensor: {profile: lidar}\n",
+        BadCase{"bad_sensor_profile",
+                kMinimal + "sensor: {profile: lidar}\n",
                 {"'sensor.profile'", "'lidar'", "none, gps, ngsim-like"}},
-        BadCase{"bad_collision_action", kMinimal + "sumo: {collision_action: explode}\n",
+        BadCase{"unknown_sensor_override",
+                kMinimal + "sensor: {profile: gps, overrides: {drop_prob: 0.1}}\n",
+                {"'sensor.overrides.drop_prob'", "not a sensor parameter",
+                 "dropout_prob, outlier_prob"}},
+        BadCase{"sensor_override_out_of_range",
+                kMinimal + "sensor: {profile: gps, overrides: {dropout_prob: 2}}\n",
+                {"'sensor.overrides.dropout_prob'", "out of range", "[0, 1]"}},
+        BadCase{"sensor_override_not_integer",
+                kMinimal + "sensor: {overrides: {gm_order: 1.5}}\n",
+                {"'sensor.overrides.gm_order'", "whole number in [1, 2]"}},
+        BadCase{"sensor_params_and_profile",
+                kMinimal + "sensor: {profile: gps, params: {white_long_sigma_m: 1}}\n",
+                {"'sensor.params'", "not both"}},
+        BadCase{"bad_collision_action",
+                kMinimal + "sumo: {collision_action: explode}\n",
                 {"'sumo.collision_action'", "none, warn, teleport, remove"}},
-        BadCase{"missing_network", "name: t\nseed: 1\ndemand: {mainline_vph: 1000}\n",
+        BadCase{"missing_network",
+                "name: t\nseed: 1\ndemand: {mainline_vph: 1000}\n",
                 {"'network'", "is required"}},
-        BadCase{"missing_nested_required", "name: t\nnetwork: us101\nseed: 1\ndemand: {onramp_vph: 10}\n",
+        BadCase{"missing_nested_required",
+                "name: t\nnetwork: us101\nseed: 1\ndemand: {onramp_vph: 10}\n",
                 {"'demand.mainline_vph'", "is required"}},
-        BadCase{"mapping_expected", "name: t\nnetwork: us101\nseed: 1\ndemand: 1000\n",
+        BadCase{"mapping_expected",
+                "name: t\nnetwork: us101\nseed: 1\ndemand: 1000\n",
                 {"'demand'", "mapping"}},
         BadCase{"shares_not_one",
                 kMinimal + "vehicle_mix: {car: {share: 0.5}, truck: {share: 0.4}}\n",
                 {"'vehicle_mix'", "0.9", "must add up to 1"}},
-        BadCase{"min_above_mean", kMinimal + "drivers: {accel_mps2: {mean: 1.0, min: 1.5}}\n",
+        BadCase{"min_above_mean",
+                kMinimal + "drivers: {accel_mps2: {mean: 1.0, min: 1.5}}\n",
                 {"'drivers.accel_mps2'", "min <= mean <= max", "min 1.5", "mean 1"}},
-        BadCase{"hov_share_without_hov_lane", kMinimal + "hov_share: 0.1\n",
+        BadCase{"hov_share_without_hov_lane",
+                kMinimal + "hov_share: 0.1\n",
                 {"'hov_share'", "us101", "no HOV lane", "allowed: 0"}},
-        BadCase{"offramp_without_offramp",
-                "name: t\nnetwork: i80\nseed: 1\ndemand: {mainline_vph: 1000, offramp_share: 0.1}\n",
-                {"'demand.offramp_share'", "i80", "no off-ramp", "allowed: 0"}},
-        BadCase{"study_area_too_short", kMinimal + "study_area: {start_m: 100, end_m: 120}\n",
+        BadCase{
+            "offramp_without_offramp",
+            "name: t\nnetwork: i80\nseed: 1\ndemand: {mainline_vph: 1000, offramp_share: 0.1}\n",
+            {"'demand.offramp_share'", "i80", "no off-ramp", "allowed: 0"}},
+        BadCase{"study_area_too_short",
+                kMinimal + "study_area: {start_m: 100, end_m: 120}\n",
                 {"'study_area'", "at least 50 m"}},
-        BadCase{"study_area_outside_network", kMinimal + "study_area: {end_m: 5000}\n",
+        BadCase{"study_area_outside_network",
+                kMinimal + "study_area: {end_m: 5000}\n",
                 {"'study_area.end_m'", "[-1000, 1740]"}},
-        BadCase{"cadence_not_multiple", kMinimal + "prediction: {cadence_s: 0.25}\n",
+        BadCase{"cadence_not_multiple",
+                kMinimal + "prediction: {cadence_s: 0.25}\n",
                 {"'prediction.cadence_s'", "0.25", "multiple of step_length_s (0.1)"}},
-        BadCase{"cadence_below_step", kMinimal + "step_length_s: 0.5\nprediction: {cadence_s: 0.1}\n",
+        BadCase{"cadence_below_step",
+                kMinimal + "step_length_s: 0.5\nprediction: {cadence_s: 0.1}\n",
                 {"'prediction.cadence_s'", "[0.5, 60]"}},
-        BadCase{"fractional_types_per_class", kMinimal + "drivers: {types_per_class: 2.5}\n",
+        BadCase{"fractional_types_per_class",
+                kMinimal + "drivers: {types_per_class: 2.5}\n",
                 {"'drivers.types_per_class'", "whole number in [1, 64]"}},
-        BadCase{"top_level_not_mapping", "- just\n- a list\n", {"a scenario file must be a YAML mapping"}},
-        BadCase{"invalid_yaml", "name: t\nnetwork: us101\ndemand: {mainline_vph: 1000\nseed: 1\n",
+        BadCase{"top_level_not_mapping",
+                "- just\n- a list\n",
+                {"a scenario file must be a YAML mapping"}},
+        BadCase{"invalid_yaml",
+                "name: t\nnetwork: us101\ndemand: {mainline_vph: 1000\nseed: 1\n",
                 {"not valid YAML", "line "}}),
     [](const ::testing::TestParamInfo<BadCase>& info) { return info.param.label; });
 
 TEST(ScenarioErrors, InvalidYamlReportsTheLine) {
   TempDir dir;
   // An unterminated flow sequence opened on line 3.
-  const auto file = dir.write("broken.yaml", "name: t\nseed: 1\ndescription: [never closed\nnetwork: us101\n");
+  const auto file =
+      dir.write("broken.yaml", "name: t\nseed: 1\ndescription: [never closed\nnetwork: us101\n");
   const std::string msg = inputErrorOf([&] { loadScenario(file); });
   EXPECT_THAT(msg, AllOf(HasSubstr(file.string()), HasSubstr("not valid YAML at line ")));
   // yaml-cpp reports where it noticed the problem: at or after line 3.
@@ -349,7 +420,8 @@ TEST(ScenarioErrors, InvalidYamlReportsTheLine) {
 TEST(ScenarioErrors, InvalidYamlMappingReportsItsLine) {
   TempDir dir;
   // A key without a value separator in the middle of a block mapping.
-  const auto file = dir.write("broken2.yaml", "name: t\nnetwork: us101\nseed: 1\n  bad indentation: 3\n");
+  const auto file =
+      dir.write("broken2.yaml", "name: t\nnetwork: us101\nseed: 1\n  bad indentation: 3\n");
   const std::string msg = inputErrorOf([&] { loadScenario(file); });
   EXPECT_THAT(msg, HasSubstr("not valid YAML at line 4"));
 }
@@ -359,9 +431,11 @@ TEST(ScenarioErrors, InvalidYamlMappingReportsItsLine) {
 // expects: the process terminated instead of naming the field.
 TEST(ScenarioErrors, FuzzFindingComplexOrEmptyKeyIsAnInputError) {
   TempDir dir;
-  const auto complex = dir.write("complex.yaml", kMinimal + "drivers:\n  lc_keep_right: 0.0\n? lc_assertive: 1.5\n");
-  EXPECT_THAT(inputErrorOf([&] { loadScenario(complex); }),
-              AllOf(HasSubstr(complex.string()), HasSubstr("is not a name; allowed keys here are:")));
+  const auto complex =
+      dir.write("complex.yaml", kMinimal + "drivers:\n  lc_keep_right: 0.0\n? lc_assertive: 1.5\n");
+  EXPECT_THAT(
+      inputErrorOf([&] { loadScenario(complex); }),
+      AllOf(HasSubstr(complex.string()), HasSubstr("is not a name; allowed keys here are:")));
   const auto nested = dir.write("nested.yaml", kMinimal + "drivers:\n  ? [a, b]\n  : 1\n");
   EXPECT_THAT(inputErrorOf([&] { loadScenario(nested); }),
               AllOf(HasSubstr("field 'drivers'"), HasSubstr("key [a, b] is not a name")));

@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <map>
+#include <set>
 #include <vector>
 
 #include "core/error.h"
@@ -30,7 +31,8 @@ struct StraightTraffic {
   double accel = 0.0;  // truth reading, and the kinematics x = x0 + v t + a t²/2
   WorldSnapshot snap;
 
-  explicit StraightTraffic(int n, double v = 20.0, double a = 0.0) : vehicles(n), speed(v), accel(a) {
+  explicit StraightTraffic(int n, double v = 20.0, double a = 0.0)
+      : vehicles(n), speed(v), accel(a) {
     for (int i = 0; i < n; ++i) {
       VehicleState s;
       s.id = i;
@@ -191,6 +193,81 @@ TEST(SensorPreset, NoiseScaleMultipliesSigmasAndUnknownNamesAreErrors) {
   presetUnknown();
 }
 
+// Sensors as data: every SensorParams field is named once, with its range,
+// and set or read by that name.
+TEST(SensorFields, EveryFieldIsNamedOnceAndRoundTrips) {
+  const auto& fields = sensorFields();
+  std::set<std::string> names;
+  for (const auto& f : fields)
+    EXPECT_TRUE(names.insert(f.name).second) << f.name << " listed twice";
+  // One entry per member of SensorParams (22 numbers, 3 integers, 1 flag).
+  EXPECT_EQ(fields.size(), 26u);
+  // Each name reaches its own member: give every field a distinct legal
+  // value, then read every one back.
+  SensorParams p;
+  std::map<std::string, double> want;
+  int i = 0;
+  for (const auto& f : fields) {
+    const double v = f.kind == "flag"      ? 1.0
+                     : f.kind == "integer" ? f.max
+                                           : f.min + (f.max - f.min) * (0.01 + 0.001 * i);
+    setSensorField(p, f.name, v);
+    want[f.name] = v;
+    ++i;
+  }
+  for (const auto& f : fields) EXPECT_EQ(sensorField(p, f.name), want[f.name]) << f.name;
+  EXPECT_TRUE(p.derive_kinematics);
+  EXPECT_EQ(p.gm_order, 2);
+}
+
+TEST(SensorFields, UnknownNamesAndBadValuesAreNamedWithWhatIsAllowed) {
+  SensorParams p;
+  std::string msg =
+      inputErrorOf([&] { setSensorField(p, "dropout", 0.1, "suite.yaml: field 'sweep'"); });
+  EXPECT_THAT(msg, HasSubstr("suite.yaml: field 'sweep'"));
+  EXPECT_THAT(msg, HasSubstr("'dropout' is not a sensor parameter"));
+  EXPECT_THAT(msg, HasSubstr("white_long_sigma_m, white_lat_sigma_m"));
+  msg = inputErrorOf([&] { setSensorField(p, "dropout_prob", 1.5); });
+  EXPECT_THAT(msg, HasSubstr("out of range; allowed: [0, 1]"));
+  msg = inputErrorOf([&] { setSensorField(p, "derive_speed_frames", 2.5); });
+  EXPECT_THAT(msg, HasSubstr("whole number in [1, 100]"));
+  msg = inputErrorOf([&] { setSensorField(p, "derive_kinematics", 2); });
+  EXPECT_THAT(msg, HasSubstr("0 or 1"));
+  EXPECT_EQ(parseSensorSetting("dropout_prob=0.05", "--sensor-set"),
+            (std::pair<std::string, double>{"dropout_prob", 0.05}));
+  EXPECT_THAT(inputErrorOf([] { parseSensorSetting("dropout_prob", "--sensor-set"); }),
+              HasSubstr("FIELD=VALUE"));
+  EXPECT_THAT(inputErrorOf([] { parseSensorSetting("dropout_prob=lots", "--sensor-set"); }),
+              HasSubstr("not a number"));
+  EXPECT_THAT(inputErrorOf([] { parseSensorSetting("lidar_range=5", "--sensor-set"); }),
+              HasSubstr("not a sensor parameter"));
+}
+
+TEST(SensorSpec, OverridesReplaceFieldsAfterThePresetsScaling) {
+  const SensorSpec plain{"ngsim-like", 2.0, {}};
+  const SensorSpec over{"ngsim-like", 2.0, {{"dropout_prob", 0.05}, {"gm_long_sigma_m", 1.5}}};
+  const SensorParams a = plain.params(), b = over.params();
+  EXPECT_EQ(b.dropout_prob, 0.05);
+  EXPECT_EQ(b.gm_long_sigma_m, 1.5);
+  EXPECT_EQ(a.gm_long_sigma_m, 0.8);  // the preset's 0.4 at scale 2
+  for (const auto& f : sensorFields()) {
+    if (f.name != "dropout_prob" && f.name != "gm_long_sigma_m") {
+      EXPECT_EQ(sensorField(a, f.name), sensorField(b, f.name)) << f.name;
+    }
+  }
+  EXPECT_EQ(plain.label(), "ngsim-like x2");
+  EXPECT_EQ(over.label(), "ngsim-like x2 {dropout_prob=0.05, gm_long_sigma_m=1.5}");
+  // The last override of a field wins; a bad one is refused when resolved.
+  EXPECT_EQ((SensorSpec{"gps", 1.0, {{"outlier_prob", 0.1}, {"outlier_prob", 0.2}}}
+                 .params()
+                 .outlier_prob),
+            0.2);
+  EXPECT_THAT(inputErrorOf([] {
+                SensorSpec{"gps", 1.0, {{"outlier_prob", -1}}}.params();
+              }),
+              HasSubstr("sensor override: value -1 of 'outlier_prob' is out of range"));
+}
+
 TEST(Sensor, NoneProfileAndZeroScaleReturnTheTruthExactly) {
   {
     SCOPED_TRACE("none");
@@ -301,7 +378,9 @@ TEST(Sensor, GaussMarkovOrderTwoIsStationarySmoothAndHasTheCascadeAutocorrelatio
   const int V = 200, T = 2000;
   const Errors e = runErrors(p, V, T);
   const double phi = std::exp(-kDt / p.gm_tau_s);
-  const auto rho = [&](int k) { return std::pow(phi, k) * (1 + k * (1 - phi * phi) / (1 + phi * phi)); };
+  const auto rho = [&](int k) {
+    return std::pow(phi, k) * (1 + k * (1 - phi * phi) / (1 + phi * phi));
+  };
   // The effective sample size of so smooth a series is small: a loose 5 %
   // on the std (about 4 standard errors for 200 vehicles × 100 s).
   EXPECT_NEAR(moments(e.lon).std, 0.8, 0.05 * 0.8);
@@ -626,8 +705,8 @@ bool sameObservations(const std::vector<WorldSnapshot>& a, const std::vector<Wor
     for (std::size_t i = 0; i < a[k].vehicles.size(); ++i) {
       const VehicleState &u = a[k].vehicles[i], &v = b[k].vehicles[i];
       if (u.id != v.id || u.x_m != v.x_m || u.y_m != v.y_m || u.speed_mps != v.speed_mps ||
-          u.accel_mps2 != v.accel_mps2 || u.heading_rad != v.heading_rad || u.length_m != v.length_m ||
-          u.width_m != v.width_m) {
+          u.accel_mps2 != v.accel_mps2 || u.heading_rad != v.heading_rad ||
+          u.length_m != v.length_m || u.width_m != v.width_m) {
         return false;
       }
     }
@@ -680,10 +759,10 @@ void stagesIndependent() {
 
 // Grouped: the test binary loads libsumo and libtorch, so each ctest
 // process costs about a second before any test code runs.
-#define IAKNN_PART(f)  \
-  do {                 \
-    SCOPED_TRACE(#f);  \
-    f();               \
+#define IAKNN_PART(f) \
+  do {                \
+    SCOPED_TRACE(#f); \
+    f();              \
   } while (0)
 
 TEST(Sensor, HeteroscedasticSigmaVariesOverTimeAndBetweenCameras) {

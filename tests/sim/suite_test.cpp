@@ -9,6 +9,7 @@
 
 #include "core/build_config.h"
 #include "core/error.h"
+#include "sim/sensor.h"
 #include "tests/common/temp_dir.h"
 
 namespace iaknn::sim {
@@ -54,6 +55,77 @@ TEST(Suite, SmokeSuiteLoads) {
   EXPECT_EQ(keys.size(), 3u);
 }
 
+TEST(Suite, SweepAxesGiveOneCellPerLevelWithTheirOverrides) {
+  TempDir dir;
+  const auto path = dir.write(
+      "sweep.yaml",
+      "name: stages\n"
+      "scenarios: [us101-moderate]\n"
+      "seeds: [7]\n"
+      "noise_scales: [1, 2]\n"
+      "sensor_overrides: {outlier_prob: 0}\n"
+      "sweep:\n"
+      "  gm_long_sigma_m: [0, 0.5, 2]\n"
+      "  white: {level: [0, 1], white_long_sigma_m: [0, 0.002], white_lat_sigma_m: [0, 0.0015]}\n");
+  const Suite s = loadSuite(path);
+  ASSERT_EQ(s.sweep.size(), 2u);
+  EXPECT_EQ(s.sweep[0].name, "gm_long_sigma_m");
+  EXPECT_EQ(s.sweep[0].level, (std::vector<double>{0, 0.5, 2}));
+  EXPECT_EQ(s.sweep[1].fields,
+            (std::vector<std::string>{"white_long_sigma_m", "white_lat_sigma_m"}));
+  EXPECT_EQ(s.sweep[1].level, (std::vector<double>{0, 1}));
+  const auto cells = s.cells();
+  ASSERT_EQ(cells.size(), 2u * (3 + 2));  // noise scales × levels of both axes
+  std::set<std::string> keys;
+  for (const auto& c : cells) keys.insert(c.key());
+  EXPECT_EQ(keys.size(), cells.size());
+  const SuiteCell& gm = cells[2];  // scale 1, gm_long_sigma_m = 2
+  EXPECT_EQ(gm.key(), "us101-moderate-s7-ngsim-like-x1.00-gm_long_sigma_m=2");
+  EXPECT_EQ(gm.sweep_axis, "gm_long_sigma_m");
+  EXPECT_EQ(gm.sweep_level, 2.0);
+  EXPECT_EQ(gm.sensor_overrides, (std::vector<std::pair<std::string, double>>{
+                                     {"outlier_prob", 0.0}, {"gm_long_sigma_m", 2.0}}));
+  const SuiteCell& white = cells[4];  // scale 1, white level 1
+  EXPECT_EQ(white.key(), "us101-moderate-s7-ngsim-like-x1.00-white=1");
+  EXPECT_EQ(
+      white.sensor_overrides,
+      (std::vector<std::pair<std::string, double>>{
+          {"outlier_prob", 0.0}, {"white_long_sigma_m", 0.002}, {"white_lat_sigma_m", 0.0015}}));
+  // Those overrides give the parameters of the level, at the cell's scale.
+  const SensorParams p =
+      SensorSpec{white.sensor_profile, cells[9].noise_scale, white.sensor_overrides}.params();
+  EXPECT_EQ(p.white_long_sigma_m, 0.002);
+  EXPECT_EQ(p.gm_long_sigma_m, sensorPreset("ngsim-like", 2.0).gm_long_sigma_m);
+  // A suite without a sweep keeps its keys.
+  EXPECT_EQ(loadSuite(smokeSuite()).cells()[0].key().find('='), std::string::npos);
+}
+
+TEST(Suite, ShippedStressStagesSuiteSweepsEveryNoiseStagePastNgsimsLevel) {
+  const Suite s =
+      loadSuite(std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "stress-stages.yaml");
+  std::set<std::string> axes;
+  const SensorParams ngsim = sensorPreset("ngsim-like", 1.0);
+  for (const SweepAxis& a : s.sweep) {
+    axes.insert(a.name);
+    SCOPED_TRACE(a.name);
+    EXPECT_EQ(a.level.front(), 0.0);  // from nothing ...
+    bool has_ngsim = false;
+    for (std::size_t l = 0; l < a.levels(); ++l) {
+      bool all = true;
+      for (std::size_t f = 0; f < a.fields.size(); ++f)
+        all &= a.values[f][l] == sensorField(ngsim, a.fields[f]);
+      has_ngsim |= all;
+    }
+    EXPECT_TRUE(has_ngsim) << "no level at ngsim-like's own values";
+    // ... to well past NGSIM's level (levels are multiples of it).
+    EXPECT_GE(a.level.back(), 3.0);
+  }
+  for (const char* stage :
+       {"white", "gauss_markov", "jitter", "time_varying", "kinematics", "dropouts", "outliers"}) {
+    EXPECT_TRUE(axes.count(stage)) << stage;
+  }
+}
+
 void splitByRun() {
   TempDir dir;
   std::string seeds;
@@ -61,9 +133,11 @@ void splitByRun() {
   const auto path = dir.write("suite.yaml",
                               "name: by-run\n"
                               "scenarios: [us101-moderate]\n"
-                              "seeds: [" + seeds + "]\n"
-                              "sensor_profiles: [none, ngsim-like]\n"
-                              "noise_scales: [0.5, 1.0, 2.0]\n");
+                              "seeds: [" +
+                                  seeds +
+                                  "]\n"
+                                  "sensor_profiles: [none, ngsim-like]\n"
+                                  "noise_scales: [0.5, 1.0, 2.0]\n");
   const Suite s = loadSuite(path);
   const auto cells = s.cells();
   ASSERT_EQ(cells.size(), 20u * 2 * 3);
@@ -121,22 +195,37 @@ TEST(Suite, BadFilesAreInputErrorsNamingFileAndField) {
   const std::string head = "name: bad\nscenarios: [us101-moderate]\n";
   const std::vector<BadSuite> cases = {
       {"unknown key", head + "seeds: [1]\nsedes: [2]\n", "sedes", "unknown key"},
-      {"unknown split key", head + "seeds: [1]\nsplits: {train: 1.0, dev: 0}\n", "splits.dev", "unknown key"},
+      {"unknown split key", head + "seeds: [1]\nsplits: {train: 1.0, dev: 0}\n", "splits.dev",
+       "unknown key"},
       {"duplicate seed", head + "seeds: [1, 2, 1]\n", "seeds[2]", "listed twice"},
-      {"bad profile", head + "seeds: [1]\nsensor_profiles: [ngsim-like, lidar]\n", "sensor_profiles[1]",
-       "lidar"},
+      {"bad profile", head + "seeds: [1]\nsensor_profiles: [ngsim-like, lidar]\n",
+       "sensor_profiles[1]", "lidar"},
       {"empty seeds", head + "seeds: []\n", "seeds", "non-empty list"},
-      {"empty profiles", head + "seeds: [1]\nsensor_profiles: []\n", "sensor_profiles", "non-empty list"},
+      {"empty profiles", head + "seeds: [1]\nsensor_profiles: []\n", "sensor_profiles",
+       "non-empty list"},
       {"missing seeds", head, "seeds", "required"},
-      {"shares not 1", head + "seeds: [1, 2, 3]\nsplits: {train: 0.5, val: 0.2, test: 0.2}\n", "splits",
-       "add up to 1"},
+      {"shares not 1", head + "seeds: [1, 2, 3]\nsplits: {train: 0.5, val: 0.2, test: 0.2}\n",
+       "splits", "add up to 1"},
       {"unknown scenario", "name: bad\nscenarios: [no-such-scenario]\nseeds: [1]\n", "scenarios[0]",
        "no-such-scenario"},
       {"fractional seed", head + "seeds: [1.5]\n", "seeds[0]", "whole number"},
+      {"unknown sweep field", head + "seeds: [1]\nsweep: {drop: [0, 1]}\n", "sweep.drop",
+       "not a sensor parameter"},
+      {"sweep level out of range", head + "seeds: [1]\nsweep: {dropout_prob: [0, 2]}\n",
+       "sweep.dropout_prob[1]", "[0, 1]"},
+      {"sweep level twice", head + "seeds: [1]\nsweep: {dropout_prob: [0.1, 0.1]}\n",
+       "sweep.dropout_prob[1]", "listed twice"},
+      {"sweep lists of unequal length",
+       head + "seeds: [1]\nsweep: {white: {white_long_sigma_m: [0, 1], white_lat_sigma_m: [0]}}\n",
+       "sweep.white.white_lat_sigma_m", "step together"},
+      {"sweep axis name", head + "seeds: [1]\nsweep: {White-Noise: {white_long_sigma_m: [0, 1]}}\n",
+       "sweep.White-Noise", "lower-case"},
+      {"unknown suite override", head + "seeds: [1]\nsensor_overrides: {lidar: 1}\n",
+       "sensor_overrides.lidar", "not a sensor parameter"},
       {"negative noise scale", head + "seeds: [1]\nnoise_scales: [-1]\n", "noise_scales[0]", "-1"},
       {"key given twice", head + "seeds: [1]\nseeds: [2]\n", "seeds", "lines 3 and 4"},
-      {"nested key given twice", head + "seeds: [1]\nsplits: {train: 1.0, train: 0}\n", "splits.train",
-       "key given twice"},
+      {"nested key given twice", head + "seeds: [1]\nsplits: {train: 1.0, train: 0}\n",
+       "splits.train", "key given twice"},
   };
   TempDir dir;
   int i = 0;

@@ -25,7 +25,8 @@ using test::TempDir;
 
 template <class T>
 bool sameBits(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
 struct OnlineWindow {
@@ -69,7 +70,7 @@ TEST(WindowExport, ExportAndOnlineWindowsAreIdentical) {
     so.work_dir = dir / "online";
     auto sim = makeSimulation(so);
     sim->start(s);
-    Sensor sensor = makeRunSensor(s, o.sensor_profile, o.noise_scale);
+    Sensor sensor = makeRunSensor(s, {o.sensor_profile, o.noise_scale, o.sensor_overrides});
     WindowBuilder builder(o.spec);
     while (sim->step()) {
       const WorldSnapshot& truth = sim->snapshot();
@@ -85,7 +86,8 @@ TEST(WindowExport, ExportAndOnlineWindowsAreIdentical) {
         ASSERT_TRUE(w.has_value());
         // Online there is no future yet.
         for (auto m : w->target_mask) ASSERT_EQ(m, 0);
-        online[{host, step}] = {w->inputs, w->input_mask, w->agent_ids, w->origin_x_m, w->origin_y_m};
+        online[{host, step}] = {w->inputs, w->input_mask, w->agent_ids, w->origin_x_m,
+                                w->origin_y_m};
       }
     }
     sim->close();
