@@ -11,6 +11,7 @@ add_executable(iaknn
   inspect_command.cpp
   networks_command.cpp
   sensors_command.cpp
+  noise_response_command.cpp
   ngsim_windows_command.cpp
   realism_command.cpp
   simulate_command.cpp

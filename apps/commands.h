@@ -28,5 +28,6 @@ Command addVerifyCommand(CLI::App& app);
 Command addCheckModelCommand(CLI::App& app);
 Command addNetworksCommand(CLI::App& app);
 Command addSensorsCommand(CLI::App& app);
+Command addNoiseResponseCommand(CLI::App& app);
 
 }  // namespace iaknn::apps

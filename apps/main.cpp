@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addCheckModelCommand(app),
       iaknn::apps::addNetworksCommand(app),
       iaknn::apps::addSensorsCommand(app),
+      iaknn::apps::addNoiseResponseCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

@@ -4,10 +4,10 @@
 #include <filesystem>
 
 #include "core/build_config.h"
-
 #include "core/error.h"
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
+#include "predictor/models.h"
 #include "predictor/predictor.h"
 
 namespace iaknn::predictor {
@@ -54,32 +54,77 @@ const std::vector<std::string>& learnedModelNames() {
   return k;
 }
 
+namespace {
+
+// A learned model's name means the shipped checkpoint (models/NAME.pt;
+// IAKNN_MODEL_DIR overrides the directory); anything else is a path.
+std::filesystem::path learnedPath(const std::string& spec) {
+  std::filesystem::path p(spec);
+  const auto& learned = learnedModelNames();
+  if (!std::filesystem::exists(p) &&
+      std::find(learned.begin(), learned.end(), spec) != learned.end()) {
+    const char* dir = std::getenv("IAKNN_MODEL_DIR");
+    p = std::filesystem::path(dir && *dir ? dir : std::string(kSourceDir) + "/models") /
+        (spec + ".pt");
+    if (!std::filesystem::exists(p)) {
+      throw InputError(
+          "--model: '" + spec + "' names a shipped model, but " + p.string() +
+          " does not exist (train it with scripts/train-models.sh, or give a checkpoint path)");
+    }
+  }
+  return p;
+}
+
+}  // namespace
+
+struct MeasurementNoiseProbe::Impl {
+  Checkpoint c;
+  IaknnModel* iaknn = nullptr;
+};
+
+MeasurementNoiseProbe::MeasurementNoiseProbe(const std::string& model)
+    : impl_(std::make_unique<Impl>()) {
+  const std::filesystem::path p = learnedPath(model);
+  if (!std::filesystem::exists(p)) throw InputError("--model: '" + model + "': no such checkpoint");
+  impl_->c = loadCheckpoint(p.string());
+  impl_->iaknn = dynamic_cast<IaknnModel*>(impl_->c.model.get());
+  if (!impl_->iaknn || impl_->c.config.model != "iaknn") {
+    throw InputError(
+        "--model: '" + model + "' is a " + impl_->c.config.model +
+        " checkpoint; the learned measurement noise exists only in IaKNN's filter layer");
+  }
+  impl_->c.model->eval();
+}
+
+MeasurementNoiseProbe::~MeasurementNoiseProbe() = default;
+
+int MeasurementNoiseProbe::agents() const { return impl_->c.config.agents; }
+
+std::vector<float> MeasurementNoiseProbe::positionR(const std::vector<const SceneWindow*>& batch) {
+  if (batch.empty()) return {};
+  torch::NoGradGuard no_grad;
+  const BatchTensors t = toTensors(batch, impl_->c.config);
+  const torch::Tensor r = impl_->iaknn->measurementNoise(t).contiguous();
+  return {r.data_ptr<float>(), r.data_ptr<float>() + r.numel()};
+}
+
 std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
   if (spec == "cv") return std::make_unique<ConstantVelocity>();
   if (spec == "cv-ls") return std::make_unique<LeastSquaresCv>();
   if (spec == "cv-kf") return std::make_unique<CvKalman>();
   if (isTorchScriptPath(spec)) return loadTorchScriptPredictor(spec);
-  std::filesystem::path p(spec);
-  // A learned model's name means the shipped checkpoint (models/NAME.pt;
-  // IAKNN_MODEL_DIR overrides the directory).
-  const auto& learned = learnedModelNames();
-  if (!std::filesystem::exists(p) && std::find(learned.begin(), learned.end(), spec) != learned.end()) {
-    const char* dir = std::getenv("IAKNN_MODEL_DIR");
-    p = std::filesystem::path(dir && *dir ? dir : std::string(kSourceDir) + "/models") / (spec + ".pt");
-    if (!std::filesystem::exists(p)) {
-      throw InputError("--model: '" + spec + "' names a shipped model, but " + p.string() +
-                       " does not exist (train it with scripts/train-models.sh, or give a checkpoint path)");
-    }
-  }
+  const std::filesystem::path p = learnedPath(spec);
   if (std::filesystem::exists(p)) {
     if (p.extension() == ".json") return std::make_unique<CvKalman>(loadCvKf(p.string()));
     Checkpoint c = loadCheckpoint(p.string());
     const std::string name = c.config.model;
     return std::make_unique<LearnedPredictor>(std::move(c), name);
   }
-  throw InputError("--model: '" + spec +
-                   "' is neither a baseline (cv, cv-ls, cv-kf), a shipped model (iaknn, iaknn-nofl, v-lstm, "
-                   "s-lstm, cs-lstm) nor an existing checkpoint file (.pt, or .json for cv-kf, or a TorchScript .ts)");
+  throw InputError(
+      "--model: '" + spec +
+      "' is neither a baseline (cv, cv-ls, cv-kf), a shipped model (iaknn, iaknn-nofl, v-lstm, "
+      "s-lstm, cs-lstm) nor an existing checkpoint file (.pt, or .json for cv-kf, or a TorchScript "
+      ".ts)");
 }
 
 }  // namespace iaknn::predictor

@@ -401,6 +401,7 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
   const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
   std::vector<Tensor> ps, vars;
+  Tensor r_pos_last;
   // Inference on CPU floats takes the fused step (same numbers, a fraction
   // of the time); training keeps the autograd-friendly tensor algebra.
   const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() &&
@@ -417,19 +418,27 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
     const Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
+    const Tensor r_raw = lstm_r_->forwardRaw(r_in);  // [B, 3, N, L, 2] Cholesky factors of R_t
+    const double eps_r = lstm_r_->options.eps();
+    if (options.record_noise() && h == H - 1) {
+      // r11 = l11² (position variance per axis): summed over the axes and
+      // averaged over the L future indices.
+      r_pos_last = (F::softplus(r_raw.select(1, 0)) + eps_r).square().sum(-1).mean(-1);
+    }
     if (fused) {
-      s = fusedFilterStep(s, u, lstm_q_->forwardRaw(q_in), lstm_r_->forwardRaw(r_in), obs_p, obs_v,
-                          dt, lstm_q_->options.eps(), lstm_r_->options.eps());
+      s = fusedFilterStep(s, u, lstm_q_->forwardRaw(q_in), r_raw, obs_p, obs_v, dt,
+                          lstm_q_->options.eps(), eps_r);
     } else {
       auto [q11, q12, q22] = lstm_q_(q_in);
-      auto [r11, r12, r22] = lstm_r_(r_in);
+      auto [r11, r12, r22] =
+          choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), eps_r);
       s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), obs_p, obs_v, r11, r12, r22);
     }
     ps.push_back(s.p);
     vars.push_back(s.Ppp);
   }
   return {torch::stack(ps, 1).permute({0, 1, 3, 2, 4}),
-          torch::stack(vars, 1).permute({0, 1, 3, 2, 4})};
+          torch::stack(vars, 1).permute({0, 1, 3, 2, 4}), r_pos_last};
 }
 
 void initIaknnWeights(torch::nn::Module& root) {

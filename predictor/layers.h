@@ -169,11 +169,18 @@ struct FilterLayerOptions {
   TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
   // Without autograd, use fusedKalmanStep (off: the tensor algebra, for tests).
   TORCH_ARG(bool, fused_inference) = true;
+  // Also return the learned measurement noise of the last filter step
+  // (FilterOutput::r_pos_last): diagnostics, off in training and inference.
+  TORCH_ARG(bool, record_noise) = false;
 };
 
 struct FilterOutput {
   torch::Tensor p;    // Ŝ positions per filter step [B, H, L, N, 2]
   torch::Tensor var;  // position variance per axis   [B, H, L, N, 2]
+  // With record_noise: the position part of LSTM_R's R at the last filter
+  // step, r11 summed over the two axes and averaged over the L future
+  // indices, per agent [B, N], m² (how much the filter distrusts T there).
+  torch::Tensor r_pos_last;
 };
 
 // Inference only (no autograd): kalmanPredict then kalmanUpdate in one

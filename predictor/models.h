@@ -42,11 +42,14 @@ class IaknnModel : public LearnedModel {
   torch::Tensor loss(const BatchTensors& b, int epoch) override;
 
   struct Run {
-    torch::Tensor traj_p;     // T: [B, H, L, N, 2] interaction-aware positions per filter step
-    torch::Tensor filt_p;     // Ŝ: [B, H, L, N, 2] (filter only)
-    torch::Tensor filt_var;   // [B, H, L, N, 2] position variance per axis (filter only)
+    torch::Tensor traj_p;    // T: [B, H, L, N, 2] interaction-aware positions per filter step
+    torch::Tensor filt_p;    // Ŝ: [B, H, L, N, 2] (filter only)
+    torch::Tensor filt_var;  // [B, H, L, N, 2] position variance per axis (filter only)
   };
   Run run(const BatchTensors& b);
+  // With the filter layer: the learned R at the last filter step
+  // (FilterOutput::r_pos_last) [B, N], m²; undefined without it.
+  torch::Tensor measurementNoise(const BatchTensors& b);
 
  private:
   ModelConfig cfg_;

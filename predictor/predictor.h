@@ -45,7 +45,8 @@ std::unique_ptr<Predictor> makePredictor(const std::string& name_or_checkpoint);
 // shape (or the shape the module declares) and throws InputError naming
 // what is wrong; every batch's outputs are checked again.
 bool isTorchScriptPath(const std::string& spec);
-std::unique_ptr<Predictor> loadTorchScriptPredictor(const std::string& path, const WindowSpec& spec = {});
+std::unique_ptr<Predictor> loadTorchScriptPredictor(const std::string& path,
+                                                    const WindowSpec& spec = {});
 
 // Loads a checkpoint (.pt) and checks its content checksum; InputError
 // naming the file and what failed otherwise. Returns "sha256:<hex>". With
@@ -53,6 +54,24 @@ std::unique_ptr<Predictor> loadTorchScriptPredictor(const std::string& path, con
 // (atomically) with one; *upgraded says whether that happened.
 // A .json path is a CV-KF parameter file, checked the same way.
 std::string verifyCheckpoint(const std::string& path, bool upgrade, bool* upgraded = nullptr);
+
+// IaKNN's filter layer seen from outside: the measurement noise R that
+// LSTM_R learned to expect, at the last filter step of each window, per
+// agent: R's position variance summed over the two axes and averaged over
+// the horizon, m² [B][N] (padding slots included; mask them). Larger means
+// the filter trusts the interaction layer's trajectory T less. InputError
+// unless the model is an IaKNN checkpoint with its filter layer.
+class MeasurementNoiseProbe {
+ public:
+  explicit MeasurementNoiseProbe(const std::string& model);  // shipped name or .pt
+  ~MeasurementNoiseProbe();
+  std::vector<float> positionR(const std::vector<const SceneWindow*>& batch);
+  int agents() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 const std::vector<std::string>& baselineNames();
 const std::vector<std::string>& learnedModelNames();  // iaknn, iaknn-nofl, v-lstm, s-lstm, cs-lstm
