@@ -114,8 +114,8 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
                               {"sensor_profile", a.sensor},
                               {"software_version", kVersion},
                               {"scales", nlohmann::json::array()}};
-  eval::Series med{"host, median", {}, {}, false, 0}, lo{"host, 25 %", {}, {}, true, 0},
-      hi{"host, 75 %", {}, {}, true, 0}, allm{"all agents, median", {}, {}, false, 1};
+  eval::Series med{"host median", {}, {}, false, 0}, lo{"host 25 %", {}, {}, true, 0},
+      hi{"host 75 %", {}, {}, true, 0}, allm{"all median", {}, {}, false, 1};
   char b[256];
   for (const Row& r : rows) {
     std::snprintf(b, sizeof b, "%g,%zu,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.scale, r.windows,

@@ -62,8 +62,9 @@ Command addSensorsCommand(CLI::App& app) {
           std::printf("%s\n", j.dump(2).c_str());
           return 0;
         }
+        if (!profile->empty()) std::printf("values of %s\n\n", specs[0].label().c_str());
         std::printf("%-24s %-16s", "parameter", "range");
-        for (const auto& s : specs) std::printf(" %12s", s.label().substr(0, 12).c_str());
+        for (const auto& s : specs) std::printf(" %12s", s.profile.c_str());
         std::printf("  meaning\n");
         for (const auto& f : sim::sensorFields()) {
           std::printf("%-24s %-16s", f.name.c_str(), range(f).c_str());

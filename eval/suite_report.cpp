@@ -313,7 +313,7 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
       }
     }
     writeLinePlot(dir / ("rmse5_sweep_" + axis + ".png"),
-                  "Host RMSE at 5 s vs " + axis + " (suite " + suite_name + ")", axis,
+                  "Host RMSE at 5 s vs " + axis + " (suite " + suite_name + ")", axis + " level",
                   "RMSE at 5 s [m]", out);
   }
 
