@@ -68,8 +68,8 @@ double stepsPerSecond(sim::Backend backend, const sim::Scenario& s, const fs::pa
 
 }  // namespace
 
-using bench::Spread;
 using bench::ratios;
+using bench::Spread;
 
 int main(int argc, char** argv) {
   std::string name = "us101-congested";

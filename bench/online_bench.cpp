@@ -58,12 +58,17 @@ double afterWarmup(const sim::Scenario& s, const eval::OnlineRunResult& r) {
 // Where one run's time went (the last repeat's, as an example).
 void breakdown(const char* label, const eval::OnlineRunResult& r) {
   const auto& t = r.times;
-  std::printf("  %s: %lld windows at %lld prediction times (batch up to %zu); wall %.1f s for %.0f simulated s\n",
-              label, static_cast<long long>(r.counts.windows), static_cast<long long>(r.prediction_times), r.max_batch,
-              t.total_s, r.simulated_s);
-  std::printf("    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 %.1f s\n",
-              t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
-  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s, t.recording_s, t.video_s);
+  std::printf(
+      "  %s: %lld windows at %lld prediction times (batch up to %zu); wall %.1f s for %.0f "
+      "simulated s\n",
+      label, static_cast<long long>(r.counts.windows), static_cast<long long>(r.prediction_times),
+      r.max_batch, t.total_s, r.simulated_s);
+  std::printf(
+      "    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 "
+      "%.1f s\n",
+      t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
+  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s,
+              t.recording_s, t.video_s);
   for (std::size_t m = 0; m < r.models.size(); ++m) {
     std::printf(", %s %.1f s (%.0f scenes/s)", r.models[m].c_str(), t.model_s[m],
                 t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
@@ -80,31 +85,45 @@ int main(int argc, char** argv) {
   std::string name = "us101-congested", model = "iaknn", parts = "overhead,online,long,fast,main";
   double duration = 120.0, duration_long = 300.0, duration_fast = 20.0;
   int repeats = 3, threads = 1;
-  std::string iaknn_bin = (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
+  std::string iaknn_bin =
+      (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
-    if (k == "--scenario") name = argv[i + 1];
-    else if (k == "--duration") duration = std::atof(argv[i + 1]);
-    else if (k == "--duration-long") duration_long = std::atof(argv[i + 1]);
-    else if (k == "--duration-fast") duration_fast = std::atof(argv[i + 1]);
-    else if (k == "--model") model = argv[i + 1];
-    else if (k == "--threads") threads = std::atoi(argv[i + 1]);
-    else if (k == "--repeats") repeats = std::max(1, std::atoi(argv[i + 1]));
-    else if (k == "--parts") parts = argv[i + 1];
+    if (k == "--scenario")
+      name = argv[i + 1];
+    else if (k == "--duration")
+      duration = std::atof(argv[i + 1]);
+    else if (k == "--duration-long")
+      duration_long = std::atof(argv[i + 1]);
+    else if (k == "--duration-fast")
+      duration_fast = std::atof(argv[i + 1]);
+    else if (k == "--model")
+      model = argv[i + 1];
+    else if (k == "--threads")
+      threads = std::atoi(argv[i + 1]);
+    else if (k == "--repeats")
+      repeats = std::max(1, std::atoi(argv[i + 1]));
+    else if (k == "--parts")
+      parts = argv[i + 1];
     else {
       std::fprintf(stderr, "online_bench: unknown option '%s'\n", k.c_str());
       return 2;
     }
   }
-  auto part = [&](const char* p) { return ("," + parts + ",").find("," + std::string(p) + ",") != std::string::npos; };
+  auto part = [&](const char* p) {
+    return ("," + parts + ",").find("," + std::string(p) + ",") != std::string::npos;
+  };
   predictor::setThreads(threads);
   const sim::Scenario base = sim::loadScenario(sim::resolveScenarioPath(name));
   const sim::Scenario main_job = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
-  const fs::path dir = fs::temp_directory_path() / ("iaknn-online-bench-" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("iaknn-online-bench-" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  std::printf("%s %s; scenario %s (%.0f s warm-up); torch threads %d on the model thread; medians of %d runs "
-              "(range)\n\n",
-              "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads, repeats);
+  std::printf(
+      "%s %s; scenario %s (%.0f s warm-up); torch threads %d on the model thread; medians of %d "
+      "runs "
+      "(range)\n\n",
+      "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads, repeats);
 
   auto iaknn = predictor::makePredictor(model);
   auto cv = predictor::makePredictor("cv");
@@ -119,9 +138,9 @@ int main(int argc, char** argv) {
     if (part("overhead")) {
       sim::Scenario s = base;
       s.duration_s = duration;
-      fig["simulate_s"].v.push_back(timeCommand(iaknn_bin + " simulate --scenario " + s.source.string() +
-                                                " --duration " + std::to_string(duration) + " --out " +
-                                                (dir / "sim").string() + " > /dev/null 2>&1"));
+      fig["simulate_s"].v.push_back(timeCommand(
+          iaknn_bin + " simulate --scenario " + s.source.string() + " --duration " +
+          std::to_string(duration) + " --out " + (dir / "sim").string() + " > /dev/null 2>&1"));
       o.cadence_s = 1.0;
       o.sim.work_dir = dir / "bare";
       o.predictions_path = dir / "bare.h5";
@@ -131,9 +150,10 @@ int main(int argc, char** argv) {
     }
     o.predictions_path.clear();
     o.trajectories_path.clear();
-    for (const auto& [key, secs, cadence] : {std::tuple<std::string, double, double>{"online", duration, 1.0},
-                                             {"long", duration_long, 1.0},
-                                             {"fast", duration_fast, 0.1}}) {
+    for (const auto& [key, secs, cadence] :
+         {std::tuple<std::string, double, double>{"online", duration, 1.0},
+          {"long", duration_long, 1.0},
+          {"fast", duration_fast, 0.1}}) {
       if (!part(key.c_str())) continue;
       sim::Scenario s = base;
       s.duration_s = secs;
@@ -150,7 +170,8 @@ int main(int argc, char** argv) {
       o.sim.work_dir = dir / "main";
       o.predictions_path = dir / "main.h5";
       o.trajectories_path = dir / "main.csv";
-      last["main"] = eval::runOnline(s, {iaknn.get(), cs_lstm.get(), cv.get()}, {model, "cs-lstm", "cv"}, o);
+      last["main"] =
+          eval::runOnline(s, {iaknn.get(), cs_lstm.get(), cv.get()}, {model, "cs-lstm", "cv"}, o);
       fig["main_rt"].v.push_back(realTime(last["main"]));
       fig["main_mb"].v.push_back(static_cast<double>(fs::file_size(o.predictions_path)) / 1e6);
       o.predictions_path.clear();
@@ -164,19 +185,22 @@ int main(int argc, char** argv) {
   };
   row("iaknn simulate, s", fig["simulate_s"], "");
   row("online loop without predictors, s", fig["bare_s"], "");
-  row("  ratio loop without predictors / simulate", bench::ratios(fig["bare_s"].v, fig["simulate_s"].v),
-      "target <= 1.2");
+  row("  ratio loop without predictors / simulate",
+      bench::ratios(fig["bare_s"].v, fig["simulate_s"].v), "target <= 1.2");
   char b[160];
   std::snprintf(b, sizeof b, "IaKNN + CV every 1 s, %.0f s recorded: real-time factor", duration);
   row(b, fig["online_rt"], "target >= 10");
   row("  after the warm-up alone", fig["online_after"], "target >= 4");
-  std::snprintf(b, sizeof b, "IaKNN + CV every 1 s, %.0f s recorded: real-time factor", duration_long);
+  std::snprintf(b, sizeof b, "IaKNN + CV every 1 s, %.0f s recorded: real-time factor",
+                duration_long);
   row(b, fig["long_rt"], "target >= 10");
   row("  after the warm-up alone", fig["long_after"], "");
-  std::snprintf(b, sizeof b, "IaKNN + CV every 0.1 s, %.0f s recorded: real-time factor", duration_fast);
+  std::snprintf(b, sizeof b, "IaKNN + CV every 0.1 s, %.0f s recorded: real-time factor",
+                duration_fast);
   row(b, fig["fast_rt"], "");
   row("  after the warm-up alone", fig["fast_after"], "target >= 1");
-  row("main job (us101-moderate, 3 models, 180 s): real-time factor", fig["main_rt"], "target >= 10");
+  row("main job (us101-moderate, 3 models, 180 s): real-time factor", fig["main_rt"],
+      "target >= 10");
   row("  predictions.h5, MB", fig["main_mb"], "target <= 50, lossless");
   std::printf("\nwhere the time went (last repeat):\n");
   for (const char* k : {"overhead", "online", "long", "fast", "main"}) {
