@@ -408,5 +408,57 @@ TEST(Cli, InspectMissingOrMalformedFileExitsTwo) {
   EXPECT_THAT(b.err, HasSubstr(bad.string() + ":1:"));
 }
 
+// `iaknn sensors`: every parameter with its range, each profile's value,
+// one profile as a scenario would resolve it, and bad overrides refused.
+TEST(Cli, SensorsListsEveryParameterAndResolvesOverrides) {
+  TempDir dir;
+  const Result all = iaknn(dir, "sensors");
+  ASSERT_EQ(all.code, 0) << all.err;
+  for (const char* name : {"white_long_sigma_m", "gm_order", "derive_kinematics", "dropout_prob", "outlier_sigma_m"}) {
+    EXPECT_THAT(all.out, HasSubstr(name));
+  }
+  const Result one = iaknn(dir, "sensors ngsim-like --noise-scale 2 --set dropout_prob=0.05 --json");
+  ASSERT_EQ(one.code, 0) << one.err;
+  const auto j = nlohmann::json::parse(one.out);
+  ASSERT_EQ(j.size(), 26u);
+  const std::string label = "ngsim-like x2 {dropout_prob=0.05}";
+  for (const auto& f : j) {
+    if (f["name"] == "dropout_prob") {
+      EXPECT_EQ(f["values"][label].get<double>(), 0.05);
+    }
+    if (f["name"] == "gm_long_sigma_m") {
+      EXPECT_EQ(f["values"][label].get<double>(), 0.8);  // 0.4 at x2
+    }
+  }
+  const Result bad = iaknn(dir, "sensors ngsim-like --set dropout_prob=2");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("out of range; allowed: [0, 1]"));
+}
+
+// `iaknn noise-response`: refuses a model without a filter layer before
+// simulating, and on a short run writes its table, JSON and plot with one
+// row per noise scale.
+TEST(Cli, NoiseResponseRefusesModelsWithoutAFilterAndWritesOneRowPerScale) {
+  TempDir dir;
+  const Result bad = iaknn(dir, "noise-response --model cs-lstm --out nr-bad");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("cs-lstm checkpoint"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "nr-bad" / "noise_response.json"));
+  const auto scenario = dir.write("small.yaml", kScenario);
+  const Result r = iaknn(dir, "noise-response --model iaknn --scenario " + quote(scenario.string()) +
+                                  " --noise-scales 0,2 --duration 10 --out nr");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(readFile(dir / "nr" / "noise_response.json"));
+  ASSERT_EQ(j["scales"].size(), 2u);
+  EXPECT_EQ(j["scales"][0]["noise_scale"].get<double>(), 0.0);
+  EXPECT_EQ(j["scales"][1]["noise_scale"].get<double>(), 2.0);
+  for (const auto& row : j["scales"]) {
+    EXPECT_GT(row["windows"].get<int>(), 0);
+    EXPECT_GT(row["host_r_median_m2"].get<double>(), 0.0);  // a variance
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir / "nr" / "r_vs_noise.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "nr" / "r_vs_noise.csv"));
+}
+
 }  // namespace
 }  // namespace iaknn
