@@ -51,9 +51,7 @@ int runCell(const CellArgs& a) {
   for (const auto& s : a.sensor_set)
     o.sensor_overrides.push_back(sim::parseSensorSetting(s, "--sensor-set"));
   o.cadence_s = a.cadence_s;
-  o.spec.dt_s = s.step_length_s;
-  o.spec.history_frames = static_cast<int>(std::lround(s.hosts.history_s / s.step_length_s));
-  o.spec.horizon_frames = static_cast<int>(std::lround(s.hosts.horizon_s / s.step_length_s));
+  o.spec = sim::windowSpecOf(s);
   sim::SimulationOptions so;
   const std::filesystem::path out(a.out);
   so.work_dir = out.parent_path() / (out.stem().string() + ".work");

@@ -67,9 +67,7 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
     o.sensor_profile = a.sensor;
     o.noise_scale = a.scales[i];
     o.cadence_s = a.cadence_s;
-    o.spec.dt_s = s.step_length_s;
-    o.spec.history_frames = static_cast<int>(std::lround(s.hosts.history_s / s.step_length_s));
-    o.spec.horizon_frames = static_cast<int>(std::lround(s.hosts.horizon_s / s.step_length_s));
+    o.spec = sim::windowSpecOf(s);
     sim::SimulationOptions so;
     so.work_dir = out / ("sumo-x" + YamlReader::fmt(a.scales[i]));
     const auto windows = sim::collectWindows(s, so, o);

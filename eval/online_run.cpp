@@ -89,10 +89,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   res.times.model_s.assign(models.size(), 0.0);
 
   const double dt = scenario.step_length_s;
-  WindowSpec spec;
-  spec.dt_s = dt;
-  spec.history_frames = static_cast<int>(std::lround(scenario.hosts.history_s / dt));
-  spec.horizon_frames = static_cast<int>(std::lround(scenario.hosts.horizon_s / dt));
+  const WindowSpec spec = sim::windowSpecOf(scenario);
   const int L = spec.horizon_frames;
   const auto cadence_steps = std::max<std::int64_t>(1, std::llround(o.cadence_s / dt));
   const auto warmup_steps = static_cast<std::int64_t>(std::llround(scenario.warmup_s / dt));

@@ -360,11 +360,7 @@ std::vector<std::pair<std::string, double>> readSensorOverrides(const YamlReader
       r.fail(field, "key " + YamlReader::render(kv.first) + " is not a sensor parameter name");
     const std::string name = kv.first.Scalar();
     const std::string sub = YamlReader::sub(field, name);
-    const auto& fields = sensorFields();
-    if (std::none_of(fields.begin(), fields.end(),
-                     [&](const SensorField& f) { return f.name == name; })) {
-      r.fail(sub, sensorFieldError(name, 0.0));
-    }
+    if (!isSensorField(name)) r.fail(sub, sensorFieldError(name, 0.0));
     const double v = r.number(kv.second, sub, -1e300, 1e300);
     const std::string error = sensorFieldError(name, v);
     if (!error.empty()) r.fail(sub, error);

@@ -210,6 +210,8 @@ std::string sensorFieldError(const std::string& name, double v) {
   return "";
 }
 
+bool isSensorField(const std::string& name) { return findField(name) != nullptr; }
+
 double sensorField(const SensorParams& p, const std::string& name) {
   const FieldEntry* e = findField(name);
   if (!e) throw InputError(sensorFieldError(name, 0.0));

@@ -92,6 +92,7 @@ double sensorField(const SensorParams& p, const std::string& name);
 // What is wrong with setting a field to a value ("" when nothing): an
 // unknown name with the allowed ones, or a value out of its range.
 std::string sensorFieldError(const std::string& name, double value);
+bool isSensorField(const std::string& name);
 // Sets one field; InputError with sensorFieldError's message, prefixed by
 // `where` (a file and field path) when given.
 void setSensorField(SensorParams& p, const std::string& name, double value,

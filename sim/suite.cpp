@@ -148,11 +148,6 @@ Suite loadSuite(const std::filesystem::path& path) {
       }
       return v;
     };
-    auto known = [](const std::string& name) {
-      const auto& fields = sensorFields();
-      return std::any_of(fields.begin(), fields.end(),
-                         [&](const SensorField& f) { return f.name == name; });
-    };
     for (const auto& kv : n) {
       SweepAxis axis;
       axis.name = kv.first.Scalar();
@@ -163,7 +158,7 @@ Suite loadSuite(const std::filesystem::path& path) {
                "an axis name is lower-case letters, digits and '_' (it names cells and plots)");
       }
       if (kv.second.IsSequence()) {  // gm_long_sigma_m: [0, 0.5, 1]
-        if (!known(axis.name))
+        if (!isSensorField(axis.name))
           r.fail(field,
                  sensorFieldError(axis.name, 0.0) + " (or give a stage: {FIELD: [levels], ...})");
         axis.fields = {axis.name};
@@ -177,7 +172,7 @@ Suite loadSuite(const std::filesystem::path& path) {
             axis.level = levels(f.second, sub, "", true);
             continue;
           }
-          if (!known(name))
+          if (!isSensorField(name))
             r.fail(sub, sensorFieldError(name, 0.0) + "; or 'level' (the axis's own numbers)");
           axis.fields.push_back(name);
           axis.values.push_back(levels(f.second, sub, name, false));

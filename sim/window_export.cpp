@@ -9,6 +9,14 @@ namespace iaknn::sim {
 
 std::uint64_t sensorSeed(const Scenario& s) { return s.seed * 0x2545F4914F6CDD1DULL + 0x51ED; }
 
+WindowSpec windowSpecOf(const Scenario& s) {
+  WindowSpec spec;
+  spec.dt_s = s.step_length_s;
+  spec.history_frames = static_cast<int>(std::lround(s.hosts.history_s / s.step_length_s));
+  spec.horizon_frames = static_cast<int>(std::lround(s.hosts.horizon_s / s.step_length_s));
+  return spec;
+}
+
 Sensor makeRunSensor(const Scenario& scenario, const SensorSpec& spec) {
   Sensor sensor(spec.params(), scenario.step_length_s, sensorSeed(scenario));
   sensor.restrictTo(scenario.study_area.start_m - kSensorReachM,

@@ -31,6 +31,10 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario,
                                         const ExportOptions& options,
                                         const std::function<void(double)>& on_step = {});
 
+// The window shape of a scenario: its step, hosts.history_s and
+// hosts.horizon_s in frames.
+WindowSpec windowSpecOf(const Scenario& scenario);
+
 // Seed of the sensor's random stream for a run: derived from the scenario
 // seed, so that noise differs between runs but repeats for a run.
 std::uint64_t sensorSeed(const Scenario& scenario);
