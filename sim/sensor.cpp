@@ -162,6 +162,8 @@ const std::vector<FieldEntry>& fieldTable() {
           "stage 6: probability a vehicle is missed in a frame"),
       num("outlier_prob", &P::outlier_prob, 0, 1, "stage 6: probability of a one-frame outlier"),
       num("outlier_sigma_m", &P::outlier_sigma_m, 0, 1000, "stage 6: outlier size"),
+      num("vehicle_scale_max", &P::vehicle_scale_max, 0, 100,
+          "noise mix: each vehicle's error times its own factor, uniform in [0, this]; 0 = off"),
   };
   return t;
 }
@@ -268,7 +270,20 @@ std::pair<std::string, double> parseSensorSetting(const std::string& text,
 }
 
 Sensor::Sensor(SensorParams params, double step_s, std::uint64_t seed)
-    : params_(params), step_s_(step_s), rng_(seed ^ 0xD1B54A32D192ED03ULL) {}
+    : params_(params), step_s_(step_s), seed_(seed), rng_(seed ^ 0xD1B54A32D192ED03ULL) {}
+
+double Sensor::vehicleScale(std::int64_t id) const {
+  if (params_.vehicle_scale_max <= 0.0) return 1.0;
+  // SplitMix64 of (seed, id): a stream apart from rng_, so that turning the
+  // mix on leaves every other draw as it was.
+  std::uint64_t z =
+      seed_ ^ (static_cast<std::uint64_t>(id) * 0x9E3779B97F4A7C15ULL) ^ 0x5851F42D4C957F2DULL;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  z ^= z >> 31;
+  const double u = static_cast<double>(z >> 11) * 0x1.0p-53;  // [0, 1)
+  return params_.vehicle_scale_max * u;
+}
 
 namespace {
 
@@ -330,10 +345,12 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
       tr.gm_lat = phi * tr.gm_lat + gm_gain * g3;
     }
     if (fresh) {
+      tr.scale = vehicleScale(t.id);
       tr.phase = 2.0 * units::kPi * uniform_(rng_);
-      tr.length_err = p.length_sigma_m * normal_(rng_);
-      tr.width_err = p.width_sigma_m * normal_(rng_);
+      tr.length_err = tr.scale * p.length_sigma_m * normal_(rng_);
+      tr.width_err = tr.scale * p.width_sigma_m * normal_(rng_);
     }
+    const double f = tr.scale;
     // Draw every random number every frame, used or not, so that changing one
     // stage's parameter does not reshuffle the others.
     const double w_long = normal_(rng_), w_lat = normal_(rng_);
@@ -371,11 +388,11 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
     const double space_factor =
         1.0 +
         p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
-    const double scale = time_factor * space_factor;
+    const double scale = f * time_factor * space_factor;
     double e_long =
         scale * (p.white_long_sigma_m * w_long + p.gm_long_sigma_m * tr.gm_long + jit_long);
     double e_lat = scale * (p.white_lat_sigma_m * w_lat + p.gm_lat_sigma_m * tr.gm_lat + jit_lat);
-    if (u_out < p.outlier_prob) {
+    if (u_out < std::min(1.0, f * p.outlier_prob)) {
       e_long += p.outlier_sigma_m * o_long;
       e_lat += p.outlier_sigma_m * o_lat;
     }
@@ -420,12 +437,12 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
         tr.speeds.erase(tr.speeds.begin());
       }
     } else {
-      o.speed_mps = std::max(0.0, t.speed_mps + p.speed_sigma_mps * n_speed);
-      o.accel_mps2 = t.accel_mps2 + p.accel_sigma_mps2 * n_accel;
-      o.heading_rad = t.heading_rad + p.heading_sigma_rad * n_head;
+      o.speed_mps = std::max(0.0, t.speed_mps + f * p.speed_sigma_mps * n_speed);
+      o.accel_mps2 = t.accel_mps2 + f * p.accel_sigma_mps2 * n_accel;
+      o.heading_rad = t.heading_rad + f * p.heading_sigma_rad * n_head;
     }
     tr.last_step = truth.step;
-    if (u_drop < p.dropout_prob) continue;  // missed detection
+    if (u_drop < std::min(1.0, f * p.dropout_prob)) continue;  // missed detection
     obs.vehicles.push_back(std::move(o));
   }
   // Forget vehicles not seen for 10 s (arrived, or teleported away).

@@ -68,6 +68,14 @@ struct SensorParams {
   double dropout_prob = 0.0;
   double outlier_prob = 0.0;
   double outlier_sigma_m = 0.0;
+  // Per-vehicle noise mix (training data for noise-adaptive models): when
+  // > 0, each vehicle's error of stages 1, 2, 2b, 4 (read), 5 and 6 (σ,
+  // amplitudes and probabilities) is multiplied by its own factor, drawn
+  // once, uniformly from [0, vehicle_scale_max], from a stream of its own
+  // (a hash of the seed and the vehicle id), so one simulation holds every
+  // noise level from clean to vehicle_scale_max times the profile's and the
+  // other stages' random numbers are unchanged.
+  double vehicle_scale_max = 0.0;
 };
 
 // Presets: none, gps, ngsim-like (calibrated to real NGSIM US-101),
@@ -130,6 +138,8 @@ class Sensor {
   Sensor(SensorParams params, double step_s, std::uint64_t seed);
   WorldSnapshot observe(const WorldSnapshot& truth);
   const SensorParams& params() const { return params_; }
+  // The noise factor of a vehicle under vehicle_scale_max (1 when off).
+  double vehicleScale(std::int64_t id) const;
   // Observe only vehicles with x_m in [min_x_m, max_x_m] (network frame);
   // the others are left out of the observation and draw no random numbers.
   void restrictTo(double min_x_m, double max_x_m) {
@@ -142,6 +152,7 @@ class Sensor {
     double start_s, long_m, lat_m;
   };
   struct Track {
+    double scale = 1.0;  // per-vehicle noise factor (vehicle_scale_max)
     double gm_long = 0.0, gm_lat = 0.0;
     double gm_long2 = 0.0, gm_lat2 = 0.0;  // second stage of an order-2 bias
     std::vector<Jitter> jitters;           // active events
@@ -153,6 +164,7 @@ class Sensor {
   };
   SensorParams params_;
   double step_s_;
+  std::uint64_t seed_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> normal_{0.0, 1.0};
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};

@@ -201,7 +201,7 @@ TEST(SensorFields, EveryFieldIsNamedOnceAndRoundTrips) {
   for (const auto& f : fields)
     EXPECT_TRUE(names.insert(f.name).second) << f.name << " listed twice";
   // One entry per member of SensorParams (22 numbers, 3 integers, 1 flag).
-  EXPECT_EQ(fields.size(), 26u);
+  EXPECT_EQ(fields.size(), 27u);
   // Each name reaches its own member: give every field a distinct legal
   // value, then read every one back.
   SensorParams p;
@@ -781,6 +781,50 @@ TEST(Sensor, DropoutsOutliersAndSizeNoiseMatchTheConfiguration) {
   IAKNN_PART(dropouts);
   IAKNN_PART(outliers);
   IAKNN_PART(sizeNoise);
+}
+
+TEST(Sensor, VehicleScaleMixMultipliesEachVehiclesErrorByItsOwnUniformFactor) {
+  SensorParams off;
+  off.white_long_sigma_m = 0.5;
+  off.white_lat_sigma_m = 0.2;
+  off.gm_long_sigma_m = 0.3;
+  off.gm_lat_sigma_m = 0.1;
+  SensorParams mix = off;
+  mix.vehicle_scale_max = 4.0;
+  constexpr int kVehicles = 400, kSteps = 200;
+  const Errors base = runErrors(off, kVehicles, kSteps), mixed = runErrors(mix, kVehicles, kSteps);
+  const Sensor factors(mix, kDt, 7);  // runErrors' seed
+  EXPECT_EQ(Sensor(off, kDt, 7).vehicleScale(3), 1.0);
+  double sum = 0.0;
+  int below_one = 0;
+  for (int i = 0; i < kVehicles; ++i) {
+    const double f = factors.vehicleScale(i);
+    ASSERT_GE(f, 0.0);
+    ASSERT_LT(f, 4.0);
+    sum += f;
+    below_one += f < 1.0;
+    // The other stages' random numbers are the same: the error is f times
+    // the error without the mix, at every frame.
+    ASSERT_EQ(mixed.lon[i].size(), base.lon[i].size());
+    for (std::size_t t = 0; t < base.lon[i].size(); ++t) {
+      ASSERT_NEAR(mixed.lon[i][t], f * base.lon[i][t], 1e-9) << "vehicle " << i << " frame " << t;
+      ASSERT_NEAR(mixed.lat[i][t], f * base.lat[i][t], 1e-9) << "vehicle " << i << " frame " << t;
+    }
+  }
+  // Factors uniform on [0, 4): mean 2 with SE (4/√12)/√n; P(f < 1) = 1/4
+  // with SE √(pq/n); 4 SE each.
+  EXPECT_NEAR(sum / kVehicles, 2.0, 4 * (4.0 / std::sqrt(12.0)) / std::sqrt(kVehicles));
+  EXPECT_NEAR(below_one / double(kVehicles), 0.25, 4 * std::sqrt(0.25 * 0.75 / kVehicles));
+  // Probabilities scale too: dropout 0.1·f, mean rate 0.1·E[f] = 0.2; the
+  // rate varies between vehicles (SD 0.1·4/√12), so SE ≈ 0.0058 over 400.
+  SensorParams drop;
+  drop.dropout_prob = 0.1;
+  drop.vehicle_scale_max = 4.0;
+  const Errors d = runErrors(drop, kVehicles, kSteps);
+  EXPECT_NEAR(1.0 - double(d.observed) / double(d.expected), 0.2, 0.025);
+  // The same seed gives the same factors; another seed others.
+  EXPECT_EQ(Sensor(mix, kDt, 7).vehicleScale(11), factors.vehicleScale(11));
+  EXPECT_NE(Sensor(mix, kDt, 8).vehicleScale(11), factors.vehicleScale(11));
 }
 
 TEST(Sensor, SeededAndEachStageDrawsItsOwnNumbers) {
