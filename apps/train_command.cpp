@@ -31,6 +31,10 @@ Command addTrainCommand(CLI::App& app) {
                   "IaKNN(-NoFL): none (the paper: integrate from the measured state) or learned (the interaction "
                   "layer adds a learned correction to the measured position and velocity)")
       ->check(CLI::IsMember({"none", "learned"}));
+  cmd->add_option("--noise-input", o->noise_input,
+                  "IaKNN: LSTM_R's input, trajectory (the paper: the interaction layer's T) or innovation (also "
+                  "T - S- and the measured track's one-step residuals, which carry the observation noise)")
+      ->check(CLI::IsMember({"trajectory", "innovation"}));
   cmd->add_option("--last-step-weight", o->last_step_weight,
                   "IaKNN(-NoFL): extra loss weight on the last filter step, the one that predicts")
       ->check(CLI::Range(0.0, 100.0));

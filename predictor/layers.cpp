@@ -368,12 +368,14 @@ FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor&
 
 FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
   const int state = o.agents() * o.horizon() * 4;
+  // With r_innovation: T, T − S⁻ (both [N, L, 4]) and the residuals [N, 4].
+  const int r_input = o.r_innovation() ? 2 * state + o.agents() * 4 : state;
   lstm_q_ = register_module(
       "lstm_q",
       NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
   lstm_r_ = register_module(
       "lstm_r",
-      NoiseLstm(NoiseLstmOptions(state, o.agents(), o.horizon()).hidden(o.noise_hidden())));
+      NoiseLstm(NoiseLstmOptions(r_input, o.agents(), o.horizon()).hidden(o.noise_hidden())));
   p0_raw_ = register_parameter("p0_raw", torch::zeros({2}));
 }
 
@@ -417,7 +419,22 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor prior_v = s.v + dt * u;
     const Tensor q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
-    const Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
+    Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
+    if (options.r_innovation()) {
+      // Noise-sized quantities span millimetres to metres: asinh(x / 2 cm) / 4
+      // keeps both ends distinguishable at O(1) inputs.
+      const auto squash = [](const Tensor& x) { return torch::asinh(x * 50.0) * 0.25; };
+      const Tensor innov = torch::cat({obs_p - prior_p, obs_v - prior_v}, -1);  // [B, N, L, 4]
+      Tensor resid = torch::zeros({B, N, 4}, opts);
+      if (h > 0) {
+        const Tensor pm = p_meas.select(1, h - 1), vm = v_meas.select(1, h - 1);
+        const Tensor am = a_meas.select(1, h - 1);
+        resid = torch::cat({p_meas.select(1, h) - pm - dt * vm - 0.5 * dt * dt * am,
+                            v_meas.select(1, h) - vm - dt * am},
+                           -1);
+      }
+      r_in = torch::cat({r_in, squash(innov).reshape({B, -1}), squash(resid).reshape({B, -1})}, -1);
+    }
     const Tensor r_raw = lstm_r_->forwardRaw(r_in);  // [B, 3, N, L, 2] Cholesky factors of R_t
     const double eps_r = lstm_r_->options.eps();
     if (options.record_noise() && h == H - 1) {

@@ -158,7 +158,8 @@ std::tuple<torch::Tensor, torch::Tensor, torch::Tensor> choleskyToCov(const torc
 
 // ---- Filter layer as a module: {Ŝ_{t-1}, T_t, U_{t-1}} -> Ŝ_t over every
 // frame of the observation window, with Q_t = LSTM_Q(S⁻_{t0:t}) and
-// R_t = LSTM_R(T_{t0:t}).
+// R_t = LSTM_R(T_{t0:t}) (or, with r_innovation, LSTM_R of T, T − S⁻ and the
+// measured track's residuals).
 struct FilterLayerOptions {
   FilterLayerOptions(int agents, int horizon, double dt_s)
       : agents_(agents), horizon_(horizon), dt_s_(dt_s) {}
@@ -169,6 +170,12 @@ struct FilterLayerOptions {
   TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
   // Without autograd, use fusedKalmanStep (off: the tensor algebra, for tests).
   TORCH_ARG(bool, fused_inference) = true;
+  // LSTM_R's input: false, the paper's R_t = LSTM_R(T_{t0:t}); true, also
+  // the innovation T_t − S⁻_t and each agent's one-step residual of the
+  // measured track (p_t − p_{t-1} − v_{t-1} dt − a_{t-1} dt²/2 and
+  // v_t − v_{t-1} − a_{t-1} dt), which carry the observation noise that T
+  // alone hides (README, "Noise response").
+  TORCH_ARG(bool, r_innovation) = false;
   // Also return the learned measurement noise of the last filter step
   // (FilterOutput::r_pos_last): diagnostics, off in training and inference.
   TORCH_ARG(bool, record_noise) = false;

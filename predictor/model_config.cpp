@@ -25,7 +25,8 @@ std::string toJson(const ModelConfig& c) {
                       {"nll_weight", c.nll_weight},
                       {"control", c.control},
                       {"state_correction", c.state_correction},
-                      {"last_step_weight", c.last_step_weight}};
+                      {"last_step_weight", c.last_step_weight},
+                      {"noise_input", c.noise_input}};
   return j.dump();
 }
 
@@ -52,6 +53,7 @@ ModelConfig modelConfigFromJson(const std::string& text) {
     c.control = j.value("control", std::string("measured"));
     c.state_correction = j.value("state_correction", std::string("none"));
     c.last_step_weight = j.value("last_step_weight", 0.0);
+    c.noise_input = j.value("noise_input", std::string("trajectory"));
   } catch (const std::exception& e) {
     throw InputError(std::string("model config is not valid: ") + e.what());
   }
@@ -61,6 +63,10 @@ ModelConfig modelConfigFromJson(const std::string& text) {
   if (c.state_correction != "none" && c.state_correction != "learned") {
     throw InputError("model config: state_correction '" + c.state_correction +
                      "' is not allowed; allowed: none, learned");
+  }
+  if (c.noise_input != "trajectory" && c.noise_input != "innovation") {
+    throw InputError("model config: noise_input '" + c.noise_input +
+                     "' is not allowed; allowed: trajectory, innovation");
   }
   if (c.encoder_hidden <= 0 || c.decoder_hidden != c.encoder_hidden || c.dropout < 0 || c.dropout >= 1) {
     throw InputError("model config: encoder_hidden must equal decoder_hidden (> 0) and dropout lie in [0, 1)");

@@ -31,6 +31,10 @@ struct ModelConfig {
   std::string state_correction = "none";
   // Extra weight on the last filter step's loss (the step that predicts).
   double last_step_weight = 0.0;
+  // IaKNN LSTM_R input: "trajectory" (the paper: R_t = LSTM_R(T_{t0:t})) or
+  // "innovation" (also T_t − S⁻_t and the measured track's residuals, which
+  // carry the observation noise; FilterLayerOptions::r_innovation).
+  std::string noise_input = "trajectory";
 };
 
 std::string toJson(const ModelConfig& c);

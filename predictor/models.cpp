@@ -97,7 +97,8 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter)
     filter_ =
         register_module("filter", FilterLayer(FilterLayerOptions(cfg.agents, cfg.horizon, cfg.dt_s)
                                                   .noise_hidden(cfg.noise_hidden)
-                                                  .use_control(cfg.control == "measured")));
+                                                  .use_control(cfg.control == "measured")
+                                                  .r_innovation(cfg.noise_input == "innovation")));
   }
   initIaknnWeights(*this);
   // The correction head starts at zero: training begins from the paper's

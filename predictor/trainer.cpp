@@ -171,6 +171,7 @@ TrainReport train(const TrainOptions& o) {
     ck.config.control = o.control;
     ck.config.state_correction = o.state_correction;
     ck.config.last_step_weight = o.last_step_weight;
+    ck.config.noise_input = o.noise_input;
     ck.config.encoder_hidden = ck.config.decoder_hidden = o.hidden;
     ck.config.dropout = o.dropout;
     fitNormalisation(train_set, &ck.config);

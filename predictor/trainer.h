@@ -29,6 +29,7 @@ struct TrainOptions {
   std::string control = "measured";  // IaKNN filter control: measured | none
   // IaKNN / IaKNN-NoFL architecture and loss (ModelConfig documents them).
   std::string state_correction = "none";
+  std::string noise_input = "trajectory";  // IaKNN LSTM_R input (ModelConfig::noise_input)
   double last_step_weight = 0.0;
   int hidden = 32;        // encoder and decoder LSTM
   double dropout = 0.5;

@@ -218,6 +218,53 @@ TEST(FilterLayer, FusedInferenceStepEqualsTheTensorAlgebra) {
   }
 }
 
+TEST(FilterLayer, InnovationInputMakesRHearTheMeasuredTrack) {
+  // The paper's R_t = LSTM_R(T_{t0:t}) cannot see the measured track after
+  // the first frame (it sets only the initial state and the control U);
+  // with r_innovation it sees the track's residuals and T − S⁻.
+  torch::manual_seed(5);
+  const int B = 4, H = 20, L = 50, N = 6;
+  const double dt = 0.1;
+  const auto opts = torch::TensorOptions().dtype(torch::kFloat);
+  // Constant-velocity measured tracks (zero residuals) and T near them.
+  const torch::Tensor p0 = torch::randn({B, 1, N, 2}, opts) * 20,
+                      v_meas = (torch::randn({B, 1, N, 2}, opts) * 5).expand({B, H, N, 2});
+  const torch::Tensor t_s = torch::arange(H, opts).reshape({1, H, 1, 1}) * dt;
+  const torch::Tensor p_meas = p0 + v_meas * t_s, a_meas = torch::zeros({B, H, N, 2}, opts);
+  const torch::Tensor k_s = torch::arange(L, opts).reshape({1, 1, L, 1, 1}) * dt;
+  const torch::Tensor tv = v_meas.unsqueeze(2).expand({B, H, L, N, 2}).contiguous();
+  const torch::Tensor tp =
+      p_meas.unsqueeze(2) + tv * k_s + torch::randn({B, H, L, N, 2}, opts) * 0.3;
+  // Noise on the measured positions of the last frame only (it moves
+  // neither Ŝ before that frame nor U).
+  torch::Tensor noisy = p_meas.clone();
+  noisy.select(1, H - 1).add_(torch::randn({B, N, 2}, opts) * 0.5);
+  torch::NoGradGuard g;
+  for (bool innovation : {false, true}) {
+    SCOPED_TRACE(innovation ? "innovation" : "trajectory");
+    FilterLayer f(
+        FilterLayerOptions(N, L, dt).noise_hidden(16).record_noise(true).r_innovation(innovation));
+    f->eval();
+    for (auto& p : f->named_parameters()) p.value().normal_(0.0, 0.05);
+    const FilterOutput clean = f->forward(tp, tv, p_meas, v_meas, a_meas);
+    const FilterOutput dirty = f->forward(tp, tv, noisy, v_meas, a_meas);
+    const double moved = (dirty.r_pos_last - clean.r_pos_last).abs().max().item<double>();
+    if (innovation) {
+      EXPECT_GT(moved,
+                1e-4 * clean.r_pos_last.abs().max().item<double>());  // float rounding: ~1e-7
+    } else {
+      EXPECT_EQ(moved, 0.0);
+    }
+    // The fused inference path takes the same input.
+    f->options.fused_inference(false);
+    const FilterOutput plain = f->forward(tp, tv, noisy, v_meas, a_meas);
+    EXPECT_LT((plain.p - dirty.p).abs().max().item<double>(),
+              1e-5 * plain.p.abs().max().item<double>());
+    EXPECT_LT((plain.var - dirty.var).abs().max().item<double>(),
+              1e-5 * plain.var.abs().max().item<double>());
+  }
+}
+
 TEST(FilterLayer, GradientsReachLstmQAndLstmRAndMatchFiniteDifferences) {
   torch::manual_seed(3);
   const ModelConfig c = tinyConfig();

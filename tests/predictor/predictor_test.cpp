@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -127,15 +128,19 @@ TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
   torch::manual_seed(5);
   const auto dir = std::filesystem::temp_directory_path() / ("iaknn-ckpt-" + GetParam());
   std::filesystem::create_directories(dir);
+  // "iaknn+innovation": IaKNN whose LSTM_R also reads the innovations.
+  const std::string model = GetParam() == "iaknn+innovation" ? "iaknn" : GetParam();
   Checkpoint c;
-  c.config = smallConfig(GetParam());
+  c.config = smallConfig(model);
+  if (model != GetParam()) c.config.noise_input = "innovation";
   c.model = makeLearnedModel(c.config);
   c.data_card = "{\"suite\": \"test\"}";
   const std::string path = (dir / "m.pt").string();
   saveCheckpoint(path, c);
   const SceneWindow w = constantVelocityWindow();
   auto loaded = makePredictor(path);
-  EXPECT_EQ(loaded->name(), GetParam());
+  EXPECT_EQ(loaded->name(), model);
+  EXPECT_EQ(loadCheckpoint(path).config.noise_input, c.config.noise_input);
   c.model->eval();
   torch::NoGradGuard g;
   const ModelOutput direct = c.model->predict(toTensors({&w}, c.config));
@@ -151,7 +156,14 @@ TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllLearnedModels, CheckpointTest,
-                         ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"));
+                         ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm",
+                                           "iaknn+innovation"),
+                         [](const auto& info) {
+                           std::string n = info.param;
+                           for (char& ch : n)
+                             ch = std::isalnum(static_cast<unsigned char>(ch)) ? ch : '_';
+                           return n;
+                         });
 
 TEST(Checkpoint, CorruptOrForeignFilesGiveClearErrors) {
   const auto dir = std::filesystem::temp_directory_path() / "iaknn-ckpt-bad";

@@ -215,9 +215,21 @@ TEST(ModelConfigJson, CheckpointsWithoutTheNewerFieldsLoadWithThePapersDefaults)
   auto j = nlohmann::json::parse(toJson(c));
   j.erase("state_correction");
   j.erase("last_step_weight");
+  j.erase("noise_input");
   const ModelConfig back = modelConfigFromJson(j.dump());
   EXPECT_EQ(back.state_correction, "none");
   EXPECT_EQ(back.last_step_weight, 0.0);
+  EXPECT_EQ(back.noise_input, "trajectory");
+  j["noise_input"] = "innovation";
+  EXPECT_EQ(modelConfigFromJson(j.dump()).noise_input, "innovation");
+  j["noise_input"] = "tea leaves";
+  try {
+    modelConfigFromJson(j.dump());
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("trajectory, innovation"), std::string::npos) << e.what();
+  }
+  j["noise_input"] = "trajectory";
   j["state_correction"] = "magic";
   try {
     modelConfigFromJson(j.dump());
