@@ -59,6 +59,7 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
     double scale;
     std::size_t windows;
     double host_median, host_p25, host_p75, host_mean, all_median;
+    double host_next_median, host_next_p25, host_next_p75;  // R of the first future index
   };
   std::vector<Row> rows;
   Progress progress("noise-response " + s.name, static_cast<double>(a.scales.size()), "scales");
@@ -72,8 +73,8 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
     so.work_dir = out / ("sumo-x" + YamlReader::fmt(a.scales[i]));
     const auto windows = sim::collectWindows(s, so, o);
     std::filesystem::remove_all(so.work_dir);
-    std::vector<double> host, all;
-    const int N = probe.agents();
+    std::vector<double> host, all, host_next;
+    const int N = probe.agents(), L = probe.horizon();
     for (std::size_t b = 0; b < windows.size(); b += 256) {
       std::vector<const SceneWindow*> batch;
       for (std::size_t j = b; j < std::min(windows.size(), b + 256); ++j)
@@ -82,30 +83,39 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
       for (std::size_t j = 0; j < batch.size(); ++j) {
         for (int n = 0; n < N; ++n) {
           if (!batch[j]->agent_mask[n]) continue;
-          all.push_back(r[j * N + n]);
-          if (n == 0) host.push_back(r[j * N + n]);
+          const float* rk = &r[(j * N + n) * L];
+          double horizon_mean = 0;
+          for (int k = 0; k < L; ++k) horizon_mean += rk[k] / L;
+          all.push_back(horizon_mean);
+          if (n == 0) {
+            host.push_back(horizon_mean);
+            host_next.push_back(rk[0]);
+          }
         }
       }
     }
     double mean = 0;
     for (double v : host) mean += v / std::max<std::size_t>(1, host.size());
     rows.push_back({a.scales[i], windows.size(), quantile(host, 0.5), quantile(host, 0.25),
-                    quantile(host, 0.75), mean, quantile(all, 0.5)});
+                    quantile(host, 0.75), mean, quantile(all, 0.5), quantile(host_next, 0.5),
+                    quantile(host_next, 0.25), quantile(host_next, 0.75)});
     progress.update(static_cast<double>(i + 1));
   }
   progress.finish();
 
   std::ostringstream csv, md;
   csv << "noise_scale,windows,host_r_median_m2,host_r_p25_m2,host_r_p75_m2,host_r_mean_m2,all_r_"
-         "median_m2\n";
+         "median_m2,host_r_next_median_m2,host_r_next_p25_m2,host_r_next_p75_m2\n";
   md << "# Learned measurement noise against input noise\n\n"
      << "Model `" << a.model << "`, scenario `" << s.name << "` (seed " << s.seed << ", "
      << s.duration_s << " s after the warm-up), sensor " << a.sensor
      << " at each noise scale. R: LSTM_R's position variance at the last filter step, summed over "
         "the two axes "
-        "and averaged over the horizon (m²), per window.\n\n"
-     << "| noise scale | windows | host R median | 25–75 % | host R mean | all agents R median |\n"
-     << "|---|---|---|---|---|---|\n";
+        "and averaged over the horizon (m²), per window; \"next\": the same at the first future "
+        "index (0.1 s ahead), where T is closest to a measurement.\n\n"
+     << "| noise scale | windows | host R median | 25–75 % | host R mean | all agents R median | "
+        "host R next, median | 25–75 % |\n"
+     << "|---|---|---|---|---|---|---|---|\n";
   nlohmann::ordered_json j = {{"model", a.model},
                               {"scenario", s.name},
                               {"seed", s.seed},
@@ -113,14 +123,19 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
                               {"software_version", kVersion},
                               {"scales", nlohmann::json::array()}};
   eval::Series med{"host median", {}, {}, false, 0}, lo{"host 25 %", {}, {}, true, 0},
-      hi{"host 75 %", {}, {}, true, 0}, allm{"all median", {}, {}, false, 1};
+      hi{"host 75 %", {}, {}, true, 0}, allm{"all median", {}, {}, false, 1},
+      next_med{"host median", {}, {}, false, 0}, next_lo{"host 25 %", {}, {}, true, 0},
+      next_hi{"host 75 %", {}, {}, true, 0};
   char b[256];
   for (const Row& r : rows) {
-    std::snprintf(b, sizeof b, "%g,%zu,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.scale, r.windows,
-                  r.host_median, r.host_p25, r.host_p75, r.host_mean, r.all_median);
+    std::snprintf(b, sizeof b, "%g,%zu,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.scale,
+                  r.windows, r.host_median, r.host_p25, r.host_p75, r.host_mean, r.all_median,
+                  r.host_next_median, r.host_next_p25, r.host_next_p75);
     csv << b;
-    std::snprintf(b, sizeof b, "| %g | %zu | %.4f | %.4f – %.4f | %.4f | %.4f |\n", r.scale,
-                  r.windows, r.host_median, r.host_p25, r.host_p75, r.host_mean, r.all_median);
+    std::snprintf(b, sizeof b,
+                  "| %g | %zu | %.4f | %.4f – %.4f | %.4f | %.4f | %.4f | %.4f – %.4f |\n", r.scale,
+                  r.windows, r.host_median, r.host_p25, r.host_p75, r.host_mean, r.all_median,
+                  r.host_next_median, r.host_next_p25, r.host_next_p75);
     md << b;
     j["scales"].push_back({{"noise_scale", r.scale},
                            {"windows", r.windows},
@@ -128,11 +143,17 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
                            {"host_r_p25_m2", r.host_p25},
                            {"host_r_p75_m2", r.host_p75},
                            {"host_r_mean_m2", r.host_mean},
-                           {"all_r_median_m2", r.all_median}});
+                           {"all_r_median_m2", r.all_median},
+                           {"host_r_next_median_m2", r.host_next_median},
+                           {"host_r_next_p25_m2", r.host_next_p25},
+                           {"host_r_next_p75_m2", r.host_next_p75}});
     for (auto [series, v] : {std::pair{&med, r.host_median},
                              {&lo, r.host_p25},
                              {&hi, r.host_p75},
-                             {&allm, r.all_median}}) {
+                             {&allm, r.all_median},
+                             {&next_med, r.host_next_median},
+                             {&next_lo, r.host_next_p25},
+                             {&next_hi, r.host_next_p75}}) {
       series->x.push_back(r.scale);
       series->y.push_back(v);
     }
@@ -141,12 +162,18 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
   eval::writeLinePlot(out / "r_vs_noise.png",
                       "Learned R (LSTM_R, last filter step) vs input noise: " + a.model,
                       "noise scale of the observations", "position R [m^2]", {med, lo, hi, allm});
+  eval::writeLinePlot(out / "r_next_vs_noise.png",
+                      "Learned R at the first future index (0.1 s) vs input noise: " + a.model,
+                      "noise scale of the observations", "position R [m^2]",
+                      {next_med, next_lo, next_hi});
   writeFileAtomically(out / "r_vs_noise.csv", csv.str());
   writeFileAtomically(out / "noise_response.json", j.dump(2) + "\n");
   writeFileAtomically(out / "noise_response.md", md.str());
   std::fputs(md.str().c_str(), stdout);
-  std::printf("\nwrote %s/r_vs_noise.png (and .csv, noise_response.json, noise_response.md)\n",
-              out.c_str());
+  std::printf(
+      "\nwrote %s/r_vs_noise.png, r_next_vs_noise.png (and r_vs_noise.csv, "
+      "noise_response.json, noise_response.md)\n",
+      out.c_str());
   return kExitOk;
 }
 

@@ -55,7 +55,11 @@ void BM_DenseKalmanStep(benchmark::State& st) {
 }
 BENCHMARK(BM_DenseKalmanStep)->Unit(benchmark::kMillisecond)->Iterations(3);
 
-ModelConfig benchConfig(const std::string& model) {
+// "iaknn-innovation": IaKNN whose LSTM_R also reads the innovations
+// (--noise-input innovation), to price that input.
+ModelConfig benchConfig(const std::string& name) {
+  const bool innovation = name == "iaknn-innovation";
+  const std::string model = innovation ? "iaknn" : name;
   ModelConfig c;
   c.model = model;
   c.features = featureCount(6);
@@ -66,6 +70,7 @@ ModelConfig benchConfig(const std::string& model) {
     c.dropout = 0.2;
     c.last_step_weight = 1.0;
     if (model == "iaknn") c.nll_weight = 1.0;
+    if (innovation) c.noise_input = "innovation";
   }
   return c;
 }
@@ -94,6 +99,8 @@ void BM_Inference(benchmark::State& st, const std::string& model) {
 }
 BENCHMARK_CAPTURE(BM_Inference, iaknn, std::string("iaknn"))
     ->Args({1, 1})->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Inference, iaknn_innovation, std::string("iaknn-innovation"))
+    ->Args({256, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Inference, cs_lstm, std::string("cs-lstm"))->Args({256, 2})->Unit(benchmark::kMillisecond);
 
 void BM_TrainStep(benchmark::State& st, const std::string& model) {

@@ -99,6 +99,7 @@ MeasurementNoiseProbe::MeasurementNoiseProbe(const std::string& model)
 MeasurementNoiseProbe::~MeasurementNoiseProbe() = default;
 
 int MeasurementNoiseProbe::agents() const { return impl_->c.config.agents; }
+int MeasurementNoiseProbe::horizon() const { return impl_->c.config.horizon; }
 
 std::vector<float> MeasurementNoiseProbe::positionR(const std::vector<const SceneWindow*>& batch) {
   if (batch.empty()) return {};

@@ -438,9 +438,8 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor r_raw = lstm_r_->forwardRaw(r_in);  // [B, 3, N, L, 2] Cholesky factors of R_t
     const double eps_r = lstm_r_->options.eps();
     if (options.record_noise() && h == H - 1) {
-      // r11 = l11² (position variance per axis): summed over the axes and
-      // averaged over the L future indices.
-      r_pos_last = (F::softplus(r_raw.select(1, 0)) + eps_r).square().sum(-1).mean(-1);
+      // r11 = l11² (position variance per axis), summed over the axes.
+      r_pos_last = (F::softplus(r_raw.select(1, 0)) + eps_r).square().sum(-1);
     }
     if (fused) {
       s = fusedFilterStep(s, u, lstm_q_->forwardRaw(q_in), r_raw, obs_p, obs_v, dt,

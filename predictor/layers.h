@@ -185,8 +185,8 @@ struct FilterOutput {
   torch::Tensor p;    // Ŝ positions per filter step [B, H, L, N, 2]
   torch::Tensor var;  // position variance per axis   [B, H, L, N, 2]
   // With record_noise: the position part of LSTM_R's R at the last filter
-  // step, r11 summed over the two axes and averaged over the L future
-  // indices, per agent [B, N], m² (how much the filter distrusts T there).
+  // step, r11 summed over the two axes, per agent and future index
+  // [B, N, L], m² (how much the filter distrusts T there).
   torch::Tensor r_pos_last;
 };
 

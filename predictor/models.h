@@ -48,7 +48,7 @@ class IaknnModel : public LearnedModel {
   };
   Run run(const BatchTensors& b);
   // With the filter layer: the learned R at the last filter step
-  // (FilterOutput::r_pos_last) [B, N], m²; undefined without it.
+  // (FilterOutput::r_pos_last) [B, N, L], m²; undefined without it.
   torch::Tensor measurementNoise(const BatchTensors& b);
 
  private:

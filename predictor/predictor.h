@@ -57,8 +57,8 @@ std::string verifyCheckpoint(const std::string& path, bool upgrade, bool* upgrad
 
 // IaKNN's filter layer seen from outside: the measurement noise R that
 // LSTM_R learned to expect, at the last filter step of each window, per
-// agent: R's position variance summed over the two axes and averaged over
-// the horizon, m² [B][N] (padding slots included; mask them). Larger means
+// agent and future index: R's position variance summed over the two axes,
+// m² [B][N][L] (padding slots included; mask them). Larger means
 // the filter trusts the interaction layer's trajectory T less. InputError
 // unless the model is an IaKNN checkpoint with its filter layer.
 class MeasurementNoiseProbe {
@@ -67,6 +67,7 @@ class MeasurementNoiseProbe {
   ~MeasurementNoiseProbe();
   std::vector<float> positionR(const std::vector<const SceneWindow*>& batch);
   int agents() const;
+  int horizon() const;
 
  private:
   struct Impl;

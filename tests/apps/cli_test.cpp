@@ -414,13 +414,14 @@ TEST(Cli, SensorsListsEveryParameterAndResolvesOverrides) {
   TempDir dir;
   const Result all = iaknn(dir, "sensors");
   ASSERT_EQ(all.code, 0) << all.err;
-  for (const char* name : {"white_long_sigma_m", "gm_order", "derive_kinematics", "dropout_prob", "outlier_sigma_m"}) {
+  for (const char* name : {"white_long_sigma_m", "gm_order", "derive_kinematics", "dropout_prob",
+                           "outlier_sigma_m", "vehicle_scale_max"}) {
     EXPECT_THAT(all.out, HasSubstr(name));
   }
   const Result one = iaknn(dir, "sensors ngsim-like --noise-scale 2 --set dropout_prob=0.05 --json");
   ASSERT_EQ(one.code, 0) << one.err;
   const auto j = nlohmann::json::parse(one.out);
-  ASSERT_EQ(j.size(), 26u);
+  ASSERT_EQ(j.size(), 27u);
   const std::string label = "ngsim-like x2 {dropout_prob=0.05}";
   for (const auto& f : j) {
     if (f["name"] == "dropout_prob") {
@@ -455,8 +456,10 @@ TEST(Cli, NoiseResponseRefusesModelsWithoutAFilterAndWritesOneRowPerScale) {
   for (const auto& row : j["scales"]) {
     EXPECT_GT(row["windows"].get<int>(), 0);
     EXPECT_GT(row["host_r_median_m2"].get<double>(), 0.0);  // a variance
+    EXPECT_GT(row["host_r_next_median_m2"].get<double>(), 0.0);
   }
   EXPECT_TRUE(std::filesystem::exists(dir / "nr" / "r_vs_noise.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "nr" / "r_next_vs_noise.png"));
   EXPECT_TRUE(std::filesystem::exists(dir / "nr" / "r_vs_noise.csv"));
 }
 

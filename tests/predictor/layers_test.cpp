@@ -248,6 +248,7 @@ TEST(FilterLayer, InnovationInputMakesRHearTheMeasuredTrack) {
     for (auto& p : f->named_parameters()) p.value().normal_(0.0, 0.05);
     const FilterOutput clean = f->forward(tp, tv, p_meas, v_meas, a_meas);
     const FilterOutput dirty = f->forward(tp, tv, noisy, v_meas, a_meas);
+    ASSERT_EQ(clean.r_pos_last.sizes(), torch::IntArrayRef({B, N, L}));  // per agent and index
     const double moved = (dirty.r_pos_last - clean.r_pos_last).abs().max().item<double>();
     if (innovation) {
       EXPECT_GT(moved,
