@@ -27,9 +27,10 @@ train() {  # model epochs [extra flags]
 }
 # IaKNN and its no-filter variant share the interaction layer (learned
 # start-state correction, dropout 0.2) and the last-step loss weight; IaKNN
-# adds the Gaussian NLL of its filter covariance (README, "What we tried").
+# adds the Gaussian NLL of its filter covariance and lets LSTM_R read the
+# innovations (README, "What we tried", "Does the filter adapt").
 IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1)
-train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 & train cs-lstm "$EPOCHS" & wait
+train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 --noise-input innovation & train cs-lstm "$EPOCHS" & wait
 train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
 done_before cv-kf json ||

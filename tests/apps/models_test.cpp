@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "core/build_config.h"
 
@@ -69,6 +70,35 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
     EXPECT_LT(host(m, "1"), 1.3 * host("cv", "1"));
     EXPECT_LT(host(m, "5"), host("cv", "5"));
   }
+  fs::remove_all(tmp);
+}
+
+TEST(ShippedModels, IaknnExpectsMoreMeasurementNoiseFromNoisierInput) {
+  // The paper's case for learning R: the filter adapts to the noise it sees.
+  // One us101-moderate run (seed 31, unseen in training), the same traffic
+  // and sensor seed observed at noise scales 0, 1 and 4: the shipped IaKNN's
+  // median host R at the last filter step must grow with the scale, and by
+  // at least 20 % from x0 to x4 (measured: 42 %). IaKNN whose LSTM_R reads
+  // only the predicted trajectories T, as in the paper, fails this: its R
+  // moved by 0.8 % over the same range (README, "Does the filter adapt").
+  const fs::path root(iaknn::kSourceDir);
+  const fs::path tmp = fs::temp_directory_path() / ("iaknn-nr-test-" + std::to_string(::getpid()));
+  const std::string cmd = std::string(IAKNN_BINARY) + " noise-response --model " +
+                          (root / "models/iaknn.pt").string() +
+                          " --scenario us101-moderate --seed 31 --noise-scales 0,1,4 --duration 20 --out " +
+                          tmp.string() + " > /dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(tmp / "noise_response.json");
+  const auto j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["scales"].size(), 3u);
+  std::vector<double> r;
+  for (const auto& row : j["scales"]) {
+    EXPECT_GT(row["windows"].get<int>(), 300);
+    r.push_back(row["host_r_median_m2"].get<double>());
+  }
+  EXPECT_LT(r[0], r[1]);
+  EXPECT_LT(r[1], r[2]);
+  EXPECT_GT(r[2], 1.2 * r[0]) << "x0 " << r[0] << " m², x4 " << r[2] << " m²";
   fs::remove_all(tmp);
 }
 
