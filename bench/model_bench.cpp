@@ -55,11 +55,11 @@ void BM_DenseKalmanStep(benchmark::State& st) {
 }
 BENCHMARK(BM_DenseKalmanStep)->Unit(benchmark::kMillisecond)->Iterations(3);
 
-// "iaknn-innovation": IaKNN whose LSTM_R also reads the innovations
-// (--noise-input innovation), to price that input.
+// "iaknn-trajectory": IaKNN with the paper's LSTM_R input (T only), to
+// price the shipped innovation input.
 ModelConfig benchConfig(const std::string& name) {
-  const bool innovation = name == "iaknn-innovation";
-  const std::string model = innovation ? "iaknn" : name;
+  const bool paper_r = name == "iaknn-trajectory";
+  const std::string model = paper_r ? "iaknn" : name;
   ModelConfig c;
   c.model = model;
   c.features = featureCount(6);
@@ -69,8 +69,10 @@ ModelConfig benchConfig(const std::string& name) {
     c.state_correction = "learned";
     c.dropout = 0.2;
     c.last_step_weight = 1.0;
-    if (model == "iaknn") c.nll_weight = 1.0;
-    if (innovation) c.noise_input = "innovation";
+    if (model == "iaknn") {
+      c.nll_weight = 1.0;
+      c.noise_input = paper_r ? "trajectory" : "innovation";
+    }
   }
   return c;
 }
@@ -99,7 +101,7 @@ void BM_Inference(benchmark::State& st, const std::string& model) {
 }
 BENCHMARK_CAPTURE(BM_Inference, iaknn, std::string("iaknn"))
     ->Args({1, 1})->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Inference, iaknn_innovation, std::string("iaknn-innovation"))
+BENCHMARK_CAPTURE(BM_Inference, iaknn_trajectory, std::string("iaknn-trajectory"))
     ->Args({256, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Inference, cs_lstm, std::string("cs-lstm"))->Args({256, 2})->Unit(benchmark::kMillisecond);
 
