@@ -409,6 +409,21 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() &&
                      p_meas.scalar_type() == torch::kFloat && options.fused_inference();
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
+  // Noise-sized quantities span millimetres to metres: asinh(x / 2 cm) / 4
+  // keeps both ends distinguishable at O(1) inputs.
+  const auto squash = [](const Tensor& x) { return torch::asinh(x * 50.0) * 0.25; };
+  // The measured track's one-step residuals do not depend on the filter
+  // state: all frames at once, squashed, [B, H, N * 4] (zero at frame 0).
+  Tensor resid_all;
+  if (options.r_innovation() && H > 0) {
+    const auto prev = [&](const Tensor& x) { return x.narrow(1, 0, H - 1); };
+    const Tensor p1 = p_meas.narrow(1, 1, H - 1), v1 = v_meas.narrow(1, 1, H - 1);
+    const Tensor pm = prev(p_meas), vm = prev(v_meas), am = prev(a_meas);
+    const Tensor later =
+        torch::cat({p1 - pm - dt * vm - 0.5 * dt * dt * am, v1 - vm - dt * am}, -1);
+    resid_all =
+        squash(torch::cat({torch::zeros({B, 1, N, 4}, opts), later}, 1)).reshape({B, H, -1});
+  }
   for (int64_t h = 0; h < H; ++h) {
     // U_{t-1}, held over the horizon; or none (see FilterLayerOptions).
     const Tensor u = options.use_control()
@@ -421,19 +436,8 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
     Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
     if (options.r_innovation()) {
-      // Noise-sized quantities span millimetres to metres: asinh(x / 2 cm) / 4
-      // keeps both ends distinguishable at O(1) inputs.
-      const auto squash = [](const Tensor& x) { return torch::asinh(x * 50.0) * 0.25; };
       const Tensor innov = torch::cat({obs_p - prior_p, obs_v - prior_v}, -1);  // [B, N, L, 4]
-      Tensor resid = torch::zeros({B, N, 4}, opts);
-      if (h > 0) {
-        const Tensor pm = p_meas.select(1, h - 1), vm = v_meas.select(1, h - 1);
-        const Tensor am = a_meas.select(1, h - 1);
-        resid = torch::cat({p_meas.select(1, h) - pm - dt * vm - 0.5 * dt * dt * am,
-                            v_meas.select(1, h) - vm - dt * am},
-                           -1);
-      }
-      r_in = torch::cat({r_in, squash(innov).reshape({B, -1}), squash(resid).reshape({B, -1})}, -1);
+      r_in = torch::cat({r_in, squash(innov).reshape({B, -1}), resid_all.select(1, h)}, -1);
     }
     const Tensor r_raw = lstm_r_->forwardRaw(r_in);  // [B, 3, N, L, 2] Cholesky factors of R_t
     const double eps_r = lstm_r_->options.eps();

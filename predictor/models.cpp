@@ -125,20 +125,16 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
   const FilterOutput f = filter_(tp, tv, p_meas, v_meas, a_meas);
   r.filt_p = f.p;
   r.filt_var = f.var;
+  r.r_pos_last = f.r_pos_last;
   return r;
 }
 
 torch::Tensor IaknnModel::measurementNoise(const BatchTensors& b) {
   if (!use_filter_) return {};
-  const InteractionOutput io = interaction_(b.x_norm, b.in_mask);
-  const Tensor p_meas = b.x_raw.narrow(-1, kPx, 2), v_meas = b.x_raw.narrow(-1, kVx, 2);
-  const Tensor a_meas = b.x_raw.narrow(-1, kAx, 2);
-  auto [tp, tv] = motion_(io.dp.defined() ? p_meas + io.dp : p_meas,
-                          io.dv.defined() ? v_meas + io.dv : v_meas, io.acc);
   filter_->options.record_noise(true);
-  const FilterOutput f = filter_(tp, tv, p_meas, v_meas, a_meas);
+  const Run r = run(b);
   filter_->options.record_noise(false);
-  return f.r_pos_last;
+  return r.r_pos_last;
 }
 
 ModelOutput IaknnModel::predict(const BatchTensors& b) {

@@ -45,6 +45,7 @@ class IaknnModel : public LearnedModel {
     torch::Tensor traj_p;    // T: [B, H, L, N, 2] interaction-aware positions per filter step
     torch::Tensor filt_p;    // Ŝ: [B, H, L, N, 2] (filter only)
     torch::Tensor filt_var;  // [B, H, L, N, 2] position variance per axis (filter only)
+    torch::Tensor r_pos_last;  // FilterOutput::r_pos_last (record_noise only)
   };
   Run run(const BatchTensors& b);
   // With the filter layer: the learned R at the last filter step

@@ -223,20 +223,12 @@ TEST(ModelConfigJson, CheckpointsWithoutTheNewerFieldsLoadWithThePapersDefaults)
   j["noise_input"] = "innovation";
   EXPECT_EQ(modelConfigFromJson(j.dump()).noise_input, "innovation");
   j["noise_input"] = "tea leaves";
-  try {
-    modelConfigFromJson(j.dump());
-    FAIL() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("trajectory, innovation"), std::string::npos) << e.what();
-  }
+  std::string msg = test::inputErrorOf([&] { modelConfigFromJson(j.dump()); });
+  EXPECT_NE(msg.find("trajectory, innovation"), std::string::npos) << msg;
   j["noise_input"] = "trajectory";
   j["state_correction"] = "magic";
-  try {
-    modelConfigFromJson(j.dump());
-    FAIL() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("none, learned"), std::string::npos) << e.what();
-  }
+  msg = test::inputErrorOf([&] { modelConfigFromJson(j.dump()); });
+  EXPECT_NE(msg.find("none, learned"), std::string::npos) << msg;
 }
 
 }  // namespace
