@@ -60,14 +60,14 @@ find_program(SUMO_BINARY sumo REQUIRED)
 get_filename_component(SUMO_HOME_DIR "${SUMO_BINARY}" DIRECTORY)
 set(SUMO_HOME_DIR /usr/share/sumo CACHE PATH "SUMO_HOME used at run time")
 
-# Version string recorded in every output.
-execute_process(COMMAND git describe --always --dirty --tags
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE IAKNN_GIT_DESCRIBE OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET)
-if(NOT IAKNN_GIT_DESCRIBE)
-  set(IAKNN_GIT_DESCRIBE "unknown")
-endif()
+# Version string recorded in every output: written at build time (not at
+# configure time) into one small source of iaknn_core.
+set(IAKNN_VERSION_CPP ${CMAKE_BINARY_DIR}/generated/core/version.cpp)
+add_custom_target(iaknn_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DPROJECT_VERSION=${PROJECT_VERSION}
+          -DOUT=${IAKNN_VERSION_CPP} -P ${CMAKE_SOURCE_DIR}/cmake/write_version.cmake
+  BYPRODUCTS ${IAKNN_VERSION_CPP}
+  COMMENT "iaknn version from git describe")
 
 add_subdirectory(networks)
 set(IAKNN_SCENARIO_DIR ${CMAKE_SOURCE_DIR}/scenarios)
