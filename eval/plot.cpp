@@ -31,6 +31,34 @@ double niceStep(double range) {
   return 10 * mag;
 }
 
+// A 2 px line from a to b, solid or dashed (8 px on, 6 px off). The dash
+// pattern carries over from segment to segment through phase_px, so a
+// series of many short segments still reads as dashed.
+void strokeLine(cv::Mat& img, cv::Point a, cv::Point b, const cv::Scalar& col, bool dashed,
+                double& phase_px) {
+  if (!dashed) {
+    cv::line(img, a, b, col, 2, cv::LINE_AA);
+    return;
+  }
+  constexpr double kOn = 8, kPeriod = 14;
+  const double dx = b.x - a.x, dy = b.y - a.y, len = std::hypot(dx, dy);
+  double t = 0;
+  while (t < len) {
+    const double in_period = std::fmod(phase_px + t, kPeriod);
+    const double run = in_period < kOn ? kOn - in_period : kPeriod - in_period;
+    const double t1 = std::min(len, t + run);
+    if (in_period < kOn) {
+      const auto at = [&](double u) {
+        return cv::Point(static_cast<int>(std::lround(a.x + dx * u / len)),
+                         static_cast<int>(std::lround(a.y + dy * u / len)));
+      };
+      cv::line(img, at(t), at(t1), col, 2, cv::LINE_AA);
+    }
+    t = t1;
+  }
+  phase_px = std::fmod(phase_px + len, kPeriod);
+}
+
 }  // namespace
 
 void writeLinePlot(const std::filesystem::path& path, const std::string& title, const std::string& x_label,
@@ -76,18 +104,21 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
     const auto& s = series[si];
     const cv::Scalar col = kPalette[(s.colour >= 0 ? s.colour : static_cast<int>(si)) % 8];
     cv::Point prev(-1, -1);
+    double dash_phase_px = 0;
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.y[i])) {
         prev = {-1, -1};
         continue;
       }
       const cv::Point p(static_cast<int>(px(s.x[i])), static_cast<int>(py(s.y[i])));
-      if (prev.x >= 0 && (!s.dashed || i % 2 == 0)) cv::line(img, prev, p, col, 2, cv::LINE_AA);
+      if (prev.x >= 0) strokeLine(img, prev, p, col, s.dashed, dash_phase_px);
       cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
       prev = p;
     }
     const int ly = top + 20 + static_cast<int>(si) * 24;
-    cv::line(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, 2, cv::LINE_AA);
+    double legend_phase_px = 0;
+    strokeLine(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, s.dashed,
+               legend_phase_px);
     cv::putText(img, s.name, {W - right + 52, ly}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
   }
   const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid()) + ".png";
