@@ -3,6 +3,7 @@
 // mergeable; one results table and the stress-test plots.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -67,11 +68,30 @@ int runMerge(const SuiteArgs& a) {
     }
     name = this_name;
     for (auto& c : finishedCells(d)) {
-      if (cells.count(c.key)) {
-        spdlog::warn("cell {} is in more than one directory; keeping the first", c.key);
+      auto it = cells.find(c.key);
+      if (it == cells.end()) {
+        cells.emplace(c.key, std::move(c));
         continue;
       }
-      cells.emplace(c.key, std::move(c));
+      // The same cell run again, e.g. for one model retrained: its models
+      // join the cell's. Only runs that scored the same windows combine.
+      eval::CellResult& have = it->second;
+      if (!have.metrics.empty() && !c.metrics.empty() &&
+          have.metrics.front().windows() != c.metrics.front().windows()) {
+        throw InputError("--merge: cell " + c.key + " in '" + d + "' scored " +
+                         std::to_string(c.metrics.front().windows()) + " windows, not the " +
+                         std::to_string(have.metrics.front().windows()) +
+                         " of an earlier directory: not the same run of the cell, cannot merge");
+      }
+      for (std::size_t m = 0; m < c.models.size(); ++m) {
+        if (std::find(have.models.begin(), have.models.end(), c.models[m]) != have.models.end()) {
+          spdlog::warn("cell {}: model {} is in more than one directory; keeping the first", c.key,
+                       c.models[m]);
+          continue;
+        }
+        have.models.push_back(c.models[m]);
+        have.metrics.push_back(std::move(c.metrics[m]));
+      }
     }
   }
   std::vector<eval::CellResult> all;
@@ -235,7 +255,8 @@ Command addSuiteCommand(CLI::App& app) {
       "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_option("--threads", a->threads, "Torch threads per cell")->check(CLI::Range(1, 256));
   cmd->add_option("--merge", a->merge,
-                  "Merge the cells of these suite output directories into --out")
+                  "Merge the cells of these suite output directories into --out (a cell in "
+                  "several joins their models; a model in several is taken from the first)")
       ->check(CLI::ExistingDirectory);
   addSlurmOptions(cmd, a->slurm);
   return {cmd, [a] { return runSuite(*a); }};

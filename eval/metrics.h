@@ -43,6 +43,7 @@ class MetricsAccumulator {
   static MetricsAccumulator fromRaw(const nlohmann::json& raw);  // InputError on a malformed object
   void merge(const MetricsAccumulator& other);  // same horizon and dt
   int horizon() const { return horizon_; }
+  std::int64_t windows() const { return windows_; }
 
   static constexpr double kMissThresholdM = 2.0;
 

@@ -215,6 +215,36 @@ TEST(SuiteCommandTest, JobsShardsAndMergeGiveTheSameTable) {
   EXPECT_TRUE(seen2);
 }
 
+// One model rerun alone (say, retrained) merges into the full run: the
+// cells' models combine, the first directory's copy of a model wins, and
+// runs of a cell that scored different windows refuse to combine.
+TEST(SuiteCommandTest, MergeJoinsTheModelsOfOneCellRunSeparately) {
+  TempDir dir;
+  ASSERT_EQ(iaknn(dir, suiteArgs("both")).code, 0);
+  ASSERT_EQ(iaknn(dir, suiteArgs("cv", "--model cv")).code, 0);
+  ASSERT_EQ(iaknn(dir, suiteArgs("ls", "--model cv-ls")).code, 0);
+  auto m = iaknn(dir, "suite --merge cv ls --out joined");
+  ASSERT_EQ(m.code, 0) << m.err;
+  expectSameResults(dir / "both", dir / "joined");
+  // cv from "cv" and cv-ls from "both" (its cv is skipped, with a warning).
+  m = iaknn(dir, "suite --merge cv both --out kept");
+  ASSERT_EQ(m.code, 0) << m.err;
+  EXPECT_THAT(m.out, HasSubstr("model cv is in more than one directory"));  // spdlog: stdout
+  expectSameResults(dir / "both", dir / "kept");
+  // The same suite run shorter scores fewer windows per cell: not the same
+  // cells, so they do not combine.
+  std::string shorter = readFile(fixture("suite-lane1.yaml"));
+  shorter.replace(shorter.find("duration_s: 30"), 14, "duration_s: 20");
+  shorter.replace(shorter.find("[lane1-constant.yaml]"), 21,
+                  "[" + fixture("lane1-constant.yaml") + "]");
+  dir.write("short.yaml", shorter);
+  ASSERT_EQ(iaknn(dir, "suite --suite short.yaml --model cv-ls --out short").code, 0);
+  m = iaknn(dir, "suite --merge cv short --out mixed");
+  EXPECT_EQ(m.code, 2);
+  EXPECT_THAT(m.err, HasSubstr("not the same run of the cell"));
+  EXPECT_THAT(m.err, HasSubstr("short"));
+}
+
 // A sweep over one sensor parameter: its cells are keyed by the level, the
 // table groups by it, and a cell equals `iaknn run` with the same
 // --sensor-set by hand, to the last digit.
