@@ -105,6 +105,10 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
     const cv::Scalar col = kPalette[(s.colour >= 0 ? s.colour : static_cast<int>(si)) % 8];
     cv::Point prev(-1, -1);
     double dash_phase_px = 0;
+    // Point markers only where points are far apart: dense ones would
+    // cover the line (and a dashed line's gaps).
+    const bool markers =
+        s.x.size() < 2 || (W - left - right) / static_cast<double>(s.x.size() - 1) >= 20;
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.y[i])) {
         prev = {-1, -1};
@@ -112,7 +116,7 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
       }
       const cv::Point p(static_cast<int>(px(s.x[i])), static_cast<int>(py(s.y[i])));
       if (prev.x >= 0) strokeLine(img, prev, p, col, s.dashed, dash_phase_px);
-      cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
+      if (markers) cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
       prev = p;
     }
     const int ly = top + 20 + static_cast<int>(si) * 24;
