@@ -87,8 +87,19 @@ int main(int argc, char** argv) {
   int repeats = 3, threads = 1;
   std::string iaknn_bin =
       (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
-  for (int i = 1; i + 1 < argc; i += 2) {
+  for (int i = 1; i < argc; i += 2) {
     const std::string k = argv[i];
+    if (k == "-h" || k == "--help") {
+      std::printf(
+          "Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]\n"
+          "                    [--duration-fast S] [--model CKPT] [--threads N] [--repeats N]\n"
+          "                    [--parts overhead,online,long,fast,main]\n");
+      return 0;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "online_bench: option '%s' needs a value\n", k.c_str());
+      return 2;
+    }
     if (k == "--scenario")
       name = argv[i + 1];
     else if (k == "--duration")
