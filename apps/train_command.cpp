@@ -38,6 +38,10 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--last-step-weight", o->last_step_weight,
                   "IaKNN(-NoFL): extra loss weight on the last filter step, the one that predicts")
       ->check(CLI::Range(0.0, 100.0));
+  cmd->add_option(
+         "--filter-steps", o->filter_steps,
+         "IaKNN(-NoFL): decode and filter only the last K history frames (0 = all, the paper)")
+      ->check(CLI::Range(0, 1000));
   cmd->add_option("--hidden", o->hidden, "IaKNN(-NoFL): encoder and decoder LSTM size")->check(CLI::Range(4, 1024));
   cmd->add_option("--dropout", o->dropout, "IaKNN(-NoFL): dropout on the mixer")->check(CLI::Range(0.0, 0.95));
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,

@@ -91,17 +91,21 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
     cs.push_back(c);
     state = std::make_tuple(h, c);
   }
-  // Decoders for all filter steps in one batch [B*H, hidden], unrolled L steps.
-  Tensor h = torch::stack(hs, 1).reshape({B * H, -1});
-  Tensor c = torch::stack(cs, 1).reshape({B * H, -1});
+  // Decoders for all filter steps in one batch [B*K, hidden], unrolled L steps.
+  const int64_t K = options.decode_steps() > 0 ? std::min<int64_t>(options.decode_steps(), H) : H;
+  const auto last_k = [&](const std::vector<Tensor>& v) {
+    return torch::stack(std::vector<Tensor>(v.end() - K, v.end()), 1).reshape({B * K, -1});
+  };
+  Tensor h = last_k(hs);
+  Tensor c = last_k(cs);
   TORCH_CHECK(options.encoder_hidden() == options.decoder_hidden(),
               "decoder starts from the encoder state");
-  Tensor d = decodeRepeated(decoder_, h, h, c, L).reshape({B * H * L, -1});
+  Tensor d = decodeRepeated(decoder_, h, h, c, L).reshape({B * K * L, -1});
   d = decoder_bn_(d);
   InteractionOutput out;
-  out.acc = head_(d).reshape({B, H, L, N, 2});
+  out.acc = head_(d).reshape({B, K, L, N, 2});
   if (!correction_.is_empty()) {
-    const Tensor corr = correction_(h).reshape({B, H, N, 4});
+    const Tensor corr = correction_(h).reshape({B, K, N, 4});
     out.dp = corr.narrow(-1, 0, 2);
     out.dv = corr.narrow(-1, 2, 2);
   }

@@ -20,6 +20,8 @@ struct InteractionLayerOptions {
   // Also emit, per filter step and agent, a correction (δp, δv) of the
   // measured state the motion layer starts from (see ModelConfig).
   TORCH_ARG(bool, state_correction) = false;
+  // Decode from the last K history frames only (0: every frame).
+  TORCH_ARG(int, decode_steps) = 0;
 };
 
 // An LSTM decoder fed the same input x [rows, in] at each of L steps from
@@ -41,8 +43,9 @@ class InteractionLayerImpl : public torch::nn::Module {
  public:
   explicit InteractionLayerImpl(const InteractionLayerOptions& o);
   // x: normalised observations [B, H, N, F]; mask [B, H, N] (float).
-  // Returns accelerations [B, H, L, N, 2]: at every history frame t the
-  // decoder is unrolled L steps from the encoder state after frame t.
+  // Returns accelerations [B, K, L, N, 2]: at each of the last K history
+  // frames t (K = decode_steps, or H) the decoder is unrolled L steps from
+  // the encoder state after frame t.
   InteractionOutput forward(const torch::Tensor& x, const torch::Tensor& mask);
   InteractionLayerOptions options;
 

@@ -26,7 +26,8 @@ std::string toJson(const ModelConfig& c) {
                       {"control", c.control},
                       {"state_correction", c.state_correction},
                       {"last_step_weight", c.last_step_weight},
-                      {"noise_input", c.noise_input}};
+                      {"noise_input", c.noise_input},
+                      {"filter_steps", c.filter_steps}};
   return j.dump();
 }
 
@@ -54,6 +55,7 @@ ModelConfig modelConfigFromJson(const std::string& text) {
     c.state_correction = j.value("state_correction", std::string("none"));
     c.last_step_weight = j.value("last_step_weight", 0.0);
     c.noise_input = j.value("noise_input", std::string("trajectory"));
+    c.filter_steps = j.value("filter_steps", 0);
   } catch (const std::exception& e) {
     throw InputError(std::string("model config is not valid: ") + e.what());
   }
@@ -67,6 +69,11 @@ ModelConfig modelConfigFromJson(const std::string& text) {
   if (c.noise_input != "trajectory" && c.noise_input != "innovation") {
     throw InputError("model config: noise_input '" + c.noise_input +
                      "' is not allowed; allowed: trajectory, innovation");
+  }
+  if (c.filter_steps < 0 || c.filter_steps > c.history) {
+    throw InputError("model config: filter_steps " + std::to_string(c.filter_steps) +
+                     " is not allowed; allowed: 0 (every history frame) to history (" +
+                     std::to_string(c.history) + ")");
   }
   if (c.encoder_hidden <= 0 || c.decoder_hidden != c.encoder_hidden || c.dropout < 0 || c.dropout >= 1) {
     throw InputError("model config: encoder_hidden must equal decoder_hidden (> 0) and dropout lie in [0, 1)");

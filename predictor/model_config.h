@@ -35,6 +35,10 @@ struct ModelConfig {
   // "innovation" (also T_t − S⁻_t and the measured track's residuals, which
   // carry the observation noise; FilterLayerOptions::r_innovation).
   std::string noise_input = "trajectory";
+  // IaKNN(-NoFL): decode and filter only the last K history frames (0: all
+  // of them, the paper). The encoder still reads every frame; K < history
+  // cuts the decoders and filter steps, which are most of the cost.
+  int filter_steps = 0;
 };
 
 std::string toJson(const ModelConfig& c);

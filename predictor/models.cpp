@@ -90,7 +90,8 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter)
       .encoder_hidden(cfg.encoder_hidden)
       .decoder_hidden(cfg.decoder_hidden)
       .dropout(cfg.dropout)
-      .state_correction(cfg.state_correction == "learned");
+      .state_correction(cfg.state_correction == "learned")
+      .decode_steps(cfg.filter_steps);
   interaction_ = register_module("interaction", InteractionLayer(io));
   motion_ = register_module("motion", MotionLayer(MotionLayerOptions(cfg.dt_s)));
   if (use_filter_) {
@@ -112,10 +113,12 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter)
 }
 
 IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
-  const InteractionOutput io = interaction_(b.x_norm, b.in_mask);  // A^S: [B, H, L, N, 2]
-  const Tensor p_meas = b.x_raw.narrow(-1, kPx, 2);                // [B, H, N, 2]
-  const Tensor v_meas = b.x_raw.narrow(-1, kVx, 2);
-  const Tensor a_meas = b.x_raw.narrow(-1, kAx, 2);
+  const InteractionOutput io = interaction_(b.x_norm, b.in_mask);  // A^S: [B, K, L, N, 2]
+  // The measured states of the K filter steps: the last K history frames.
+  const Tensor x_k = lastFilterFrames(b.x_raw);
+  const Tensor p_meas = x_k.narrow(-1, kPx, 2);  // [B, K, N, 2]
+  const Tensor v_meas = x_k.narrow(-1, kVx, 2);
+  const Tensor a_meas = x_k.narrow(-1, kAx, 2);
   const Tensor p_start = io.dp.defined() ? p_meas + io.dp : p_meas;
   const Tensor v_start = io.dv.defined() ? v_meas + io.dv : v_meas;
   auto [tp, tv] = motion_(p_start, v_start, io.acc);  // T: [B, H, L, N, 2]
@@ -127,6 +130,12 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
   r.filt_var = f.var;
   r.r_pos_last = f.r_pos_last;
   return r;
+}
+
+torch::Tensor IaknnModel::lastFilterFrames(const Tensor& x) const {
+  const int64_t H = x.size(1);
+  const int64_t K = cfg_.filter_steps > 0 ? std::min<int64_t>(cfg_.filter_steps, H) : H;
+  return K == H ? x : x.narrow(1, H - K, K);
 }
 
 torch::Tensor IaknnModel::measurementNoise(const BatchTensors& b) {
@@ -154,7 +163,8 @@ ModelOutput IaknnModel::predict(const BatchTensors& b) {
 
 Tensor IaknnModel::loss(const BatchTensors& b, int) {
   const Run r = run(b);
-  auto [g, m] = stepTargets(b);
+  auto [g_all, m_all] = stepTargets(b);
+  const Tensor g = lastFilterFrames(g_all), m = lastFilterFrames(m_all);
   const int64_t H = g.size(1);
   const double w_last = cfg_.last_step_weight;
   const Tensor p = use_filter_ ? r.filt_p : r.traj_p;

@@ -41,10 +41,11 @@ class IaknnModel : public LearnedModel {
   ModelOutput predict(const BatchTensors& b) override;
   torch::Tensor loss(const BatchTensors& b, int epoch) override;
 
+  // K filter steps: the last ModelConfig::filter_steps history frames, or all H.
   struct Run {
-    torch::Tensor traj_p;    // T: [B, H, L, N, 2] interaction-aware positions per filter step
-    torch::Tensor filt_p;    // Ŝ: [B, H, L, N, 2] (filter only)
-    torch::Tensor filt_var;  // [B, H, L, N, 2] position variance per axis (filter only)
+    torch::Tensor traj_p;      // T: [B, K, L, N, 2] interaction-aware positions per filter step
+    torch::Tensor filt_p;      // Ŝ: [B, K, L, N, 2] (filter only)
+    torch::Tensor filt_var;    // [B, K, L, N, 2] position variance per axis (filter only)
     torch::Tensor r_pos_last;  // FilterOutput::r_pos_last (record_noise only)
   };
   Run run(const BatchTensors& b);
@@ -53,6 +54,8 @@ class IaknnModel : public LearnedModel {
   torch::Tensor measurementNoise(const BatchTensors& b);
 
  private:
+  // x [B, H, ...] -> its last K frames along dim 1 (the filter steps).
+  torch::Tensor lastFilterFrames(const torch::Tensor& x) const;
   ModelConfig cfg_;
   bool use_filter_;
   InteractionLayer interaction_{nullptr};

@@ -172,6 +172,7 @@ TrainReport train(const TrainOptions& o) {
     ck.config.state_correction = o.state_correction;
     ck.config.last_step_weight = o.last_step_weight;
     ck.config.noise_input = o.noise_input;
+    ck.config.filter_steps = o.filter_steps;
     ck.config.encoder_hidden = ck.config.decoder_hidden = o.hidden;
     ck.config.dropout = o.dropout;
     fitNormalisation(train_set, &ck.config);

@@ -31,6 +31,7 @@ struct TrainOptions {
   std::string state_correction = "none";
   std::string noise_input = "trajectory";  // IaKNN LSTM_R input (ModelConfig::noise_input)
   double last_step_weight = 0.0;
+  int filter_steps = 0;   // ModelConfig::filter_steps (0 = every history frame)
   int hidden = 32;        // encoder and decoder LSTM
   double dropout = 0.5;
   // Re-estimate batch-norm statistics with dropout off before every

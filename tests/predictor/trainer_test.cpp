@@ -210,13 +210,69 @@ TEST(StateCorrection, ShiftsTheMotionLayerStartExactly) {
   }
 }
 
+// IaKNN with filter_steps K decodes and filters only the last K history
+// frames: its trajectories T are the full model's last K, to float rounding
+// (the same rows through the same layers), and IaKNN-NoFL, which predicts
+// from the last frame's decode alone, predicts the same for any K.
+TEST(FilterSteps, DecodeTheFullModelsLastFramesAndLeaveNoFlUnchanged) {
+  constexpr int kK = 2;
+  const auto windows = motionWindows(4, 13);
+  for (const bool filter : {true, false}) {
+    SCOPED_TRACE(filter ? "iaknn" : "iaknn-nofl");
+    torch::manual_seed(3);
+    ModelConfig cfg = configFor(filter ? "iaknn" : "iaknn-nofl");
+    cfg.state_correction = "learned";
+    IaknnModel full(cfg, filter);
+    cfg.filter_steps = kK;
+    IaknnModel cut(cfg, filter);
+    {
+      torch::NoGradGuard g;
+      auto dst = cut.named_parameters();
+      for (const auto& p : full.named_parameters()) dst[p.key()].copy_(p.value());
+      auto dst_b = cut.named_buffers();
+      for (const auto& p : full.named_buffers()) dst_b[p.key()].copy_(p.value());
+    }
+    full.eval();
+    cut.eval();
+    torch::NoGradGuard g;
+    const BatchTensors b = toTensors(pointers(windows), cfg);
+    const IaknnModel::Run rf = full.run(b), rk = cut.run(b);
+    ASSERT_EQ(rk.traj_p.size(1), kK);
+    EXPECT_LT((rk.traj_p - rf.traj_p.narrow(1, kH - kK, kK)).abs().max().item<double>(), 1e-5);
+    const torch::Tensor pf = full.predict(b).mean, pk = cut.predict(b).mean;
+    ASSERT_EQ(pk.sizes(), pf.sizes());
+    if (filter) {
+      EXPECT_EQ(rk.filt_p.size(1), kK);
+      EXPECT_TRUE(torch::isfinite(pk).all().item<bool>());
+    } else {
+      EXPECT_LT((pk - pf).abs().max().item<double>(), 1e-5);
+    }
+  }
+  // Training through K steps: the loss is finite and reaches LSTM_R.
+  torch::manual_seed(4);
+  ModelConfig cfg = configFor("iaknn");
+  cfg.filter_steps = kK;
+  IaknnModel m(cfg, true);
+  m.train();
+  m.loss(toTensors(pointers(windows), cfg), 0).backward();
+  double grad_r = 0;
+  for (const auto& p : m.named_parameters()) {
+    if (p.key().find("filter.lstm_r") == 0 && p.value().grad().defined()) {
+      grad_r += p.value().grad().abs().sum().item<double>();
+    }
+  }
+  EXPECT_GT(grad_r, 0.0);
+}
+
 TEST(ModelConfigJson, CheckpointsWithoutTheNewerFieldsLoadWithThePapersDefaults) {
   ModelConfig c = configFor("iaknn");
   auto j = nlohmann::json::parse(toJson(c));
   j.erase("state_correction");
   j.erase("last_step_weight");
   j.erase("noise_input");
+  j.erase("filter_steps");
   const ModelConfig back = modelConfigFromJson(j.dump());
+  EXPECT_EQ(back.filter_steps, 0);
   EXPECT_EQ(back.state_correction, "none");
   EXPECT_EQ(back.last_step_weight, 0.0);
   EXPECT_EQ(back.noise_input, "trajectory");
@@ -226,6 +282,11 @@ TEST(ModelConfigJson, CheckpointsWithoutTheNewerFieldsLoadWithThePapersDefaults)
   std::string msg = test::inputErrorOf([&] { modelConfigFromJson(j.dump()); });
   EXPECT_NE(msg.find("trajectory, innovation"), std::string::npos) << msg;
   j["noise_input"] = "trajectory";
+  j["filter_steps"] = kH + 1;
+  msg = test::inputErrorOf([&] { modelConfigFromJson(j.dump()); });
+  EXPECT_NE(msg.find("0 (every history frame) to history (6)"), std::string::npos) << msg;
+  j["filter_steps"] = kH;
+  EXPECT_EQ(modelConfigFromJson(j.dump()).filter_steps, kH);
   j["state_correction"] = "magic";
   msg = test::inputErrorOf([&] { modelConfigFromJson(j.dump()); });
   EXPECT_NE(msg.find("none, learned"), std::string::npos) << msg;
