@@ -118,7 +118,7 @@ std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
   if (std::filesystem::exists(p)) {
     if (p.extension() == ".json") return std::make_unique<CvKalman>(loadCvKf(p.string()));
     Checkpoint c = loadCheckpoint(p.string());
-    const std::string name = c.config.model;
+    const std::string name = learnedModelName(c.config);
     return std::make_unique<LearnedPredictor>(std::move(c), name);
   }
   throw InputError(

@@ -31,6 +31,12 @@ std::string toJson(const ModelConfig& c) {
   return j.dump();
 }
 
+std::string learnedModelName(const ModelConfig& c) {
+  if (c.filter_steps > 0 && c.filter_steps < c.history)
+    return c.model + "-k" + std::to_string(c.filter_steps);
+  return c.model;
+}
+
 ModelConfig modelConfigFromJson(const std::string& text) {
   ModelConfig c;
   try {

@@ -42,6 +42,10 @@ struct ModelConfig {
 };
 
 std::string toJson(const ModelConfig& c);
+// The name a checkpoint's model goes by in tables and logs: the model, with
+// "-kK" for IaKNN(-NoFL) on K < history filter steps ("iaknn-k5"), so it can
+// sit beside the full model in one evaluation.
+std::string learnedModelName(const ModelConfig& c);
 ModelConfig modelConfigFromJson(const std::string& json);  // InputError on bad JSON
 
 }  // namespace iaknn::predictor

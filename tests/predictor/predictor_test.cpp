@@ -141,6 +141,16 @@ TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
   auto loaded = makePredictor(path);
   EXPECT_EQ(loaded->name(), model);
   EXPECT_EQ(loadCheckpoint(path).config.noise_input, c.config.noise_input);
+  if (model == "iaknn") {
+    // Fewer filter steps name the model apart; all of them is the model itself.
+    Checkpoint k = c;
+    k.config.filter_steps = 5;
+    saveCheckpoint((dir / "k5.pt").string(), k);
+    EXPECT_EQ(makePredictor((dir / "k5.pt").string())->name(), "iaknn-k5");
+    k.config.filter_steps = k.config.history;
+    saveCheckpoint((dir / "k20.pt").string(), k);
+    EXPECT_EQ(makePredictor((dir / "k20.pt").string())->name(), "iaknn");
+  }
   c.model->eval();
   torch::NoGradGuard g;
   const ModelOutput direct = c.model->predict(toTensors({&w}, c.config));
