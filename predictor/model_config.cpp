@@ -31,6 +31,35 @@ std::string toJson(const ModelConfig& c) {
   return j.dump();
 }
 
+void validate(const ModelConfig& c) {
+  if (c.control != "measured" && c.control != "none") {
+    throw InputError("model config: control '" + c.control +
+                     "' is not allowed; allowed: measured, none");
+  }
+  if (c.state_correction != "none" && c.state_correction != "learned") {
+    throw InputError("model config: state_correction '" + c.state_correction +
+                     "' is not allowed; allowed: none, learned");
+  }
+  if (c.noise_input != "trajectory" && c.noise_input != "innovation") {
+    throw InputError("model config: noise_input '" + c.noise_input +
+                     "' is not allowed; allowed: trajectory, innovation");
+  }
+  if (c.filter_steps < 0 || c.filter_steps > c.history) {
+    throw InputError("model config: filter_steps " + std::to_string(c.filter_steps) +
+                     " is not allowed; allowed: 0 (every history frame) to history (" +
+                     std::to_string(c.history) + ")");
+  }
+  if (c.encoder_hidden <= 0 || c.decoder_hidden != c.encoder_hidden || c.dropout < 0 ||
+      c.dropout >= 1) {
+    throw InputError(
+        "model config: encoder_hidden must equal decoder_hidden (> 0) and dropout lie in [0, 1)");
+  }
+  if (static_cast<int>(c.feature_mean.size()) != c.features ||
+      static_cast<int>(c.feature_std.size()) != c.features) {
+    throw InputError("model config: feature normalisation has the wrong length");
+  }
+}
+
 std::string learnedModelName(const ModelConfig& c) {
   if (c.filter_steps > 0 && c.filter_steps < c.history)
     return c.model + "-k" + std::to_string(c.filter_steps);
@@ -65,28 +94,7 @@ ModelConfig modelConfigFromJson(const std::string& text) {
   } catch (const std::exception& e) {
     throw InputError(std::string("model config is not valid: ") + e.what());
   }
-  if (c.control != "measured" && c.control != "none") {
-    throw InputError("model config: control '" + c.control + "' is not allowed; allowed: measured, none");
-  }
-  if (c.state_correction != "none" && c.state_correction != "learned") {
-    throw InputError("model config: state_correction '" + c.state_correction +
-                     "' is not allowed; allowed: none, learned");
-  }
-  if (c.noise_input != "trajectory" && c.noise_input != "innovation") {
-    throw InputError("model config: noise_input '" + c.noise_input +
-                     "' is not allowed; allowed: trajectory, innovation");
-  }
-  if (c.filter_steps < 0 || c.filter_steps > c.history) {
-    throw InputError("model config: filter_steps " + std::to_string(c.filter_steps) +
-                     " is not allowed; allowed: 0 (every history frame) to history (" +
-                     std::to_string(c.history) + ")");
-  }
-  if (c.encoder_hidden <= 0 || c.decoder_hidden != c.encoder_hidden || c.dropout < 0 || c.dropout >= 1) {
-    throw InputError("model config: encoder_hidden must equal decoder_hidden (> 0) and dropout lie in [0, 1)");
-  }
-  if (static_cast<int>(c.feature_mean.size()) != c.features || static_cast<int>(c.feature_std.size()) != c.features) {
-    throw InputError("model config: feature normalisation has the wrong length");
-  }
+  validate(c);
   return c;
 }
 

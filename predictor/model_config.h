@@ -42,6 +42,9 @@ struct ModelConfig {
 };
 
 std::string toJson(const ModelConfig& c);
+// Every rule a configuration obeys, in one place (InputError naming the
+// field and the allowed values); modelConfigFromJson and train call it.
+void validate(const ModelConfig& c);
 // The name a checkpoint's model goes by in tables and logs: the model, with
 // "-kK" for IaKNN(-NoFL) on K < history filter steps ("iaknn-k5"), so it can
 // sit beside the full model in one evaluation.

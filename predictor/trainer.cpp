@@ -176,6 +176,7 @@ TrainReport train(const TrainOptions& o) {
     ck.config.encoder_hidden = ck.config.decoder_hidden = o.hidden;
     ck.config.dropout = o.dropout;
     fitNormalisation(train_set, &ck.config);
+    validate(ck.config);
     ck.model = makeLearnedModel(ck.config);
   }
   if (ck.config.history != info.history || ck.config.horizon != info.horizon || ck.config.agents != info.agents) {

@@ -148,6 +148,26 @@ TEST(Train, IsDeterministicForASeedOnOneThread) {
   EXPECT_TRUE(info["recalibrate_bn"].get<bool>());
 }
 
+// A configuration the checkpoint loader would refuse is refused before
+// training, not written: more filter steps than the data has frames.
+TEST(Train, RefusesMoreFilterStepsThanHistoryFrames) {
+  test::TempDir dir;
+  writeSplits(dir.path());
+  TrainOptions o;
+  o.model = "iaknn";
+  o.data_dir = dir.path().string();
+  o.out = (dir / "k.pt").string();
+  o.epochs = 1;
+  o.threads = 1;
+  o.filter_steps = kH + 1;
+  const std::string msg = test::inputErrorOf([&] { train(o); });
+  EXPECT_NE(
+      msg.find("filter_steps 7 is not allowed; allowed: 0 (every history frame) to history (6)"),
+      std::string::npos)
+      << msg;
+  EXPECT_FALSE(std::filesystem::exists(o.out));
+}
+
 // After recalibration, inference (eval mode) normalises with the statistics
 // that the training windows have with dropout off.
 TEST(Train, BatchNormRecalibrationMatchesTheInferenceStatistics) {
