@@ -61,7 +61,8 @@ void validate(const ModelConfig& c) {
 }
 
 std::string learnedModelName(const ModelConfig& c) {
-  if (c.filter_steps > 0 && c.filter_steps < c.history)
+  const bool iaknn = c.model == "iaknn" || c.model == "iaknn-nofl";  // the only users of K
+  if (iaknn && c.filter_steps > 0 && c.filter_steps < c.history)
     return c.model + "-k" + std::to_string(c.filter_steps);
   return c.model;
 }

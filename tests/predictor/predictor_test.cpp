@@ -151,6 +151,12 @@ TEST_P(CheckpointTest, RoundTripGivesIdenticalPredictions) {
     saveCheckpoint((dir / "k20.pt").string(), k);
     EXPECT_EQ(makePredictor((dir / "k20.pt").string())->name(), "iaknn");
   }
+  if (model == "cs-lstm") {  // K means nothing to the other models
+    Checkpoint k = c;
+    k.config.filter_steps = 5;
+    saveCheckpoint((dir / "k5.pt").string(), k);
+    EXPECT_EQ(makePredictor((dir / "k5.pt").string())->name(), "cs-lstm");
+  }
   c.model->eval();
   torch::NoGradGuard g;
   const ModelOutput direct = c.model->predict(toTensors({&w}, c.config));
