@@ -92,7 +92,7 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
     state = std::make_tuple(h, c);
   }
   // Decoders for all filter steps in one batch [B*K, hidden], unrolled L steps.
-  const int64_t K = options.decode_steps() > 0 ? std::min<int64_t>(options.decode_steps(), H) : H;
+  const int64_t K = filterStepCount(options.decode_steps(), H);
   const auto last_k = [&](const std::vector<Tensor>& v) {
     return torch::stack(std::vector<Tensor>(v.end() - K, v.end()), 1).reshape({B * K, -1});
   };

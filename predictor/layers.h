@@ -33,6 +33,10 @@ struct InteractionLayerOptions {
 torch::Tensor decodeRepeated(torch::nn::LSTM& lstm, const torch::Tensor& x, const torch::Tensor& h0,
                              const torch::Tensor& c0, int64_t L);
 
+// How many of H history frames are filter steps when K are asked for
+// (0: all of them; more than H: all H).
+inline int64_t filterStepCount(int64_t k, int64_t H) { return k > 0 ? std::min(k, H) : H; }
+
 struct InteractionOutput {
   torch::Tensor acc;  // [B, H, L, N, 2]
   torch::Tensor dp;   // [B, H, N, 2] position correction (undefined without state_correction)

@@ -66,17 +66,19 @@ Tensor lastObservedPosition(const BatchTensors& b) {
   return pos;
 }
 
-// Ground truth aligned with every filter step: frame h+1..h+L for step h.
-std::pair<Tensor, Tensor> stepTargets(const BatchTensors& b) {
+// Ground truth aligned with the filter steps, history frames first..H-1:
+// frame h+1..h+L for step h.
+std::pair<Tensor, Tensor> stepTargets(const BatchTensors& b, int64_t first) {
   const auto H = b.x_raw.size(1), L = b.targets.size(1);
   const Tensor g = torch::cat({b.hist_truth, b.targets}, 1);
   const Tensor gm = torch::cat({b.in_mask, b.t_mask}, 1);
   std::vector<Tensor> gs, ms;
-  for (int64_t h = 0; h < H; ++h) {
+  for (int64_t h = first; h < H; ++h) {
     gs.push_back(g.narrow(1, h + 1, L));
     ms.push_back(gm.narrow(1, h + 1, L));
   }
-  return {torch::stack(gs, 1), torch::stack(ms, 1)};  // [B, H, L, N, 2], [B, H, L, N]
+  return {torch::stack(gs, 1),
+          torch::stack(ms, 1)};  // [B, H - first, L, N, 2], [B, H - first, L, N]
 }
 
 }  // namespace
@@ -121,7 +123,7 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
   const Tensor a_meas = x_k.narrow(-1, kAx, 2);
   const Tensor p_start = io.dp.defined() ? p_meas + io.dp : p_meas;
   const Tensor v_start = io.dv.defined() ? v_meas + io.dv : v_meas;
-  auto [tp, tv] = motion_(p_start, v_start, io.acc);  // T: [B, H, L, N, 2]
+  auto [tp, tv] = motion_(p_start, v_start, io.acc);  // T: [B, K, L, N, 2]
   Run r;
   r.traj_p = tp;
   if (!use_filter_) return r;
@@ -134,7 +136,7 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
 
 torch::Tensor IaknnModel::lastFilterFrames(const Tensor& x) const {
   const int64_t H = x.size(1);
-  const int64_t K = cfg_.filter_steps > 0 ? std::min<int64_t>(cfg_.filter_steps, H) : H;
+  const int64_t K = filterStepCount(cfg_.filter_steps, H);
   return K == H ? x : x.narrow(1, H - K, K);
 }
 
@@ -163,8 +165,8 @@ ModelOutput IaknnModel::predict(const BatchTensors& b) {
 
 Tensor IaknnModel::loss(const BatchTensors& b, int) {
   const Run r = run(b);
-  auto [g_all, m_all] = stepTargets(b);
-  const Tensor g = lastFilterFrames(g_all), m = lastFilterFrames(m_all);
+  const int64_t H_all = b.x_raw.size(1);
+  auto [g, m] = stepTargets(b, H_all - filterStepCount(cfg_.filter_steps, H_all));
   const int64_t H = g.size(1);
   const double w_last = cfg_.last_step_weight;
   const Tensor p = use_filter_ ? r.filt_p : r.traj_p;
