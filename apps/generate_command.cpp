@@ -60,11 +60,14 @@ int runCell(const CellArgs& a) {
     o.ngsim_truth_csv = base + ".truth.csv";
     o.ngsim_observed_csv = base + ".observed.csv";
   }
-  const auto windows = sim::collectWindows(s, so, o);
-  writeDataset(out, windows, o.spec,
-               {{"software_version", kVersion},
-                {"scenario_config", sim::toYaml(s)},
-                {"sensor_profile", a.profile}});
+  // Streamed: chunks are deflated on a second thread while SUMO steps, and
+  // the run never holds all its windows.
+  DatasetWriter writer(out, o.spec,
+                       {{"software_version", kVersion},
+                        {"scenario_config", sim::toYaml(s)},
+                        {"sensor_profile", a.profile}});
+  sim::collectWindows(s, so, o, [&](SceneWindow&& w) { writer.add(w); });
+  writer.finish();
   std::filesystem::remove_all(so.work_dir);
   return kExitOk;
 }

@@ -11,4 +11,4 @@ add_library(iaknn_core
 )
 add_dependencies(iaknn_core iaknn_version)
 target_include_directories(iaknn_core PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen yaml-cpp PRIVATE hdf5::hdf5 OpenSSL::Crypto)
+target_link_libraries(iaknn_core PUBLIC Eigen3::Eigen yaml-cpp PRIVATE hdf5::hdf5 OpenSSL::Crypto ZLIB::ZLIB Threads::Threads)

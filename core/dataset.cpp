@@ -1,11 +1,17 @@
 #include "core/dataset.h"
 
 #include <unistd.h>
+#include <zlib.h>
 
 #include <cmath>
+#include <condition_variable>
 #include <cstring>
+#include <deque>
+#include <exception>
 #include <fstream>
 #include <iostream>
+#include <mutex>
+#include <thread>
 
 #include "core/checksum.h"
 #include "core/error.h"
@@ -36,7 +42,8 @@ std::string fileChecksum(const std::filesystem::path& path) {
   if (!in) throw InputError("dataset '" + path.string() + "' cannot be opened");
   std::string head(kUserBlockBytes, '\0');
   in.read(head.data(), static_cast<std::streamsize>(head.size()));
-  if (in.gcount() != static_cast<std::streamsize>(kUserBlockBytes) || head.compare(0, kFileTagLen, kFileTag) != 0) {
+  if (in.gcount() != static_cast<std::streamsize>(kUserBlockBytes) ||
+      head.compare(0, kFileTagLen, kFileTag) != 0) {
     return "";
   }
   const std::string want = head.substr(kFileTagLen, 64);
@@ -48,8 +55,9 @@ std::string fileChecksum(const std::filesystem::path& path) {
   }
   const std::string got = h.hex();
   if (got != want) {
-    throw InputError("dataset '" + path.string() + "': checksum mismatch: its contents hash to sha256:" +
-                     got.substr(0, 16) + "..., the file records sha256:" + want.substr(0, 16) +
+    throw InputError("dataset '" + path.string() +
+                     "': checksum mismatch: its contents hash to sha256:" + got.substr(0, 16) +
+                     "..., the file records sha256:" + want.substr(0, 16) +
                      "... (flipped bytes, cut short or edited; the file is refused)");
   }
   return want;
@@ -80,38 +88,6 @@ void check(herr_t rc, const std::string& what) {
 
 void writeAttr(hid_t obj, const char* name, const std::string& value);
 
-template <class T>
-void writeArray(hid_t file, const char* name, hid_t type, const std::vector<hsize_t>& dims,
-                const std::vector<T>& data) {
-  Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
-  Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
-  // No modification times in the file: the same windows give the same bytes.
-  H5Pset_obj_track_times(plist, false);
-  hsize_t total = 1;
-  for (auto d : dims) total *= d;
-  if (total > 0) {
-    std::vector<hsize_t> chunk = dims;
-    chunk[0] = std::min<hsize_t>(dims[0], 256);
-    H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
-    H5Pset_deflate(plist, 4);
-  }
-  Id ds(H5Dcreate2(file, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT), H5Dclose);
-  if (ds < 0) throw RuntimeFailure(std::string("HDF5: cannot create dataset ") + name);
-  if (total > 0) check(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()), name);
-  writeAttr(ds, kArrayChecksumAttr, sha256Hex(data.data(), data.size() * sizeof(T)));
-}
-
-void writeStrings(hid_t file, const char* name, const std::vector<std::string>& values) {
-  Id type(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(type, kStringLen);
-  H5Tset_strpad(type, H5T_STR_NULLPAD);
-  std::vector<char> buf(values.size() * kStringLen, '\0');
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    std::memcpy(&buf[i * kStringLen], values[i].data(), std::min(kStringLen, values[i].size()));
-  }
-  writeArray(file, name, type, {static_cast<hsize_t>(values.size())}, buf);
-}
-
 void writeAttr(hid_t obj, const char* name, const std::string& value) {
   Id type(H5Tcopy(H5T_C_S1), H5Tclose);
   H5Tset_size(type, std::max<std::size_t>(1, value.size()));
@@ -135,7 +111,7 @@ void writeAttr(hid_t obj, const char* name, std::int64_t value) {
 struct Reader {
   const std::filesystem::path& path;
   hid_t file;
-  bool promised = false;  // check the per-array checksums
+  bool promised = false;                     // check the per-array checksums
   mutable bool has_array_checksums = false;  // the file carries kIntegrityAttr
   std::uintmax_t file_bytes = 0;
 
@@ -146,12 +122,15 @@ struct Reader {
   bool hasAttr(const char* name) const { return H5Aexists(file, name) > 0; }
 
   std::string strAttr(const char* name) const {
-    if (!hasAttr(name)) fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
+    if (!hasAttr(name))
+      fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
     Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
     Id type(H5Aget_type(attr), H5Tclose);
-    if (H5Tget_class(type) != H5T_STRING) fail(std::string("attribute '") + name + "' is not a string");
+    if (H5Tget_class(type) != H5T_STRING)
+      fail(std::string("attribute '") + name + "' is not a string");
     std::string s;
-    if (!h5::readStringAttribute(attr, type, &s)) fail(std::string("cannot read attribute '") + name + "'");
+    if (!h5::readStringAttribute(attr, type, &s))
+      fail(std::string("cannot read attribute '") + name + "'");
     return s;
   }
 
@@ -159,15 +138,16 @@ struct Reader {
   int intAttr(const char* name, std::int64_t lo, std::int64_t hi) const {
     const auto v = numAttr<std::int64_t>(name, H5T_NATIVE_INT64);
     if (v < lo || v > hi) {
-      fail(std::string("attribute '") + name + "' is " + std::to_string(v) + "; allowed: " + std::to_string(lo) +
-           " to " + std::to_string(hi));
+      fail(std::string("attribute '") + name + "' is " + std::to_string(v) +
+           "; allowed: " + std::to_string(lo) + " to " + std::to_string(hi));
     }
     return static_cast<int>(v);
   }
 
   template <class T>
   T numAttr(const char* name, hid_t type) const {
-    if (!hasAttr(name)) fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
+    if (!hasAttr(name))
+      fail(std::string("missing attribute '") + name + "' (not an iaknn dataset?)");
     Id attr(H5Aopen(file, name, H5P_DEFAULT), H5Aclose);
     T v{};
     if (H5Aread(attr, type, &v) < 0) fail(std::string("cannot read attribute '") + name + "'");
@@ -199,7 +179,8 @@ struct Reader {
   }
 
   Id open(const char* name) const {
-    if (H5Lexists(file, name, H5P_DEFAULT) <= 0) fail(std::string("missing dataset '") + name + "'");
+    if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
+      fail(std::string("missing dataset '") + name + "'");
     Id ds(H5Dopen2(file, name, H5P_DEFAULT), H5Dclose);
     if (ds < 0) fail(std::string("dataset '") + name + "' cannot be opened (corrupt file?)");
     return ds;
@@ -212,9 +193,10 @@ struct Reader {
     const double bytes = static_cast<double>(elements) * static_cast<double>(element_bytes);
     const double limit = 1100.0 * static_cast<double>(file_bytes) + (1 << 20);
     if (bytes > limit) {
-      fail(std::string("dataset '") + name + "' declares " + std::to_string(elements) + " elements (" +
-           std::to_string(static_cast<long long>(bytes / (1 << 20))) + " MiB), more than a file of " +
-           std::to_string(file_bytes) + " bytes can hold (corrupt file?)");
+      fail(std::string("dataset '") + name + "' declares " + std::to_string(elements) +
+           " elements (" + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
+           " MiB), more than a file of " + std::to_string(file_bytes) +
+           " bytes can hold (corrupt file?)");
     }
   }
 
@@ -223,8 +205,9 @@ struct Reader {
   // unverified, which readDataset reports.
   void verify(hid_t ds, const char* name, const void* data, std::size_t bytes) const {
     if (!promised) return;
-    if (H5Aexists(ds, kArrayChecksumAttr) <= 0) fail(std::string("dataset '") + name + "' has no '" + kArrayChecksumAttr +
-                   "' attribute although the file promises " + kIntegrityScheme + " (edited?)");
+    if (H5Aexists(ds, kArrayChecksumAttr) <= 0)
+      fail(std::string("dataset '") + name + "' has no '" + kArrayChecksumAttr +
+           "' attribute although the file promises " + kIntegrityScheme + " (edited?)");
     Id attr(H5Aopen(ds, kArrayChecksumAttr, H5P_DEFAULT), H5Aclose);
     Id type(H5Aget_type(attr), H5Tclose);
     std::string want;
@@ -233,8 +216,9 @@ struct Reader {
     }
     const std::string got = sha256Hex(data, bytes);
     if (got != want) {
-      fail(std::string("checksum mismatch in array '") + name + "': contents hash to sha256 " + got.substr(0, 16) +
-           "..., the file records " + want.substr(0, 16) + "... (flipped bytes or an edit; the file is refused)");
+      fail(std::string("checksum mismatch in array '") + name + "': contents hash to sha256 " +
+           got.substr(0, 16) + "..., the file records " + want.substr(0, 16) +
+           "... (flipped bytes or an edit; the file is refused)");
     }
   }
 
@@ -257,65 +241,301 @@ struct Reader {
   }
 };
 
+// Every per-window array of the file, in the order it is written: its name,
+// element type, and elements per window (the trailing dimensions).
+enum class Elem { kF32, kU8, kI64, kF64, kU64, kStr };
+
+struct ArrayDesc {
+  const char* name;
+  Elem elem;
+  std::vector<hsize_t> tail;  // dimensions after W
+};
+
+std::size_t elemBytes(Elem e) {
+  switch (e) {
+    case Elem::kU8:
+      return 1;
+    case Elem::kF32:
+      return 4;
+    case Elem::kStr:
+      return kStringLen;
+    default:
+      return 8;
+  }
+}
+
+hid_t nativeType(Elem e, Id& string_type) {
+  switch (e) {
+    case Elem::kF32:
+      return H5T_NATIVE_FLOAT;
+    case Elem::kU8:
+      return H5T_NATIVE_UINT8;
+    case Elem::kI64:
+      return H5T_NATIVE_INT64;
+    case Elem::kF64:
+      return H5T_NATIVE_DOUBLE;
+    case Elem::kU64:
+      return H5T_NATIVE_UINT64;
+    case Elem::kStr:
+      break;
+  }
+  string_type = Id(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(string_type, kStringLen);
+  H5Tset_strpad(string_type, H5T_STR_NULLPAD);
+  return string_type;
+}
+
+// Windows per chunk along W (smaller files get one chunk of W windows).
+constexpr std::size_t kChunkWindows = 256;
+// HDF5's deflate level for every array.
+constexpr int kDeflateLevel = 4;
+
 }  // namespace
 
-void writeDataset(const std::filesystem::path& path, const std::vector<SceneWindow>& windows,
-                  const WindowSpec& spec, const std::map<std::string, std::string>& attributes) {
-  const QuietHdf5 quiet;
-  const hsize_t W = windows.size(), H = spec.history_frames, L = spec.horizon_frames,
-                N = spec.agents, F = featureCount(spec.agents);
-  const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
-  try {  // a failed write leaves no temp file behind
-    Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
-    check(H5Pset_userblock(fcpl, kUserBlockBytes), "user block");
-    H5Pset_obj_track_times(fcpl, false);  // the root group, too
-    Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
-    if (file < 0) {
-      throw InputError("cannot create '" + path.string() + "': directory missing or not writable");
-    }
-    std::vector<float> inputs, history_truth, targets;
-    std::vector<std::uint8_t> input_mask, target_mask;
-    std::vector<std::int64_t> agent_ids, host_id, frame;
-    std::vector<double> time_s, noise_scale, origin;
-    std::vector<std::uint64_t> seed;
-    std::vector<std::string> scenario, profile;
-    inputs.reserve(W * H * N * F);
-    for (const SceneWindow& w : windows) {
-      if (w.history != static_cast<int>(H) || w.horizon != static_cast<int>(L) ||
-          w.agents != static_cast<int>(N) || w.features != static_cast<int>(F)) {
-        throw RuntimeFailure("writeDataset: a window's shape does not match the WindowSpec");
-      }
-      inputs.insert(inputs.end(), w.inputs.begin(), w.inputs.end());
-      input_mask.insert(input_mask.end(), w.input_mask.begin(), w.input_mask.end());
-      history_truth.insert(history_truth.end(), w.history_truth.begin(), w.history_truth.end());
-      targets.insert(targets.end(), w.targets.begin(), w.targets.end());
-      target_mask.insert(target_mask.end(), w.target_mask.begin(), w.target_mask.end());
-      agent_ids.insert(agent_ids.end(), w.agent_ids.begin(), w.agent_ids.end());
-      host_id.push_back(w.host_id);
-      frame.push_back(w.frame);
-      time_s.push_back(w.time_s);
-      noise_scale.push_back(w.noise_scale);
-      origin.push_back(w.origin_x_m);
-      origin.push_back(w.origin_y_m);
-      seed.push_back(w.seed);
-      scenario.push_back(w.scenario);
-      profile.push_back(w.sensor_profile);
-    }
-    writeArray(file, "inputs", H5T_NATIVE_FLOAT, {W, H, N, F}, inputs);
-    writeArray(file, "input_mask", H5T_NATIVE_UINT8, {W, H, N}, input_mask);
-    writeArray(file, "history_truth", H5T_NATIVE_FLOAT, {W, H, N, 2}, history_truth);
-    writeArray(file, "targets", H5T_NATIVE_FLOAT, {W, L, N, 2}, targets);
-    writeArray(file, "target_mask", H5T_NATIVE_UINT8, {W, L, N}, target_mask);
-    writeArray(file, "agent_ids", H5T_NATIVE_INT64, {W, N}, agent_ids);
-    writeArray(file, "host_id", H5T_NATIVE_INT64, {W}, host_id);
-    writeArray(file, "frame", H5T_NATIVE_INT64, {W}, frame);
-    writeArray(file, "time_s", H5T_NATIVE_DOUBLE, {W}, time_s);
-    writeArray(file, "noise_scale", H5T_NATIVE_DOUBLE, {W}, noise_scale);
-    writeArray(file, "origin", H5T_NATIVE_DOUBLE, {W, 2}, origin);
-    writeArray(file, "seed", H5T_NATIVE_UINT64, {W}, seed);
-    writeStrings(file, "scenario", scenario);
-    writeStrings(file, "sensor_profile", profile);
+// Rows accumulate per array; each full chunk of kChunkWindows windows goes to
+// a worker thread that hashes and deflates it while the caller produces the
+// next ones (in `generate` the caller is the SUMO thread, and the second core
+// was idle). finish() writes the precompressed chunks with H5Dwrite_chunk:
+// the streams HDF5's own deflate filter would write (compress2 at the same
+// level over the same chunk, zeros past W in the edge chunk), so any HDF5
+// reader decodes them; only where HDF5 places a few metadata blocks differs
+// from a file written through H5Dwrite.
+struct DatasetWriter::Impl {
+  std::filesystem::path path;
+  WindowSpec spec;
+  std::map<std::string, std::string> attributes;
+  hsize_t H = 0, L = 0, N = 0, F = 0;
+  std::vector<ArrayDesc> arrays;
+  std::vector<std::size_t> row_bytes;  // bytes per window, per array
+  std::int64_t windows = 0;
+  bool finished = false;
 
+  // Caller side: the rows of the chunk being filled.
+  std::vector<std::vector<std::uint8_t>> pending;
+  std::size_t pending_rows = 0;
+
+  // Worker side: chunks in, hashes and compressed chunks out.
+  struct Job {
+    std::vector<std::vector<std::uint8_t>> rows;  // per array, unpadded
+    std::size_t chunk_rows = 0;                   // rows of the stored chunk (padded)
+  };
+  std::mutex mu;
+  std::condition_variable cv_work, cv_room;
+  std::deque<Job> queue;
+  bool closing = false;
+  std::exception_ptr failure;
+  std::thread worker;
+  std::vector<std::unique_ptr<Sha256>> sha;
+  std::vector<std::vector<std::vector<std::uint8_t>>> compressed;  // [array][chunk]
+
+  Impl(std::filesystem::path p, const WindowSpec& s, std::map<std::string, std::string> attrs)
+      : path(std::move(p)), spec(s), attributes(std::move(attrs)) {
+    H = spec.history_frames;
+    L = spec.horizon_frames;
+    N = spec.agents;
+    F = featureCount(spec.agents);
+    arrays = {{"inputs", Elem::kF32, {H, N, F}},
+              {"input_mask", Elem::kU8, {H, N}},
+              {"history_truth", Elem::kF32, {H, N, 2}},
+              {"targets", Elem::kF32, {L, N, 2}},
+              {"target_mask", Elem::kU8, {L, N}},
+              {"agent_ids", Elem::kI64, {N}},
+              {"host_id", Elem::kI64, {}},
+              {"frame", Elem::kI64, {}},
+              {"time_s", Elem::kF64, {}},
+              {"noise_scale", Elem::kF64, {}},
+              {"origin", Elem::kF64, {2}},
+              {"seed", Elem::kU64, {}},
+              {"scenario", Elem::kStr, {}},
+              {"sensor_profile", Elem::kStr, {}}};
+    for (const auto& a : arrays) {
+      std::size_t n = elemBytes(a.elem);
+      for (auto d : a.tail) n *= d;
+      row_bytes.push_back(n);
+      sha.push_back(std::make_unique<Sha256>());
+    }
+    pending.resize(arrays.size());
+    compressed.resize(arrays.size());
+    worker = std::thread([this] { work(); });
+  }
+
+  ~Impl() {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      closing = true;
+    }
+    cv_work.notify_all();
+    if (worker.joinable()) worker.join();
+  }
+
+  void work() {
+    for (;;) {
+      Job job;
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        cv_work.wait(lock, [&] { return closing || !queue.empty(); });
+        if (queue.empty()) return;
+        job = std::move(queue.front());
+        queue.pop_front();
+      }
+      cv_room.notify_one();
+      try {
+        for (std::size_t i = 0; i < arrays.size(); ++i) {
+          std::vector<std::uint8_t>& rows = job.rows[i];
+          sha[i]->update(rows.data(), rows.size());
+          rows.resize(job.chunk_rows * row_bytes[i], 0);  // edge chunk: zeros past W
+          uLongf size = compressBound(static_cast<uLong>(rows.size()));
+          std::vector<std::uint8_t> out(size);
+          if (compress2(out.data(), &size, rows.data(), static_cast<uLong>(rows.size()),
+                        kDeflateLevel) != Z_OK) {
+            throw RuntimeFailure(std::string("deflate failed for array ") + arrays[i].name);
+          }
+          out.resize(size);
+          out.shrink_to_fit();
+          compressed[i].push_back(std::move(out));
+        }
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  }
+
+  void submit(std::size_t chunk_rows) {
+    Job job;
+    job.rows = std::move(pending);
+    job.chunk_rows = chunk_rows;
+    pending.assign(arrays.size(), {});
+    pending_rows = 0;
+    {
+      // A bounded queue: a producer faster than deflate waits instead of
+      // holding every raw chunk in memory.
+      std::unique_lock<std::mutex> lock(mu);
+      cv_room.wait(lock, [&] { return queue.size() < 4; });
+      queue.push_back(std::move(job));
+    }
+    cv_work.notify_one();
+  }
+
+  template <class T>
+  void put(std::size_t i, const T* data, std::size_t count) {
+    const auto* b = reinterpret_cast<const std::uint8_t*>(data);
+    pending[i].insert(pending[i].end(), b, b + count * sizeof(T));
+  }
+  template <class T>
+  void put(std::size_t i, const T& value) {
+    put(i, &value, 1);
+  }
+  void putString(std::size_t i, const std::string& v) {
+    const std::size_t at = pending[i].size();
+    pending[i].resize(at + kStringLen, 0);
+    std::memcpy(&pending[i][at], v.data(), std::min(kStringLen, v.size()));
+  }
+
+  void add(const SceneWindow& w) {
+    if (finished) throw RuntimeFailure("DatasetWriter: add() after finish()");
+    if (w.history != static_cast<int>(H) || w.horizon != static_cast<int>(L) ||
+        w.agents != static_cast<int>(N) || w.features != static_cast<int>(F) ||
+        w.inputs.size() != H * N * F || w.input_mask.size() != H * N ||
+        w.history_truth.size() != H * N * 2 || w.targets.size() != L * N * 2 ||
+        w.target_mask.size() != L * N || w.agent_ids.size() != N) {
+      throw RuntimeFailure("writeDataset: a window's shape does not match the WindowSpec");
+    }
+    if (pending_rows == 0) {
+      for (std::size_t i = 0; i < arrays.size(); ++i)
+        pending[i].reserve(kChunkWindows * row_bytes[i]);
+    }
+    put(0, w.inputs.data(), w.inputs.size());
+    put(1, w.input_mask.data(), w.input_mask.size());
+    put(2, w.history_truth.data(), w.history_truth.size());
+    put(3, w.targets.data(), w.targets.size());
+    put(4, w.target_mask.data(), w.target_mask.size());
+    put(5, w.agent_ids.data(), w.agent_ids.size());
+    put(6, w.host_id);
+    put(7, w.frame);
+    put(8, w.time_s);
+    put(9, w.noise_scale);
+    put(10, w.origin_x_m);
+    put(10, w.origin_y_m);
+    put(11, w.seed);
+    putString(12, w.scenario);
+    putString(13, w.sensor_profile);
+    ++windows;
+    if (++pending_rows == kChunkWindows) submit(kChunkWindows);
+  }
+
+  void finish() {
+    if (finished) throw RuntimeFailure("DatasetWriter: finish() called twice");
+    finished = true;
+    const auto W = static_cast<hsize_t>(windows);
+    const hsize_t chunk_rows = std::min<hsize_t>(W, kChunkWindows);
+    if (pending_rows > 0) submit(chunk_rows);
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      closing = true;
+    }
+    cv_work.notify_all();
+    worker.join();
+    if (failure) std::rethrow_exception(failure);
+
+    const QuietHdf5 quiet;
+    const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
+    try {  // a failed write leaves no temp file behind
+      Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+      check(H5Pset_userblock(fcpl, kUserBlockBytes), "user block");
+      H5Pset_obj_track_times(fcpl, false);  // the root group, too
+      Id file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, H5P_DEFAULT), H5Fclose);
+      if (file < 0) {
+        throw InputError("cannot create '" + path.string() +
+                         "': directory missing or not writable");
+      }
+      for (std::size_t i = 0; i < arrays.size(); ++i) writeArray(file, i, W, chunk_rows);
+      writeAttributes(file);
+      check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
+      file.reset();
+      writeFileChecksum(tmp);  // before the rename: no reader sees the file without it
+    } catch (...) {
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw;
+    }
+    std::filesystem::rename(tmp, path);
+  }
+
+  void writeArray(hid_t file, std::size_t i, hsize_t W, hsize_t chunk_rows) {
+    const ArrayDesc& a = arrays[i];
+    std::vector<hsize_t> dims{W};
+    dims.insert(dims.end(), a.tail.begin(), a.tail.end());
+    Id string_type;
+    const hid_t type = nativeType(a.elem, string_type);
+    Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
+    Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+    // No modification times in the file: the same windows give the same bytes.
+    H5Pset_obj_track_times(plist, false);
+    hsize_t per_window = 1;
+    for (auto d : a.tail) per_window *= d;
+    const bool chunked = W * per_window > 0;
+    if (chunked) {
+      std::vector<hsize_t> chunk = dims;
+      chunk[0] = chunk_rows;
+      H5Pset_chunk(plist, static_cast<int>(chunk.size()), chunk.data());
+      H5Pset_deflate(plist, kDeflateLevel);
+    }
+    Id ds(H5Dcreate2(file, a.name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT), H5Dclose);
+    if (ds < 0) throw RuntimeFailure(std::string("HDF5: cannot create dataset ") + a.name);
+    if (chunked) {
+      std::vector<hsize_t> offset(dims.size(), 0);
+      for (std::size_t c = 0; c < compressed[i].size(); ++c) {
+        offset[0] = c * chunk_rows;
+        const auto& bytes = compressed[i][c];
+        check(H5Dwrite_chunk(ds, H5P_DEFAULT, 0, offset.data(), bytes.size(), bytes.data()),
+              a.name);
+      }
+    }
+    writeAttr(ds, kArrayChecksumAttr, sha[i]->hex());
+  }
+
+  void writeAttributes(hid_t file) {
     writeAttr(file, "format", std::string("iaknn-windows"));
     writeAttr(file, kIntegrityAttr, std::string(kIntegrityScheme));
     writeAttr(file, "dt_s", spec.dt_s);
@@ -330,15 +550,22 @@ void writeDataset(const std::filesystem::path& path, const std::vector<SceneWind
     for (const auto& n : featureNames(spec.agents)) names += (names.empty() ? "" : ",") + n;
     writeAttr(file, "feature_names", names);
     for (const auto& [k, v] : attributes) writeAttr(file, k.c_str(), v);
-    check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
-    file.reset();
-    writeFileChecksum(tmp);  // before the rename: no reader sees the file without it
-  } catch (...) {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw;
   }
-  std::filesystem::rename(tmp, path);
+};
+
+DatasetWriter::DatasetWriter(std::filesystem::path path, const WindowSpec& spec,
+                             std::map<std::string, std::string> attributes)
+    : impl_(std::make_unique<Impl>(std::move(path), spec, std::move(attributes))) {}
+DatasetWriter::~DatasetWriter() = default;
+void DatasetWriter::add(const SceneWindow& window) { impl_->add(window); }
+void DatasetWriter::finish() { impl_->finish(); }
+std::int64_t DatasetWriter::windows() const { return impl_->windows; }
+
+void writeDataset(const std::filesystem::path& path, const std::vector<SceneWindow>& windows,
+                  const WindowSpec& spec, const std::map<std::string, std::string>& attributes) {
+  DatasetWriter writer(path, spec, attributes);
+  for (const SceneWindow& w : windows) writer.add(w);
+  writer.finish();
 }
 
 namespace {
@@ -353,14 +580,13 @@ DatasetInfo readInfo(const Reader& r) {
   info.horizon = r.intAttr("horizon_frames", 1, 100000);
   info.agents = r.intAttr("agents", 1, 64);
   info.features = r.intAttr("features", 1, 100000);
-  info.feature_layout_version =
-      r.intAttr("feature_layout_version", 0, 1000000);
+  info.feature_layout_version = r.intAttr("feature_layout_version", 0, 1000000);
   if (info.feature_layout_version != kFeatureLayoutVersion) {
     r.fail("feature_layout_version " + std::to_string(info.feature_layout_version) +
            " is not supported; this build reads version " + std::to_string(kFeatureLayoutVersion));
   }
-  if (info.agents < 1 || info.agents > 64 || info.history < 1 || info.history > 100000 || info.horizon < 1 ||
-      info.horizon > 100000 || info.features != featureCount(info.agents)) {
+  if (info.agents < 1 || info.agents > 64 || info.history < 1 || info.history > 100000 ||
+      info.horizon < 1 || info.horizon > 100000 || info.features != featureCount(info.agents)) {
     r.fail("inconsistent shape attributes (agents " + std::to_string(info.agents) + ", features " +
            std::to_string(info.features) + ")");
   }
@@ -375,8 +601,8 @@ DatasetInfo readInfo(const Reader& r) {
   if (r.hasAttr(kIntegrityAttr)) {
     const std::string scheme = r.strAttr(kIntegrityAttr);
     if (scheme != kIntegrityScheme) {
-      r.fail(std::string("attribute '") + kIntegrityAttr + "' is '" + scheme + "'; this build checks '" +
-             kIntegrityScheme + "'");
+      r.fail(std::string("attribute '") + kIntegrityAttr + "' is '" + scheme +
+             "'; this build checks '" + kIntegrityScheme + "'");
     }
     r.has_array_checksums = true;
   }
@@ -395,24 +621,30 @@ DatasetInfo readInfo(const Reader& r) {
 // The whole-file checksum, before any HDF5 call. Files without one are
 // refused unless the caller trusts them (verify --upgrade, tests).
 bool checkBeforeParsing(const std::filesystem::path& path, const DatasetReadOptions& options) {
-  if (!std::filesystem::exists(path)) throw InputError("dataset '" + path.string() + "' does not exist");
+  if (!std::filesystem::exists(path))
+    throw InputError("dataset '" + path.string() + "' does not exist");
   if (!fileChecksum(path).empty()) return true;
   if (!options.allow_unverified) {
     throw InputError("dataset '" + path.string() +
-                     "' carries no checksum (not written by iaknn, written before checksums, or rewritten by a tool "
-                     "that dropped it), so it is not read; if you trust it, add one with 'iaknn verify --upgrade " +
+                     "' carries no checksum (not written by iaknn, written before checksums, or "
+                     "rewritten by a tool "
+                     "that dropped it), so it is not read; if you trust it, add one with 'iaknn "
+                     "verify --upgrade " +
                      path.string() + "'");
   }
   return false;
 }
 
 hid_t openOrFail(const std::filesystem::path& path) {
-  if (!std::filesystem::exists(path)) throw InputError("dataset '" + path.string() + "' does not exist");
+  if (!std::filesystem::exists(path))
+    throw InputError("dataset '" + path.string() + "' does not exist");
   if (H5Fis_hdf5(path.c_str()) <= 0) {
-    throw InputError("dataset '" + path.string() + "' is not an HDF5 file (truncated or another format)");
+    throw InputError("dataset '" + path.string() +
+                     "' is not an HDF5 file (truncated or another format)");
   }
   const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  if (f < 0) throw InputError("dataset '" + path.string() + "' cannot be opened (truncated or corrupt)");
+  if (f < 0)
+    throw InputError("dataset '" + path.string() + "' cannot be opened (truncated or corrupt)");
   return f;
 }
 
@@ -485,7 +717,8 @@ std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetI
     w.scenario = scenario[i];
     w.sensor_profile = profile[i];
     for (float v : w.inputs) {
-      if (!std::isfinite(v)) r.fail("window " + std::to_string(i) + " has a non-finite input (NaN/inf)");
+      if (!std::isfinite(v))
+        r.fail("window " + std::to_string(i) + " has a non-finite input (NaN/inf)");
     }
   }
   if (info_out) *info_out = info;

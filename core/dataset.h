@@ -2,6 +2,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -51,7 +52,30 @@ struct DatasetReadOptions {
 void writeDataset(const std::filesystem::path& path, const std::vector<SceneWindow>& windows,
                   const WindowSpec& spec, const std::map<std::string, std::string>& attributes);
 
-DatasetInfo readDatasetInfo(const std::filesystem::path& path, const DatasetReadOptions& options = {});
+// The same file written window by window, for producers that should not
+// hold every window (generate's runs): full chunks are deflated on a
+// worker thread while add() goes on. Nothing is written until finish(); a
+// writer destroyed without it leaves no file. add() throws RuntimeFailure
+// for a window whose shape does not match the spec.
+class DatasetWriter {
+ public:
+  DatasetWriter(std::filesystem::path path, const WindowSpec& spec,
+                std::map<std::string, std::string> attributes);
+  ~DatasetWriter();
+  DatasetWriter(const DatasetWriter&) = delete;
+  DatasetWriter& operator=(const DatasetWriter&) = delete;
+
+  void add(const SceneWindow& window);
+  void finish();
+  std::int64_t windows() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+DatasetInfo readDatasetInfo(const std::filesystem::path& path,
+                            const DatasetReadOptions& options = {});
 // Throws InputError naming the file and what is wrong for a missing,
 // truncated, foreign (not ours), inconsistent or checksum-failing file.
 std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info = nullptr,

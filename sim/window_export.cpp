@@ -28,6 +28,15 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario,
                                         const SimulationOptions& sim_options,
                                         const ExportOptions& o,
                                         const std::function<void(double)>& on_step) {
+  std::vector<SceneWindow> windows;
+  collectWindows(
+      scenario, sim_options, o, [&](SceneWindow&& w) { windows.push_back(std::move(w)); }, on_step);
+  return windows;
+}
+
+void collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+                    const ExportOptions& o, const std::function<void(SceneWindow&&)>& sink,
+                    const std::function<void(double)>& on_step) {
   auto simulation = makeSimulation(sim_options);
   simulation->start(scenario);
   Sensor sensor = makeRunSensor(scenario, {o.sensor_profile, o.noise_scale, o.sensor_overrides});
@@ -36,7 +45,6 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario,
       static_cast<std::int64_t>(std::llround(o.cadence_s / scenario.step_length_s));
   const auto warmup_steps =
       static_cast<std::int64_t>(std::llround(scenario.warmup_s / scenario.step_length_s));
-  std::vector<SceneWindow> windows;
   const bool csv = !o.ngsim_truth_csv.empty() || !o.ngsim_observed_csv.empty();
   const Network& net = network(scenario.network);
   TrajectoryRecorder truth_rec(net, simulation->laneGeometry(), scenario.study_area.start_m);
@@ -66,13 +74,12 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario,
       w->seed = scenario.seed;
       w->sensor_profile = o.sensor_profile;
       w->noise_scale = o.noise_scale;
-      windows.push_back(std::move(*w));
+      sink(std::move(*w));
     }
   }
   simulation->close();
   if (!o.ngsim_truth_csv.empty()) truth_rec.writeCsv(o.ngsim_truth_csv);
   if (!o.ngsim_observed_csv.empty()) obs_rec.writeCsv(o.ngsim_observed_csv);
-  return windows;
 }
 
 }  // namespace iaknn::sim

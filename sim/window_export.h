@@ -30,6 +30,11 @@ std::vector<SceneWindow> collectWindows(const Scenario& scenario,
                                         const SimulationOptions& sim_options,
                                         const ExportOptions& options,
                                         const std::function<void(double)>& on_step = {});
+// The same windows, in the same order, handed to `sink` as they are cut
+// instead of held (generate streams them into a DatasetWriter).
+void collectWindows(const Scenario& scenario, const SimulationOptions& sim_options,
+                    const ExportOptions& options, const std::function<void(SceneWindow&&)>& sink,
+                    const std::function<void(double)>& on_step = {});
 
 // The window shape of a scenario: its step, hosts.history_s and
 // hosts.horizon_s in frames.

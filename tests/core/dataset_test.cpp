@@ -5,9 +5,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <zlib.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,6 +21,7 @@
 #include <set>
 
 #include "core/build_config.h"
+#include "core/checksum.h"
 #include "core/error.h"
 #include "tests/common/temp_dir.h"
 
@@ -451,6 +454,148 @@ TEST(Dataset, WindowShapeMustMatchTheSpec) {
   EXPECT_THROW(writeDataset(dir / "x.h5", randomWindows(tinySpec(), 1), other, {}), RuntimeFailure);
   // Nothing is left behind, not even the temp file.
   EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+// Reads one array of the file with plain HDF5 calls, and the chunk rows and
+// whether deflate is on, independently of readDataset.
+struct RawArray {
+  std::vector<std::uint8_t> bytes;
+  hsize_t chunk_rows = 0;
+  bool deflate = false;
+  std::string sha256;
+  std::vector<std::uint8_t> last_chunk;  // the last stored chunk, inflated
+};
+
+RawArray readRaw(const std::filesystem::path& path, const char* name, hid_t mem_type) {
+  RawArray r;
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl);
+  const hid_t ds = H5Dopen2(file, name, H5P_DEFAULT);
+  const hid_t space = H5Dget_space(ds);
+  const auto n = static_cast<std::size_t>(H5Sget_simple_extent_npoints(space));
+  r.bytes.resize(n * H5Tget_size(mem_type));
+  if (n > 0) {
+    EXPECT_GE(H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, r.bytes.data()), 0);
+  }
+  const hid_t dcpl = H5Dget_create_plist(ds);
+  if (H5Pget_layout(dcpl) == H5D_CHUNKED) {
+    hsize_t dims[8] = {};
+    H5Pget_chunk(dcpl, 8, dims);
+    r.chunk_rows = dims[0];
+    unsigned flags = 0;
+    std::size_t nelem = 0;
+    r.deflate = H5Pget_filter_by_id2(dcpl, H5Z_FILTER_DEFLATE, &flags, &nelem, nullptr, 0, nullptr,
+                                     nullptr) >= 0;
+    // HDF5 stores an edge chunk whole (its own writer pads it), so readers
+    // may expect a full chunk's bytes from it.
+    const int rank = H5Sget_simple_extent_ndims(space);
+    std::vector<hsize_t> extent(rank), offset(rank, 0);
+    H5Sget_simple_extent_dims(space, extent.data(), nullptr);
+    offset[0] = (extent[0] - 1) / r.chunk_rows * r.chunk_rows;
+    hsize_t stored = 0;
+    H5Dget_chunk_storage_size(ds, offset.data(), &stored);
+    std::vector<std::uint8_t> packed(stored);
+    std::uint32_t mask = 0;
+    EXPECT_GE(H5Dread_chunk(ds, H5P_DEFAULT, offset.data(), &mask, packed.data()), 0);
+    uLongf size = static_cast<uLongf>(r.bytes.size() + (1 << 20));
+    r.last_chunk.resize(size);
+    EXPECT_EQ(uncompress(r.last_chunk.data(), &size, packed.data(), static_cast<uLong>(stored)), Z_OK);
+    r.last_chunk.resize(size);
+  }
+  const hid_t attr = H5Aopen(ds, "sha256", H5P_DEFAULT);
+  const hid_t at = H5Aget_type(attr);
+  r.sha256.resize(H5Tget_size(at));
+  H5Aread(attr, at, r.sha256.data());
+  H5Tclose(at);
+  H5Aclose(attr);
+  H5Pclose(dcpl);
+  H5Sclose(space);
+  H5Dclose(ds);
+  H5Fclose(file);
+  H5Pclose(fapl);
+  return r;
+}
+
+template <class T>
+void appendBytes(std::vector<std::uint8_t>& out, const T* p, std::size_t n) {
+  const auto* b = reinterpret_cast<const std::uint8_t*>(p);
+  out.insert(out.end(), b, b + n * sizeof(T));
+}
+
+TEST(DatasetWriter, ChunksAroundTheChunkSizeDecodeToTheWindowsThroughPlainHdf5) {
+  // Chunks of 256 windows are deflated on the writer's worker thread and
+  // stored with H5Dwrite_chunk; HDF5's own filter pipeline must decode them,
+  // including the zero-padded edge chunk. The expected bytes are the
+  // windows' fields laid out row-major, built here from the windows.
+  const WindowSpec spec = tinySpec();
+  for (int count : {1, 255, 256, 257, 600}) {
+    SCOPED_TRACE("windows: " + std::to_string(count));
+    TempDir dir;
+    const auto windows = randomWindows(spec, count, 7 + count);
+    const auto path = dir / "w.h5";
+    {
+      DatasetWriter writer(path, spec, {{"software_version", "x"}});
+      for (const auto& w : windows) writer.add(w);
+      EXPECT_EQ(writer.windows(), count);
+      EXPECT_FALSE(std::filesystem::exists(path));  // nothing before finish()
+      writer.finish();
+    }
+    std::vector<std::uint8_t> inputs, targets, ids, origin;
+    for (const auto& w : windows) {
+      appendBytes(inputs, w.inputs.data(), w.inputs.size());
+      appendBytes(targets, w.targets.data(), w.targets.size());
+      appendBytes(ids, w.agent_ids.data(), w.agent_ids.size());
+      const double o[2] = {w.origin_x_m, w.origin_y_m};
+      appendBytes(origin, o, 2);
+    }
+    const std::pair<const char*, const std::vector<std::uint8_t>*> expected[] = {
+        {"inputs", &inputs}, {"targets", &targets}, {"agent_ids", &ids}, {"origin", &origin}};
+    for (const auto& [name, want] : expected) {
+      SCOPED_TRACE(name);
+      const hid_t type = std::string(name) == "agent_ids" ? H5T_NATIVE_INT64
+                         : std::string(name) == "origin"  ? H5T_NATIVE_DOUBLE
+                                                          : H5T_NATIVE_FLOAT;
+      const RawArray raw = readRaw(path, name, type);
+      EXPECT_TRUE(raw.bytes == *want);
+      EXPECT_EQ(raw.chunk_rows, static_cast<hsize_t>(std::min(count, 256)));
+      EXPECT_TRUE(raw.deflate);
+      EXPECT_EQ(raw.sha256, sha256Hex(want->data(), want->size()));
+      const std::size_t row = want->size() / count, rows = raw.chunk_rows;
+      ASSERT_EQ(raw.last_chunk.size(), rows * row);
+      const std::size_t first = (count - 1) / rows * rows, used = (count - first) * row;
+      EXPECT_TRUE(std::equal(raw.last_chunk.begin(), raw.last_chunk.begin() + used,
+                             want->begin() + first * row));
+      EXPECT_TRUE(std::all_of(raw.last_chunk.begin() + used, raw.last_chunk.end(),
+                              [](std::uint8_t b) { return b == 0; }));
+    }
+    const auto back = readDataset(path);
+    ASSERT_EQ(back.size(), windows.size());
+    for (std::size_t i = 0; i < back.size(); ++i) {
+      SCOPED_TRACE("window " + std::to_string(i));
+      expectSame(back[i], windows[i]);
+    }
+  }
+}
+
+TEST(DatasetWriter, WritesTheSameBytesEveryTimeAndNothingWithoutFinish) {
+  const WindowSpec spec = tinySpec();
+  const auto windows = randomWindows(spec, 300);
+  TempDir dir;
+  writeDataset(dir / "a.h5", windows, spec, {{"software_version", "x"}});
+  writeDataset(dir / "b.h5", windows, spec, {{"software_version", "x"}});
+  EXPECT_EQ(readFile(dir / "a.h5"), readFile(dir / "b.h5"));
+  {
+    DatasetWriter abandoned(dir / "c.h5", spec, {});
+    for (const auto& w : windows) abandoned.add(w);
+  }  // e.g. the simulation threw: no file, no temp file
+  EXPECT_FALSE(std::filesystem::exists(dir / "c.h5"));
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++files;
+  EXPECT_EQ(files, 2u);
+  DatasetWriter twice(dir / "d.h5", spec, {});
+  twice.finish();
+  EXPECT_THROW(twice.finish(), RuntimeFailure);
+  EXPECT_THROW(twice.add(windows[0]), RuntimeFailure);
 }
 
 TEST(Dataset, UnwritableDirectoryIsAnInputError) {
