@@ -1,8 +1,14 @@
 #include "core/h5_table.h"
 
 #include <unistd.h>
+#include <zlib.h>
 
+#include <condition_variable>
 #include <cstring>
+#include <deque>
+#include <exception>
+#include <mutex>
+#include <thread>
 
 #include "core/error.h"
 #include "core/hdf5_util.h"
@@ -41,19 +47,61 @@ std::size_t typeSize(H5Type t) {
   return 4;
 }
 
+// HDF5's shuffle filter, byte for byte: byte j of element i goes to
+// j * n + i, so the high (slowly varying) bytes of floats sit together.
+std::vector<std::uint8_t> shuffled(const std::vector<std::uint8_t>& in, std::size_t elem) {
+  if (elem <= 1) return in;
+  const std::size_t n = in.size() / elem;
+  std::vector<std::uint8_t> out(in.size());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < elem; ++j) out[j * n + i] = in[i * elem + j];
+  std::memcpy(out.data() + n * elem, in.data() + n * elem, in.size() - n * elem);
+  return out;
+}
+
+constexpr int kDeflateLevel = 4;
+// Chunks handed to the compressor before the writer waits for the oldest:
+// a fixed lag, so the order of HDF5 calls (and the file's bytes) never
+// depends on how fast the worker is.
+constexpr std::size_t kLagChunks = 512;  // up to 32 MiB of raw rows
+
 }  // namespace
 
+// Rows collect per array until a chunk is full; the chunk is shuffled and
+// deflated (HDF5's own filters, same streams) on a worker thread, and the
+// calling thread stores it with H5Dwrite_chunk kLagChunks chunks later. HDF5
+// itself is called from the writer's thread only (the library is not built
+// thread-safe). The online loop's model thread used to spend its deflate
+// time here.
 struct H5TableWriter::Impl {
   struct Array {
     Id ds;
     H5Type type;
     std::vector<hsize_t> row_dims;
     std::size_t rows = 0;
+    hsize_t chunk_rows = 0;
+    std::size_t row_bytes = 0;
+    std::vector<std::uint8_t> pending;  // rows not yet in a submitted chunk
+    std::size_t chunks = 0;             // chunks submitted
+  };
+  struct Job {
+    Array* array = nullptr;
+    std::size_t index = 0;  // chunk number along the rows
+    std::vector<std::uint8_t> bytes;
+    bool done = false;
   };
   std::filesystem::path path, tmp;
   Id file;
   std::map<std::string, Array> arrays;
   bool committed = false;
+
+  std::mutex mu;
+  std::condition_variable cv_work, cv_done;
+  std::deque<std::shared_ptr<Job>> todo;       // worker's queue
+  std::deque<std::shared_ptr<Job>> in_flight;  // submission order, until stored
+  bool closing = false;
+  std::exception_ptr failure;
+  std::thread worker;
 
   void fail(const std::string& what) const {
     throw RuntimeFailure("HDF5 '" + path.string() + "': " + what);
@@ -63,6 +111,94 @@ struct H5TableWriter::Impl {
     const auto it = arrays.find(name);
     if (it != arrays.end()) return it->second.ds;
     return -1;
+  }
+
+  void startWorker() {
+    worker = std::thread([this] {
+      for (;;) {
+        std::shared_ptr<Job> job;
+        {
+          std::unique_lock<std::mutex> lock(mu);
+          cv_work.wait(lock, [&] { return closing || !todo.empty(); });
+          if (todo.empty()) return;
+          job = std::move(todo.front());
+          todo.pop_front();
+        }
+        std::vector<std::uint8_t> out;
+        try {
+          const std::vector<std::uint8_t> in = shuffled(job->bytes, typeSize(job->array->type));
+          uLongf size = compressBound(static_cast<uLong>(in.size()));
+          out.resize(size);
+          if (compress2(out.data(), &size, in.data(), static_cast<uLong>(in.size()),
+                        kDeflateLevel) != Z_OK) {
+            throw RuntimeFailure("HDF5 '" + path.string() + "': deflate failed");
+          }
+          out.resize(size);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (!failure) failure = std::current_exception();
+        }
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          job->bytes = std::move(out);
+          job->done = true;
+        }
+        cv_done.notify_all();
+      }
+    });
+  }
+
+  void stopWorker() {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      closing = true;
+    }
+    cv_work.notify_all();
+    if (worker.joinable()) worker.join();
+  }
+
+  void submit(Array& a, std::vector<std::uint8_t> bytes) {
+    auto job = std::make_shared<Job>();
+    job->array = &a;
+    job->index = a.chunks++;
+    job->bytes = std::move(bytes);
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      todo.push_back(job);
+    }
+    in_flight.push_back(std::move(job));
+    cv_work.notify_one();
+    while (in_flight.size() > kLagChunks) storeOldest();
+  }
+
+  // Waits for the oldest submitted chunk and writes it into the file.
+  void storeOldest() {
+    std::shared_ptr<Job> job = std::move(in_flight.front());
+    in_flight.pop_front();
+    {
+      std::unique_lock<std::mutex> lock(mu);
+      cv_done.wait(lock, [&] { return job->done; });
+      if (failure) std::rethrow_exception(failure);
+    }
+    Array& a = *job->array;
+    std::vector<hsize_t> offset(a.row_dims.size() + 1, 0);
+    offset[0] = job->index * a.chunk_rows;
+    if (H5Dwrite_chunk(a.ds, H5P_DEFAULT, 0, offset.data(), job->bytes.size(), job->bytes.data()) <
+        0) {
+      fail("cannot write a chunk (disk full?)");
+    }
+  }
+
+  // At commit: the partial last chunks, zero-padded to full chunks as HDF5
+  // stores them, then everything still in flight.
+  void drain() {
+    for (auto& [name, a] : arrays) {
+      if (a.pending.empty()) continue;
+      std::vector<std::uint8_t> last = std::move(a.pending);
+      last.resize(a.chunk_rows * a.row_bytes, 0);
+      submit(a, std::move(last));
+    }
+    while (!in_flight.empty()) storeOldest();
   }
 };
 
@@ -75,9 +211,11 @@ H5TableWriter::H5TableWriter(std::filesystem::path path) : impl_(std::make_uniqu
   if (impl_->file < 0) {
     throw InputError("cannot create '" + impl_->path.string() + "' (is the directory writable?)");
   }
+  impl_->startWorker();
 }
 
 H5TableWriter::~H5TableWriter() {
+  impl_->stopWorker();
   if (!impl_->committed) {
     impl_->arrays.clear();
     impl_->file.reset();
@@ -115,6 +253,8 @@ void H5TableWriter::create(const std::string& name, H5Type type,
       Id(H5Dcreate2(impl_->file, name.c_str(), nativeType(type), space, lcpl, plist, H5P_DEFAULT),
          H5Dclose);
   if (a.ds < 0) impl_->fail("cannot create array '" + name + "'");
+  a.chunk_rows = chunk_rows;
+  a.row_bytes = row_elems * typeSize(type);
   impl_->arrays[name] = std::move(a);
 }
 
@@ -127,16 +267,17 @@ void H5TableWriter::append(const std::string& name, const void* data, std::size_
   std::vector<hsize_t> dims = {static_cast<hsize_t>(a.rows + rows)};
   dims.insert(dims.end(), a.row_dims.begin(), a.row_dims.end());
   if (H5Dset_extent(a.ds, dims.data()) < 0) impl_->fail("cannot extend '" + name + "'");
-  Id file_space(H5Dget_space(a.ds), H5Sclose);
-  std::vector<hsize_t> start(dims.size(), 0), count = dims;
-  start[0] = a.rows;
-  count[0] = rows;
-  H5Sselect_hyperslab(file_space, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr);
-  Id mem_space(H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), H5Sclose);
-  if (H5Dwrite(a.ds, nativeType(a.type), mem_space, file_space, H5P_DEFAULT, data) < 0) {
-    impl_->fail("cannot write '" + name + "' (disk full?)");
-  }
+  const auto* b = static_cast<const std::uint8_t*>(data);
+  a.pending.insert(a.pending.end(), b, b + rows * a.row_bytes);
   a.rows += rows;
+  const std::size_t chunk_bytes = a.chunk_rows * a.row_bytes;
+  std::size_t from = 0;
+  while (a.pending.size() - from >= chunk_bytes) {
+    impl_->submit(a, std::vector<std::uint8_t>(a.pending.begin() + from,
+                                               a.pending.begin() + from + chunk_bytes));
+    from += chunk_bytes;
+  }
+  if (from > 0) a.pending.erase(a.pending.begin(), a.pending.begin() + from);
 }
 
 std::size_t H5TableWriter::rows(const std::string& name) const {
@@ -183,6 +324,8 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
 
 void H5TableWriter::commit() {
   QuietHdf5 quiet;
+  impl_->drain();
+  impl_->stopWorker();
   impl_->arrays.clear();
   if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0) impl_->fail("cannot flush");
   impl_->file.reset();
