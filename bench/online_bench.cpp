@@ -17,6 +17,8 @@
 // Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]
 //                     [--duration-fast S] [--model CKPT] [--threads N]
 //                     [--repeats N] [--parts overhead,online,long,fast,main]
+//                     [--parallel-models 0|1]  (1: odd-numbered models on a
+//                     second thread, as `iaknn run` does; 0: one after another)
 #include <malloc.h>
 #include <unistd.h>
 
@@ -84,7 +86,7 @@ int main(int argc, char** argv) {
   mallopt(M_TOP_PAD, 64 << 20);
   std::string name = "us101-congested", model = "iaknn", parts = "overhead,online,long,fast,main";
   double duration = 120.0, duration_long = 300.0, duration_fast = 20.0;
-  int repeats = 3, threads = 1;
+  int repeats = 3, threads = 1, parallel_models = 1;
   std::string iaknn_bin =
       (fs::path(argv[0]).parent_path().parent_path() / "apps" / "iaknn").string();
   for (int i = 1; i < argc; i += 2) {
@@ -93,7 +95,7 @@ int main(int argc, char** argv) {
       std::printf(
           "Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]\n"
           "                    [--duration-fast S] [--model CKPT] [--threads N] [--repeats N]\n"
-          "                    [--parts overhead,online,long,fast,main]\n");
+          "                    [--parts overhead,online,long,fast,main] [--parallel-models 0|1]\n");
       return 0;
     }
     if (i + 1 >= argc) {
@@ -112,6 +114,8 @@ int main(int argc, char** argv) {
       model = argv[i + 1];
     else if (k == "--threads")
       threads = std::atoi(argv[i + 1]);
+    else if (k == "--parallel-models")
+      parallel_models = std::atoi(argv[i + 1]);
     else if (k == "--repeats")
       repeats = std::max(1, std::atoi(argv[i + 1]));
     else if (k == "--parts")
@@ -131,10 +135,10 @@ int main(int argc, char** argv) {
       fs::temp_directory_path() / ("iaknn-online-bench-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   std::printf(
-      "%s %s; scenario %s (%.0f s warm-up); torch threads %d on the model thread; medians of %d "
-      "runs "
-      "(range)\n\n",
-      "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads, repeats);
+      "%s %s; scenario %s (%.0f s warm-up); torch threads %d per model thread; models %s; "
+      "medians of %d runs (range)\n\n",
+      "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads,
+      parallel_models ? "on two threads" : "one after another", repeats);
 
   auto iaknn = predictor::makePredictor(model);
   auto cv = predictor::makePredictor("cv");
@@ -144,6 +148,7 @@ int main(int argc, char** argv) {
   eval::OnlineRunOptions o;
   o.sensor_profile = "ngsim-like";
   o.progress = false;
+  o.parallel_models = parallel_models != 0;
   for (int rep = 0; rep < repeats; ++rep) {
     std::fprintf(stderr, "repeat %d of %d\n", rep + 1, repeats);
     if (part("overhead")) {

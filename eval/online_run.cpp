@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <deque>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <thread>
@@ -36,6 +37,71 @@ double since(Clock::time_point t0) {
 // camera and the edges of the fixed view are populated; the sensor observes
 // as far.
 constexpr double kViewMarginM = sim::kSensorReachM;
+
+// A second thread for models: with two or more models, the odd-numbered
+// ones predict there while the model thread runs the even ones, so a batch
+// costs the slower lane instead of the sum (the SUMO thread mostly waits on
+// the models, and its core was idle). Each model always runs on the same
+// lane with the caller's intra-op thread count, so outputs do not change.
+class ModelLane {
+ public:
+  explicit ModelLane(int torch_threads)
+      : thread_([this, torch_threads] {
+          predictor::setThreads(torch_threads);  // OpenMP's count is per thread
+          loop();
+        }) {}
+  ~ModelLane() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  void start(std::function<void()> job) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      job_ = std::move(job);
+      done_ = false;
+      error_ = nullptr;
+    }
+    cv_.notify_all();
+  }
+  // Waits for the job and rethrows what it threw.
+  void wait() {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return done_; });
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  void loop() {
+    std::unique_lock<std::mutex> lock(mu_);
+    for (;;) {
+      cv_.wait(lock, [&] { return quit_ || job_; });
+      if (!job_) return;
+      auto job = std::move(job_);
+      job_ = nullptr;
+      lock.unlock();
+      std::exception_ptr error;
+      try {
+        job();
+      } catch (...) {
+        error = std::current_exception();
+      }
+      lock.lock();
+      error_ = error;
+      done_ = true;
+      cv_.notify_all();
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool done_ = true, quit_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
+};
 
 // A blocking FIFO of at most `capacity` items; close() wakes everybody and
 // makes push() a no-op and pop() return a default item with stop set.
@@ -200,6 +266,10 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   std::atomic<bool> failed{false};
   const std::int64_t H = spec.history_frames;
 
+  std::unique_ptr<ModelLane> lane;
+  if (models.size() >= 2 && o.parallel_models)
+    lane = std::make_unique<ModelLane>(predictor::threads());
+
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;
     if (truth.step == warmup_steps) res.times.warmup_done_s = since(t_start);
@@ -237,10 +307,32 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
       ++res.prediction_times;
       res.max_batch = std::max(res.max_batch, batch.size());
       std::vector<predictor::Predictions> preds(models.size());
+      std::vector<double> model_s(models.size(), 0.0);
+      // Models first, step (1 or 2): every model, or every other one.
+      auto predictModels = [&](std::size_t first, std::size_t step) {
+        for (std::size_t m = first; m < models.size(); m += step) {
+          const auto t = Clock::now();
+          preds[m] = models[m]->predict(batch);
+          model_s[m] = since(t);
+        }
+      };
+      if (lane) {
+        lane->start([&] { predictModels(1, 2); });
+        try {
+          predictModels(0, 2);
+        } catch (...) {
+          try {
+            lane->wait();
+          } catch (...) {
+          }
+          throw;
+        }
+        lane->wait();
+      } else {
+        predictModels(0, 1);
+      }
       for (std::size_t m = 0; m < models.size(); ++m) {
-        t0 = Clock::now();
-        preds[m] = models[m]->predict(batch);
-        res.times.model_s[m] += since(t0);
+        res.times.model_s[m] += model_s[m];
         for (float v : preds[m].mean) {
           if (!std::isfinite(v)) {
             throw RuntimeFailure("model '" + res.models[m] +

@@ -34,13 +34,17 @@ struct OnlineRunOptions {
   std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
   VideoOptions video;
   bool progress = true;
+  // With two or more models, the odd-numbered ones predict on a second
+  // thread beside the even ones (same outputs; false: one after another).
+  bool parallel_models = true;
   // Called with every step's ground truth before it is scored (tests).
   std::function<void(const WorldSnapshot&)> on_truth;
 };
 
 // Busy time per stage, seconds. The loop runs as two threads: SUMO, sensor,
 // windows and the NGSIM trajectory file on one; scoring, models, the
-// predictions file and video on the other. producer_wait_s is the first
+// predictions file and video on the other (with a helper thread for every
+// other model, so model_s can add up to more than the wall time). producer_wait_s is the first
 // thread's time blocked on a full queue (the second thread is the
 // bottleneck when it is large).
 struct StageTimes {

@@ -4,12 +4,16 @@
 
 #include <cmath>
 #include <map>
+#include <set>
+#include <thread>
 
 #include "core/build_config.h"
+#include "core/error.h"
 #include "eval/online_run.h"
 #include "eval/online_scorer.h"
 #include "eval/prediction_log.h"
 #include "predictor/predictor.h"
+#include "predictor/runtime.h"
 #include "sim/scenario.h"
 #include "sim/window_builder.h"
 #include "tests/common/temp_dir.h"
@@ -28,8 +32,10 @@ std::filesystem::path fixture(const std::string& name) {
 // if the scorer aligns future frame k with step frame + 1 + k.
 class Oracle : public predictor::Predictor {
  public:
-  using Table = std::map<std::pair<std::int64_t, std::int64_t>, std::pair<double, double>>;  // (step, id) -> centre
-  Oracle(const Table* table, int horizon, int shift) : table_(table), horizon_(horizon), shift_(shift) {}
+  using Table = std::map<std::pair<std::int64_t, std::int64_t>,
+                         std::pair<double, double>>;  // (step, id) -> centre
+  Oracle(const Table* table, int horizon, int shift)
+      : table_(table), horizon_(horizon), shift_(shift) {}
   std::string name() const override { return shift_ == 0 ? "oracle" : "oracle-shifted"; }
   predictor::Predictions predict(const std::vector<const SceneWindow*>& batch) override {
     predictor::Predictions p;
@@ -44,7 +50,8 @@ class Oracle : public predictor::Predictor {
           const auto it = table_->find({w.frame + 1 + k + shift_, w.agent_ids[n]});
           if (w.agent_ids[n] < 0 || it == table_->end()) continue;
           float* m = &p.mean[((static_cast<std::size_t>(b) * horizon_ + k) * p.agents + n) * 2];
-          sim::toScene(it->second.first, it->second.second, w.origin_x_m, w.origin_y_m, &m[0], &m[1]);
+          sim::toScene(it->second.first, it->second.second, w.origin_x_m, w.origin_y_m, &m[0],
+                       &m[1]);
         }
       }
     }
@@ -123,7 +130,8 @@ TEST(OnlineRunTest, OracleScoresZeroSoFramesAlignExactly) {
   Oracle exact(&table, 50, 0), late(&table, 50, 1);
   auto o = quietOptions("ngsim-like");
   o.sim.work_dir = dir / "oracle";
-  const auto r = eval::runOnline(s, {&exact, &late, cv.get()}, {"oracle", "oracle-shifted", "cv"}, o);
+  const auto r =
+      eval::runOnline(s, {&exact, &late, cv.get()}, {"oracle", "oracle-shifted", "cv"}, o);
   EXPECT_EQ(r.counts.windows, first.counts.windows);  // the rerun is the same traffic
   for (int t = 1; t <= 5; ++t) {
     EXPECT_EQ(r.metrics[0].rmse(true, t), 0.0) << t << " s";
@@ -161,11 +169,13 @@ TEST(OnlineRunTest, VehiclesLeavingEarlyAreScoredForTheFramesTheyReachedAndCount
   EXPECT_EQ(r.counts.host_left_early, expected_left);
   const auto j = r.metrics[0].toJson();
   EXPECT_EQ(j["host"]["predictions"].get<std::int64_t>(), r.counts.windows);
-  EXPECT_EQ(j["host"]["complete_predictions"].get<std::int64_t>(), r.counts.windows - expected_left);
+  EXPECT_EQ(j["host"]["complete_predictions"].get<std::int64_t>(),
+            r.counts.windows - expected_left);
   // Points at 5 s come only from hosts that stayed; at 1 s also from those
   // that left later than 1 s.
   EXPECT_EQ(j["host"]["points"]["5"].get<std::int64_t>(), r.counts.windows - expected_left);
-  EXPECT_GT(j["host"]["points"]["1"].get<std::int64_t>(), j["host"]["points"]["5"].get<std::int64_t>());
+  EXPECT_GT(j["host"]["points"]["1"].get<std::int64_t>(),
+            j["host"]["points"]["5"].get<std::int64_t>());
 }
 
 TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
@@ -195,10 +205,101 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
       // Same points, summed in another order.
       EXPECT_NEAR(a["all"]["rmse_m"][k].get<double>(), b["all"]["rmse_m"][k].get<double>(), 1e-9);
       if (m == 1) {
-        EXPECT_EQ(a["all"]["coverage_2sigma"][k].get<double>(), b["all"]["coverage_2sigma"][k].get<double>());
+        EXPECT_EQ(a["all"]["coverage_2sigma"][k].get<double>(),
+                  b["all"]["coverage_2sigma"][k].get<double>());
         EXPECT_NEAR(a["all"]["nll"][k].get<double>(), b["all"]["nll"][k].get<double>(), 1e-9);
       }
     }
+  }
+}
+
+class Throwing : public predictor::Predictor {
+ public:
+  std::string name() const override { return "throwing"; }
+  predictor::Predictions predict(const std::vector<const SceneWindow*>&) override {
+    throw InputError("throwing: this model refuses every batch");
+  }
+};
+
+// Constant velocity that records the thread it ran on and the torch thread
+// count it saw there.
+class ThreadProbe : public predictor::Predictor {
+ public:
+  std::string name() const override { return "probe"; }
+  predictor::Predictions predict(const std::vector<const SceneWindow*>& batch) override {
+    threads.insert(std::this_thread::get_id());
+    torch_threads.insert(predictor::threads());
+    return cv_->predict(batch);
+  }
+  std::set<std::thread::id> threads;
+  std::set<int> torch_threads;
+
+ private:
+  std::unique_ptr<predictor::Predictor> cv_ = predictor::makePredictor("cv");
+};
+
+TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
+  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
+  s.warmup_s = 30;
+  s.duration_s = 8;
+  TempDir dir;
+  // The odd-numbered models run on a helper thread. OpenMP's thread count
+  // is per thread: a helper left at its default would run torch on every
+  // core (2 here) and change the last bits of the outputs.
+  // Two on the caller here, where a new thread starts at one.
+  const int saved = predictor::threads();
+  predictor::setThreads(2);
+  {
+    ThreadProbe even, odd;
+    auto o = quietOptions("ngsim-like");
+    o.sim.work_dir = dir / "sumo-probe";
+    eval::runOnline(s, {&even, &odd}, {"even", "odd"}, o);
+    ASSERT_EQ(even.threads.size(), 1u);
+    ASSERT_EQ(odd.threads.size(), 1u);
+    EXPECT_NE(*even.threads.begin(), *odd.threads.begin());
+    EXPECT_EQ(even.torch_threads, std::set<int>{2});
+    EXPECT_EQ(odd.torch_threads, std::set<int>{2});
+  }
+  predictor::setThreads(saved);
+
+  // Serial and parallel give the same windows and predictions. CS-LSTM and
+  // CV repeat to the bit; IaKNN's outputs already move by ~1e-7 relative
+  // between two identical runs in one process (not from the threads: a
+  // serial rerun does it too), so it is held to #13's 1e-5.
+  auto iaknn = predictor::makePredictor("iaknn");
+  auto cs = predictor::makePredictor("cs-lstm");
+  auto cv = predictor::makePredictor("cv");
+  eval::PredictionLog logs[2];
+  for (int parallel = 0; parallel < 2; ++parallel) {
+    auto o = quietOptions("ngsim-like");
+    o.parallel_models = parallel == 1;
+    o.sim.work_dir = dir / ("sumo" + std::to_string(parallel));
+    o.predictions_path = dir / ("p" + std::to_string(parallel) + ".h5");
+    eval::runOnline(s, {iaknn.get(), cs.get(), cv.get()}, {"iaknn", "cs-lstm", "cv"}, o);
+    logs[parallel] = eval::readPredictionLog(o.predictions_path);
+  }
+  ASSERT_EQ(logs[0].windows.size(), logs[1].windows.size());
+  EXPECT_GT(logs[0].windows.size(), 5u);
+  for (std::size_t w = 0; w < logs[0].windows.size(); ++w) {
+    const auto &a = logs[0].windows[w], &b = logs[1].windows[w];
+    ASSERT_EQ(a.host_id, b.host_id);
+    EXPECT_EQ(a.mean[1], b.mean[1]) << "cs-lstm, window " << w;
+    EXPECT_EQ(a.mean[2], b.mean[2]) << "cv, window " << w;
+    ASSERT_EQ(a.mean[0].size(), b.mean[0].size());
+    for (std::size_t q = 0; q < a.mean[0].size(); ++q) {
+      EXPECT_NEAR(a.mean[0][q], b.mean[0][q], 1e-5 * (1.0 + std::abs(a.mean[0][q])));
+    }
+  }
+
+  // A model failing on the helper thread fails the run with its message.
+  Throwing bad;
+  auto o = quietOptions("ngsim-like");
+  o.sim.work_dir = dir / "sumo-bad";
+  try {
+    eval::runOnline(s, {cv.get(), &bad}, {"cv", "throwing"}, o);
+    ADD_FAILURE() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("refuses every batch"), std::string::npos);
   }
 }
 
