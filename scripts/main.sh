@@ -10,5 +10,8 @@ cd "$(dirname "$0")/.."
 bash scripts/build.sh
 export SUMO_HOME=${SUMO_HOME:-/usr/share/sumo}
 OUT=${OUT:-runs/main}
+# Three simulated minutes unless the caller gives its own --duration.
+DURATION=(--duration 180)
+for a in "$@"; do [[ $a == --duration || $a == --duration=* ]] && DURATION=(); done
 build/apps/iaknn run --scenario us101-moderate --model iaknn --model cs-lstm --model cv \
-  --duration 180 --out "$OUT" "$@"
+  "${DURATION[@]}" --out "$OUT" "$@"
