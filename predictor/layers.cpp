@@ -1,5 +1,7 @@
 #include "predictor/layers.h"
 
+#include "predictor/kernels.h"
+
 namespace iaknn::predictor {
 
 using torch::Tensor;
@@ -40,21 +42,43 @@ Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor&
                   lstm->options.bias() && lstm->options.proj_size() == 0,
               "decodeConstantInput: a one-layer unidirectional LSTM with biases");
   auto p = lstm->named_parameters(false);
-  const Tensor gx = torch::linear(x, p["weight_ih_l0"], p["bias_ih_l0"]);
   const Tensor& w_hh = p["weight_hh_l0"];
   const Tensor& b_hh = p["bias_hh_l0"];
-  Tensor h = h0, c = c0;
-  std::vector<Tensor> out;
-  out.reserve(L);
-  for (int64_t t = 0; t < L; ++t) {
-    const Tensor gates = torch::linear(h, w_hh, b_hh).add_(gx);
-    auto g = gates.unsafe_chunk(4, 1);
-    const Tensor i = g[0].sigmoid_(), f = g[1].sigmoid_(), cell = g[2].tanh_(), o = g[3].sigmoid_();
-    c = (f * c).add_(i * cell);
-    h = o * c.tanh();
-    out.push_back(h);
+  const int64_t rows = x.size(0), hid = w_hh.size(1);
+  if (x.scalar_type() != torch::kFloat) {
+    // ATen's cell, operation for operation.
+    const Tensor gx = torch::linear(x, p["weight_ih_l0"], p["bias_ih_l0"]);
+    Tensor h = h0, c = c0;
+    std::vector<Tensor> out;
+    out.reserve(L);
+    for (int64_t t = 0; t < L; ++t) {
+      const Tensor gates = torch::linear(h, w_hh, b_hh).add_(gx);
+      auto g = gates.unsafe_chunk(4, 1);
+      const Tensor i = g[0].sigmoid_(), f = g[1].sigmoid_(), cell = g[2].tanh_(),
+                   o = g[3].sigmoid_();
+      c = (f * c).add_(i * cell);
+      h = o * c.tanh();
+      out.push_back(h);
+    }
+    return torch::stack(out, 1);
   }
-  return torch::stack(out, 1);
+  // Float: the gate nonlinearities and the state update in one pass per step
+  // (fastmath), and each step's h written straight into the output, which
+  // the next step's product reads as a strided view.
+  const Tensor gx = torch::linear(x, p["weight_ih_l0"], p["bias_ih_l0"]).contiguous();
+  Tensor out = torch::empty({rows, L, hid}, x.options());
+  Tensor c = c0.contiguous().clone();
+  Tensor gates = torch::empty({rows, 4 * hid}, x.options());
+  const Tensor w_hh_t = w_hh.t();
+  Tensor h = h0;
+  for (int64_t t = 0; t < L; ++t) {
+    torch::addmm_out(gates, b_hh, h, w_hh_t);
+    const Tensor h_next = out.select(1, t);
+    kernels::lstmCellStep(gates.data_ptr<float>(), gx.data_ptr<float>(), c.data_ptr<float>(),
+                          h_next.data_ptr<float>(), rows, hid, L * hid);
+    h = h_next;
+  }
+  return out;
 }
 
 }  // namespace
@@ -100,10 +124,20 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
   Tensor c = last_k(cs);
   TORCH_CHECK(options.encoder_hidden() == options.decoder_hidden(),
               "decoder starts from the encoder state");
-  Tensor d = decodeRepeated(decoder_, h, h, c, L).reshape({B * K * L, -1});
-  d = decoder_bn_(d);
+  const Tensor d = decodeRepeated(decoder_, h, h, c, L).reshape({B * K * L, -1});
   InteractionOutput out;
-  out.acc = head_(d).reshape({B, K, L, N, 2});
+  if (!is_training() && !torch::GradMode::is_enabled()) {
+    // Inference: the decoder's batch norm (running statistics) folded into
+    // the head, one product instead of a pass of ATen's 2-D batch norm over
+    // B·K·L rows, which took a third of IaKNN's time (measured).
+    const auto& bn = decoder_bn_;
+    const Tensor scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+    const Tensor w = head_->weight * scale.unsqueeze(0);
+    const Tensor b = head_->bias + torch::mv(head_->weight, bn->bias - bn->running_mean * scale);
+    out.acc = torch::addmm(b, d, w.t()).reshape({B, K, L, N, 2});
+  } else {
+    out.acc = head_(decoder_bn_(d)).reshape({B, K, L, N, 2});
+  }
   if (!correction_.is_empty()) {
     const Tensor corr = correction_(h).reshape({B, K, N, 4});
     out.dp = corr.narrow(-1, 0, 2);
@@ -122,6 +156,27 @@ std::pair<Tensor, Tensor> integrateMotion(const Tensor& p0, const Tensor& v0, co
       torch::cat({v0.unsqueeze(ldim), v.narrow(ldim, 0, a.size(ldim) - 1)}, ldim);
   const Tensor p = p0.unsqueeze(ldim) + torch::cumsum(v_before * dt + 0.5 * dt * dt * a, ldim);
   return {p, v};
+}
+
+std::pair<Tensor, Tensor> integrateMotionFused(const Tensor& p0, const Tensor& v0, const Tensor& a,
+                                               double dt) {
+  TORCH_CHECK(a.dim() == 5 && a.scalar_type() == torch::kFloat && !a.requires_grad(),
+              "integrateMotionFused: float [B, K, L, N, 2], no grad");
+  const int64_t B = a.size(0), K = a.size(1), L = a.size(2), N = a.size(3);
+  TORCH_CHECK(
+      a.size(4) == 2 && p0.sizes() == torch::IntArrayRef({B, K, N, 2}) && v0.sizes() == p0.sizes(),
+      "integrateMotionFused: p0, v0 must be [B, K, N, 2]");
+  const Tensor A = a.contiguous(), P0 = p0.contiguous(), V0 = v0.contiguous();
+  Tensor p = torch::empty({B, K, N, L, 2}, a.options());
+  Tensor v = torch::empty_like(p);
+  const float dt_f = static_cast<float>(dt), half_dt2 = static_cast<float>(0.5 * dt * dt);
+  for (int64_t s = 0; s < B * K; ++s) {
+    kernels::integrateMotionScene(
+        A.data_ptr<float>() + s * L * N * 2, P0.data_ptr<float>() + s * N * 2,
+        V0.data_ptr<float>() + s * N * 2, p.data_ptr<float>() + s * N * L * 2,
+        v.data_ptr<float>() + s * N * L * 2, N, L, dt_f, half_dt2);
+  }
+  return {p.permute({0, 1, 3, 2, 4}), v.permute({0, 1, 3, 2, 4})};
 }
 
 std::pair<Tensor, Tensor> bicycleVelocity(const Tensor& v_long, const Tensor& v_lat,
@@ -225,42 +280,6 @@ std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
 
 namespace {
 
-// One element of kalmanPredict then kalmanUpdate (Joseph form), the
-// algebra of those functions operation for operation.
-struct KalmanElement {
-  float p, v, ppp, ppv, pvv;
-};
-inline KalmanElement kalmanElement(float p, float v, float pa, float pb, float pc, float u,
-                                   float qa, float qb, float qc, float r11, float r12, float r22,
-                                   float tp, float tv, float dt) {
-  const float half_dt2 = 0.5f * dt * dt;
-  // Predict (kalmanPredict).
-  const float pp = p + dt * v + half_dt2 * u, pv = v + dt * u;
-  const float a = pa + 2.0f * dt * pb + dt * dt * pc + qa;
-  const float b = pb + dt * pc + qb;
-  const float c = pc + qc;
-  // Update (kalmanUpdate).
-  const float s11 = a + r11, s12 = b + r12, s22 = c + r22;
-  const float det = s11 * s22 - s12 * s12;
-  const float i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
-  const float k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
-  const float k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
-  const float yp = tp - pp, yv = tv - pv;
-  KalmanElement o;
-  o.p = pp + k11 * yp + k12 * yv;
-  o.v = pv + k21 * yp + k22 * yv;
-  const float a11 = 1.0f - k11, a12 = -k12, a21 = -k21, a22 = 1.0f - k22;
-  const float m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
-  const float m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
-  const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
-  const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
-  o.ppp = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
-  o.ppv = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) +
-                  (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
-  o.pvv = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
-  return o;
-}
-
 FilterState emptyStateLike(const Tensor& p) {
   FilterState o;
   o.p = torch::empty_like(p, torch::MemoryFormat::Contiguous);
@@ -296,8 +315,9 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
         *ob = o.Ppv.data_ptr<float>(), *oc = o.Pvv.data_ptr<float>();
   const int64_t n = P.numel();
   for (int64_t e = 0; e < n; ++e) {
-    const KalmanElement k = kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], qa[e], qb[e],
-                                          qc[e], ra[e], rb[e], rc[e], tpp[e], tvv[e], dt);
+    const kernels::KalmanElement k =
+        kernels::kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], qa[e], qb[e], qc[e], ra[e],
+                               rb[e], rc[e], tpp[e], tvv[e], dt);
     op[e] = k.p;
     ov[e] = k.v;
     oa[e] = k.ppp;
@@ -325,50 +345,77 @@ FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor&
               "fusedFilterStep: T_t must be [B, N, L, 2] with contiguous scenes");
   TORCH_CHECK(Q.sizes() == torch::IntArrayRef({B, 3, N, L, 2}) && R.sizes() == Q.sizes(),
               "fusedFilterStep: raw factors must be [B, 3, N, L, 2]");
-  // The diagonal factors' softplus as vectorised torch ops, [B, 2, N, L, 2]:
-  // libm's log1p/exp per element in the loop below made inference 1.7x
-  // slower (measured).
-  const Tensor Qs = torch::stack({F::softplus(Q.select(1, 0)), F::softplus(Q.select(1, 2))}, 1);
-  const Tensor Rs = torch::stack({F::softplus(R.select(1, 0)), F::softplus(R.select(1, 2))}, 1);
   FilterState o = emptyStateLike(P);
   const float dt = static_cast<float>(dt_d), eps_q = static_cast<float>(eps_q_d),
               eps_r = static_cast<float>(eps_r_d);
   const int64_t t_stride = tp.stride(0);
+  const float* q = Q.data_ptr<float>();
+  const float* r = R.data_ptr<float>();
   for (int64_t b = 0; b < B; ++b) {
     const int64_t off = b * E;
-    // __restrict and ivdep: without them GCC does not vectorise a loop over
-    // this many pointers (it gives up on the runtime alias checks).
-    const float* __restrict p = P.data_ptr<float>() + off, * __restrict v = V.data_ptr<float>() + off, * __restrict pa = A.data_ptr<float>() + off, * __restrict pb = Bc.data_ptr<float>() + off, * __restrict pc = C.data_ptr<float>() + off, * __restrict uu = U.data_ptr<float>() + off;
-    const float* __restrict q = Q.data_ptr<float>() + b * 3 * E, * __restrict r =
-                                                                     R.data_ptr<float>() +
-                                                                     b * 3 * E;
-    const float* __restrict qs = Qs.data_ptr<float>() + b * 2 * E, * __restrict rs =
-                                                                       Rs.data_ptr<float>() +
-                                                                       b * 2 * E;
-    const float* __restrict tpp = tp.data_ptr<float>() + b * t_stride, * __restrict tvv =
-                                                                           tv.data_ptr<float>() +
-                                                                           b * t_stride;
-    float *__restrict op = o.p.data_ptr<float>() + off, *__restrict ov = o.v.data_ptr<float>() + off,
-                      *__restrict oa = o.Ppp.data_ptr<float>() + off, *__restrict ob = o.Ppv.data_ptr<float>() + off,
-                      *__restrict oc = o.Pvv.data_ptr<float>() + off;
-#pragma GCC ivdep
-    for (int64_t e = 0; e < E; ++e) {
-      // choleskyToCov: [l11 0; l21 l22] times its transpose.
-      const float ql11 = qs[e] + eps_q, ql21 = q[E + e], ql22 = qs[E + e] + eps_q;
-      const float rl11 = rs[e] + eps_r, rl21 = r[E + e], rl22 = rs[E + e] + eps_r;
-      const KalmanElement o_e =
-          kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], ql11 * ql11, ql11 * ql21,
-                        ql21 * ql21 + ql22 * ql22, rl11 * rl11, rl11 * rl21,
-                        rl21 * rl21 + rl22 * rl22, tpp[e], tvv[e], dt);
-      op[e] = o_e.p;
-      ov[e] = o_e.v;
-      oa[e] = o_e.ppp;
-      ob[e] = o_e.ppv;
-      oc[e] = o_e.pvv;
-    }
+    kernels::FilterScene f;
+    f.p = P.data_ptr<float>() + off;
+    f.v = V.data_ptr<float>() + off;
+    f.ppp = A.data_ptr<float>() + off;
+    f.ppv = Bc.data_ptr<float>() + off;
+    f.pvv = C.data_ptr<float>() + off;
+    f.u = U.data_ptr<float>() + off;
+    f.q_raw = q + b * 3 * E;
+    f.r_raw = r + b * 3 * E;
+    f.tp = tp.data_ptr<float>() + b * t_stride;
+    f.tv = tv.data_ptr<float>() + b * t_stride;
+    f.out_p = o.p.data_ptr<float>() + off;
+    f.out_v = o.v.data_ptr<float>() + off;
+    f.out_ppp = o.Ppp.data_ptr<float>() + off;
+    f.out_ppv = o.Ppv.data_ptr<float>() + off;
+    f.out_pvv = o.Pvv.data_ptr<float>() + off;
+    kernels::filterStepScene(f, E, dt, eps_q, eps_r);
   }
   return o;
 }
+
+namespace {
+
+// Inference only: LSTM_Q's and LSTM_R's inputs for one filter step in one
+// pass per scene, the torch expressions of FilterLayerImpl::forward's
+// unfused branch in the same float order (squash by fastmath::asinh), so
+// no intermediate tensor is made. s: [B, N, L, 2]; u: [B, N, 1, 2]; tp, tv:
+// [B, N, L, 2] with contiguous scenes; resid: [B, 4N] with contiguous rows,
+// or undefined for the paper's R input.
+std::pair<Tensor, Tensor> noiseInputs(const FilterState& s, const Tensor& u, const Tensor& tp,
+                                      const Tensor& tv, const Tensor& resid, double dt_d,
+                                      double pos_scale_d, double vel_scale_d) {
+  const int64_t B = s.p.size(0), N = s.p.size(1), L = s.p.size(2);
+  const int64_t E = N * L * 2;  // floats of one [N, L, 2] block
+  const Tensor P = s.p.contiguous(), V = s.v.contiguous(), U = u.contiguous();
+  TORCH_CHECK(U.sizes() == torch::IntArrayRef({B, N, 1, 2}) && tp.stride(3) == 1 &&
+                  tp.stride(2) == 2 && tp.stride(1) == 2 * L && tv.strides() == tp.strides(),
+              "noiseInputs: bad shapes");
+  const bool innovation = resid.defined();
+  TORCH_CHECK(!innovation || (resid.size(1) == 4 * N && resid.stride(1) == 1),
+              "noiseInputs: bad residual rows");
+  const auto opts = s.p.options();
+  Tensor q_in = torch::empty({B, 2 * E}, opts);
+  Tensor r_in = torch::empty({B, innovation ? 4 * E + 4 * N : 2 * E}, opts);
+  const float dt = static_cast<float>(dt_d), half_dt2 = static_cast<float>(0.5 * dt_d * dt_d),
+              ps = static_cast<float>(pos_scale_d), vs = static_cast<float>(vel_scale_d);
+  std::vector<float> scratch(4 * E);
+  for (int64_t b = 0; b < B; ++b) {
+    kernels::NoiseInputScene f;
+    f.p = P.data_ptr<float>() + b * E;
+    f.v = V.data_ptr<float>() + b * E;
+    f.u = U.data_ptr<float>() + b * 2 * N;
+    f.tp = tp.data_ptr<float>() + b * tp.stride(0);
+    f.tv = tv.data_ptr<float>() + b * tv.stride(0);
+    f.resid = innovation ? resid.data_ptr<float>() + b * resid.stride(0) : nullptr;
+    f.q_in = q_in.data_ptr<float>() + b * q_in.size(1);
+    f.r_in = r_in.data_ptr<float>() + b * r_in.size(1);
+    kernels::noiseInputScene(f, N, L, dt, half_dt2, ps, vs, scratch.data());
+  }
+  return {q_in, r_in};
+}
+
+}  // namespace
 
 FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
   const int state = o.agents() * o.horizon() * 4;
@@ -384,7 +431,7 @@ FilterLayerImpl::FilterLayerImpl(const FilterLayerOptions& o) : options(o) {
 }
 
 FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const Tensor& p_meas,
-                                      const Tensor& v_meas, const Tensor& a_meas) {
+                                      const Tensor& v_meas, const Tensor& a_meas, bool last_only) {
   const double dt = options.dt_s();
   const auto B = p_meas.size(0), H = p_meas.size(1), N = p_meas.size(2);
   const int64_t L = options.horizon();
@@ -433,15 +480,22 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor u = options.use_control()
                          ? a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2)
                          : torch::zeros({B, N, 1, 2}, opts);
-    // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
-    const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
-    const Tensor prior_v = s.v + dt * u;
-    const Tensor q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
     const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
-    Tensor r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
-    if (options.r_innovation()) {
-      const Tensor innov = torch::cat({obs_p - prior_p, obs_v - prior_v}, -1);  // [B, N, L, 4]
-      r_in = torch::cat({r_in, squash(innov).reshape({B, -1}), resid_all.select(1, h)}, -1);
+    // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
+    Tensor q_in, r_in;
+    if (fused) {
+      std::tie(q_in, r_in) = noiseInputs(s, u, obs_p, obs_v,
+                                         options.r_innovation() ? resid_all.select(1, h) : Tensor(),
+                                         dt, pos_scale, vel_scale);
+    } else {
+      const Tensor prior_p = s.p + dt * s.v + 0.5 * dt * dt * u;
+      const Tensor prior_v = s.v + dt * u;
+      q_in = torch::cat({prior_p * pos_scale, prior_v * vel_scale}, -1).reshape({B, -1});
+      r_in = torch::cat({obs_p * pos_scale, obs_v * vel_scale}, -1).reshape({B, -1});
+      if (options.r_innovation()) {
+        const Tensor innov = torch::cat({obs_p - prior_p, obs_v - prior_v}, -1);  // [B, N, L, 4]
+        r_in = torch::cat({r_in, squash(innov).reshape({B, -1}), resid_all.select(1, h)}, -1);
+      }
     }
     const Tensor r_raw = lstm_r_->forwardRaw(r_in);  // [B, 3, N, L, 2] Cholesky factors of R_t
     const double eps_r = lstm_r_->options.eps();
@@ -458,8 +512,10 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
           choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), eps_r);
       s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), obs_p, obs_v, r11, r12, r22);
     }
-    ps.push_back(s.p);
-    vars.push_back(s.Ppp);
+    if (!last_only || h == H - 1) {
+      ps.push_back(s.p);
+      vars.push_back(s.Ppp);
+    }
   }
   return {torch::stack(ps, 1).permute({0, 1, 3, 2, 4}),
           torch::stack(vars, 1).permute({0, 1, 3, 2, 4}), r_pos_last};

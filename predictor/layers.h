@@ -29,7 +29,9 @@ struct InteractionLayerOptions {
 // hidden], batch first. With autograd off on the CPU the input projection
 // is computed once instead of L times (nn::LSTM projects every step's
 // copy), and the cell is ATen's, operation for operation: gates = W_hh h +
-// b_hh + (W_ih x + b_ih), in i, f, g, o order. Otherwise nn::LSTM runs.
+// b_hh + (W_ih x + b_ih), in i, f, g, o order; for float, with the gate
+// functions and the state update in one vectorised pass
+// (kernels::lstmCellStep). Otherwise nn::LSTM runs.
 torch::Tensor decodeRepeated(torch::nn::LSTM& lstm, const torch::Tensor& x, const torch::Tensor& h0,
                              const torch::Tensor& c0, int64_t L);
 
@@ -75,8 +77,18 @@ std::pair<torch::Tensor, torch::Tensor> integrateMotion(const torch::Tensor& p0,
                                                         const torch::Tensor& v0,
                                                         const torch::Tensor& a, double dt);
 
+// Inference only (float CPU tensors, no autograd): integrateMotion for
+// p0, v0 [B, K, N, 2] and a [B, K, L, N, 2] in one pass per trajectory set,
+// equal to it up to float rounding (tested). The returned p, v are
+// [B, K, L, N, 2] views of [B, K, N, L, 2] memory, the filter layer's
+// layout, so the filter reads them without a copy.
+std::pair<torch::Tensor, torch::Tensor> integrateMotionFused(const torch::Tensor& p0,
+                                                             const torch::Tensor& v0,
+                                                             const torch::Tensor& a, double dt);
+
 // The motion layer as a module (no parameters), so the model reads as its
-// three layers.
+// three layers. Without autograd on float CPU input it takes
+// integrateMotionFused.
 struct MotionLayerOptions {
   explicit MotionLayerOptions(double dt_s) : dt_s_(dt_s) {}
   TORCH_ARG(double, dt_s);
@@ -87,6 +99,10 @@ class MotionLayerImpl : public torch::nn::Module {
   explicit MotionLayerImpl(const MotionLayerOptions& o) : options(o) {}
   std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& p0, const torch::Tensor& v0,
                                                   const torch::Tensor& a) {
+    if (!torch::GradMode::is_enabled() && a.dim() == 5 && a.is_cpu() &&
+        a.scalar_type() == torch::kFloat) {
+      return integrateMotionFused(p0, v0, a, options.dt_s());
+    }
     return integrateMotion(p0, v0, a, options.dt_s());
   }
   MotionLayerOptions options;
@@ -221,10 +237,12 @@ class FilterLayerImpl : public torch::nn::Module {
  public:
   explicit FilterLayerImpl(const FilterLayerOptions& o);
   // tp, tv: interaction-aware trajectories T per filter step [B, H, L, N, 2];
-  // p_meas, v_meas, a_meas: measured states [B, H, N, 2].
+  // p_meas, v_meas, a_meas: measured states [B, H, N, 2]. last_only: return
+  // the last filter step alone (FilterOutput's H is 1), what prediction
+  // needs.
   FilterOutput forward(const torch::Tensor& tp, const torch::Tensor& tv,
                        const torch::Tensor& p_meas, const torch::Tensor& v_meas,
-                       const torch::Tensor& a_meas);
+                       const torch::Tensor& a_meas, bool last_only = false);
   FilterLayerOptions options;
 
  private:

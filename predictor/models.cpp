@@ -114,7 +114,7 @@ IaknnModel::IaknnModel(const ModelConfig& cfg, bool use_filter)
   }
 }
 
-IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
+IaknnModel::Run IaknnModel::run(const BatchTensors& b, bool last_only) {
   const InteractionOutput io = interaction_(b.x_norm, b.in_mask);  // A^S: [B, K, L, N, 2]
   // The measured states of the K filter steps: the last K history frames.
   const Tensor x_k = lastFilterFrames(b.x_raw);
@@ -127,7 +127,7 @@ IaknnModel::Run IaknnModel::run(const BatchTensors& b) {
   Run r;
   r.traj_p = tp;
   if (!use_filter_) return r;
-  const FilterOutput f = filter_(tp, tv, p_meas, v_meas, a_meas);
+  const FilterOutput f = filter_(tp, tv, p_meas, v_meas, a_meas, last_only);
   r.filt_p = f.p;
   r.filt_var = f.var;
   r.r_pos_last = f.r_pos_last;
@@ -149,7 +149,7 @@ torch::Tensor IaknnModel::measurementNoise(const BatchTensors& b) {
 }
 
 ModelOutput IaknnModel::predict(const BatchTensors& b) {
-  const Run r = run(b);
+  const Run r = run(b, /*last_only=*/true);
   ModelOutput o;
   if (!use_filter_) {
     o.mean = r.traj_p.select(1, r.traj_p.size(1) - 1);

@@ -48,7 +48,9 @@ class IaknnModel : public LearnedModel {
     torch::Tensor filt_var;    // [B, K, L, N, 2] position variance per axis (filter only)
     torch::Tensor r_pos_last;  // FilterOutput::r_pos_last (record_noise only)
   };
-  Run run(const BatchTensors& b);
+  // last_only: the filter's last step alone (filt_p, filt_var with K = 1),
+  // as predict needs; T keeps every step.
+  Run run(const BatchTensors& b, bool last_only = false);
   // With the filter layer: the learned R at the last filter step
   // (FilterOutput::r_pos_last) [B, N, L], m²; undefined without it.
   torch::Tensor measurementNoise(const BatchTensors& b);

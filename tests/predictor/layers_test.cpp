@@ -31,6 +31,26 @@ TEST(MotionLayer, ExactOnConstantAcceleration) {
   }
 }
 
+TEST(MotionLayer, FusedInferenceEqualsTheTensorAlgebraInTheFiltersLayout) {
+  torch::manual_seed(11);
+  const int64_t B = 3, K = 4, L = 50, N = 6;
+  const auto f = torch::TensorOptions().dtype(torch::kFloat);
+  const torch::Tensor p0 = torch::randn({B, K, N, 2}, f) * 50,
+                      v0 = torch::randn({B, K, N, 2}, f) * 20;
+  const torch::Tensor a = torch::randn({B, K, L, N, 2}, f) * 2;
+  torch::NoGradGuard g;
+  auto [p, v] = integrateMotion(p0, v0, a, 0.1);
+  auto [pf, vf] = MotionLayer(MotionLayerOptions(0.1))->forward(p0, v0, a);
+  ASSERT_EQ(pf.sizes(), p.sizes());
+  // The memory is [B, K, N, L, 2]: the filter layer's layout, read without a copy.
+  EXPECT_TRUE(pf.permute({0, 1, 3, 2, 4}).is_contiguous());
+  const double dp = ((pf - p).abs() / p.abs().clamp_min(1.0)).max().item<double>();
+  const double dv = ((vf - v).abs() / v.abs().clamp_min(1.0)).max().item<double>();
+  EXPECT_LT(dp, 1e-6) << dp;
+  EXPECT_LT(dv, 1e-6) << dv;
+  std::printf("fused motion against the tensor algebra: relative %.3g (p), %.3g (v)\n", dp, dv);
+}
+
 TEST(MotionLayer, BicycleTransformRotatesBodyVelocity) {
   const torch::Tensor th = torch::tensor({0.0, M_PI / 2, M_PI / 6}, kD);
   auto [vx, vy] =

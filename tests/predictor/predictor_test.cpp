@@ -483,6 +483,28 @@ TEST_P(ShippedInference, FastPathEqualsTheReferencePath) {
 // the online loop keeps one thread count for a whole run instead of
 // switching to two whenever the SUMO thread waits, which would make a run's
 // bits depend on timing.
+// predict runs the filter for its last step alone (FilterLayer's
+// last_only): the same bits as the last step of the full run.
+TEST(IaknnPredict, LastStepOnlyEqualsTheFullRunsLastStep) {
+  Checkpoint c = loadCheckpoint(std::string(kSourceDir) + "/models/iaknn.pt");
+  c.model->eval();
+  auto* m = dynamic_cast<IaknnModel*>(c.model.get());
+  ASSERT_NE(m, nullptr);
+  const auto windows = jitteredWindows(16);
+  std::vector<const SceneWindow*> batch;
+  for (const auto& w : windows) batch.push_back(&w);
+  const BatchTensors t = toTensors(batch, c.config);
+  torch::NoGradGuard no_grad;
+  const IaknnModel::Run full = m->run(t);
+  const ModelOutput o = m->predict(t);
+  const int64_t H = full.filt_p.size(1);
+  ASSERT_GT(H, 1);
+  EXPECT_TRUE(torch::equal(o.mean, full.filt_p.select(1, H - 1)));
+  EXPECT_TRUE(torch::equal(o.cov.select(-1, 0), full.filt_var.select(1, H - 1).select(-1, 0)));
+  EXPECT_TRUE(torch::equal(o.cov.select(-1, 2), full.filt_var.select(1, H - 1).select(-1, 1)));
+  EXPECT_EQ(m->run(t, /*last_only=*/true).filt_p.size(1), 1);
+}
+
 TEST_P(ShippedInference, TwoThreadsRepeatTheirBitsAndEqualOneThreadTo1e5) {
   const std::string path = std::string(kSourceDir) + "/models/" + GetParam() + ".pt";
   Checkpoint c = loadCheckpoint(path);
