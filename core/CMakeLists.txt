@@ -2,6 +2,7 @@ add_library(iaknn_core
   atomic_file.cpp
   checksum.cpp
   dataset.cpp
+  chunk_worker.cpp
   h5_table.cpp
   ngsim.cpp
   progress.cpp

@@ -1,19 +1,14 @@
 #include "core/dataset.h"
 
 #include <unistd.h>
-#include <zlib.h>
 
 #include <cmath>
-#include <condition_variable>
 #include <cstring>
-#include <deque>
-#include <exception>
 #include <fstream>
 #include <iostream>
-#include <mutex>
-#include <thread>
 
 #include "core/checksum.h"
+#include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/hdf5_util.h"
 
@@ -242,43 +237,19 @@ struct Reader {
 };
 
 // Every per-window array of the file, in the order it is written: its name,
-// element type, and elements per window (the trailing dimensions).
-enum class Elem { kF32, kU8, kI64, kF64, kU64, kStr };
-
+// element type (or a fixed-length string), and elements per window (the
+// trailing dimensions).
 struct ArrayDesc {
   const char* name;
-  Elem elem;
+  H5Type type;
   std::vector<hsize_t> tail;  // dimensions after W
+  bool string = false;        // kStringLen-byte null-padded strings (type unused)
 };
 
-std::size_t elemBytes(Elem e) {
-  switch (e) {
-    case Elem::kU8:
-      return 1;
-    case Elem::kF32:
-      return 4;
-    case Elem::kStr:
-      return kStringLen;
-    default:
-      return 8;
-  }
-}
+std::size_t elemBytes(const ArrayDesc& a) { return a.string ? kStringLen : h5::typeSize(a.type); }
 
-hid_t nativeType(Elem e, Id& string_type) {
-  switch (e) {
-    case Elem::kF32:
-      return H5T_NATIVE_FLOAT;
-    case Elem::kU8:
-      return H5T_NATIVE_UINT8;
-    case Elem::kI64:
-      return H5T_NATIVE_INT64;
-    case Elem::kF64:
-      return H5T_NATIVE_DOUBLE;
-    case Elem::kU64:
-      return H5T_NATIVE_UINT64;
-    case Elem::kStr:
-      break;
-  }
+hid_t fileType(const ArrayDesc& a, Id& string_type) {
+  if (!a.string) return h5::nativeType(a.type);
   string_type = Id(H5Tcopy(H5T_C_S1), H5Tclose);
   H5Tset_size(string_type, kStringLen);
   H5Tset_strpad(string_type, H5T_STR_NULLPAD);
@@ -314,19 +285,14 @@ struct DatasetWriter::Impl {
   std::vector<std::vector<std::uint8_t>> pending;
   std::size_t pending_rows = 0;
 
-  // Worker side: chunks in, hashes and compressed chunks out.
-  struct Job {
-    std::vector<std::vector<std::uint8_t>> rows;  // per array, unpadded
-    std::size_t chunk_rows = 0;                   // rows of the stored chunk (padded)
-  };
-  std::mutex mu;
-  std::condition_variable cv_work, cv_room;
-  std::deque<Job> queue;
-  bool closing = false;
-  std::exception_ptr failure;
-  std::thread worker;
+  // Worker side: each full chunk is hashed (in order: the per-array
+  // SHA-256 runs over the rows as they come) and deflated on the worker.
   std::vector<std::unique_ptr<Sha256>> sha;
   std::vector<std::vector<std::vector<std::uint8_t>>> compressed;  // [array][chunk]
+  // A bounded queue: a producer faster than deflate waits instead of
+  // holding every raw chunk in memory. Declared last: destroyed first, so
+  // its tasks finish while what they touch is alive.
+  SerialWorker worker{4};
 
   Impl(std::filesystem::path p, const WindowSpec& s, std::map<std::string, std::string> attrs)
       : path(std::move(p)), spec(s), attributes(std::move(attrs)) {
@@ -334,87 +300,43 @@ struct DatasetWriter::Impl {
     L = spec.horizon_frames;
     N = spec.agents;
     F = featureCount(spec.agents);
-    arrays = {{"inputs", Elem::kF32, {H, N, F}},
-              {"input_mask", Elem::kU8, {H, N}},
-              {"history_truth", Elem::kF32, {H, N, 2}},
-              {"targets", Elem::kF32, {L, N, 2}},
-              {"target_mask", Elem::kU8, {L, N}},
-              {"agent_ids", Elem::kI64, {N}},
-              {"host_id", Elem::kI64, {}},
-              {"frame", Elem::kI64, {}},
-              {"time_s", Elem::kF64, {}},
-              {"noise_scale", Elem::kF64, {}},
-              {"origin", Elem::kF64, {2}},
-              {"seed", Elem::kU64, {}},
-              {"scenario", Elem::kStr, {}},
-              {"sensor_profile", Elem::kStr, {}}};
+    arrays = {{"inputs", H5Type::kFloat32, {H, N, F}},
+              {"input_mask", H5Type::kUInt8, {H, N}},
+              {"history_truth", H5Type::kFloat32, {H, N, 2}},
+              {"targets", H5Type::kFloat32, {L, N, 2}},
+              {"target_mask", H5Type::kUInt8, {L, N}},
+              {"agent_ids", H5Type::kInt64, {N}},
+              {"host_id", H5Type::kInt64, {}},
+              {"frame", H5Type::kInt64, {}},
+              {"time_s", H5Type::kFloat64, {}},
+              {"noise_scale", H5Type::kFloat64, {}},
+              {"origin", H5Type::kFloat64, {2}},
+              {"seed", H5Type::kUInt64, {}},
+              {"scenario", H5Type::kUInt8, {}, true},
+              {"sensor_profile", H5Type::kUInt8, {}, true}};
     for (const auto& a : arrays) {
-      std::size_t n = elemBytes(a.elem);
+      std::size_t n = elemBytes(a);
       for (auto d : a.tail) n *= d;
       row_bytes.push_back(n);
       sha.push_back(std::make_unique<Sha256>());
     }
     pending.resize(arrays.size());
     compressed.resize(arrays.size());
-    worker = std::thread([this] { work(); });
-  }
-
-  ~Impl() {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      closing = true;
-    }
-    cv_work.notify_all();
-    if (worker.joinable()) worker.join();
-  }
-
-  void work() {
-    for (;;) {
-      Job job;
-      {
-        std::unique_lock<std::mutex> lock(mu);
-        cv_work.wait(lock, [&] { return closing || !queue.empty(); });
-        if (queue.empty()) return;
-        job = std::move(queue.front());
-        queue.pop_front();
-      }
-      cv_room.notify_one();
-      try {
-        for (std::size_t i = 0; i < arrays.size(); ++i) {
-          std::vector<std::uint8_t>& rows = job.rows[i];
-          sha[i]->update(rows.data(), rows.size());
-          rows.resize(job.chunk_rows * row_bytes[i], 0);  // edge chunk: zeros past W
-          uLongf size = compressBound(static_cast<uLong>(rows.size()));
-          std::vector<std::uint8_t> out(size);
-          if (compress2(out.data(), &size, rows.data(), static_cast<uLong>(rows.size()),
-                        kDeflateLevel) != Z_OK) {
-            throw RuntimeFailure(std::string("deflate failed for array ") + arrays[i].name);
-          }
-          out.resize(size);
-          out.shrink_to_fit();
-          compressed[i].push_back(std::move(out));
-        }
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!failure) failure = std::current_exception();
-      }
-    }
   }
 
   void submit(std::size_t chunk_rows) {
-    Job job;
-    job.rows = std::move(pending);
-    job.chunk_rows = chunk_rows;
+    auto rows = std::make_shared<std::vector<std::vector<std::uint8_t>>>(std::move(pending));
     pending.assign(arrays.size(), {});
     pending_rows = 0;
-    {
-      // A bounded queue: a producer faster than deflate waits instead of
-      // holding every raw chunk in memory.
-      std::unique_lock<std::mutex> lock(mu);
-      cv_room.wait(lock, [&] { return queue.size() < 4; });
-      queue.push_back(std::move(job));
-    }
-    cv_work.notify_one();
+    worker.post([this, rows, chunk_rows] {
+      for (std::size_t i = 0; i < arrays.size(); ++i) {
+        std::vector<std::uint8_t>& r = (*rows)[i];
+        sha[i]->update(r.data(), r.size());
+        r.resize(chunk_rows * row_bytes[i], 0);  // edge chunk: zeros past W
+        compressed[i].push_back(deflateChunk(r.data(), r.size(), kDeflateLevel, arrays[i].name));
+        std::vector<std::uint8_t>().swap(r);
+      }
+    });
   }
 
   template <class T>
@@ -470,13 +392,7 @@ struct DatasetWriter::Impl {
     const auto W = static_cast<hsize_t>(windows);
     const hsize_t chunk_rows = std::min<hsize_t>(W, kChunkWindows);
     if (pending_rows > 0) submit(chunk_rows);
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      closing = true;
-    }
-    cv_work.notify_all();
-    worker.join();
-    if (failure) std::rethrow_exception(failure);
+    worker.finish();
 
     const QuietHdf5 quiet;
     const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
@@ -507,7 +423,7 @@ struct DatasetWriter::Impl {
     std::vector<hsize_t> dims{W};
     dims.insert(dims.end(), a.tail.begin(), a.tail.end());
     Id string_type;
-    const hid_t type = nativeType(a.elem, string_type);
+    const hid_t type = fileType(a, string_type);
     Id space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
     Id plist(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
     // No modification times in the file: the same windows give the same bytes.

@@ -1,15 +1,11 @@
 #include "core/h5_table.h"
 
 #include <unistd.h>
-#include <zlib.h>
 
-#include <condition_variable>
 #include <cstring>
 #include <deque>
-#include <exception>
-#include <mutex>
-#include <thread>
 
+#include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/hdf5_util.h"
 
@@ -17,35 +13,9 @@ namespace iaknn {
 namespace {
 
 using h5::Id;
+using h5::nativeType;
 using h5::QuietHdf5;
-
-hid_t nativeType(H5Type t) {
-  switch (t) {
-    case H5Type::kFloat32:
-      return H5T_NATIVE_FLOAT;
-    case H5Type::kFloat64:
-      return H5T_NATIVE_DOUBLE;
-    case H5Type::kInt64:
-      return H5T_NATIVE_INT64;
-    case H5Type::kUInt8:
-      return H5T_NATIVE_UINT8;
-  }
-  return H5T_NATIVE_FLOAT;
-}
-
-std::size_t typeSize(H5Type t) {
-  switch (t) {
-    case H5Type::kFloat32:
-      return 4;
-    case H5Type::kFloat64:
-      return 8;
-    case H5Type::kInt64:
-      return 8;
-    case H5Type::kUInt8:
-      return 1;
-  }
-  return 4;
-}
+using h5::typeSize;
 
 // HDF5's shuffle filter, byte for byte: byte j of element i goes to
 // j * n + i, so the high (slowly varying) bytes of floats sit together.
@@ -84,24 +54,20 @@ struct H5TableWriter::Impl {
     std::vector<std::uint8_t> pending;  // rows not yet in a submitted chunk
     std::size_t chunks = 0;             // chunks submitted
   };
+  // A chunk on its way: raw rows in, once its task has run shuffled and
+  // deflated bytes out.
   struct Job {
     Array* array = nullptr;
     std::size_t index = 0;  // chunk number along the rows
     std::vector<std::uint8_t> bytes;
-    bool done = false;
+    std::uint64_t ticket = 0;
   };
   std::filesystem::path path, tmp;
   Id file;
   std::map<std::string, Array> arrays;
   bool committed = false;
-
-  std::mutex mu;
-  std::condition_variable cv_work, cv_done;
-  std::deque<std::shared_ptr<Job>> todo;       // worker's queue
   std::deque<std::shared_ptr<Job>> in_flight;  // submission order, until stored
-  bool closing = false;
-  std::exception_ptr failure;
-  std::thread worker;
+  std::unique_ptr<SerialWorker> worker = std::make_unique<SerialWorker>();
 
   void fail(const std::string& what) const {
     throw RuntimeFailure("HDF5 '" + path.string() + "': " + what);
@@ -113,61 +79,17 @@ struct H5TableWriter::Impl {
     return -1;
   }
 
-  void startWorker() {
-    worker = std::thread([this] {
-      for (;;) {
-        std::shared_ptr<Job> job;
-        {
-          std::unique_lock<std::mutex> lock(mu);
-          cv_work.wait(lock, [&] { return closing || !todo.empty(); });
-          if (todo.empty()) return;
-          job = std::move(todo.front());
-          todo.pop_front();
-        }
-        std::vector<std::uint8_t> out;
-        try {
-          const std::vector<std::uint8_t> in = shuffled(job->bytes, typeSize(job->array->type));
-          uLongf size = compressBound(static_cast<uLong>(in.size()));
-          out.resize(size);
-          if (compress2(out.data(), &size, in.data(), static_cast<uLong>(in.size()),
-                        kDeflateLevel) != Z_OK) {
-            throw RuntimeFailure("HDF5 '" + path.string() + "': deflate failed");
-          }
-          out.resize(size);
-        } catch (...) {
-          std::lock_guard<std::mutex> lock(mu);
-          if (!failure) failure = std::current_exception();
-        }
-        {
-          std::lock_guard<std::mutex> lock(mu);
-          job->bytes = std::move(out);
-          job->done = true;
-        }
-        cv_done.notify_all();
-      }
-    });
-  }
-
-  void stopWorker() {
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      closing = true;
-    }
-    cv_work.notify_all();
-    if (worker.joinable()) worker.join();
-  }
-
   void submit(Array& a, std::vector<std::uint8_t> bytes) {
     auto job = std::make_shared<Job>();
     job->array = &a;
     job->index = a.chunks++;
     job->bytes = std::move(bytes);
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      todo.push_back(job);
-    }
+    const std::string where = "'" + path.string() + "'";
+    job->ticket = worker->post([job, where] {
+      const std::vector<std::uint8_t> in = shuffled(job->bytes, typeSize(job->array->type));
+      job->bytes = deflateChunk(in.data(), in.size(), kDeflateLevel, where.c_str());
+    });
     in_flight.push_back(std::move(job));
-    cv_work.notify_one();
     while (in_flight.size() > kLagChunks) storeOldest();
   }
 
@@ -175,11 +97,7 @@ struct H5TableWriter::Impl {
   void storeOldest() {
     std::shared_ptr<Job> job = std::move(in_flight.front());
     in_flight.pop_front();
-    {
-      std::unique_lock<std::mutex> lock(mu);
-      cv_done.wait(lock, [&] { return job->done; });
-      if (failure) std::rethrow_exception(failure);
-    }
+    worker->waitFor(job->ticket);
     Array& a = *job->array;
     std::vector<hsize_t> offset(a.row_dims.size() + 1, 0);
     offset[0] = job->index * a.chunk_rows;
@@ -211,11 +129,10 @@ H5TableWriter::H5TableWriter(std::filesystem::path path) : impl_(std::make_uniqu
   if (impl_->file < 0) {
     throw InputError("cannot create '" + impl_->path.string() + "' (is the directory writable?)");
   }
-  impl_->startWorker();
 }
 
 H5TableWriter::~H5TableWriter() {
-  impl_->stopWorker();
+  impl_->worker.reset();  // finishes its tasks, which read the arrays
   if (!impl_->committed) {
     impl_->arrays.clear();
     impl_->file.reset();
@@ -271,6 +188,11 @@ void H5TableWriter::append(const std::string& name, const void* data, std::size_
   a.pending.insert(a.pending.end(), b, b + rows * a.row_bytes);
   a.rows += rows;
   const std::size_t chunk_bytes = a.chunk_rows * a.row_bytes;
+  if (a.pending.size() == chunk_bytes) {  // the common case: hand the buffer over
+    impl_->submit(a, std::move(a.pending));
+    a.pending = {};
+    return;
+  }
   std::size_t from = 0;
   while (a.pending.size() - from >= chunk_bytes) {
     impl_->submit(a, std::vector<std::uint8_t>(a.pending.begin() + from,
@@ -325,7 +247,7 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
 void H5TableWriter::commit() {
   QuietHdf5 quiet;
   impl_->drain();
-  impl_->stopWorker();
+  impl_->worker->finish();
   impl_->arrays.clear();
   if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0) impl_->fail("cannot flush");
   impl_->file.reset();

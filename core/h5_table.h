@@ -9,7 +9,7 @@
 namespace iaknn {
 
 // Element types of the arrays below.
-enum class H5Type { kFloat32, kFloat64, kInt64, kUInt8 };
+enum class H5Type { kFloat32, kFloat64, kInt64, kUInt64, kUInt8 };
 
 // An HDF5 file of named arrays whose first dimension grows as rows are
 // appended (chunked, deflate-compressed), so a long run streams its records

@@ -6,7 +6,39 @@
 #include <cstring>
 #include <string>
 
+#include "core/h5_table.h"  // H5Type
+
 namespace iaknn::h5 {
+
+// The HDF5 memory type and the size of one element of each H5Type.
+inline hid_t nativeType(H5Type t) {
+  switch (t) {
+    case H5Type::kFloat32:
+      return H5T_NATIVE_FLOAT;
+    case H5Type::kFloat64:
+      return H5T_NATIVE_DOUBLE;
+    case H5Type::kInt64:
+      return H5T_NATIVE_INT64;
+    case H5Type::kUInt64:
+      return H5T_NATIVE_UINT64;
+    case H5Type::kUInt8:
+      return H5T_NATIVE_UINT8;
+  }
+  return H5T_NATIVE_FLOAT;
+}
+inline std::size_t typeSize(H5Type t) {
+  switch (t) {
+    case H5Type::kUInt8:
+      return 1;
+    case H5Type::kFloat32:
+      return 4;
+    case H5Type::kFloat64:
+    case H5Type::kInt64:
+    case H5Type::kUInt64:
+      return 8;
+  }
+  return 4;
+}
 
 // Owns an HDF5 id and closes it with the matching H5?close.
 struct Id {
