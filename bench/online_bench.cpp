@@ -71,9 +71,15 @@ void breakdown(const char* label, const eval::OnlineRunResult& r) {
       t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
   std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s,
               t.recording_s, t.video_s);
-  for (std::size_t m = 0; m < r.models.size(); ++m) {
-    std::printf(", %s %.1f s (%.0f scenes/s)", r.models[m].c_str(), t.model_s[m],
-                t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
+  for (const bool helper : {false, true}) {
+    bool first = true;
+    for (std::size_t m = 0; m < r.models.size(); ++m) {
+      if (r.on_helper[m] != helper) continue;
+      std::printf("%s%s %.1f s (%.0f scenes/s)", helper && first ? "\n    helper thread: " : ", ",
+                  r.models[m].c_str(), t.model_s[m],
+                  t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
+      first = false;
+    }
   }
   std::printf("\n");
 }

@@ -269,6 +269,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   std::unique_ptr<ModelLane> lane;
   if (models.size() >= 2 && o.parallel_models)
     lane = std::make_unique<ModelLane>(predictor::threads());
+  for (std::size_t m = 0; m < models.size(); ++m) res.on_helper.push_back(lane && m % 2 == 1);
 
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;

@@ -56,6 +56,9 @@ struct StageTimes {
 
 struct OnlineRunResult {
   std::vector<std::string> models;
+  // Per model: true when it predicted on the helper thread (the odd-numbered
+  // models with OnlineRunOptions::parallel_models), false on the model thread.
+  std::vector<bool> on_helper;
   std::vector<MetricsAccumulator> metrics;
   OnlineScorer::Counts counts;
   StageTimes times;

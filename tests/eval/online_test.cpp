@@ -275,7 +275,11 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
     o.parallel_models = parallel == 1;
     o.sim.work_dir = dir / ("sumo" + std::to_string(parallel));
     o.predictions_path = dir / ("p" + std::to_string(parallel) + ".h5");
-    eval::runOnline(s, {iaknn.get(), cs.get(), cv.get()}, {"iaknn", "cs-lstm", "cv"}, o);
+    const auto r =
+        eval::runOnline(s, {iaknn.get(), cs.get(), cv.get()}, {"iaknn", "cs-lstm", "cv"}, o);
+    // Which thread each model ran on, as the run's summary line reports it.
+    EXPECT_EQ(r.on_helper, (parallel ? std::vector<bool>{false, true, false}
+                                     : std::vector<bool>{false, false, false}));
     logs[parallel] = eval::readPredictionLog(o.predictions_path);
   }
   ASSERT_EQ(logs[0].windows.size(), logs[1].windows.size());
