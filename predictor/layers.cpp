@@ -36,6 +36,15 @@ InteractionLayerImpl::InteractionLayerImpl(const InteractionLayerOptions& o) : o
 
 namespace {
 
+// Runs f(begin, end) over [0, n) split across torch's intra-op threads
+// (one chunk when there is one thread or little work). Every scene or row
+// is computed alone, so the result does not depend on the split.
+template <class F>
+void forScenes(int64_t n, const F& f) {
+  constexpr int64_t kGrain = 16;
+  at::parallel_for(0, n, kGrain, f);
+}
+
 Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor& h0,
                            const Tensor& c0, int64_t L) {
   TORCH_CHECK(lstm->options.num_layers() == 1 && !lstm->options.bidirectional() &&
@@ -74,8 +83,12 @@ Tensor decodeConstantInput(torch::nn::LSTM& lstm, const Tensor& x, const Tensor&
   for (int64_t t = 0; t < L; ++t) {
     torch::addmm_out(gates, b_hh, h, w_hh_t);
     const Tensor h_next = out.select(1, t);
-    kernels::lstmCellStep(gates.data_ptr<float>(), gx.data_ptr<float>(), c.data_ptr<float>(),
-                          h_next.data_ptr<float>(), rows, hid, L * hid);
+    float *g = gates.data_ptr<float>(), *x_ = gx.data_ptr<float>(), *c_ = c.data_ptr<float>(),
+          *h_ = h_next.data_ptr<float>();
+    forScenes(rows, [&](int64_t r0, int64_t r1) {
+      kernels::lstmCellStep(g + r0 * 4 * hid, x_ + r0 * 4 * hid, c_ + r0 * hid, h_ + r0 * L * hid,
+                            r1 - r0, hid, L * hid);
+    });
     h = h_next;
   }
   return out;
@@ -170,12 +183,14 @@ std::pair<Tensor, Tensor> integrateMotionFused(const Tensor& p0, const Tensor& v
   Tensor p = torch::empty({B, K, N, L, 2}, a.options());
   Tensor v = torch::empty_like(p);
   const float dt_f = static_cast<float>(dt), half_dt2 = static_cast<float>(0.5 * dt * dt);
-  for (int64_t s = 0; s < B * K; ++s) {
-    kernels::integrateMotionScene(
-        A.data_ptr<float>() + s * L * N * 2, P0.data_ptr<float>() + s * N * 2,
-        V0.data_ptr<float>() + s * N * 2, p.data_ptr<float>() + s * N * L * 2,
-        v.data_ptr<float>() + s * N * L * 2, N, L, dt_f, half_dt2);
-  }
+  forScenes(B * K, [&](int64_t s0, int64_t s1) {
+    for (int64_t s = s0; s < s1; ++s) {
+      kernels::integrateMotionScene(
+          A.data_ptr<float>() + s * L * N * 2, P0.data_ptr<float>() + s * N * 2,
+          V0.data_ptr<float>() + s * N * 2, p.data_ptr<float>() + s * N * L * 2,
+          v.data_ptr<float>() + s * N * L * 2, N, L, dt_f, half_dt2);
+    }
+  });
   return {p.permute({0, 1, 3, 2, 4}), v.permute({0, 1, 3, 2, 4})};
 }
 
@@ -351,26 +366,28 @@ FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor&
   const int64_t t_stride = tp.stride(0);
   const float* q = Q.data_ptr<float>();
   const float* r = R.data_ptr<float>();
-  for (int64_t b = 0; b < B; ++b) {
-    const int64_t off = b * E;
-    kernels::FilterScene f;
-    f.p = P.data_ptr<float>() + off;
-    f.v = V.data_ptr<float>() + off;
-    f.ppp = A.data_ptr<float>() + off;
-    f.ppv = Bc.data_ptr<float>() + off;
-    f.pvv = C.data_ptr<float>() + off;
-    f.u = U.data_ptr<float>() + off;
-    f.q_raw = q + b * 3 * E;
-    f.r_raw = r + b * 3 * E;
-    f.tp = tp.data_ptr<float>() + b * t_stride;
-    f.tv = tv.data_ptr<float>() + b * t_stride;
-    f.out_p = o.p.data_ptr<float>() + off;
-    f.out_v = o.v.data_ptr<float>() + off;
-    f.out_ppp = o.Ppp.data_ptr<float>() + off;
-    f.out_ppv = o.Ppv.data_ptr<float>() + off;
-    f.out_pvv = o.Pvv.data_ptr<float>() + off;
-    kernels::filterStepScene(f, E, dt, eps_q, eps_r);
-  }
+  forScenes(B, [&](int64_t b0, int64_t b1) {
+    for (int64_t b = b0; b < b1; ++b) {
+      const int64_t off = b * E;
+      kernels::FilterScene f;
+      f.p = P.data_ptr<float>() + off;
+      f.v = V.data_ptr<float>() + off;
+      f.ppp = A.data_ptr<float>() + off;
+      f.ppv = Bc.data_ptr<float>() + off;
+      f.pvv = C.data_ptr<float>() + off;
+      f.u = U.data_ptr<float>() + off;
+      f.q_raw = q + b * 3 * E;
+      f.r_raw = r + b * 3 * E;
+      f.tp = tp.data_ptr<float>() + b * t_stride;
+      f.tv = tv.data_ptr<float>() + b * t_stride;
+      f.out_p = o.p.data_ptr<float>() + off;
+      f.out_v = o.v.data_ptr<float>() + off;
+      f.out_ppp = o.Ppp.data_ptr<float>() + off;
+      f.out_ppv = o.Ppv.data_ptr<float>() + off;
+      f.out_pvv = o.Pvv.data_ptr<float>() + off;
+      kernels::filterStepScene(f, E, dt, eps_q, eps_r);
+    }
+  });
   return o;
 }
 
@@ -399,19 +416,21 @@ std::pair<Tensor, Tensor> noiseInputs(const FilterState& s, const Tensor& u, con
   Tensor r_in = torch::empty({B, innovation ? 4 * E + 4 * N : 2 * E}, opts);
   const float dt = static_cast<float>(dt_d), half_dt2 = static_cast<float>(0.5 * dt_d * dt_d),
               ps = static_cast<float>(pos_scale_d), vs = static_cast<float>(vel_scale_d);
-  std::vector<float> scratch(4 * E);
-  for (int64_t b = 0; b < B; ++b) {
-    kernels::NoiseInputScene f;
-    f.p = P.data_ptr<float>() + b * E;
-    f.v = V.data_ptr<float>() + b * E;
-    f.u = U.data_ptr<float>() + b * 2 * N;
-    f.tp = tp.data_ptr<float>() + b * tp.stride(0);
-    f.tv = tv.data_ptr<float>() + b * tv.stride(0);
-    f.resid = innovation ? resid.data_ptr<float>() + b * resid.stride(0) : nullptr;
-    f.q_in = q_in.data_ptr<float>() + b * q_in.size(1);
-    f.r_in = r_in.data_ptr<float>() + b * r_in.size(1);
-    kernels::noiseInputScene(f, N, L, dt, half_dt2, ps, vs, scratch.data());
-  }
+  forScenes(B, [&](int64_t b0, int64_t b1) {
+    std::vector<float> scratch(4 * E);
+    for (int64_t b = b0; b < b1; ++b) {
+      kernels::NoiseInputScene f;
+      f.p = P.data_ptr<float>() + b * E;
+      f.v = V.data_ptr<float>() + b * E;
+      f.u = U.data_ptr<float>() + b * 2 * N;
+      f.tp = tp.data_ptr<float>() + b * tp.stride(0);
+      f.tv = tv.data_ptr<float>() + b * tv.stride(0);
+      f.resid = innovation ? resid.data_ptr<float>() + b * resid.stride(0) : nullptr;
+      f.q_in = q_in.data_ptr<float>() + b * q_in.size(1);
+      f.r_in = r_in.data_ptr<float>() + b * r_in.size(1);
+      kernels::noiseInputScene(f, N, L, dt, half_dt2, ps, vs, scratch.data());
+    }
+  });
   return {q_in, r_in};
 }
 
