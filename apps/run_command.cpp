@@ -156,14 +156,12 @@ int runRun(const RunArgs& a) {
       "waiting %.1f s; thread 2: scoring %.1f s",
       static_cast<long long>(r.steps), r.times.total_s, rtf, r.times.sumo_s,
       r.times.sensor_windows_s, r.times.producer_wait_s, r.times.scoring_s);
-  for (const bool helper : {false, true}) {
-    bool first = true;
-    for (std::size_t m = 0; m < r.models.size(); ++m) {
-      if (r.on_helper[m] != helper) continue;
-      std::printf("%s%s %.1f s", helper && first ? "; helper thread: " : ", ", r.models[m].c_str(),
-                  r.times.model_s[m]);
-      first = false;
-    }
+  for (std::size_t m = 0; m < r.models.size(); ++m) {
+    const auto lane = r.lanes[m];
+    std::printf(", %s %.1f s%s", r.models[m].c_str(), r.times.model_s[m],
+                lane == eval::OnlineRunResult::Lane::kSplit          ? " (half on each thread)"
+                : lane == eval::OnlineRunResult::Lane::kHelperThread ? " (helper thread)"
+                                                                     : "");
   }
   std::printf("\nreport: %s (metrics.json, %srmse.png, calibration.png)\n",
               (out / "metrics.md").c_str(), a.metrics_only ? "" : "predictions.h5, ");

@@ -69,17 +69,16 @@ void breakdown(const char* label, const eval::OnlineRunResult& r) {
       "    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 "
       "%.1f s\n",
       t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
-  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s,
-              t.recording_s, t.video_s);
-  for (const bool helper : {false, true}) {
-    bool first = true;
-    for (std::size_t m = 0; m < r.models.size(); ++m) {
-      if (r.on_helper[m] != helper) continue;
-      std::printf("%s%s %.1f s (%.0f scenes/s)", helper && first ? "\n    helper thread: " : ", ",
-                  r.models[m].c_str(), t.model_s[m],
-                  t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
-      first = false;
-    }
+  std::printf("    thread 2 (+ helper): scoring %.1f s, predictions.h5 %.1f s, video %.1f s",
+              t.scoring_s, t.recording_s, t.video_s);
+  // Busy time summed over the threads a model ran on; scenes/s per thread.
+  for (std::size_t m = 0; m < r.models.size(); ++m) {
+    const auto lane = r.lanes[m];
+    std::printf(", %s%s %.1f s (%.0f scenes/s)", r.models[m].c_str(),
+                lane == eval::OnlineRunResult::Lane::kSplit          ? " (half on each thread)"
+                : lane == eval::OnlineRunResult::Lane::kHelperThread ? " (helper thread)"
+                                                                     : "",
+                t.model_s[m], t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
   }
   std::printf("\n");
 }

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -38,11 +39,11 @@ double since(Clock::time_point t0) {
 // as far.
 constexpr double kViewMarginM = sim::kSensorReachM;
 
-// A second thread for models: with two or more models, the odd-numbered
-// ones predict there while the model thread runs the even ones, so a batch
-// costs the slower lane instead of the sum (the SUMO thread mostly waits on
-// the models, and its core was idle). Each model always runs on the same
-// lane with the caller's intra-op thread count, so outputs do not change.
+// A second thread for models (OnlineRunOptions::parallel_models): each
+// batch costs the slower of two lanes instead of everything on one (the
+// SUMO thread mostly waits on the models, and its core was idle). The
+// helper runs with the caller's intra-op thread count, as a model's output
+// depends on it in the last bits.
 class ModelLane {
  public:
   explicit ModelLane(int torch_threads)
@@ -266,10 +267,27 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   std::atomic<bool> failed{false};
   const std::int64_t H = spec.history_frames;
 
+  // Where each model predicts (OnlineRunOptions::parallel_models): split
+  // over both threads with a copy for the helper, or whole on one of them.
+  using Lane = OnlineRunResult::Lane;
+  std::vector<std::unique_ptr<predictor::Predictor>> copies(models.size());
+  res.lanes.assign(models.size(), Lane::kModelThread);
+  if (o.parallel_models) {
+    std::size_t whole = 0;
+    for (std::size_t m = 0; m < models.size(); ++m) {
+      copies[m] = models[m]->clone();
+      if (copies[m]) {
+        res.lanes[m] = Lane::kSplit;
+      } else if (whole++ % 2 == 1) {
+        res.lanes[m] = Lane::kHelperThread;
+      }
+    }
+  }
   std::unique_ptr<ModelLane> lane;
-  if (models.size() >= 2 && o.parallel_models)
+  if (std::any_of(res.lanes.begin(), res.lanes.end(),
+                  [](Lane l) { return l != Lane::kModelThread; })) {
     lane = std::make_unique<ModelLane>(predictor::threads());
-  for (std::size_t m = 0; m < models.size(); ++m) res.on_helper.push_back(lane && m % 2 == 1);
+  }
 
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;
@@ -308,19 +326,35 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
       ++res.prediction_times;
       res.max_batch = std::max(res.max_batch, batch.size());
       std::vector<predictor::Predictions> preds(models.size());
-      std::vector<double> model_s(models.size(), 0.0);
-      // Models first, step (1 or 2): every model, or every other one.
-      auto predictModels = [&](std::size_t first, std::size_t step) {
-        for (std::size_t m = first; m < models.size(); m += step) {
+      // Split models: the first ceil(B/2) windows on the model thread, the
+      // rest on the helper; part[0] and part[1] hold their predictions.
+      std::vector<predictor::Predictions> part[2];
+      part[0].resize(models.size());
+      part[1].resize(models.size());
+      const std::size_t half = (batch.size() + 1) / 2;
+      const std::vector<const SceneWindow*> halves[2] = {{batch.begin(), batch.begin() + half},
+                                                         {batch.begin() + half, batch.end()}};
+      std::vector<double> busy_s[2] = {std::vector<double>(models.size(), 0.0),
+                                       std::vector<double>(models.size(), 0.0)};
+      auto predictLane = [&](int l) {  // 0: model thread, 1: helper
+        for (std::size_t m = 0; m < models.size(); ++m) {
+          const Lane use = res.lanes[m];
           const auto t = Clock::now();
-          preds[m] = models[m]->predict(batch);
-          model_s[m] = since(t);
+          if (use == Lane::kSplit) {
+            if (halves[l].empty()) continue;
+            part[l][m] = (l == 0 ? models[m] : copies[m].get())->predict(halves[l]);
+          } else if ((use == Lane::kHelperThread) == (l == 1)) {
+            preds[m] = models[m]->predict(batch);
+          } else {
+            continue;
+          }
+          busy_s[l][m] = since(t);
         }
       };
       if (lane) {
-        lane->start([&] { predictModels(1, 2); });
+        lane->start([&] { predictLane(1); });
         try {
-          predictModels(0, 2);
+          predictLane(0);
         } catch (...) {
           try {
             lane->wait();
@@ -330,7 +364,23 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
         }
         lane->wait();
       } else {
-        predictModels(0, 1);
+        predictLane(0);
+      }
+      std::vector<double> model_s(models.size());
+      for (std::size_t m = 0; m < models.size(); ++m) {
+        model_s[m] = busy_s[0][m] + busy_s[1][m];
+        if (res.lanes[m] != Lane::kSplit) continue;
+        predictor::Predictions& p = preds[m];
+        p = std::move(part[0][m]);
+        const predictor::Predictions& q = part[1][m];
+        if (q.batch == 0) continue;
+        if (p.horizon != q.horizon || p.agents != q.agents || p.has_cov() != q.has_cov()) {
+          throw RuntimeFailure("model '" + res.models[m] +
+                               "': its two copies predicted different shapes");
+        }
+        p.batch += q.batch;
+        p.mean.insert(p.mean.end(), q.mean.begin(), q.mean.end());
+        p.cov.insert(p.cov.end(), q.cov.begin(), q.cov.end());
       }
       for (std::size_t m = 0; m < models.size(); ++m) {
         res.times.model_s[m] += model_s[m];

@@ -34,8 +34,12 @@ struct OnlineRunOptions {
   std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
   VideoOptions video;
   bool progress = true;
-  // With two or more models, the odd-numbered ones predict on a second
-  // thread beside the even ones (same outputs; false: one after another).
+  // Models predict on two threads: each model that can be copied
+  // (Predictor::clone) predicts the first half of every batch on the model
+  // thread and the second half on a helper thread; the others alternate
+  // between the two whole. false: every model, whole, on the model thread.
+  // Outputs equal to ~1e-7 relative (a window's prediction moves at that
+  // level with the size of its batch), and deterministic either way.
   bool parallel_models = true;
   // Called with every step's ground truth before it is scored (tests).
   std::function<void(const WorldSnapshot&)> on_truth;
@@ -56,9 +60,9 @@ struct StageTimes {
 
 struct OnlineRunResult {
   std::vector<std::string> models;
-  // Per model: true when it predicted on the helper thread (the odd-numbered
-  // models with OnlineRunOptions::parallel_models), false on the model thread.
-  std::vector<bool> on_helper;
+  // Per model: where it predicted (see OnlineRunOptions::parallel_models).
+  enum class Lane { kModelThread, kHelperThread, kSplit };
+  std::vector<Lane> lanes;
   std::vector<MetricsAccumulator> metrics;
   OnlineScorer::Counts counts;
   StageTimes times;

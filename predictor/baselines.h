@@ -1,4 +1,5 @@
 #pragma once
+#include <memory>
 #include <string>
 
 #include "predictor/predictor.h"
@@ -10,6 +11,9 @@ class ConstantVelocity : public Predictor {
  public:
   std::string name() const override { return "cv"; }
   Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+  std::unique_ptr<Predictor> clone() const override {
+    return std::make_unique<ConstantVelocity>(*this);
+  }
 };
 
 // Constant velocity from a least-squares line through the last k observed
@@ -19,6 +23,9 @@ class LeastSquaresCv : public Predictor {
   explicit LeastSquaresCv(int k = 10) : k_(k) {}
   std::string name() const override { return "cv-ls"; }
   Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+  std::unique_ptr<Predictor> clone() const override {
+    return std::make_unique<LeastSquaresCv>(*this);
+  }
 
  private:
   int k_;
@@ -41,6 +48,7 @@ class CvKalman : public Predictor {
   explicit CvKalman(CvKfParams p = {}) : p_(p) {}
   std::string name() const override { return "cv-kf"; }
   Predictions predict(const std::vector<const SceneWindow*>& batch) override;
+  std::unique_ptr<Predictor> clone() const override { return std::make_unique<CvKalman>(*this); }
   const CvKfParams& params() const { return p_; }
   static CvKfParams fit(const std::vector<const SceneWindow*>& train);
 

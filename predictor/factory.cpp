@@ -36,6 +36,21 @@ class LearnedPredictor : public Predictor {
     }
     return p;
   }
+  // A fresh model of the same configuration with this one's parameters and
+  // buffers copied in: equal outputs, no state shared.
+  std::unique_ptr<Predictor> clone() const override {
+    Checkpoint c = c_;
+    c.model = makeLearnedModel(c_.config);
+    {
+      torch::NoGradGuard no_grad;
+      auto params = c.model->named_parameters();
+      for (const auto& p : c_.model->named_parameters()) params[p.key()].copy_(p.value());
+      auto buffers = c.model->named_buffers();
+      for (const auto& b : c_.model->named_buffers()) buffers[b.key()].copy_(b.value());
+    }
+    c.model->eval();
+    return std::make_unique<LearnedPredictor>(std::move(c), name_);
+  }
 
  private:
   Checkpoint c_;

@@ -31,6 +31,10 @@ class Predictor {
   virtual std::string name() const = 0;
   // All windows must share one shape. Forward pass only (eval mode).
   virtual Predictions predict(const std::vector<const SceneWindow*>& batch) = 0;
+  // An independent copy with the same weights, for predicting on another
+  // thread at the same time (predict is not safe to call concurrently on
+  // one object); nullptr where a model cannot be copied.
+  virtual std::unique_ptr<Predictor> clone() const { return nullptr; }
 };
 
 // A baseline name that needs no weights (cv, cv-ls, cv-kf), a checkpoint

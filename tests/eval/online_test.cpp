@@ -223,18 +223,30 @@ class Throwing : public predictor::Predictor {
 
 // Constant velocity that records the thread it ran on and the torch thread
 // count it saw there.
+// A copyable probe hands out a copy (kept in `copy`) for the helper thread.
 class ThreadProbe : public predictor::Predictor {
  public:
+  explicit ThreadProbe(bool copyable = false) : copyable_(copyable) {}
   std::string name() const override { return "probe"; }
   predictor::Predictions predict(const std::vector<const SceneWindow*>& batch) override {
     threads.insert(std::this_thread::get_id());
     torch_threads.insert(predictor::threads());
+    windows += static_cast<std::int64_t>(batch.size());
     return cv_->predict(batch);
+  }
+  std::unique_ptr<predictor::Predictor> clone() const override {
+    if (!copyable_) return nullptr;
+    auto c = std::make_unique<ThreadProbe>(true);
+    copy = c.get();
+    return c;
   }
   std::set<std::thread::id> threads;
   std::set<int> torch_threads;
+  std::int64_t windows = 0;
+  mutable ThreadProbe* copy = nullptr;
 
  private:
+  bool copyable_;
   std::unique_ptr<predictor::Predictor> cv_ = predictor::makePredictor("cv");
 };
 
@@ -243,29 +255,41 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
   s.warmup_s = 30;
   s.duration_s = 8;
   TempDir dir;
-  // The odd-numbered models run on a helper thread. OpenMP's thread count
-  // is per thread: a helper left at its default would run torch on every
-  // core (2 here) and change the last bits of the outputs.
-  // Two on the caller here, where a new thread starts at one.
+  // Models that cannot be copied alternate whole between the model thread
+  // and a helper; a copyable one predicts half of every batch on each, the
+  // second half through its copy. OpenMP's thread count is per thread: a
+  // helper left at its default would run torch on every core (2 here) and
+  // change the last bits of the outputs. Two on the caller here, where a
+  // new thread starts at one.
   const int saved = predictor::threads();
   predictor::setThreads(2);
   {
-    ThreadProbe even, odd;
+    ThreadProbe even, odd, split(true);
     auto o = quietOptions("ngsim-like");
     o.sim.work_dir = dir / "sumo-probe";
-    eval::runOnline(s, {&even, &odd}, {"even", "odd"}, o);
+    const auto r = eval::runOnline(s, {&even, &split, &odd}, {"even", "split", "odd"}, o);
+    using Lane = eval::OnlineRunResult::Lane;
+    EXPECT_EQ(r.lanes, (std::vector<Lane>{Lane::kModelThread, Lane::kSplit, Lane::kHelperThread}));
     ASSERT_EQ(even.threads.size(), 1u);
     ASSERT_EQ(odd.threads.size(), 1u);
     EXPECT_NE(*even.threads.begin(), *odd.threads.begin());
     EXPECT_EQ(even.torch_threads, std::set<int>{2});
     EXPECT_EQ(odd.torch_threads, std::set<int>{2});
+    ASSERT_NE(split.copy, nullptr);
+    EXPECT_EQ(split.threads, even.threads);
+    EXPECT_EQ(split.copy->threads, odd.threads);
+    EXPECT_EQ(split.copy->torch_threads, std::set<int>{2});
+    // Every window once: the first ceil(B/2) of each batch here, the rest there.
+    EXPECT_GT(split.copy->windows, 0);
+    EXPECT_EQ(split.windows + split.copy->windows, even.windows);
+    EXPECT_GE(split.windows, split.copy->windows);
   }
   predictor::setThreads(saved);
 
-  // Serial and parallel give the same windows and predictions. CS-LSTM and
-  // CV repeat to the bit; IaKNN's outputs already move by ~1e-7 relative
-  // between two identical runs in one process (not from the threads: a
-  // serial rerun does it too), so it is held to #13's 1e-5.
+  // Serial and parallel give the same windows and predictions: CV to the
+  // bit (per window), the learned models to #13's 1e-5 relative (a
+  // window's prediction moves by ~1e-7 with the size of its batch, as
+  // OpenBLAS blocks the products by shape).
   auto iaknn = predictor::makePredictor("iaknn");
   auto cs = predictor::makePredictor("cs-lstm");
   auto cv = predictor::makePredictor("cv");
@@ -277,9 +301,10 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
     o.predictions_path = dir / ("p" + std::to_string(parallel) + ".h5");
     const auto r =
         eval::runOnline(s, {iaknn.get(), cs.get(), cv.get()}, {"iaknn", "cs-lstm", "cv"}, o);
-    // Which thread each model ran on, as the run's summary line reports it.
-    EXPECT_EQ(r.on_helper, (parallel ? std::vector<bool>{false, true, false}
-                                     : std::vector<bool>{false, false, false}));
+    // Every shipped model and CV can be copied: each predicts half of
+    // every batch on each thread.
+    using Lane = eval::OnlineRunResult::Lane;
+    EXPECT_EQ(r.lanes, std::vector<Lane>(3, parallel ? Lane::kSplit : Lane::kModelThread));
     logs[parallel] = eval::readPredictionLog(o.predictions_path);
   }
   ASSERT_EQ(logs[0].windows.size(), logs[1].windows.size());
@@ -287,20 +312,24 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
   for (std::size_t w = 0; w < logs[0].windows.size(); ++w) {
     const auto &a = logs[0].windows[w], &b = logs[1].windows[w];
     ASSERT_EQ(a.host_id, b.host_id);
-    EXPECT_EQ(a.mean[1], b.mean[1]) << "cs-lstm, window " << w;
     EXPECT_EQ(a.mean[2], b.mean[2]) << "cv, window " << w;
-    ASSERT_EQ(a.mean[0].size(), b.mean[0].size());
-    for (std::size_t q = 0; q < a.mean[0].size(); ++q) {
-      EXPECT_NEAR(a.mean[0][q], b.mean[0][q], 1e-5 * (1.0 + std::abs(a.mean[0][q])));
+    for (int m = 0; m < 2; ++m) {
+      ASSERT_EQ(a.mean[m].size(), b.mean[m].size());
+      for (std::size_t q = 0; q < a.mean[m].size(); ++q) {
+        EXPECT_NEAR(a.mean[m][q], b.mean[m][q], 1e-5 * (1.0 + std::abs(a.mean[m][q])))
+            << "model " << m << ", window " << w;
+      }
     }
   }
 
-  // A model failing on the helper thread fails the run with its message.
+  // A model failing on the helper thread (the second that cannot be
+  // copied) fails the run with its message.
   Throwing bad;
+  ThreadProbe whole;
   auto o = quietOptions("ngsim-like");
   o.sim.work_dir = dir / "sumo-bad";
   try {
-    eval::runOnline(s, {cv.get(), &bad}, {"cv", "throwing"}, o);
+    eval::runOnline(s, {cv.get(), &whole, &bad}, {"cv", "probe", "throwing"}, o);
     ADD_FAILURE() << "no exception";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("refuses every batch"), std::string::npos);
