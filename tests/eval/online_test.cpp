@@ -293,19 +293,28 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
   auto iaknn = predictor::makePredictor("iaknn");
   auto cs = predictor::makePredictor("cs-lstm");
   auto cv = predictor::makePredictor("cv");
-  eval::PredictionLog logs[2];
-  for (int parallel = 0; parallel < 2; ++parallel) {
+  eval::PredictionLog logs[3];  // serial, parallel, parallel again
+  for (int run = 0; run < 3; ++run) {
+    const int parallel = run > 0;
     auto o = quietOptions("ngsim-like");
     o.parallel_models = parallel == 1;
-    o.sim.work_dir = dir / ("sumo" + std::to_string(parallel));
-    o.predictions_path = dir / ("p" + std::to_string(parallel) + ".h5");
+    o.sim.work_dir = dir / ("sumo" + std::to_string(run));
+    o.predictions_path = dir / ("p" + std::to_string(run) + ".h5");
     const auto r =
         eval::runOnline(s, {iaknn.get(), cs.get(), cv.get()}, {"iaknn", "cs-lstm", "cv"}, o);
     // Every shipped model and CV can be copied: each predicts half of
     // every batch on each thread.
     using Lane = eval::OnlineRunResult::Lane;
     EXPECT_EQ(r.lanes, std::vector<Lane>(3, parallel ? Lane::kSplit : Lane::kModelThread));
-    logs[parallel] = eval::readPredictionLog(o.predictions_path);
+    logs[run] = eval::readPredictionLog(o.predictions_path);
+  }
+  // The split is deterministic: a second parallel run repeats every bit.
+  ASSERT_EQ(logs[1].windows.size(), logs[2].windows.size());
+  for (std::size_t w = 0; w < logs[1].windows.size(); ++w) {
+    for (int m = 0; m < 3; ++m) {
+      EXPECT_EQ(logs[1].windows[w].mean[m], logs[2].windows[w].mean[m])
+          << "model " << m << ", window " << w;
+    }
   }
   ASSERT_EQ(logs[0].windows.size(), logs[1].windows.size());
   EXPECT_GT(logs[0].windows.size(), 5u);
