@@ -157,11 +157,8 @@ int runRun(const RunArgs& a) {
       static_cast<long long>(r.steps), r.times.total_s, rtf, r.times.sumo_s,
       r.times.sensor_windows_s, r.times.producer_wait_s, r.times.scoring_s);
   for (std::size_t m = 0; m < r.models.size(); ++m) {
-    const auto lane = r.lanes[m];
     std::printf(", %s %.1f s%s", r.models[m].c_str(), r.times.model_s[m],
-                lane == eval::OnlineRunResult::Lane::kSplit          ? " (half on each thread)"
-                : lane == eval::OnlineRunResult::Lane::kHelperThread ? " (helper thread)"
-                                                                     : "");
+                eval::OnlineRunResult::laneLabel(r.lanes[m]));
   }
   std::printf("\nreport: %s (metrics.json, %srmse.png, calibration.png)\n",
               (out / "metrics.md").c_str(), a.metrics_only ? "" : "predictions.h5, ");

@@ -73,12 +73,9 @@ void breakdown(const char* label, const eval::OnlineRunResult& r) {
               t.scoring_s, t.recording_s, t.video_s);
   // Busy time summed over the threads a model ran on; scenes/s per thread.
   for (std::size_t m = 0; m < r.models.size(); ++m) {
-    const auto lane = r.lanes[m];
     std::printf(", %s%s %.1f s (%.0f scenes/s)", r.models[m].c_str(),
-                lane == eval::OnlineRunResult::Lane::kSplit          ? " (half on each thread)"
-                : lane == eval::OnlineRunResult::Lane::kHelperThread ? " (helper thread)"
-                                                                     : "",
-                t.model_s[m], t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
+                eval::OnlineRunResult::laneLabel(r.lanes[m]), t.model_s[m],
+                t.model_s[m] > 0 ? r.counts.windows / t.model_s[m] : 0.0);
   }
   std::printf("\n");
 }

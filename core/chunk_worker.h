@@ -1,8 +1,7 @@
 #pragma once
-// What the two HDF5 writers (DatasetWriter, H5TableWriter) share for
-// compressing chunks beside the thread that produces them: one worker thread
-// that runs tasks in the order they were posted, and zlib's deflate as
-// HDF5's deflate filter applies it.
+// One worker thread that runs tasks in the order they were posted (the two
+// HDF5 writers compress their chunks on one, the online loop's helper model
+// thread is one), and zlib's deflate as HDF5's deflate filter applies it.
 #include <condition_variable>
 #include <cstdint>
 #include <deque>

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "core/build_config.h"
+#include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "eval/frame_builder.h"
@@ -38,71 +39,6 @@ double since(Clock::time_point t0) {
 // camera and the edges of the fixed view are populated; the sensor observes
 // as far.
 constexpr double kViewMarginM = sim::kSensorReachM;
-
-// A second thread for models (OnlineRunOptions::parallel_models): each
-// batch costs the slower of two lanes instead of everything on one (the
-// SUMO thread mostly waits on the models, and its core was idle). The
-// helper runs with the caller's intra-op thread count, as a model's output
-// depends on it in the last bits.
-class ModelLane {
- public:
-  explicit ModelLane(int torch_threads)
-      : thread_([this, torch_threads] {
-          predictor::setThreads(torch_threads);  // OpenMP's count is per thread
-          loop();
-        }) {}
-  ~ModelLane() {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      quit_ = true;
-    }
-    cv_.notify_all();
-    thread_.join();
-  }
-  void start(std::function<void()> job) {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      job_ = std::move(job);
-      done_ = false;
-      error_ = nullptr;
-    }
-    cv_.notify_all();
-  }
-  // Waits for the job and rethrows what it threw.
-  void wait() {
-    std::unique_lock<std::mutex> lock(mu_);
-    cv_.wait(lock, [&] { return done_; });
-    if (error_) std::rethrow_exception(error_);
-  }
-
- private:
-  void loop() {
-    std::unique_lock<std::mutex> lock(mu_);
-    for (;;) {
-      cv_.wait(lock, [&] { return quit_ || job_; });
-      if (!job_) return;
-      auto job = std::move(job_);
-      job_ = nullptr;
-      lock.unlock();
-      std::exception_ptr error;
-      try {
-        job();
-      } catch (...) {
-        error = std::current_exception();
-      }
-      lock.lock();
-      error_ = error;
-      done_ = true;
-      cv_.notify_all();
-    }
-  }
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::function<void()> job_;
-  bool done_ = true, quit_ = false;
-  std::exception_ptr error_;
-  std::thread thread_;
-};
 
 // A blocking FIFO of at most `capacity` items; close() wakes everybody and
 // makes push() a no-op and pop() return a default item with stop set.
@@ -283,10 +219,15 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
       }
     }
   }
-  std::unique_ptr<ModelLane> lane;
+  // The helper thread: each batch costs the slower of two lanes instead of
+  // everything on one (the SUMO thread mostly waits on the models). Its
+  // first task gives it the caller's intra-op thread count: OpenMP's count
+  // is per thread, and a model's output depends on it in the last bits.
+  std::unique_ptr<SerialWorker> lane;
   if (std::any_of(res.lanes.begin(), res.lanes.end(),
                   [](Lane l) { return l != Lane::kModelThread; })) {
-    lane = std::make_unique<ModelLane>(predictor::threads());
+    lane = std::make_unique<SerialWorker>();
+    lane->post([n = predictor::threads()] { predictor::setThreads(n); });
   }
 
   auto consume = [&](Item& it) {
@@ -352,23 +293,22 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
         }
       };
       if (lane) {
-        lane->start([&] { predictLane(1); });
+        const std::uint64_t ticket = lane->post([&] { predictLane(1); });
         try {
           predictLane(0);
         } catch (...) {
           try {
-            lane->wait();
+            lane->waitFor(ticket);
           } catch (...) {
           }
           throw;
         }
-        lane->wait();
+        lane->waitFor(ticket);
       } else {
         predictLane(0);
       }
-      std::vector<double> model_s(models.size());
       for (std::size_t m = 0; m < models.size(); ++m) {
-        model_s[m] = busy_s[0][m] + busy_s[1][m];
+        res.times.model_s[m] += busy_s[0][m] + busy_s[1][m];
         if (res.lanes[m] != Lane::kSplit) continue;
         predictor::Predictions& p = preds[m];
         p = std::move(part[0][m]);
@@ -383,7 +323,6 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
         p.cov.insert(p.cov.end(), q.cov.begin(), q.cov.end());
       }
       for (std::size_t m = 0; m < models.size(); ++m) {
-        res.times.model_s[m] += model_s[m];
         for (float v : preds[m].mean) {
           if (!std::isfinite(v)) {
             throw RuntimeFailure("model '" + res.models[m] +

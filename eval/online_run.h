@@ -63,6 +63,12 @@ struct OnlineRunResult {
   // Per model: where it predicted (see OnlineRunOptions::parallel_models).
   enum class Lane { kModelThread, kHelperThread, kSplit };
   std::vector<Lane> lanes;
+  // How run summaries name a lane ("" for the model thread).
+  static const char* laneLabel(Lane l) {
+    return l == Lane::kSplit          ? " (half on each thread)"
+           : l == Lane::kHelperThread ? " (helper thread)"
+                                      : "";
+  }
   std::vector<MetricsAccumulator> metrics;
   OnlineScorer::Counts counts;
   StageTimes times;
