@@ -44,6 +44,12 @@ Command addTrainCommand(CLI::App& app) {
       ->check(CLI::Range(0, 1000));
   cmd->add_option("--hidden", o->hidden, "IaKNN(-NoFL): encoder and decoder LSTM size")->check(CLI::Range(4, 1024));
   cmd->add_option("--dropout", o->dropout, "IaKNN(-NoFL): dropout on the mixer")->check(CLI::Range(0.0, 0.95));
+  cmd->add_option(
+         "--filter-backward", o->filter_backward,
+         "IaKNN: the filter step's training backward, fused (one kernel, 1.3x faster) or reference "
+         "(autograd through the tensor algebra, as the shipped weights were trained; equal to "
+         "float rounding)")
+      ->check(CLI::IsMember({"fused", "reference"}));
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
                "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {

@@ -122,11 +122,33 @@ void BM_TrainStep(benchmark::State& st, const std::string& model) {
   st.counters["windows/s"] =
       benchmark::Counter(static_cast<double>(st.range(0)) * st.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK_CAPTURE(BM_TrainStep, iaknn, std::string("iaknn"))->Args({128, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TrainStep, iaknn, std::string("iaknn"))
+    ->Args({128, 1})
+    ->Args({128, 2})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_TrainStep, iaknn_nofl, std::string("iaknn-nofl"))->Args({128, 2})->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TrainStep, cs_lstm, std::string("cs-lstm"))->Args({128, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TrainStep, cs_lstm, std::string("cs-lstm"))
+    ->Args({128, 1})
+    ->Args({128, 2})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_TrainStep, v_lstm, std::string("v-lstm"))->Args({128, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_TrainStep, s_lstm, std::string("s-lstm"))->Args({128, 2})->Unit(benchmark::kMillisecond);
+
+// The constant-input LSTM decoder every model uses, forward and backward,
+// at IaKNN's training shape (batch 128 x 20 filter steps, hidden 32, 50 steps).
+void BM_DecoderTrain(benchmark::State& st) {
+  torch::set_num_threads(1);
+  const int64_t rows = st.range(0), hid = 32, L = 50;
+  torch::nn::LSTM lstm(torch::nn::LSTMOptions(hid, hid).batch_first(true));
+  const torch::Tensor x = torch::randn({rows, hid}, torch::requires_grad());
+  for (auto _ : st) {
+    lstm->zero_grad();
+    torch::Tensor y = decodeRepeated(lstm, x, x, x, L);
+    y.square().sum().backward();
+    benchmark::DoNotOptimize(x.grad().data_ptr());
+  }
+}
+BENCHMARK(BM_DecoderTrain)->Arg(2560)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

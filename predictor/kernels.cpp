@@ -58,6 +58,38 @@ IAKNN_KERNEL void filterStepScene(const FilterScene& f, int64_t E, float dt, flo
   }
 }
 
+IAKNN_KERNEL void filterStepSceneBackward(const FilterScene& f, const FilterSceneGrad& g, int64_t E,
+                                          float dt, float eps_q, float eps_r) {
+  const float* __restrict p = f.p, * __restrict v = f.v, * __restrict pa = f.ppp, * __restrict pb = f.ppv, * __restrict pc = f.pvv, * __restrict uu = f.u, * __restrict q = f.q_raw, * __restrict r = f.r_raw, * __restrict tp = f.tp, * __restrict tv = f.tv;
+  const float* __restrict gp = g.g_p, * __restrict gv = g.g_v, * __restrict ga = g.g_ppp, * __restrict gb = g.g_ppv, * __restrict gc = g.g_pvv;
+  float* __restrict dp = g.d_p, * __restrict dv = g.d_v, * __restrict da = g.d_ppp, * __restrict db = g.d_ppv, * __restrict dc = g.d_pvv, * __restrict du = g.d_u, * __restrict dq = g.d_q_raw, * __restrict dr = g.d_r_raw, * __restrict dtp = g.d_tp, * __restrict dtv = g.d_tv;
+#pragma GCC ivdep
+  for (int64_t e = 0; e < E; ++e) {
+    const float ql11 = fastmath::softplus(q[e]) + eps_q, ql21 = q[E + e],
+                ql22 = fastmath::softplus(q[2 * E + e]) + eps_q;
+    const float rl11 = fastmath::softplus(r[e]) + eps_r, rl21 = r[E + e],
+                rl22 = fastmath::softplus(r[2 * E + e]) + eps_r;
+    const KalmanElementGrad<float> k = kalmanElementBackward<float>(
+        p[e], v[e], pa[e], pb[e], pc[e], uu[e], ql11, ql21, ql22, rl11, rl21, rl22, tp[e], tv[e],
+        dt, gp[e], gv[e], ga[e], gb[e], gc[e]);
+    dp[e] = k.p;
+    dv[e] = k.v;
+    da[e] = k.pa;
+    db[e] = k.pb;
+    dc[e] = k.pc;
+    du[e] = k.u;
+    dtp[e] = k.tp;
+    dtv[e] = k.tv;
+    // softplus' = sigmoid.
+    dq[e] = k.ql11 * fastmath::sigmoid(q[e]);
+    dq[E + e] = k.ql21;
+    dq[2 * E + e] = k.ql22 * fastmath::sigmoid(q[2 * E + e]);
+    dr[e] = k.rl11 * fastmath::sigmoid(r[e]);
+    dr[E + e] = k.rl21;
+    dr[2 * E + e] = k.rl22 * fastmath::sigmoid(r[2 * E + e]);
+  }
+}
+
 IAKNN_KERNEL void noiseInputScene(const NoiseInputScene& f, int64_t N, int64_t L, float dt,
                                   float half_dt2, float ps, float vs, float* scratch) {
   const int64_t E = N * L * 2;

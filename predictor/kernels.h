@@ -44,6 +44,116 @@ inline KalmanElement kalmanElement(float p, float v, float pa, float pb, float p
   return o;
 }
 
+// Reverse mode of one filter element, for training: the gradients of
+// kalmanElement's inputs given those of its outputs (g_*), with Q and R
+// given by their Cholesky factors (l11, l21, l22; Q = L Lᵀ as
+// choleskyToCov). The forward's intermediates are recomputed, not stored.
+// T is float in the kernels and double in the tests, which hold it to
+// autograd through kalmanPredict, kalmanUpdate and choleskyToCov.
+template <class T>
+struct KalmanElementGrad {
+  T p, v, pa, pb, pc, u, ql11, ql21, ql22, rl11, rl21, rl22, tp, tv;
+};
+
+// always_inline: the kernel loop vectorises only with the body inlined.
+template <class T>
+__attribute__((always_inline)) inline KalmanElementGrad<T> kalmanElementBackward(
+    T p, T v, T pa, T pb, T pc, T u, T ql11, T ql21, T ql22, T rl11, T rl21, T rl22, T tp, T tv,
+    T dt, T g_op, T g_ov, T g_oa, T g_ob, T g_oc) {
+  const T half_dt2 = T(0.5) * dt * dt;
+  const T qa = ql11 * ql11, qb = ql11 * ql21, qc = ql21 * ql21 + ql22 * ql22;
+  const T r11 = rl11 * rl11, r12 = rl11 * rl21, r22 = rl21 * rl21 + rl22 * rl22;
+  // Forward, as kalmanElement.
+  const T pp = p + dt * v + half_dt2 * u, pv = v + dt * u;
+  const T a = pa + T(2) * dt * pb + dt * dt * pc + qa;
+  const T b = pb + dt * pc + qb;
+  const T c = pc + qc;
+  const T s11 = a + r11, s12 = b + r12, s22 = c + r22;
+  const T det = s11 * s22 - s12 * s12;
+  const T i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
+  const T k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
+  const T k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
+  const T yp = tp - pp, yv = tv - pv;
+  const T a11 = T(1) - k11, a12 = -k12, a21 = -k21, a22 = T(1) - k22;
+  const T m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
+  const T m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
+  const T n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
+  const T n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
+  // Covariance outputs: Ppv is the mean of the two off-diagonal products.
+  const T gh = T(0.5) * g_ob;
+  const T g_m11 = g_oa * a11 + gh * a21, g_m12 = g_oa * a12 + gh * a22;
+  const T g_m21 = gh * a11 + g_oc * a21, g_m22 = gh * a12 + g_oc * a22;
+  const T g_n11 = g_oa * k11 + gh * k21, g_n12 = g_oa * k12 + gh * k22;
+  const T g_n21 = gh * k11 + g_oc * k21, g_n22 = gh * k12 + g_oc * k22;
+  T g_a11 = g_oa * m11 + gh * m21, g_a12 = g_oa * m12 + gh * m22;
+  T g_a21 = gh * m11 + g_oc * m21, g_a22 = gh * m12 + g_oc * m22;
+  T g_k11 = g_oa * n11 + gh * n21, g_k12 = g_oa * n12 + gh * n22;
+  T g_k21 = gh * n11 + g_oc * n21, g_k22 = gh * n12 + g_oc * n22;
+  // N = K R.
+  g_k11 += g_n11 * r11 + g_n12 * r12;
+  g_k12 += g_n11 * r12 + g_n12 * r22;
+  g_k21 += g_n21 * r11 + g_n22 * r12;
+  g_k22 += g_n21 * r12 + g_n22 * r22;
+  T g_r11 = g_n11 * k11 + g_n21 * k21;
+  T g_r12 = g_n11 * k12 + g_n12 * k11 + g_n21 * k22 + g_n22 * k21;
+  T g_r22 = g_n12 * k12 + g_n22 * k22;
+  // M = (I - K) P⁻.
+  g_a11 += g_m11 * a + g_m12 * b;
+  g_a12 += g_m11 * b + g_m12 * c;
+  g_a21 += g_m21 * a + g_m22 * b;
+  g_a22 += g_m21 * b + g_m22 * c;
+  T g_a = g_m11 * a11 + g_m21 * a21;
+  T g_b = g_m11 * a12 + g_m12 * a11 + g_m21 * a22 + g_m22 * a21;
+  T g_c = g_m12 * a12 + g_m22 * a22;
+  g_k11 -= g_a11;
+  g_k12 -= g_a12;
+  g_k21 -= g_a21;
+  g_k22 -= g_a22;
+  // Means.
+  g_k11 += g_op * yp;
+  g_k12 += g_op * yv;
+  g_k21 += g_ov * yp;
+  g_k22 += g_ov * yv;
+  const T g_yp = g_op * k11 + g_ov * k21, g_yv = g_op * k12 + g_ov * k22;
+  const T g_pp = g_op - g_yp, g_pv = g_ov - g_yv;
+  // K = P⁻ S⁻¹.
+  g_a += g_k11 * i11 + g_k12 * i12;
+  g_b += g_k11 * i12 + g_k12 * i22 + g_k21 * i11 + g_k22 * i12;
+  g_c += g_k21 * i12 + g_k22 * i22;
+  const T g_i11 = g_k11 * a + g_k21 * b;
+  const T g_i12 = g_k11 * b + g_k12 * a + g_k21 * c + g_k22 * b;
+  const T g_i22 = g_k12 * b + g_k22 * c;
+  // S⁻¹ through det.
+  const T g_det = -(g_i11 * i11 + g_i12 * i12 + g_i22 * i22) / det;
+  const T g_s11 = g_i22 / det + g_det * s22;
+  const T g_s22 = g_i11 / det + g_det * s11;
+  const T g_s12 = -g_i12 / det - T(2) * g_det * s12;
+  g_a += g_s11;
+  g_b += g_s12;
+  g_c += g_s22;
+  g_r11 += g_s11;
+  g_r12 += g_s12;
+  g_r22 += g_s22;
+  // Predict.
+  KalmanElementGrad<T> o;
+  o.p = g_pp;
+  o.v = dt * g_pp + g_pv;
+  o.u = half_dt2 * g_pp + dt * g_pv;
+  o.pa = g_a;
+  o.pb = T(2) * dt * g_a + g_b;
+  o.pc = dt * dt * g_a + dt * g_b + g_c;
+  o.tp = g_yp;
+  o.tv = g_yv;
+  // Q = Lq Lqᵀ (g_qa = g_a, g_qb = g_b, g_qc = g_c) and R = Lr Lrᵀ.
+  o.ql11 = T(2) * ql11 * g_a + ql21 * g_b;
+  o.ql21 = ql11 * g_b + T(2) * ql21 * g_c;
+  o.ql22 = T(2) * ql22 * g_c;
+  o.rl11 = T(2) * rl11 * g_r11 + rl21 * g_r12;
+  o.rl21 = rl11 * g_r12 + T(2) * rl21 * g_r22;
+  o.rl22 = T(2) * rl22 * g_r22;
+  return o;
+}
+
 // One LSTM step for `rows` rows after the products: gates (W_hh h + b_hh)
 // and gx (W_ih x + b_ih), each [rows, 4 hidden] in i, f, g, o order;
 // c [rows, hidden] updated in place, c = σ(f) c + σ(i) tanh(g); h (row r at
@@ -58,6 +168,17 @@ struct FilterScene {
   float *out_p, *out_v, *out_ppp, *out_ppv, *out_pvv;
 };
 void filterStepScene(const FilterScene& f, int64_t E, float dt, float eps_q, float eps_r);
+
+// Reverse mode of filterStepScene: the gradients of its outputs in
+// (g_p … g_pvv, [N, L, 2]) give those of its inputs: d_p … d_pvv, d_u and
+// d_tp, d_tv per element ([N, L, 2]; u's is summed over L by the caller),
+// d_q_raw and d_r_raw [3, N, L, 2] (through softplus on the diagonal).
+struct FilterSceneGrad {
+  const float *g_p, *g_v, *g_ppp, *g_ppv, *g_pvv;
+  float *d_p, *d_v, *d_ppp, *d_ppv, *d_pvv, *d_u, *d_q_raw, *d_r_raw, *d_tp, *d_tv;
+};
+void filterStepSceneBackward(const FilterScene& f, const FilterSceneGrad& g, int64_t E, float dt,
+                             float eps_q, float eps_r);
 
 // One scene of LSTM_Q's and LSTM_R's inputs (layers.cpp, noiseInputs):
 // p, v, tp, tv [N, L, 2]; u [N, 2]; resid [4N] or null (the paper's R

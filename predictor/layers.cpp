@@ -120,10 +120,14 @@ InteractionOutput InteractionLayerImpl::forward(const Tensor& x, const Tensor& m
   s = dropout_(torch::relu(mixer_bn_(s)));  // BN on the vertical connection
   s = s.reshape({B, H, -1});
   // Encoder: one frame at a time; keep every state for the decoders.
+  // unbind, not select per frame: select's backward writes a zero tensor
+  // of the whole input per frame and autograd adds them all up (measured:
+  // half of IaKNN's training step); unbind's backward is one stack.
   std::vector<Tensor> hs, cs;
   c10::optional<std::tuple<Tensor, Tensor>> state;
+  const std::vector<Tensor> frames = s.unbind(1);
   for (int64_t t = 0; t < H; ++t) {
-    auto [h, c] = encoder_(s.select(1, t), state);
+    auto [h, c] = encoder_(frames[t], state);
     hs.push_back(h);
     cs.push_back(c);
     state = std::make_tuple(h, c);
@@ -289,8 +293,8 @@ Tensor NoiseLstmImpl::forwardRaw(const Tensor& x) {
 }
 
 std::tuple<Tensor, Tensor, Tensor> NoiseLstmImpl::forward(const Tensor& x) {
-  const Tensor raw = forwardRaw(x);
-  return choleskyToCov(raw.select(1, 0), raw.select(1, 1), raw.select(1, 2), options.eps());
+  const std::vector<Tensor> raw = forwardRaw(x).unbind(1);  // one backward (see the encoder)
+  return choleskyToCov(raw[0], raw[1], raw[2], options.eps());
 }
 
 namespace {
@@ -393,6 +397,115 @@ FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor&
 
 namespace {
 
+using torch::autograd::AutogradContext;
+using torch::autograd::variable_list;
+
+struct FilterStepFunction : torch::autograd::Function<FilterStepFunction> {
+  static variable_list forward(AutogradContext* ctx, const Tensor& p, const Tensor& v,
+                               const Tensor& ppp, const Tensor& ppv, const Tensor& pvv,
+                               const Tensor& u, const Tensor& q_raw, const Tensor& r_raw,
+                               const Tensor& tp, const Tensor& tv, double dt, double eps_q,
+                               double eps_r) {
+    ctx->save_for_backward({p, v, ppp, ppv, pvv, u, q_raw, r_raw, tp, tv});
+    ctx->saved_data["dt"] = dt;
+    ctx->saved_data["eps_q"] = eps_q;
+    ctx->saved_data["eps_r"] = eps_r;
+    const FilterState s{p.detach(), v.detach(), ppp.detach(), ppv.detach(), pvv.detach()};
+    const FilterState o = fusedFilterStep(s, u.detach(), q_raw.detach(), r_raw.detach(),
+                                          tp.detach(), tv.detach(), dt, eps_q, eps_r);
+    return {o.p, o.v, o.Ppp, o.Ppv, o.Pvv};
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const variable_list in = ctx->get_saved_variables();
+    const double dt_d = ctx->saved_data["dt"].toDouble();
+    const float dt = static_cast<float>(dt_d),
+                eps_q = static_cast<float>(ctx->saved_data["eps_q"].toDouble()),
+                eps_r = static_cast<float>(ctx->saved_data["eps_r"].toDouble());
+    const Tensor& p0 = in[0];
+    const int64_t B = p0.size(0), N = p0.size(1), L = p0.size(2), E = N * L * 2;
+    const auto contiguous = [&](const Tensor& t) {
+      return t.defined() ? t.expand({B, N, L, 2}).contiguous()
+                         : torch::zeros({B, N, L, 2}, p0.options());
+    };
+    const Tensor P = contiguous(in[0]), V = contiguous(in[1]), A = contiguous(in[2]),
+                 Bc = contiguous(in[3]), C = contiguous(in[4]), U = contiguous(in[5]),
+                 Q = in[6].contiguous(), R = in[7].contiguous(), TP = contiguous(in[8]),
+                 TV = contiguous(in[9]);
+    std::vector<Tensor> g(5);
+    for (int i = 0; i < 5; ++i) g[i] = contiguous(grads[i]);
+    const auto blank = [&] { return torch::empty({B, N, L, 2}, p0.options()); };
+    Tensor d_p = blank(), d_v = blank(), d_a = blank(), d_b = blank(), d_c = blank(), d_u = blank(),
+           d_tp = blank(), d_tv = blank();
+    Tensor d_q = torch::empty_like(Q), d_r = torch::empty_like(R);
+    forScenes(B, [&](int64_t b0, int64_t b1) {
+      for (int64_t b = b0; b < b1; ++b) {
+        const int64_t off = b * E;
+        const auto at = [&](const Tensor& t, int64_t o) { return t.data_ptr<float>() + o; };
+        kernels::FilterScene f;
+        f.p = at(P, off);
+        f.v = at(V, off);
+        f.ppp = at(A, off);
+        f.ppv = at(Bc, off);
+        f.pvv = at(C, off);
+        f.u = at(U, off);
+        f.q_raw = at(Q, 3 * off);
+        f.r_raw = at(R, 3 * off);
+        f.tp = at(TP, off);
+        f.tv = at(TV, off);
+        kernels::FilterSceneGrad d;
+        d.g_p = at(g[0], off);
+        d.g_v = at(g[1], off);
+        d.g_ppp = at(g[2], off);
+        d.g_ppv = at(g[3], off);
+        d.g_pvv = at(g[4], off);
+        d.d_p = at(d_p, off);
+        d.d_v = at(d_v, off);
+        d.d_ppp = at(d_a, off);
+        d.d_ppv = at(d_b, off);
+        d.d_pvv = at(d_c, off);
+        d.d_u = at(d_u, off);
+        d.d_q_raw = at(d_q, 3 * off);
+        d.d_r_raw = at(d_r, 3 * off);
+        d.d_tp = at(d_tp, off);
+        d.d_tv = at(d_tv, off);
+        kernels::filterStepSceneBackward(f, d, E, dt, eps_q, eps_r);
+      }
+    });
+    // Inputs that broadcast (u, held over the horizon) get their gradient summed.
+    const auto shaped = [](const Tensor& d, const Tensor& x) {
+      return x.sizes() == d.sizes() ? d : at::sum_to(d, x.sizes());
+    };
+    return {shaped(d_p, in[0]),
+            shaped(d_v, in[1]),
+            shaped(d_a, in[2]),
+            shaped(d_b, in[3]),
+            shaped(d_c, in[4]),
+            shaped(d_u, in[5]),
+            d_q,
+            d_r,
+            d_tp,
+            d_tv,
+            Tensor(),
+            Tensor(),
+            Tensor()};
+  }
+};
+
+}  // namespace
+
+FilterState filterStepWithGrad(const FilterState& s, const Tensor& u, const Tensor& q_raw,
+                               const Tensor& r_raw, const Tensor& tp, const Tensor& tv, double dt,
+                               double eps_q, double eps_r) {
+  TORCH_CHECK(s.p.scalar_type() == torch::kFloat && s.p.is_cpu() && s.p.dim() == 4,
+              "filterStepWithGrad: float CPU [B, N, L, 2]");
+  const variable_list o = FilterStepFunction::apply(s.p, s.v, s.Ppp, s.Ppv, s.Pvv, u, q_raw, r_raw,
+                                                    tp, tv, dt, eps_q, eps_r);
+  return {o[0], o[1], o[2], o[3], o[4]};
+}
+
+namespace {
+
 // Inference only: LSTM_Q's and LSTM_R's inputs for one filter step in one
 // pass per scene, the torch expressions of FilterLayerImpl::forward's
 // unfused branch in the same float order (squash by fastmath::asinh), so
@@ -470,14 +583,18 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
   lstm_q_->reset();
   lstm_r_->reset();
   // T in the filter's layout [B, H, N, L, 2], contiguous.
-  const Tensor tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous();
-  const Tensor tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous();
+  // Unbound once: one backward for all steps (see the encoder).
+  const std::vector<Tensor> tp_f = tp.permute({0, 1, 3, 2, 4}).contiguous().unbind(1);
+  const std::vector<Tensor> tv_f = tv.permute({0, 1, 3, 2, 4}).contiguous().unbind(1);
   std::vector<Tensor> ps, vars;
   Tensor r_pos_last;
-  // Inference on CPU floats takes the fused step (same numbers, a fraction
-  // of the time); training keeps the autograd-friendly tensor algebra.
+  // On CPU floats the filter step is one kernel: forward only in inference,
+  // with its hand-written backward in training (the same numbers up to float
+  // rounding, a fraction of the time). Otherwise the tensor algebra.
   const bool fused = !torch::GradMode::is_enabled() && p_meas.is_cpu() &&
                      p_meas.scalar_type() == torch::kFloat && options.fused_inference();
+  const bool fused_training = torch::GradMode::is_enabled() && p_meas.is_cpu() &&
+                              p_meas.scalar_type() == torch::kFloat && options.fused_training();
   const double pos_scale = 1.0 / 50.0, vel_scale = 1.0 / 30.0;  // LSTM input scaling only
   // Noise-sized quantities span millimetres to metres: asinh(x / 2 cm) / 4
   // keeps both ends distinguishable at O(1) inputs.
@@ -499,7 +616,7 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     const Tensor u = options.use_control()
                          ? a_meas.select(1, std::max<int64_t>(h - 1, 0)).unsqueeze(2)
                          : torch::zeros({B, N, 1, 2}, opts);
-    const Tensor obs_p = tp_f.select(1, h), obs_v = tv_f.select(1, h);  // T_t as [B, N, L, 2]
+    const Tensor &obs_p = tp_f[h], &obs_v = tv_f[h];  // T_t as [B, N, L, 2]
     // Q_t = LSTM_Q(S⁻_{t0:t}); the prior mean does not depend on Q.
     Tensor q_in, r_in;
     if (fused) {
@@ -525,10 +642,13 @@ FilterOutput FilterLayerImpl::forward(const Tensor& tp, const Tensor& tv, const 
     if (fused) {
       s = fusedFilterStep(s, u, lstm_q_->forwardRaw(q_in), r_raw, obs_p, obs_v, dt,
                           lstm_q_->options.eps(), eps_r);
+    } else if (fused_training) {
+      s = filterStepWithGrad(s, u, lstm_q_->forwardRaw(q_in), r_raw, obs_p, obs_v, dt,
+                             lstm_q_->options.eps(), eps_r);
     } else {
       auto [q11, q12, q22] = lstm_q_(q_in);
-      auto [r11, r12, r22] =
-          choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), eps_r);
+      const std::vector<Tensor> r_parts = r_raw.unbind(1);
+      auto [r11, r12, r22] = choleskyToCov(r_parts[0], r_parts[1], r_parts[2], eps_r);
       s = kalmanUpdate(kalmanPredict(s, u, q11, q12, q22, dt), obs_p, obs_v, r11, r12, r22);
     }
     if (!last_only || h == H - 1) {

@@ -193,6 +193,9 @@ struct FilterLayerOptions {
   TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
   // Without autograd, use fusedKalmanStep (off: the tensor algebra, for tests).
   TORCH_ARG(bool, fused_inference) = true;
+  // With autograd on float CPU tensors, use filterStepWithGrad (off: the
+  // tensor algebra and autograd's graph of it, for tests).
+  TORCH_ARG(bool, fused_training) = true;
   // LSTM_R's input: false, the paper's R_t = LSTM_R(T_{t0:t}); true, also
   // the innovation T_t − S⁻_t and each agent's one-step residual of the
   // measured track (p_t − p_{t-1} − v_{t-1} dt − a_{t-1} dt²/2 and
@@ -232,6 +235,18 @@ FilterState fusedFilterStep(const FilterState& s, const torch::Tensor& u,
                             const torch::Tensor& q_raw, const torch::Tensor& r_raw,
                             const torch::Tensor& tp, const torch::Tensor& tv, double dt,
                             double eps_q, double eps_r);
+
+// Training: fusedFilterStep with a hand-written backward
+// (kernels::filterStepSceneBackward), one pass over the elements each way
+// instead of ~80 tensor ops and their autograd graph per filter step (which
+// took most of IaKNN's training step). Float CPU tensors, the arguments of
+// fusedFilterStep; gradients flow to every tensor argument. Equal to
+// autograd through choleskyToCov, kalmanPredict and kalmanUpdate up to
+// float rounding (tested).
+FilterState filterStepWithGrad(const FilterState& s, const torch::Tensor& u,
+                               const torch::Tensor& q_raw, const torch::Tensor& r_raw,
+                               const torch::Tensor& tp, const torch::Tensor& tv, double dt,
+                               double eps_q, double eps_r);
 
 class FilterLayerImpl : public torch::nn::Module {
  public:

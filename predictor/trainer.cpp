@@ -16,6 +16,7 @@
 #include "core/progress.h"
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
+#include "predictor/layers.h"
 #include "predictor/runtime.h"
 
 namespace iaknn::predictor {
@@ -184,6 +185,12 @@ TrainReport train(const TrainOptions& o) {
   }
   ck.data_card = card;
   LearnedModel& model = *ck.model;
+  if (o.filter_backward != "fused" && o.filter_backward != "reference") {
+    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: fused, reference)");
+  }
+  for (const auto& m : model.modules()) {
+    if (auto* f = m->as<FilterLayerImpl>()) f->options.fused_training(o.filter_backward == "fused");
+  }
   torch::optim::Adam opt(model.parameters(), torch::optim::AdamOptions(o.lr).betas({0.9, 0.99}));
 
   std::mt19937_64 rng(o.seed);
@@ -250,18 +257,22 @@ TrainReport train(const TrainOptions& o) {
   }
   report.best_val_loss = best;
   report.windows_per_s = trained / std::max(1e-9, train_seconds);
-  ck.train_info = nlohmann::json({{"seed", o.seed},
-                                  {"epochs_run", report.epochs_run},
-                                  {"batch_size", o.batch_size},
-                                  {"lr", o.lr},
-                                  {"threads", threads()},
-                                  {"recalibrate_bn", o.recalibrate_bn},
-                                  {"history", history},
-                                  {"best_val_loss", best},
-                                  {"train_windows", report.train_windows},
-                                  {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count()},
-                                  {"software_version", kVersion}})
-                      .dump();
+  ck.train_info =
+      nlohmann::json(
+          {{"seed", o.seed},
+           {"epochs_run", report.epochs_run},
+           {"batch_size", o.batch_size},
+           {"lr", o.lr},
+           {"threads", threads()},
+           {"recalibrate_bn", o.recalibrate_bn},
+           {"filter_backward", o.filter_backward},
+           {"history", history},
+           {"best_val_loss", best},
+           {"train_windows", report.train_windows},
+           {"wall_s",
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count()},
+           {"software_version", kVersion}})
+          .dump();
   saveCheckpoint(o.out, ck);
   return report;
 }

@@ -37,6 +37,11 @@ struct TrainOptions {
   // Re-estimate batch-norm statistics with dropout off before every
   // validation (see trainer.cpp); off: the running averages from training.
   bool recalibrate_bn = true;
+  // IaKNN's filter step in training: "fused" (one kernel each way, with a
+  // hand-written backward, 1.3x faster per step) or "reference" (autograd
+  // through the tensor algebra, as the shipped weights were trained). The
+  // two agree to float rounding, not to the bit.
+  std::string filter_backward = "fused";
 };
 
 struct TrainReport {

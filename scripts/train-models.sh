@@ -28,9 +28,12 @@ train() {  # model epochs [extra flags]
 # IaKNN and its no-filter variant share the interaction layer (learned
 # start-state correction, dropout 0.2) and the last-step loss weight; IaKNN
 # adds the Gaussian NLL of its filter covariance and lets LSTM_R read the
-# innovations (README, "What we tried", "Does the filter adapt").
+# innovations (README, "What we tried", "Does the filter adapt"). The shipped
+# IaKNN was trained with autograd through the filter's tensor algebra
+# (--filter-backward reference); the default fused step trains 1.3x faster
+# and agrees to float rounding, not to the bit.
 IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1)
-train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 --noise-input innovation & train cs-lstm "$EPOCHS" & wait
+train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 --noise-input innovation --filter-backward reference & train cs-lstm "$EPOCHS" & wait
 train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
 train s-lstm "$EPOCHS"
 done_before cv-kf json ||

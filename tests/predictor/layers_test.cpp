@@ -7,6 +7,7 @@
 
 #include <random>
 
+#include "predictor/kernels.h"
 #include "predictor/models.h"
 
 namespace iaknn::predictor {
@@ -283,6 +284,124 @@ TEST(FilterLayer, InnovationInputMakesRHearTheMeasuredTrack) {
               1e-5 * plain.p.abs().max().item<double>());
     EXPECT_LT((plain.var - dirty.var).abs().max().item<double>(),
               1e-5 * plain.var.abs().max().item<double>());
+  }
+}
+
+// The training kernel's hand-written backward (kernels::kalmanElementBackward),
+// in double, against autograd through choleskyToCov, kalmanPredict and
+// kalmanUpdate; then the whole layer's training step in float, fused
+// against the tensor algebra.
+TEST(FilterLayer, FusedTrainingStepGivesAutogradsGradients) {
+  torch::manual_seed(21);
+  const int64_t B = 3, N = 6, L = 50;
+  const double dt = 0.1, eps = 1e-4;
+  const std::vector<int64_t> shape{B, N, L, 2};
+  const auto leaf = [](const torch::Tensor& t) { return t.detach().requires_grad_(true); };
+  auto [c11, c12, c22] = randomPsd(shape, 2.0);
+  const torch::Tensor r = torch::randn(shape, kD);
+  const torch::Tensor p = leaf(r * 10), v = leaf(torch::randn(shape, kD) * 3), ppp = leaf(c11),
+                      ppv = leaf(c12), pvv = leaf(c22), u = leaf(torch::randn({B, N, 1, 2}, kD)),
+                      q_raw = leaf(torch::randn({B, 3, N, L, 2}, kD) * 1.5),
+                      r_raw = leaf(torch::randn({B, 3, N, L, 2}, kD) * 1.5),
+                      tp = leaf(r * 10 + torch::randn(shape, kD) * 2),
+                      tv = leaf(torch::randn(shape, kD) * 3);
+  auto [q11, q12, q22] =
+      choleskyToCov(q_raw.select(1, 0), q_raw.select(1, 1), q_raw.select(1, 2), eps);
+  auto [r11, r12, r22] =
+      choleskyToCov(r_raw.select(1, 0), r_raw.select(1, 1), r_raw.select(1, 2), eps);
+  const FilterState o = kalmanUpdate(
+      kalmanPredict(FilterState{p, v, ppp, ppv, pvv}, u, q11, q12, q22, dt), tp, tv, r11, r12, r22);
+  // Random output weights: the incoming gradients.
+  std::vector<torch::Tensor> w;
+  for (int i = 0; i < 5; ++i) w.push_back(torch::randn(shape, kD));
+  ((o.p * w[0]).sum() + (o.v * w[1]).sum() + (o.Ppp * w[2]).sum() + (o.Ppv * w[3]).sum() +
+   (o.Pvv * w[4]).sum())
+      .backward();
+  const auto el = [](const torch::Tensor& t) { return t.contiguous().data_ptr<double>(); };
+  const torch::Tensor u_full = u.detach().expand(shape).contiguous();
+  const torch::Tensor Q = q_raw.detach().contiguous(), R = r_raw.detach().contiguous();
+  const double *pp_ = el(p), *vv_ = el(v), *a_ = el(ppp), *b_ = el(ppv), *c_ = el(pvv),
+               *u_ = el(u_full), *q_ = el(Q), *rr_ = el(R), *tp_ = el(tp), *tv_ = el(tv);
+  std::vector<const double*> g;
+  for (auto& t : w) g.push_back(el(t));
+  torch::Tensor du = torch::zeros(shape, kD);
+  double* du_ = du.data_ptr<double>();
+  const auto softplus = [](double x) { return std::log1p(std::exp(x)); };
+  const auto sigmoid = [](double x) { return 1.0 / (1.0 + std::exp(-x)); };
+  double worst = 0.0;
+  const auto check = [&](double got, const torch::Tensor& grad, int64_t i) {
+    const double want = grad.contiguous().data_ptr<double>()[i];
+    worst = std::max(worst, std::abs(got - want) / (1.0 + std::abs(want)));
+  };
+  const int64_t E = N * L * 2;
+  for (int64_t b = 0; b < B; ++b) {
+    for (int64_t e = 0; e < E; ++e) {
+      const int64_t i = b * E + e, qi = b * 3 * E + e;
+      const double ql11 = softplus(q_[qi]) + eps, ql21 = q_[qi + E],
+                   ql22 = softplus(q_[qi + 2 * E]) + eps;
+      const double rl11 = softplus(rr_[qi]) + eps, rl21 = rr_[qi + E],
+                   rl22 = softplus(rr_[qi + 2 * E]) + eps;
+      const auto k = kernels::kalmanElementBackward<double>(
+          pp_[i], vv_[i], a_[i], b_[i], c_[i], u_[i], ql11, ql21, ql22, rl11, rl21, rl22, tp_[i],
+          tv_[i], dt, g[0][i], g[1][i], g[2][i], g[3][i], g[4][i]);
+      check(k.p, p.grad(), i);
+      check(k.v, v.grad(), i);
+      check(k.pa, ppp.grad(), i);
+      check(k.pb, ppv.grad(), i);
+      check(k.pc, pvv.grad(), i);
+      check(k.tp, tp.grad(), i);
+      check(k.tv, tv.grad(), i);
+      check(k.ql11 * sigmoid(q_[qi]), q_raw.grad(), qi);
+      check(k.ql21, q_raw.grad(), qi + E);
+      check(k.ql22 * sigmoid(q_[qi + 2 * E]), q_raw.grad(), qi + 2 * E);
+      check(k.rl11 * sigmoid(rr_[qi]), r_raw.grad(), qi);
+      check(k.rl21, r_raw.grad(), qi + E);
+      check(k.rl22 * sigmoid(rr_[qi + 2 * E]), r_raw.grad(), qi + 2 * E);
+      du_[i] = k.u;
+    }
+  }
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_LT((du.sum(2, true) - u.grad()).abs().max().item<double>(),
+            1e-9 * (1.0 + u.grad().abs().max().item<double>()));
+
+  // The layer's training step in float: the same loss and gradients with
+  // the fused step as with autograd through the tensor algebra.
+  const int64_t H = 20;
+  FilterLayer f(FilterLayerOptions(N, L, dt).noise_hidden(16).r_innovation(true));
+  {
+    // Weights of 0.05: at 0.2 the innovation input (asinh of 2 cm units)
+    // makes this random filter chaotic, and float rounding alone (the
+    // inference kernel against the tensor algebra) grows to 0.5 m in 16 steps.
+    torch::NoGradGuard ng;
+    for (auto& prm : f->named_parameters()) prm.value().normal_(0.0, 0.05);
+  }
+  const auto opts = torch::TensorOptions().dtype(torch::kFloat);
+  const torch::Tensor p_meas = torch::randn({B, H, N, 2}, opts) * 20,
+                      v_meas = torch::randn({B, H, N, 2}, opts) * 5,
+                      a_meas = torch::randn({B, H, N, 2}, opts);
+  const torch::Tensor tp0 = torch::randn({B, H, L, N, 2}, opts) * 30,
+                      tv0 = torch::randn({B, H, L, N, 2}, opts) * 5;
+  const auto run = [&](bool fused) {
+    f->options.fused_training(fused);
+    f->zero_grad();
+    const torch::Tensor a = leaf(tp0), b = leaf(tv0);
+    const FilterOutput out = f->forward(a, b, p_meas, v_meas, a_meas);
+    const torch::Tensor loss = (out.p - a).square().mean() + out.var.log().mean();
+    loss.backward();
+    std::vector<torch::Tensor> grads{a.grad(), b.grad()};
+    for (auto& prm : f->parameters()) grads.push_back(prm.grad().clone());
+    return std::make_pair(loss.item<double>(), grads);
+  };
+  const auto [loss_fused, g_fused] = run(true);
+  const auto [loss_ref, g_ref] = run(false);
+  EXPECT_NEAR(loss_fused, loss_ref, 1e-5 * std::abs(loss_ref));
+  ASSERT_EQ(g_fused.size(), g_ref.size());
+  // Measured: within 4.5e-5 of each gradient's largest entry (float
+  // rounding carried through 20 steps); 5e-4 leaves a margin.
+  for (size_t i = 0; i < g_ref.size(); ++i) {
+    const double scale = g_ref[i].abs().max().item<double>();
+    EXPECT_GT(scale, 0.0) << "gradient " << i;
+    EXPECT_LT((g_fused[i] - g_ref[i]).abs().max().item<double>(), 5e-4 * scale) << "gradient " << i;
   }
 }
 

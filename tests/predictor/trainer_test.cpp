@@ -148,6 +148,48 @@ TEST(Train, IsDeterministicForASeedOnOneThread) {
   EXPECT_TRUE(info["recalibrate_bn"].get<bool>());
 }
 
+// The fused filter step (hand-written backward) trains the same IaKNN as
+// autograd through the tensor algebra, to float rounding; the choice is
+// recorded, and an unknown one refused.
+TEST(Train, FusedAndReferenceFilterBackwardTrainTheSameModel) {
+  test::TempDir dir;
+  writeSplits(dir.path());
+  auto run = [&](const std::string& backward, const std::string& name) {
+    TrainOptions o;
+    o.model = "iaknn";
+    o.data_dir = dir.path().string();
+    o.out = (dir / name).string();
+    o.epochs = 2;
+    o.seed = 7;
+    o.threads = 1;
+    o.batch_size = 16;
+    o.nll_weight = 1.0;
+    o.noise_input = "innovation";
+    o.filter_backward = backward;
+    train(o);
+    return o.out;
+  };
+  const auto fused = run("fused", "f.pt"), reference = run("reference", "r.pt");
+  const auto probe = motionWindows(4, 99);
+  const auto pf = makePredictor(fused)->predict(pointers(probe));
+  const auto pr = makePredictor(reference)->predict(pointers(probe));
+  ASSERT_EQ(pf.mean.size(), pr.mean.size());
+  double worst = 0.0, scale = 0.0;
+  for (size_t i = 0; i < pr.mean.size(); ++i) {
+    worst = std::max(worst, static_cast<double>(std::abs(pf.mean[i] - pr.mean[i])));
+    scale = std::max(scale, static_cast<double>(std::abs(pr.mean[i])));
+  }
+  EXPECT_GT(scale, 1.0);
+  EXPECT_LT(worst, 1e-5 * scale);  // measured: 9.5e-7 m of 47.9 m
+  EXPECT_EQ(nlohmann::json::parse(loadCheckpoint(fused).train_info)["filter_backward"], "fused");
+  EXPECT_EQ(nlohmann::json::parse(loadCheckpoint(reference).train_info)["filter_backward"],
+            "reference");
+  const std::string msg = test::inputErrorOf([&] { run("autograd", "x.pt"); });
+  EXPECT_NE(msg.find("filter_backward"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("fused, reference"), std::string::npos) << msg;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.pt"));
+}
+
 // A configuration the checkpoint loader would refuse is refused before
 // training, not written: more filter steps than the data has frames.
 TEST(Train, RefusesMoreFilterStepsThanHistoryFrames) {
