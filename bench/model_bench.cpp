@@ -105,10 +105,16 @@ BENCHMARK_CAPTURE(BM_Inference, iaknn_trajectory, std::string("iaknn-trajectory"
     ->Args({256, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Inference, cs_lstm, std::string("cs-lstm"))->Args({256, 2})->Unit(benchmark::kMillisecond);
 
+// "iaknn-reference": IaKNN's filter step through autograd's tensor algebra
+// (iaknn train --filter-backward reference), to price the fused backward.
 void BM_TrainStep(benchmark::State& st, const std::string& model) {
   torch::set_num_threads(static_cast<int>(st.range(1)));
-  const ModelConfig c = benchConfig(model);
+  const bool reference = model == "iaknn-reference";
+  const ModelConfig c = benchConfig(reference ? "iaknn" : model);
   auto m = makeLearnedModel(c);
+  for (const auto& mod : m->modules()) {
+    if (auto* f = mod->as<FilterLayerImpl>()) f->options.fused_training(!reference);
+  }
   m->train();
   torch::optim::Adam opt(m->parameters(), torch::optim::AdamOptions(1e-3).betas({0.9, 0.99}));
   const BatchTensors b = randomBatch(c, st.range(0));
@@ -125,6 +131,9 @@ void BM_TrainStep(benchmark::State& st, const std::string& model) {
 BENCHMARK_CAPTURE(BM_TrainStep, iaknn, std::string("iaknn"))
     ->Args({128, 1})
     ->Args({128, 2})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TrainStep, iaknn_reference, std::string("iaknn-reference"))
+    ->Args({128, 1})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_TrainStep, iaknn_nofl, std::string("iaknn-nofl"))->Args({128, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_TrainStep, cs_lstm, std::string("cs-lstm"))
