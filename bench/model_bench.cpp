@@ -152,6 +152,7 @@ void BM_DecoderTrain(benchmark::State& st) {
   const torch::Tensor x = torch::randn({rows, hid}, torch::requires_grad());
   for (auto _ : st) {
     lstm->zero_grad();
+    x.mutable_grad().reset();
     torch::Tensor y = decodeRepeated(lstm, x, x, x, L);
     y.square().sum().backward();
     benchmark::DoNotOptimize(x.grad().data_ptr());

@@ -417,6 +417,9 @@ struct FilterStepFunction : torch::autograd::Function<FilterStepFunction> {
   }
 
   static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    // The kernel's gradients are not themselves differentiable.
+    TORCH_CHECK(!torch::GradMode::is_enabled(),
+                "filterStepWithGrad: no double backward (create_graph) through the fused step");
     const variable_list in = ctx->get_saved_variables();
     const double dt_d = ctx->saved_data["dt"].toDouble();
     const float dt = static_cast<float>(dt_d),
@@ -424,6 +427,8 @@ struct FilterStepFunction : torch::autograd::Function<FilterStepFunction> {
                 eps_r = static_cast<float>(ctx->saved_data["eps_r"].toDouble());
     const Tensor& p0 = in[0];
     const int64_t B = p0.size(0), N = p0.size(1), L = p0.size(2), E = N * L * 2;
+    // Full [B, N, L, 2] contiguous copies (u broadcasts over L); an output
+    // that got no gradient counts as zeros.
     const auto contiguous = [&](const Tensor& t) {
       return t.defined() ? t.expand({B, N, L, 2}).contiguous()
                          : torch::zeros({B, N, L, 2}, p0.options());

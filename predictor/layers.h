@@ -191,7 +191,8 @@ struct FilterLayerOptions {
   TORCH_ARG(double, dt_s);
   TORCH_ARG(int, noise_hidden) = 32;
   TORCH_ARG(bool, use_control) = true;  // U = measured acceleration held; false: U = 0
-  // Without autograd, use fusedKalmanStep (off: the tensor algebra, for tests).
+  // Without autograd, use noiseInputs + fusedFilterStep (off: the tensor
+  // algebra, for tests).
   TORCH_ARG(bool, fused_inference) = true;
   // With autograd on float CPU tensors, use filterStepWithGrad (off: the
   // tensor algebra and autograd's graph of it, for tests).

@@ -117,6 +117,9 @@ void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& d
 }
 
 TrainReport train(const TrainOptions& o) {
+  if (o.filter_backward != "fused" && o.filter_backward != "reference") {
+    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: fused, reference)");
+  }
   const std::filesystem::path dir(o.data_dir);
   const auto train_path = dir / "train.h5", val_path = dir / "val.h5";
   DatasetInfo info;
@@ -185,9 +188,6 @@ TrainReport train(const TrainOptions& o) {
   }
   ck.data_card = card;
   LearnedModel& model = *ck.model;
-  if (o.filter_backward != "fused" && o.filter_backward != "reference") {
-    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: fused, reference)");
-  }
   for (const auto& m : model.modules()) {
     if (auto* f = m->as<FilterLayerImpl>()) f->options.fused_training(o.filter_backward == "fused");
   }

@@ -378,17 +378,19 @@ TEST(FilterLayer, FusedTrainingStepGivesAutogradsGradients) {
   const auto opts = torch::TensorOptions().dtype(torch::kFloat);
   const torch::Tensor p_meas = torch::randn({B, H, N, 2}, opts) * 20,
                       v_meas = torch::randn({B, H, N, 2}, opts) * 5,
-                      a_meas = torch::randn({B, H, N, 2}, opts);
+                      a_meas0 = torch::randn({B, H, N, 2}, opts);
   const torch::Tensor tp0 = torch::randn({B, H, L, N, 2}, opts) * 30,
                       tv0 = torch::randn({B, H, L, N, 2}, opts) * 5;
   const auto run = [&](bool fused) {
     f->options.fused_training(fused);
     f->zero_grad();
-    const torch::Tensor a = leaf(tp0), b = leaf(tv0);
+    // The measured acceleration too, held over the horizon as U: its
+    // gradient is the kernel's summed over L.
+    const torch::Tensor a = leaf(tp0), b = leaf(tv0), a_meas = leaf(a_meas0);
     const FilterOutput out = f->forward(a, b, p_meas, v_meas, a_meas);
     const torch::Tensor loss = (out.p - a).square().mean() + out.var.log().mean();
     loss.backward();
-    std::vector<torch::Tensor> grads{a.grad(), b.grad()};
+    std::vector<torch::Tensor> grads{a.grad(), b.grad(), a_meas.grad()};
     for (auto& prm : f->parameters()) grads.push_back(prm.grad().clone());
     return std::make_pair(loss.item<double>(), grads);
   };
@@ -396,6 +398,7 @@ TEST(FilterLayer, FusedTrainingStepGivesAutogradsGradients) {
   const auto [loss_ref, g_ref] = run(false);
   EXPECT_NEAR(loss_fused, loss_ref, 1e-5 * std::abs(loss_ref));
   ASSERT_EQ(g_fused.size(), g_ref.size());
+  EXPECT_FALSE(torch::equal(g_fused[0], g_ref[0])) << "the fused step did not run";
   // Measured: within 4.5e-5 of each gradient's largest entry (float
   // rounding carried through 20 steps); 5e-4 leaves a margin.
   for (size_t i = 0; i < g_ref.size(); ++i) {

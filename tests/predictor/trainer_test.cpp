@@ -180,7 +180,10 @@ TEST(Train, FusedAndReferenceFilterBackwardTrainTheSameModel) {
     scale = std::max(scale, static_cast<double>(std::abs(pr.mean[i])));
   }
   EXPECT_GT(scale, 1.0);
-  EXPECT_LT(worst, 1e-5 * scale);  // measured: 9.5e-7 m of 47.9 m
+  // Not bit-identical (so the option reached the filter), equal to rounding
+  // (measured: 9.5e-7 m of 47.9 m).
+  EXPECT_GT(worst, 0.0);
+  EXPECT_LT(worst, 1e-6 * scale);
   EXPECT_EQ(nlohmann::json::parse(loadCheckpoint(fused).train_info)["filter_backward"], "fused");
   EXPECT_EQ(nlohmann::json::parse(loadCheckpoint(reference).train_info)["filter_backward"],
             "reference");
