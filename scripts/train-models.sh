@@ -1,20 +1,24 @@
 #!/usr/bin/env bash
-# Reproduces the shipped weights in models/: generates the default suite,
-# trains every model on one thread each (bit-reproducible for the seed; two
-# trainings run side by side on a 2-core machine), fits CV-KF, and evaluates
-# all of them on the default test split into models/eval-default-test, and
-# writes models/manifest.json (command, seed, data card and SHA-256 of every
-# checkpoint; tests/apps/models_test.cpp checks it against the files and
-# the training logs). About an hour on 2 cores.
+# Reproduces the shipped weights in models/: generates the default suite
+# seen through the per-vehicle noise mix (default-vehicle-mix.yaml: every
+# vehicle's ngsim-like error scaled by its own factor in [0, 4]), trains
+# every model on all of its training windows, one thread each
+# (bit-reproducible for the seed; two trainings run side by side on a
+# 2-core machine), fits CV-KF, evaluates all of them on the mix's test
+# split into models/eval-test, and writes models/manifest.json (command,
+# seed, data card and SHA-256 of every checkpoint;
+# tests/apps/models_test.cpp checks it against the files and the training
+# logs). About two hours on 2 cores (CS-LSTM alone takes 90 minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=${IAKNN:-build/apps/iaknn}  # IAKNN: another binary (a copy, so a rebuild cannot change it mid-run)
-DATA=${DATA:-runs/data-default}
+DATA=${DATA:-runs/data-vmix}
+SUITE=${SUITE:-scenarios/suites/default-vehicle-mix.yaml}
 SEED=${SEED:-1}
-MAXW=${MAXW:-12000}      # training windows per model (deterministic subsample of train.h5)
+MAXW=${MAXW:-0}          # training windows per model (deterministic subsample of train.h5; 0 = all)
 EPOCHS=${EPOCHS:-8}
 mkdir -p models
-[ -f "$DATA/train.h5" ] || $B generate --suite scenarios/suites/default.yaml --out "$DATA" --jobs 2
+[ -f "$DATA/train.h5" ] || $B generate --suite "$SUITE" --out "$DATA" --jobs 2
 # RESUME=1 keeps every model whose training log ends by writing its file
 # (training is bit-reproducible, so a finished model would come out the same).
 done_before() { [ -n "${RESUME:-}" ] && tail -n1 "models/$1.train.log" 2>/dev/null | grep -q "wrote models/$1\.$2\$"; }
@@ -26,16 +30,18 @@ train() {  # model epochs [extra flags]
     --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
 }
 # IaKNN and its no-filter variant share the interaction layer (learned
-# start-state correction, dropout 0.2) and the last-step loss weight; IaKNN
-# adds the Gaussian NLL of its filter covariance and lets LSTM_R read the
-# innovations (README, "What we tried", "Does the filter adapt"). The shipped
-# IaKNN was trained with autograd through the filter's tensor algebra
-# (--filter-backward reference); the default fused step trains 1.3x faster
-# and agrees to float rounding, not to the bit.
-IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1)
-train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 --noise-input innovation --filter-backward reference & train cs-lstm "$EPOCHS" & wait
-train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}" & train v-lstm "$EPOCHS" & wait
+# start-state correction, dropout 0.2), the last-step loss weight, and
+# decode and filter only the last 5 of the 20 history frames; IaKNN adds the Gaussian NLL
+# of its filter covariance and lets LSTM_R read the innovations (README,
+# "What we tried", "Does the filter adapt"). Two lanes of about equal
+# length, one per core.
+IAKNN_LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1 --filter-steps 5)
+{ train cs-lstm "$EPOCHS" && train iaknn-nofl "$EPOCHS" "${IAKNN_LAYER[@]}"; } &
+lane_a=$!
+train iaknn "$EPOCHS" "${IAKNN_LAYER[@]}" --nll-weight 1 --noise-input innovation
 train s-lstm "$EPOCHS"
+train v-lstm "$EPOCHS"
+wait "$lane_a"
 done_before cv-kf json ||
   $B train --model cv-kf --data "$DATA" --out models/cv-kf.json --max-train-windows "$MAXW" > models/cv-kf.train.log 2>&1
 manifest() {  # JSON of what this script made, written last (atomically)
@@ -56,7 +62,7 @@ manifest() {  # JSON of what this script made, written last (atomically)
   } > models/manifest.json.tmp
   mv models/manifest.json.tmp models/manifest.json
 }
-$B evaluate --data "$DATA/test.h5" --out models/eval-default-test \
+$B evaluate --data "$DATA/test.h5" --out models/eval-test \
   --model models/iaknn.pt --model models/iaknn-nofl.pt --model models/cs-lstm.pt \
   --model models/s-lstm.pt --model models/v-lstm.pt --model models/cv-kf.json --model cv-ls --model cv
 manifest
