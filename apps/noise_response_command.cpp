@@ -122,10 +122,11 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
                               {"sensor_profile", a.sensor},
                               {"software_version", kVersion},
                               {"scales", nlohmann::json::array()}};
-  eval::Series med{"host median", {}, {}, false, 0}, lo{"host 25 %", {}, {}, true, 0},
-      hi{"host 75 %", {}, {}, true, 0}, allm{"all median", {}, {}, false, 1},
-      next_med{"host median", {}, {}, false, 0}, next_lo{"host 25 %", {}, {}, true, 0},
-      next_hi{"host 75 %", {}, {}, true, 0};
+  // The 25 % and 75 % lines bound one band, so one legend row names both.
+  eval::Series med{"host median", {}, {}, false, 0}, lo{"host 25-75 %", {}, {}, true, 0},
+      hi{"", {}, {}, true, 0}, allm{"all median", {}, {}, false, 1},
+      next_med{"host median", {}, {}, false, 0}, next_lo{"host 25-75 %", {}, {}, true, 0},
+      next_hi{"", {}, {}, true, 0};
   char b[256];
   for (const Row& r : rows) {
     std::snprintf(b, sizeof b, "%g,%zu,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n", r.scale,

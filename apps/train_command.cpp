@@ -46,10 +46,9 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--dropout", o->dropout, "IaKNN(-NoFL): dropout on the mixer")->check(CLI::Range(0.0, 0.95));
   cmd->add_option(
          "--filter-backward", o->filter_backward,
-         "IaKNN: the filter step's training backward, fused (one kernel, 1.3x faster) or reference "
-         "(autograd through the tensor algebra, as the shipped weights were trained; equal to "
-         "float rounding)")
-      ->check(CLI::IsMember({"fused", "reference"}));
+         "IaKNN: the filter step's training backward, fused (one kernel, 1.3x faster; the shipped "
+         "weights) or reference (autograd through the tensor algebra; equal to float rounding)")
+      ->check(CLI::IsMember(predictor::kFilterBackwards));
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
                "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {

@@ -99,7 +99,9 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
   cv::putText(img, title, {left, 24}, font, 0.6, {20, 20, 20}, 1, cv::LINE_AA);
   cv::putText(img, x_label, {(left + W - right) / 2 - 40, H - 15}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
   cv::putText(img, y_label, {8, top - 8}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
-  // Series and legend.
+  // Series and legend (a series without a name has no legend row: the
+  // second line of a band drawn like the first).
+  int legend_rows = 0;
   for (std::size_t si = 0; si < series.size(); ++si) {
     const auto& s = series[si];
     const cv::Scalar col = kPalette[(s.colour >= 0 ? s.colour : static_cast<int>(si)) % 8];
@@ -119,7 +121,8 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
       if (markers) cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
       prev = p;
     }
-    const int ly = top + 20 + static_cast<int>(si) * 24;
+    if (s.name.empty()) continue;
+    const int ly = top + 20 + legend_rows++ * 24;
     double legend_phase_px = 0;
     strokeLine(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, s.dashed,
                legend_phase_px);

@@ -117,8 +117,11 @@ void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& d
 }
 
 TrainReport train(const TrainOptions& o) {
-  if (o.filter_backward != "fused" && o.filter_backward != "reference") {
-    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: fused, reference)");
+  if (std::find(kFilterBackwards.begin(), kFilterBackwards.end(), o.filter_backward) ==
+      kFilterBackwards.end()) {
+    std::string allowed;
+    for (const auto& v : kFilterBackwards) allowed += (allowed.empty() ? "" : ", ") + v;
+    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: " + allowed + ")");
   }
   const std::filesystem::path dir(o.data_dir);
   const auto train_path = dir / "train.h5", val_path = dir / "val.h5";

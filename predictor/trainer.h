@@ -38,11 +38,12 @@ struct TrainOptions {
   // validation (see trainer.cpp); off: the running averages from training.
   bool recalibrate_bn = true;
   // IaKNN's filter step in training: "fused" (one kernel each way, with a
-  // hand-written backward, 1.3x faster per step) or "reference" (autograd
-  // through the tensor algebra, as the shipped weights were trained). The
-  // two agree to float rounding, not to the bit.
+  // hand-written backward, 1.3x faster per step; the shipped weights) or
+  // "reference" (autograd through the tensor algebra, the check on it). The
+  // two agree to float rounding, not to the bit. Allowed: kFilterBackwards.
   std::string filter_backward = "fused";
 };
+inline const std::vector<std::string> kFilterBackwards = {"fused", "reference"};
 
 struct TrainReport {
   int epochs_run = 0;

@@ -8,7 +8,7 @@
 # split into models/eval-test, and writes models/manifest.json (command,
 # seed, data card and SHA-256 of every checkpoint;
 # tests/apps/models_test.cpp checks it against the files and the training
-# logs). About two hours on 2 cores (CS-LSTM alone takes 90 minutes).
+# logs). About 90 minutes on 2 cores (CS-LSTM alone takes an hour).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=${IAKNN:-build/apps/iaknn}  # IAKNN: another binary (a copy, so a rebuild cannot change it mid-run)

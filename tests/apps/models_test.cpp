@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "core/build_config.h"
@@ -16,10 +18,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The shipped checkpoints, and the names they go by in tables: IaKNN and
+// IaKNN-NoFL decode and filter the last 5 history frames ("-k5").
+const std::vector<std::pair<std::string, std::string>> kShipped = {{"iaknn", "iaknn-k5"},
+                                                                   {"iaknn-nofl", "iaknn-nofl-k5"},
+                                                                   {"cs-lstm", "cs-lstm"},
+                                                                   {"s-lstm", "s-lstm"},
+                                                                   {"v-lstm", "v-lstm"}};
+
 TEST(ShippedModels, EveryLearnedModelBeatsConstantVelocityAtFiveSeconds) {
   const fs::path models = fs::path(iaknn::kSourceDir) / "models";
-  const std::vector<std::string> names = {"iaknn", "iaknn-nofl", "cs-lstm", "s-lstm", "v-lstm"};
-  for (const auto& n : names) ASSERT_TRUE(fs::exists(models / (n + ".pt"))) << n << " is not shipped";
+  for (const auto& [file, name] : kShipped)
+    ASSERT_TRUE(fs::exists(models / (file + ".pt"))) << file << " is not shipped";
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-models-test-" + std::to_string(::getpid()));
   fs::create_directories(tmp);
   const std::string bin = IAKNN_BINARY;
@@ -28,22 +38,24 @@ TEST(ShippedModels, EveryLearnedModelBeatsConstantVelocityAtFiveSeconds) {
                                "--duration 30 --cadence 2 --out " + cell + " > /dev/null 2>&1").c_str()),
             0);
   std::string cmd = bin + " evaluate --data " + cell + " --out " + (tmp / "ev").string() + " --model cv";
-  for (const auto& n : names) cmd += " --model " + (models / (n + ".pt")).string();
+  for (const auto& [file, name] : kShipped) cmd += " --model " + (models / (file + ".pt")).string();
   cmd += " --model " + (models / "cv-kf.json").string() + " > /dev/null 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   std::ifstream in(tmp / "ev" / "metrics.json");
   const auto j = nlohmann::json::parse(in);
   const double cv = j["models"]["cv"]["host"]["rmse_m"]["5"].get<double>();
   EXPECT_GT(j["windows"].get<int>(), 50);
-  for (const auto& n : names) {
-    const double r = j["models"][n]["host"]["rmse_m"]["5"].get<double>();
-    EXPECT_LT(r, cv) << n << " RMSE@5s " << r << " vs CV " << cv;
+  for (const auto& [file, name] : kShipped) {
+    ASSERT_TRUE(j["models"].contains(name)) << file << ".pt is not named " << name;
+    const double r = j["models"][name]["host"]["rmse_m"]["5"].get<double>();
+    EXPECT_LT(r, cv) << name << " RMSE@5s " << r << " vs CV " << cv;
   }
-  // CV-KF is fitted to the training split: with the calibrated sensor's
-  // centimetre positions and good speeds the best filter trusts its
-  // readings (r = 0.003 m², rv = 0.01 m²/s²) and is CV itself, within 1 %.
-  // (On the rougher sensor it was 19 % better than CV; see the README.)
-  EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), 1.01 * cv);
+  // CV-KF is fitted to the training split, the noise mix: one constant-
+  // velocity filter for noise from x0 to x4 smooths more than x1 readings
+  // need (q = 0.01 m²/s³, r = 0.01 m², rv = 0.01 m²/s²), so on this x1 run it
+  // is a little worse than CV (measured 1.06x; 1.05x on the x1 validation
+  // split). Fitted at x1 it was CV itself, within 1 %; see the README.
+  EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), 1.10 * cv);
   fs::remove_all(tmp);
 }
 
@@ -65,7 +77,7 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_GT(j["windows"].get<int>(), 500);
   const auto host = [&](const std::string& m, const char* h) { return j["models"][m]["host"]["rmse_m"][h].get<double>(); };
-  for (const std::string m : {"iaknn", "iaknn-nofl"}) {
+  for (const std::string m : {"iaknn-k5", "iaknn-nofl-k5"}) {
     SCOPED_TRACE(m);
     EXPECT_LT(host(m, "1"), 1.3 * host("cv", "1"));
     EXPECT_LT(host(m, "5"), host("cv", "5"));
@@ -78,9 +90,11 @@ TEST(ShippedModels, IaknnExpectsMoreMeasurementNoiseFromNoisierInput) {
   // One us101-moderate run (seed 31, unseen in training), the same traffic
   // and sensor seed observed at noise scales 0, 1 and 4: the shipped IaKNN's
   // median host R at the last filter step must grow with the scale, and by
-  // at least 20 % from x0 to x4 (measured: 42 %). IaKNN whose LSTM_R reads
-  // only the predicted trajectories T, as in the paper, fails this: its R
-  // moved by 0.8 % over the same range (README, "Does the filter adapt").
+  // at least 50 % from x0 to x4 (measured: 144 %). The bar is set to tell an
+  // adaptive model from what came before: IaKNN trained at x1 alone grew R
+  // by 42 % here, and IaKNN whose LSTM_R reads only the predicted
+  // trajectories T, as in the paper, by 0.8 % (README, "Does the filter
+  // adapt").
   const fs::path root(iaknn::kSourceDir);
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-nr-test-" + std::to_string(::getpid()));
   const std::string cmd = std::string(IAKNN_BINARY) + " noise-response --model " +
@@ -98,7 +112,7 @@ TEST(ShippedModels, IaknnExpectsMoreMeasurementNoiseFromNoisierInput) {
   }
   EXPECT_LT(r[0], r[1]);
   EXPECT_LT(r[1], r[2]);
-  EXPECT_GT(r[2], 1.2 * r[0]) << "x0 " << r[0] << " m², x4 " << r[2] << " m²";
+  EXPECT_GT(r[2], 1.5 * r[0]) << "x0 " << r[0] << " m², x4 " << r[2] << " m²";
   fs::remove_all(tmp);
 }
 
@@ -125,13 +139,17 @@ std::string lastLine(const fs::path& file) {
 TEST(ShippedModels, ManifestAndTrainingLogsAgreeWithTheFiles) {
   // Every shipped checkpoint is what scripts/train-models.sh wrote: its hash
   // is the manifest's, and its training log ends by writing that very file.
+  // Every model saw the same data: all training windows of the noise mix.
   const fs::path root(iaknn::kSourceDir);
   std::ifstream in(root / "models" / "manifest.json");
   ASSERT_TRUE(in) << "models/manifest.json is missing";
   const auto m = nlohmann::json::parse(in);
   EXPECT_EQ(m["command"], "bash scripts/train-models.sh");
   EXPECT_TRUE(m["seed"].is_number_integer());
-  EXPECT_EQ(m["data"]["card"]["suite"], "default");
+  EXPECT_EQ(m["data"]["card"]["suite"], "default-vehicle-mix");
+  EXPECT_EQ(m["max_train_windows"], 0);
+  const std::string all =
+      "(" + std::to_string(m["data"]["card"]["windows"]["train"].get<int>()) + " train, ";
   ASSERT_EQ(m["models"].size(), 6u);
   for (const auto& e : m["models"]) {
     const std::string file = e["file"];
@@ -140,6 +158,7 @@ TEST(ShippedModels, ManifestAndTrainingLogsAgreeWithTheFiles) {
     EXPECT_EQ(sha256(root / file), e["sha256"].get<std::string>());
     const std::string log = lastLine(root / e["train_log"].get<std::string>());
     EXPECT_NE(log.find("wrote " + file), std::string::npos) << log;
+    EXPECT_NE(log.find(all), std::string::npos) << log;
   }
 }
 

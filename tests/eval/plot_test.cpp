@@ -65,5 +65,41 @@ TEST(LinePlot, DashedSeriesAreDashedAlongEverySegmentAndInTheLegend) {
   EXPECT_GE(columnRuns(img, orange, legend_x + 8, img.cols).count, 2);
 }
 
+// Groups of consecutive image rows in columns [c0, c1) holding colour bgr.
+int rowGroups(const cv::Mat& img, cv::Vec3b bgr, int c0, int c1) {
+  int groups = 0;
+  bool was_on = false;
+  for (int row = 0; row < img.rows; ++row) {
+    bool on = false;
+    for (int c = c0; c < c1 && !on; ++c) {
+      const cv::Vec3b p = img.at<cv::Vec3b>(row, c);
+      on = std::abs(p[0] - bgr[0]) < 30 && std::abs(p[1] - bgr[1]) < 30 &&
+           std::abs(p[2] - bgr[2]) < 30;
+    }
+    if (on && !was_on) groups++;
+    was_on = on;
+  }
+  return groups;
+}
+
+TEST(LinePlot, AnUnnamedSeriesIsDrawnButHasNoLegendRow) {
+  // A band's two bounds in one style: the second is unnamed, so the legend
+  // names the band once (noise-response's 25-75 % lines). Both lines are drawn.
+  test::TempDir dir;
+  Series lo{"band", {0, 10}, {1, 1}, true, 0};
+  Series hi{"", {0, 10}, {3, 3}, true, 0};
+  Series other{"other", {0, 10}, {2, 2}, false, 1};
+  const auto png = dir / "p.png";
+  writeLinePlot(png, "t", "x", "y", {lo, hi, other});
+  const cv::Mat img = cv::imread(png.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty());
+  const cv::Vec3b blue(180, 119, 31), orange(14, 127, 255);
+  const int legend_x = img.cols - 190;
+  EXPECT_EQ(rowGroups(img, blue, 60, legend_x), 2);  // both lines, inside the plot
+  EXPECT_EQ(rowGroups(img, blue, legend_x + 8, img.cols), 1);
+  // The next named series has a legend row of its own.
+  EXPECT_EQ(rowGroups(img, orange, legend_x + 8, img.cols), 1);
+}
+
 }  // namespace
 }  // namespace iaknn::eval

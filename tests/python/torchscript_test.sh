@@ -57,7 +57,7 @@ YAML
     $PY - <<'PY'
 import json, math
 m = json.load(open("online/metrics.json"))["models"]
-assert set(m) == {"my-gru", "iaknn", "cv"}, sorted(m)
+assert set(m) == {"my-gru", "iaknn-k5", "cv"}, sorted(m)
 for name, v in m.items():
     r = v["host"]["rmse_m"]["5"]
     assert v["host"]["predictions"] > 0 and math.isfinite(r), (name, v["host"])
