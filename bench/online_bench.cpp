@@ -17,8 +17,9 @@
 // Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]
 //                     [--duration-fast S] [--model CKPT] [--threads N]
 //                     [--repeats N] [--parts overhead,online,long,fast,main]
-//                     [--parallel-models 0|1]  (1: odd-numbered models on a
-//                     second thread, as `iaknn run` does; 0: one after another)
+//                     [--parallel-models 0|1]  (1: models in halves, the SUMO
+//                     thread helping while it would wait, as `iaknn run` does;
+//                     0: every model whole on the model thread)
 #include <malloc.h>
 #include <unistd.h>
 
@@ -66,11 +67,11 @@ void breakdown(const char* label, const eval::OnlineRunResult& r) {
       label, static_cast<long long>(r.counts.windows), static_cast<long long>(r.prediction_times),
       r.max_batch, t.total_s, r.simulated_s);
   std::printf(
-      "    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, waiting on thread 2 "
-      "%.1f s\n",
-      t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.producer_wait_s);
-  std::printf("    thread 2 (+ helper): scoring %.1f s, predictions.h5 %.1f s, video %.1f s",
-              t.scoring_s, t.recording_s, t.video_s);
+      "    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, predicting %.1f s, "
+      "waiting on thread 2 %.1f s\n",
+      t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.sumo_thread_models_s, t.producer_wait_s);
+  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s,
+              t.recording_s, t.video_s);
   // Busy time summed over the threads a model ran on; scenes/s per thread.
   for (std::size_t m = 0; m < r.models.size(); ++m) {
     std::printf(", %s%s %.1f s (%.0f scenes/s)", r.models[m].c_str(),
@@ -140,7 +141,8 @@ int main(int argc, char** argv) {
       "%s %s; scenario %s (%.0f s warm-up); torch threads %d per model thread; models %s; "
       "medians of %d runs (range)\n\n",
       "online_bench", kVersion, base.name.c_str(), base.warmup_s, threads,
-      parallel_models ? "on two threads" : "one after another", repeats);
+      parallel_models ? "shared with the SUMO thread when it waits" : "on the model thread alone",
+      repeats);
 
   auto iaknn = predictor::makePredictor(model);
   auto cv = predictor::makePredictor("cv");

@@ -1,7 +1,7 @@
 #pragma once
 // One worker thread that runs tasks in the order they were posted (the two
-// HDF5 writers compress their chunks on one, the online loop's helper model
-// thread is one), and zlib's deflate as HDF5's deflate filter applies it.
+// HDF5 writers compress their chunks on one), and zlib's deflate as HDF5's
+// deflate filter applies it.
 #include <condition_variable>
 #include <cstdint>
 #include <deque>

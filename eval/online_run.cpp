@@ -15,7 +15,6 @@
 #include <thread>
 
 #include "core/build_config.h"
-#include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/progress.h"
 #include "eval/frame_builder.h"
@@ -46,12 +45,31 @@ template <class T>
 class BoundedQueue {
  public:
   explicit BoundedQueue(std::size_t capacity) : capacity_(capacity) {}
-  void push(T item) {
+  // While the queue is full, `help` is offered the wait: it runs one task
+  // and returns true, or returns false when there is none; then push()
+  // sleeps until there is room or poke() says there may be work.
+  template <class Help>
+  void push(T item, Help&& help) {
     std::unique_lock<std::mutex> lock(mu_);
-    not_full_.wait(lock, [&] { return closed_ || q_.size() < capacity_; });
+    while (!closed_ && q_.size() >= capacity_) {
+      const std::uint64_t pokes = pokes_;
+      lock.unlock();
+      const bool ran = help();
+      lock.lock();
+      if (!ran && pokes == pokes_ && !closed_ && q_.size() >= capacity_) not_full_.wait(lock);
+    }
     if (closed_) return;
     q_.push_back(std::move(item));
     not_empty_.notify_one();
+  }
+  void push(T item) {
+    push(std::move(item), [] { return false; });
+  }
+  // Wakes a push() waiting on a full queue, so that it can help.
+  void poke() {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++pokes_;
+    not_full_.notify_all();
   }
   T pop() {
     std::unique_lock<std::mutex> lock(mu_);
@@ -78,6 +96,82 @@ class BoundedQueue {
   std::mutex mu_;
   std::condition_variable not_full_, not_empty_;
   std::deque<T> q_;
+  std::uint64_t pokes_ = 0;
+  bool closed_ = false;
+};
+
+// The model work of one prediction time, shared by the two threads of the
+// loop: the model thread posts it and runs tasks from the front; the SUMO
+// thread, whenever it would otherwise wait (a full queue, or the end of the
+// simulation), takes tasks from the back. A task's output does not depend
+// on the thread that runs it, so the sharing follows the load without
+// touching the results: while SUMO sets the pace the models keep to one
+// core, and while the models do, they get both.
+class SharedTasks {
+ public:
+  // lane 0: the model thread, 1: the SUMO thread.
+  using Task = std::function<void(int lane)>;
+
+  // Model thread: makes the tasks available, calls `announce` (which wakes
+  // the other thread), runs tasks until none is left, waits for those the
+  // other thread took and rethrows the first failure.
+  void run(std::vector<Task> tasks, const std::function<void()>& announce) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      tasks_ = std::move(tasks);
+      front_ = 0;
+      back_ = tasks_.size();
+      done_ = 0;
+      failure_ = nullptr;
+    }
+    cv_.notify_all();
+    announce();
+    while (runOne(true, 0)) {
+    }
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return done_ == tasks_.size(); });
+    if (failure_) std::rethrow_exception(failure_);
+  }
+  // SUMO thread: runs the last task not yet taken; false when there is none.
+  bool help() { return runOne(false, 1); }
+  // SUMO thread, its simulation over: helps until close().
+  void helpUntilClosed() {
+    while (true) {
+      if (help()) continue;
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [&] { return closed_ || front_ < back_; });
+      if (closed_) return;
+    }
+  }
+  void close() {
+    std::lock_guard<std::mutex> lock(mu_);
+    closed_ = true;
+    cv_.notify_all();
+  }
+
+ private:
+  bool runOne(bool from_front, int lane) {
+    std::unique_lock<std::mutex> lock(mu_);
+    if (front_ >= back_) return false;
+    const std::size_t i = from_front ? front_++ : --back_;
+    lock.unlock();
+    std::exception_ptr failure;
+    try {
+      tasks_[i](lane);
+    } catch (...) {
+      failure = std::current_exception();
+    }
+    lock.lock();
+    if (failure && !failure_) failure_ = failure;
+    ++done_;
+    cv_.notify_all();
+    return true;
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<Task> tasks_;
+  std::size_t front_ = 0, back_ = 0, done_ = 0;
+  std::exception_ptr failure_;
   bool closed_ = false;
 };
 
@@ -203,32 +297,23 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   std::atomic<bool> failed{false};
   const std::int64_t H = spec.history_frames;
 
-  // Where each model predicts (OnlineRunOptions::parallel_models): split
-  // over both threads with a copy for the helper, or whole on one of them.
+  // Where each model predicts (OnlineRunOptions::parallel_models): in two
+  // halves, the SUMO thread's through a copy, or whole on either thread.
   using Lane = OnlineRunResult::Lane;
   std::vector<std::unique_ptr<predictor::Predictor>> copies(models.size());
   res.lanes.assign(models.size(), Lane::kModelThread);
   if (o.parallel_models) {
-    std::size_t whole = 0;
     for (std::size_t m = 0; m < models.size(); ++m) {
       copies[m] = models[m]->clone();
-      if (copies[m]) {
-        res.lanes[m] = Lane::kSplit;
-      } else if (whole++ % 2 == 1) {
-        res.lanes[m] = Lane::kHelperThread;
-      }
+      res.lanes[m] = copies[m] ? Lane::kSplit : Lane::kEitherThread;
     }
   }
-  // The helper thread: each batch costs the slower of two lanes instead of
-  // everything on one (the SUMO thread mostly waits on the models). Its
-  // first task gives it the caller's intra-op thread count: OpenMP's count
-  // is per thread, and a model's output depends on it in the last bits.
-  std::unique_ptr<SerialWorker> lane;
-  if (std::any_of(res.lanes.begin(), res.lanes.end(),
-                  [](Lane l) { return l != Lane::kModelThread; })) {
-    lane = std::make_unique<SerialWorker>();
-    lane->post([n = predictor::threads()] { predictor::setThreads(n); });
-  }
+  SharedTasks shared;
+  // The SUMO thread's time spent predicting (it is not waiting then).
+  double helping_s = 0.0;
+  // OpenMP's intra-op thread count is per thread, and a model's output
+  // depends on it in the last bits: the SUMO thread takes the caller's.
+  const int torch_threads = predictor::threads();
 
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;
@@ -267,48 +352,44 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
       ++res.prediction_times;
       res.max_batch = std::max(res.max_batch, batch.size());
       std::vector<predictor::Predictions> preds(models.size());
-      // Split models: the first ceil(B/2) windows on the model thread, the
-      // rest on the helper; part[0] and part[1] hold their predictions.
+      // Split models: the first ceil(B/2) windows and the rest, part[0]
+      // and part[1], each a task of its own.
       std::vector<predictor::Predictions> part[2];
       part[0].resize(models.size());
       part[1].resize(models.size());
       const std::size_t half = (batch.size() + 1) / 2;
       const std::vector<const SceneWindow*> halves[2] = {{batch.begin(), batch.begin() + half},
                                                          {batch.begin() + half, batch.end()}};
-      std::vector<double> busy_s[2] = {std::vector<double>(models.size(), 0.0),
-                                       std::vector<double>(models.size(), 0.0)};
-      auto predictLane = [&](int l) {  // 0: model thread, 1: helper
+      // Busy time per model and lane; each slot is written by one task.
+      std::vector<double> busy_s[2] = {std::vector<double>(models.size() * 2, 0.0),
+                                       std::vector<double>(models.size() * 2, 0.0)};
+      // First halves and whole models, then the second halves: the model
+      // thread takes from the front and the SUMO thread from the back, so
+      // when both work each runs a half of every split model.
+      std::vector<SharedTasks::Task> tasks;
+      for (int h = 0; h < 2; ++h) {
         for (std::size_t m = 0; m < models.size(); ++m) {
-          const Lane use = res.lanes[m];
-          const auto t = Clock::now();
-          if (use == Lane::kSplit) {
-            if (halves[l].empty()) continue;
-            part[l][m] = (l == 0 ? models[m] : copies[m].get())->predict(halves[l]);
-          } else if ((use == Lane::kHelperThread) == (l == 1)) {
-            preds[m] = models[m]->predict(batch);
-          } else {
-            continue;
-          }
-          busy_s[l][m] = since(t);
+          const bool split = res.lanes[m] == Lane::kSplit;
+          if (split ? halves[h].empty() : h == 1) continue;
+          tasks.push_back([&, h, m, split](int lane) {
+            const auto t = Clock::now();
+            // The model thread always uses the model itself and the SUMO
+            // thread the copy, so no instance predicts on two threads at once.
+            predictor::Predictor* model = lane == 1 && split ? copies[m].get() : models[m];
+            if (split) {
+              part[h][m] = model->predict(halves[h]);
+            } else {
+              preds[m] = model->predict(batch);
+            }
+            busy_s[lane][m * 2 + h] = since(t);
+          });
         }
-      };
-      if (lane) {
-        const std::uint64_t ticket = lane->post([&] { predictLane(1); });
-        try {
-          predictLane(0);
-        } catch (...) {
-          try {
-            lane->waitFor(ticket);
-          } catch (...) {
-          }
-          throw;
-        }
-        lane->waitFor(ticket);
-      } else {
-        predictLane(0);
       }
+      shared.run(std::move(tasks), [&] {
+        if (o.parallel_models) queue.poke();
+      });
       for (std::size_t m = 0; m < models.size(); ++m) {
-        res.times.model_s[m] += busy_s[0][m] + busy_s[1][m];
+        for (int l = 0; l < 2; ++l) res.times.model_s[m] += busy_s[l][m * 2] + busy_s[l][m * 2 + 1];
         if (res.lanes[m] != Lane::kSplit) continue;
         predictor::Predictions& p = preds[m];
         p = std::move(part[0][m]);
@@ -375,10 +456,19 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   // models on the calling thread: glibc gives other threads their own malloc
   // arenas, which hand torch's large buffers back to the kernel after every
   // forward pass (measured: inference 2x slower there), and OpenMP thread
-  // counts set by the caller apply to the caller only.
+  // counts set by the caller apply to the caller only. The producer helps
+  // with the models only while it would otherwise wait.
+  auto help = [&] {
+    if (!o.parallel_models) return false;
+    const auto t = Clock::now();
+    const bool ran = shared.help();
+    if (ran) helping_s += since(t);
+    return ran;
+  };
   std::exception_ptr producer_error;
   std::thread producer([&] {
     try {
+      predictor::setThreads(torch_threads);
       Progress progress("run " + scenario.name, static_cast<double>(last_step), "steps");
       while (!failed) {
         auto t0 = Clock::now();
@@ -410,8 +500,9 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
         if (recorder && truth.step > warmup_steps) recorder->record(truth);
         res.times.trajectories_s += since(t0);
         t0 = Clock::now();
-        queue.push(std::move(it));
-        res.times.producer_wait_s += since(t0);
+        const double helped_before = helping_s;
+        queue.push(std::move(it), help);
+        res.times.producer_wait_s += since(t0) - (helping_s - helped_before);
         if (o.progress) progress.update(static_cast<double>(truth.step));
       }
       simulation->close();
@@ -421,7 +512,13 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
     }
     Item end;
     end.stop = true;
-    queue.push(std::move(end));
+    queue.push(std::move(end), help);
+    // The queue's last steps are predicted after SUMO is done.
+    if (o.parallel_models) {
+      const auto t = Clock::now();
+      shared.helpUntilClosed();
+      helping_s += since(t);
+    }
   });
   try {
     while (true) {
@@ -432,10 +529,13 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   } catch (...) {
     failed = true;
     queue.close();  // unblocks the producer
+    shared.close();
     producer.join();
     throw;
   }
+  shared.close();
   producer.join();
+  res.times.sumo_thread_models_s = helping_s;
   if (producer_error) std::rethrow_exception(producer_error);
   if (scorer.pending() != 0) {
     throw std::logic_error("online scorer: predictions still pending at the end of the run");

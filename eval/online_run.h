@@ -34,12 +34,15 @@ struct OnlineRunOptions {
   std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
   VideoOptions video;
   bool progress = true;
-  // Models predict on two threads: each model that can be copied
-  // (Predictor::clone) predicts the first half of every batch on the model
-  // thread and the second half on a helper thread; the others alternate
-  // between the two whole. false: every model, whole, on the model thread.
-  // Outputs equal to ~1e-7 relative (a window's prediction moves at that
-  // level with the size of its batch), and deterministic either way.
+  // Models predict on both threads of the loop: each model that can be
+  // copied (Predictor::clone) predicts every batch in two halves, the
+  // others whole. The model thread runs these tasks, and the SUMO thread
+  // takes some whenever it would otherwise wait (a full queue, or its
+  // simulation over): the models get the second core only while SUMO does
+  // not need it. A half gives the same bits on either thread, so the
+  // outputs do not depend on who ran what. false: every model, whole, on
+  // the model thread; outputs equal the split ones to ~1e-7 relative (a
+  // window's prediction moves at that level with the size of its batch).
   bool parallel_models = true;
   // Called with every step's ground truth before it is scored (tests).
   std::function<void(const WorldSnapshot&)> on_truth;
@@ -47,12 +50,13 @@ struct OnlineRunOptions {
 
 // Busy time per stage, seconds. The loop runs as two threads: SUMO, sensor,
 // windows and the NGSIM trajectory file on one; scoring, models, the
-// predictions file and video on the other (with a helper thread for every
-// other model, so model_s can add up to more than the wall time). producer_wait_s is the first
-// thread's time blocked on a full queue (the second thread is the
-// bottleneck when it is large).
+// predictions file and video on the other. The first also predicts while it
+// would wait (sumo_thread_models_s; model_s sums both threads, so it can add
+// up to more than the wall time). producer_wait_s is the first thread's
+// time blocked on a full queue with nothing to help with.
 struct StageTimes {
   double sumo_s = 0, sensor_windows_s = 0, trajectories_s = 0, producer_wait_s = 0;
+  double sumo_thread_models_s = 0;
   double scoring_s = 0, recording_s = 0, video_s = 0, total_s = 0;
   double warmup_done_s = 0;  // wall time at which the last warm-up step was consumed
   std::vector<double> model_s;
@@ -61,12 +65,12 @@ struct StageTimes {
 struct OnlineRunResult {
   std::vector<std::string> models;
   // Per model: where it predicted (see OnlineRunOptions::parallel_models).
-  enum class Lane { kModelThread, kHelperThread, kSplit };
+  enum class Lane { kModelThread, kEitherThread, kSplit };
   std::vector<Lane> lanes;
   // How run summaries name a lane ("" for the model thread).
   static const char* laneLabel(Lane l) {
-    return l == Lane::kSplit          ? " (half on each thread)"
-           : l == Lane::kHelperThread ? " (helper thread)"
+    return l == Lane::kSplit          ? " (in halves, on both threads)"
+           : l == Lane::kEitherThread ? " (whole, on either thread)"
                                       : "";
   }
   std::vector<MetricsAccumulator> metrics;

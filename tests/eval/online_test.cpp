@@ -2,8 +2,10 @@
 // closed-form expectations (constant speed, an oracle, a road end).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <set>
 #include <thread>
 
@@ -221,29 +223,35 @@ class Throwing : public predictor::Predictor {
   }
 };
 
-// Constant velocity that records the thread it ran on and the torch thread
-// count it saw there.
-// A copyable probe hands out a copy (kept in `copy`) for the helper thread.
+// Constant velocity that records the threads it ran on and the torch thread
+// count it saw there; slow enough that the SUMO thread has to wait for it.
+// A copyable probe hands out a copy for the SUMO thread, whose record it
+// keeps in `copy` (the loop destroys the copy itself).
 class ThreadProbe : public predictor::Predictor {
  public:
+  struct Record {
+    std::set<std::thread::id> threads;
+    std::set<int> torch_threads;
+    std::int64_t windows = 0;
+  };
   explicit ThreadProbe(bool copyable = false) : copyable_(copyable) {}
   std::string name() const override { return "probe"; }
   predictor::Predictions predict(const std::vector<const SceneWindow*>& batch) override {
-    threads.insert(std::this_thread::get_id());
-    torch_threads.insert(predictor::threads());
-    windows += static_cast<std::int64_t>(batch.size());
+    // One thread at a time per instance: the loop hands each task to one.
+    record->threads.insert(std::this_thread::get_id());
+    record->torch_threads.insert(predictor::threads());
+    record->windows += static_cast<std::int64_t>(batch.size());
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
     return cv_->predict(batch);
   }
   std::unique_ptr<predictor::Predictor> clone() const override {
     if (!copyable_) return nullptr;
     auto c = std::make_unique<ThreadProbe>(true);
-    copy = c.get();
+    copy = c->record;
     return c;
   }
-  std::set<std::thread::id> threads;
-  std::set<int> torch_threads;
-  std::int64_t windows = 0;
-  mutable ThreadProbe* copy = nullptr;
+  std::shared_ptr<Record> record = std::make_shared<Record>();
+  mutable std::shared_ptr<Record> copy;
 
  private:
   bool copyable_;
@@ -255,12 +263,14 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
   s.warmup_s = 30;
   s.duration_s = 8;
   TempDir dir;
-  // Models that cannot be copied alternate whole between the model thread
-  // and a helper; a copyable one predicts half of every batch on each, the
-  // second half through its copy. OpenMP's thread count is per thread: a
-  // helper left at its default would run torch on every core (2 here) and
-  // change the last bits of the outputs. Two on the caller here, where a
-  // new thread starts at one.
+  // A copyable model predicts every batch in two halves, models that cannot
+  // be copied whole; the model thread runs these tasks and the SUMO thread
+  // takes some while it would wait (here the slow probes make it wait, and
+  // the run's last batches come after its simulation). The model itself
+  // only ever predicts on the model thread, its copy only on the SUMO
+  // thread. OpenMP's thread count is per thread: a SUMO thread left at its
+  // default would run torch on every core (2 here) and change the last bits
+  // of the outputs. Two on the caller here, where a new thread starts at one.
   const int saved = predictor::threads();
   predictor::setThreads(2);
   {
@@ -269,20 +279,24 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
     o.sim.work_dir = dir / "sumo-probe";
     const auto r = eval::runOnline(s, {&even, &split, &odd}, {"even", "split", "odd"}, o);
     using Lane = eval::OnlineRunResult::Lane;
-    EXPECT_EQ(r.lanes, (std::vector<Lane>{Lane::kModelThread, Lane::kSplit, Lane::kHelperThread}));
-    ASSERT_EQ(even.threads.size(), 1u);
-    ASSERT_EQ(odd.threads.size(), 1u);
-    EXPECT_NE(*even.threads.begin(), *odd.threads.begin());
-    EXPECT_EQ(even.torch_threads, std::set<int>{2});
-    EXPECT_EQ(odd.torch_threads, std::set<int>{2});
+    EXPECT_EQ(r.lanes, (std::vector<Lane>{Lane::kEitherThread, Lane::kSplit, Lane::kEitherThread}));
+    const std::thread::id caller = std::this_thread::get_id();
+    EXPECT_EQ(split.record->threads, std::set<std::thread::id>{caller});
     ASSERT_NE(split.copy, nullptr);
-    EXPECT_EQ(split.threads, even.threads);
-    EXPECT_EQ(split.copy->threads, odd.threads);
-    EXPECT_EQ(split.copy->torch_threads, std::set<int>{2});
-    // Every window once: the first ceil(B/2) of each batch here, the rest there.
+    ASSERT_EQ(split.copy->threads.size(), 1u);
+    const std::thread::id sumo = *split.copy->threads.begin();
+    EXPECT_NE(sumo, caller);
+    EXPECT_GT(r.times.sumo_thread_models_s, 0.0);
+    for (const auto* rec :
+         {even.record.get(), odd.record.get(), split.record.get(), split.copy.get()}) {
+      EXPECT_EQ(rec->torch_threads, std::set<int>{2});
+      for (const auto& t : rec->threads) EXPECT_TRUE(t == caller || t == sumo);
+    }
+    // Every window once: each batch's first ceil(B/2) in one half, the rest
+    // in the other.
     EXPECT_GT(split.copy->windows, 0);
-    EXPECT_EQ(split.windows + split.copy->windows, even.windows);
-    EXPECT_GE(split.windows, split.copy->windows);
+    EXPECT_EQ(split.record->windows + split.copy->windows, even.record->windows);
+    EXPECT_EQ(odd.record->windows, even.record->windows);
   }
   predictor::setThreads(saved);
 
@@ -308,7 +322,8 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
     EXPECT_EQ(r.lanes, std::vector<Lane>(3, parallel ? Lane::kSplit : Lane::kModelThread));
     logs[run] = eval::readPredictionLog(o.predictions_path);
   }
-  // The split is deterministic: a second parallel run repeats every bit.
+  // Which thread ran which half depends on timing, the outputs do not: a
+  // second parallel run repeats every bit.
   ASSERT_EQ(logs[1].windows.size(), logs[2].windows.size());
   for (std::size_t w = 0; w < logs[1].windows.size(); ++w) {
     for (int m = 0; m < 3; ++m) {
@@ -331,8 +346,7 @@ TEST(OnlineRunTest, ModelsOnTwoThreadsKeepTheTorchThreadCountAndTheOutputs) {
     }
   }
 
-  // A model failing on the helper thread (the second that cannot be
-  // copied) fails the run with its message.
+  // A model failing, on whichever thread, fails the run with its message.
   Throwing bad;
   ThreadProbe whole;
   auto o = quietOptions("ngsim-like");
