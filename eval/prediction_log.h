@@ -23,9 +23,11 @@ namespace iaknn::eval {
 // frames, N agents, R state rows.
 //   windows/frame int64 [W], windows/time_s float64 [W], windows/host_id int64 [W]
 //   windows/agent_ids int64 [W,N], windows/origin float64 [W,2] (network frame)
-//   windows/truth float32 [W,L,N,2] (scene frame), windows/truth_mask uint8 [W,L,N]
-//   models/<i>/mean float32 [W,L,N,2], models/<i>/cov float32 [W,L,N,3] (when the
+//   windows/truth float32 [W,N,2,L] (scene frame), windows/truth_mask uint8 [W,N,L]
+//   models/<i>/mean float32 [W,N,2,L], models/<i>/cov float32 [W,N,3,L] (when the
 //     model has one); attributes name, spec
+//   (each agent's coordinate over the horizon together: smooth series, which
+//   compress better; ScoredWindow and format_version 1 files are [L,N,C])
 //   frames/truth/{step int64, id int64, state float32 [R,5] = centre x, y,
 //     heading, length, width, class uint8 (NGSIM v_Class, +16 for HOV)}
 //   frames/observed/{step int64, id int64, xy float32 [R,2]} (noisy centres)
@@ -38,7 +40,7 @@ namespace iaknn::eval {
 // history_frames, horizon_frames, agents, models (one name per line),
 // scenario, seed, sensor_profile, noise_scale, [sensor_overrides], cadence_s, software_version,
 // configuration (resolved scenario YAML), view_start_m, view_end_m.
-inline constexpr int kPredictionLogVersion = 1;
+inline constexpr int kPredictionLogVersion = 2;  // reads 1 too
 
 struct PredictionLogHeader {
   double dt_s = 0.1;

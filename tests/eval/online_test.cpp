@@ -2,6 +2,7 @@
 // closed-form expectations (constant speed, an oracle, a road end).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -11,6 +12,7 @@
 
 #include "core/build_config.h"
 #include "core/error.h"
+#include "core/h5_table.h"
 #include "eval/online_run.h"
 #include "eval/online_scorer.h"
 #include "eval/prediction_log.h"
@@ -196,6 +198,40 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
   EXPECT_EQ(log.header.seed, s.seed);
   EXPECT_FALSE(log.lanes.lanes.empty());
   EXPECT_FALSE(log.truth.empty());
+  // On disk each agent's coordinate runs over the horizon ([W, N, C, L]);
+  // in memory the scorer's [L, N, C]. Indexed here by hand.
+  {
+    H5TableReader raw(o.predictions_path);
+    const std::size_t W = log.windows.size(), L = 50, N = 6;
+    ASSERT_GT(W, 10u);
+    EXPECT_EQ(raw.numberAttribute("", "format_version"), 2);
+    EXPECT_EQ(raw.dims("models/1/mean"), (std::vector<std::size_t>{W, N, 2, L}));
+    EXPECT_EQ(raw.dims("models/1/cov"), (std::vector<std::size_t>{W, N, 3, L}));
+    EXPECT_EQ(raw.dims("windows/truth"), (std::vector<std::size_t>{W, N, 2, L}));
+    EXPECT_EQ(raw.dims("windows/truth_mask"), (std::vector<std::size_t>{W, N, L}));
+    const auto mean = raw.floats("models/1/mean"), cov = raw.floats("models/1/cov");
+    const auto truth = raw.floats("windows/truth");
+    const auto mask = raw.bytes("windows/truth_mask");
+    std::size_t differ = 0, masked = 0;
+    for (std::size_t i = 0; i < W; ++i) {
+      const auto& w = log.windows[i];
+      for (std::size_t k = 0; k < L; ++k) {
+        for (std::size_t n = 0; n < N; ++n) {
+          const std::size_t p = k * N + n;
+          differ += mask[(i * N + n) * L + k] != w.truth_mask[p];
+          masked += w.truth_mask[p] == 0;
+          for (std::size_t c = 0; c < 2; ++c) {
+            differ += mean[((i * N + n) * 2 + c) * L + k] != w.mean[1][p * 2 + c];
+            differ += truth[((i * N + n) * 2 + c) * L + k] != w.truth[p * 2 + c];
+          }
+          for (std::size_t c = 0; c < 3; ++c)
+            differ += cov[((i * N + n) * 3 + c) * L + k] != w.cov[1][p * 3 + c];
+        }
+      }
+    }
+    EXPECT_EQ(differ, 0u);
+    EXPECT_GT(masked, 0u);  // some agents leave or are missing: the mask is not trivial
+  }
   const auto again = eval::rescore(log);
   for (int m = 0; m < 2; ++m) {
     const auto a = r.metrics[m].toJson(), b = again[m].toJson();
@@ -213,6 +249,30 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
       }
     }
   }
+}
+
+// predictions.h5 files of format_version 1 ([W, L, N, C] window arrays)
+// still read: a 12 s run of lane1-constant with CV and CS-LSTM written by
+// the binary before version 2 (software_version 0.1.0+b1d02bc-dirty, the
+// online-loop change of 71663fb not yet committed). Its run reported host RMSE
+// at 5 s of 0 for CV and 0.5687973246532593 m for CS-LSTM.
+TEST(OnlineRunTest, PredictionsFileOfFormatVersionOneStillReadsAndRescores) {
+  const auto path = fixture("predictions/v1-lane1-cv-cslstm.h5");
+  const auto log = eval::readPredictionLog(path);
+  ASSERT_EQ(log.windows.size(), 5u);
+  EXPECT_EQ(log.header.models, (std::vector<std::string>{"cv", "cs-lstm"}));
+  H5TableReader raw(path);
+  EXPECT_EQ(raw.numberAttribute("", "format_version"), 1);
+  const std::size_t L = 50, N = 6;
+  EXPECT_EQ(raw.dims("models/1/cov"), (std::vector<std::size_t>{5, L, N, 3}));
+  const auto cov = raw.floats("models/1/cov");
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_TRUE(std::equal(log.windows[i].cov[1].begin(), log.windows[i].cov[1].end(),
+                           cov.begin() + i * L * N * 3));
+  }
+  const auto again = eval::rescore(log);
+  EXPECT_EQ(again[0].toJson()["host"]["rmse_m"]["5"].get<double>(), 0.0);
+  EXPECT_NEAR(again[1].toJson()["host"]["rmse_m"]["5"].get<double>(), 0.5687973246532593, 1e-12);
 }
 
 class Throwing : public predictor::Predictor {
