@@ -153,10 +153,10 @@ int runRun(const RunArgs& a) {
   writeFileAtomically(out / "run.json", run.dump(2) + "\n");
   if (!a.quiet) std::fputs(md.c_str(), stdout);
   std::printf(
-      "\n%lld steps in %.1f s (%.1fx real time). Thread 1: SUMO %.1f s, sensor+windows %.1f s, "
-      "predicting %.1f s, waiting %.1f s; thread 2: scoring %.1f s",
+      "\n%lld steps in %.1f s (%.1fx real time). Thread 1: SUMO %.1f s, predicting %.1f s, "
+      "waiting %.1f s; thread 2: sensor+windows %.1f s, scoring %.1f s",
       static_cast<long long>(r.steps), r.times.total_s, rtf, r.times.sumo_s,
-      r.times.sensor_windows_s, r.times.sumo_thread_models_s, r.times.producer_wait_s,
+      r.times.sumo_thread_models_s, r.times.producer_wait_s, r.times.sensor_windows_s,
       r.times.scoring_s);
   for (std::size_t m = 0; m < r.models.size(); ++m) {
     std::printf(", %s %.1f s%s", r.models[m].c_str(), r.times.model_s[m],

@@ -67,11 +67,12 @@ void breakdown(const char* label, const eval::OnlineRunResult& r) {
       label, static_cast<long long>(r.counts.windows), static_cast<long long>(r.prediction_times),
       r.max_batch, t.total_s, r.simulated_s);
   std::printf(
-      "    thread 1: SUMO %.1f s, sensor + windows %.1f s, NGSIM file %.1f s, predicting %.1f s, "
-      "waiting on thread 2 %.1f s\n",
-      t.sumo_s, t.sensor_windows_s, t.trajectories_s, t.sumo_thread_models_s, t.producer_wait_s);
-  std::printf("    thread 2: scoring %.1f s, predictions.h5 %.1f s, video %.1f s", t.scoring_s,
-              t.recording_s, t.video_s);
+      "    thread 1: SUMO %.1f s, NGSIM file %.1f s, predicting %.1f s, waiting on thread 2 %.1f "
+      "s\n",
+      t.sumo_s, t.trajectories_s, t.sumo_thread_models_s, t.producer_wait_s);
+  std::printf(
+      "    thread 2: sensor + windows %.1f s, scoring %.1f s, predictions.h5 %.1f s, video %.1f s",
+      t.sensor_windows_s, t.scoring_s, t.recording_s, t.video_s);
   // Busy time summed over the threads a model ran on; scenes/s per thread.
   for (std::size_t m = 0; m < r.models.size(); ++m) {
     std::printf(", %s%s %.1f s (%.0f scenes/s)", r.models[m].c_str(),

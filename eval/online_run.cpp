@@ -286,7 +286,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   }
 
   // Two stages on two threads (the prediction never feeds back into SUMO):
-  // one steps SUMO, observes and cuts windows; the other scores, predicts,
+  // one steps SUMO; the other observes, cuts windows, scores, predicts,
   // logs and draws, in step order. Results equal a serial loop.
   struct Item {
     WorldSnapshot truth, observed;
@@ -318,7 +318,28 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   auto consume = [&](Item& it) {
     const WorldSnapshot& truth = it.truth;
     if (truth.step == warmup_steps) res.times.warmup_done_s = since(t_start);
+    // The sensor and the windows here rather than on the SUMO thread: SUMO's
+    // stepping is the one part that cannot be shared, and when it sets the
+    // pace this thread has time to spare (when it does not, the SUMO thread
+    // helps with the models).
     auto t0 = Clock::now();
+    it.observed = sensor.observe(truth);
+    builder.push(truth, it.observed);
+    if (truth.step > warmup_steps && truth.step % cadence_steps == 0 &&
+        truth.step + L <= last_step) {
+      for (std::int64_t host : builder.eligibleHosts(truth.step)) {
+        auto w = builder.build(host, truth.step);
+        if (!w) continue;
+        w->scenario = scenario.name;
+        w->seed = scenario.seed;
+        w->sensor_profile = o.sensor_profile;
+        w->noise_scale = o.noise_scale;
+        it.windows.push_back(std::move(*w));
+      }
+    }
+    res.times.sensor_windows_s += since(t0);
+
+    t0 = Clock::now();
     const double logged_before = log_windows_s;
     scorer.observe(truth);
     res.times.scoring_s += since(t0) - (log_windows_s - logged_before);
@@ -452,7 +473,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
     }
   };
 
-  // The producer (SUMO, sensor, windows) runs on a worker thread and the
+  // The producer (SUMO, the NGSIM file) runs on a worker thread and the
   // models on the calling thread: glibc gives other threads their own malloc
   // arenas, which hand torch's large buffers back to the kernel after every
   // forward pass (measured: inference 2x slower there), and OpenMP thread
@@ -480,22 +501,6 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
         const WorldSnapshot& truth = it.truth;
         if (o.on_truth) o.on_truth(truth);
 
-        t0 = Clock::now();
-        it.observed = sensor.observe(truth);
-        builder.push(truth, it.observed);
-        if (truth.step > warmup_steps && truth.step % cadence_steps == 0 &&
-            truth.step + L <= last_step) {
-          for (std::int64_t host : builder.eligibleHosts(truth.step)) {
-            auto w = builder.build(host, truth.step);
-            if (!w) continue;
-            w->scenario = scenario.name;
-            w->seed = scenario.seed;
-            w->sensor_profile = o.sensor_profile;
-            w->noise_scale = o.noise_scale;
-            it.windows.push_back(std::move(*w));
-          }
-        }
-        res.times.sensor_windows_s += since(t0);
         t0 = Clock::now();
         if (recorder && truth.step > warmup_steps) recorder->record(truth);
         res.times.trajectories_s += since(t0);

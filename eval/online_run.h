@@ -48,8 +48,8 @@ struct OnlineRunOptions {
   std::function<void(const WorldSnapshot&)> on_truth;
 };
 
-// Busy time per stage, seconds. The loop runs as two threads: SUMO, sensor,
-// windows and the NGSIM trajectory file on one; scoring, models, the
+// Busy time per stage, seconds. The loop runs as two threads: SUMO and the
+// NGSIM trajectory file on one; sensor, windows, scoring, models, the
 // predictions file and video on the other. The first also predicts while it
 // would wait (sumo_thread_models_s; model_s sums both threads, so it can add
 // up to more than the wall time). producer_wait_s is the first thread's
