@@ -6,7 +6,7 @@
 namespace iaknn::eval {
 
 struct Series {
-  std::string name;
+  std::string name;          // empty: drawn, but without a legend row
   std::vector<double> x, y;  // NaN y values are skipped
   bool dashed = false;
   int colour = -1;  // palette index; -1 = the series' position

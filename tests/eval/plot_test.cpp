@@ -10,8 +10,14 @@
 namespace iaknn::eval {
 namespace {
 
-// Runs of image columns in [c0, c1) holding a pixel of colour bgr (the
-// anti-aliased stroke's core is the exact colour; 30 per channel of slack).
+// A pixel of colour bgr: the anti-aliased stroke's core is the exact
+// colour; 30 per channel of slack.
+bool matches(const cv::Vec3b& p, const cv::Vec3b& bgr) {
+  return std::abs(p[0] - bgr[0]) < 30 && std::abs(p[1] - bgr[1]) < 30 &&
+         std::abs(p[2] - bgr[2]) < 30;
+}
+
+// Runs of image columns in [c0, c1) holding a pixel of colour bgr.
 struct Runs {
   int count = 0, on = 0, first = -1, last = -1;
 };
@@ -20,11 +26,7 @@ Runs columnRuns(const cv::Mat& img, cv::Vec3b bgr, int c0, int c1) {
   bool was_on = false;
   for (int c = c0; c < c1; ++c) {
     bool on = false;
-    for (int row = 0; row < img.rows && !on; ++row) {
-      const cv::Vec3b p = img.at<cv::Vec3b>(row, c);
-      on = std::abs(p[0] - bgr[0]) < 30 && std::abs(p[1] - bgr[1]) < 30 &&
-           std::abs(p[2] - bgr[2]) < 30;
-    }
+    for (int row = 0; row < img.rows && !on; ++row) on = matches(img.at<cv::Vec3b>(row, c), bgr);
     if (on) {
       r.on++;
       if (r.first < 0) r.first = c;
@@ -71,11 +73,7 @@ int rowGroups(const cv::Mat& img, cv::Vec3b bgr, int c0, int c1) {
   bool was_on = false;
   for (int row = 0; row < img.rows; ++row) {
     bool on = false;
-    for (int c = c0; c < c1 && !on; ++c) {
-      const cv::Vec3b p = img.at<cv::Vec3b>(row, c);
-      on = std::abs(p[0] - bgr[0]) < 30 && std::abs(p[1] - bgr[1]) < 30 &&
-           std::abs(p[2] - bgr[2]) < 30;
-    }
+    for (int c = c0; c < c1 && !on; ++c) on = matches(img.at<cv::Vec3b>(row, c), bgr);
     if (on && !was_on) groups++;
     was_on = on;
   }
