@@ -394,8 +394,9 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
           if (split ? halves[h].empty() : h == 1) continue;
           tasks.push_back([&, h, m, split](int lane) {
             const auto t = Clock::now();
-            // The model thread always uses the model itself and the SUMO
-            // thread the copy, so no instance predicts on two threads at once.
+            // A half runs on the model itself on the model thread and on the
+            // copy on the SUMO thread; a whole model is one task per batch.
+            // So no instance predicts on two threads at once.
             predictor::Predictor* model = lane == 1 && split ? copies[m].get() : models[m];
             if (split) {
               part[h][m] = model->predict(halves[h]);
