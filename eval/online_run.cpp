@@ -62,9 +62,6 @@ class BoundedQueue {
     q_.push_back(std::move(item));
     not_empty_.notify_one();
   }
-  void push(T item) {
-    push(std::move(item), [] { return false; });
-  }
   // Wakes a push() waiting on a full queue, so that it can help.
   void poke() {
     std::lock_guard<std::mutex> lock(mu_);
@@ -134,10 +131,12 @@ class SharedTasks {
   }
   // SUMO thread: runs the last task not yet taken; false when there is none.
   bool help() { return runOne(false, 1); }
-  // SUMO thread, its simulation over: helps until close().
-  void helpUntilClosed() {
+  // SUMO thread, its simulation over: helps until close(), each task
+  // through `help_one` (which calls help() and may time it).
+  template <class HelpOne>
+  void helpUntilClosed(HelpOne&& help_one) {
     while (true) {
-      if (help()) continue;
+      if (help_one()) continue;
       std::unique_lock<std::mutex> lock(mu_);
       cv_.wait(lock, [&] { return closed_ || front_ < back_; });
       if (closed_) return;
@@ -520,11 +519,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
     end.stop = true;
     queue.push(std::move(end), help);
     // The queue's last steps are predicted after SUMO is done.
-    if (o.parallel_models) {
-      const auto t = Clock::now();
-      shared.helpUntilClosed();
-      helping_s += since(t);
-    }
+    if (o.parallel_models) shared.helpUntilClosed(help);
   });
   try {
     while (true) {
