@@ -91,6 +91,26 @@ sim::SimulationOptions simulationOptions(const std::string& backend, const std::
   return opts;
 }
 
+std::vector<ngsim::Row> readNgsimFile(const std::string& path, bool repair, ngsim::ReadInfo* info,
+                                      bool log) {
+  ngsim::ReadOptions o;
+  o.repair = repair;
+  ngsim::ReadInfo local;
+  ngsim::ReadInfo& i = info ? *info : local;
+  std::vector<ngsim::Row> rows = ngsim::read(path, &i, o);
+  if (log) {
+    for (const auto& r : i.repaired) spdlog::warn("--repair: {}: {}", path, r);
+  }
+  return rows;
+}
+
+void addRepairOption(CLI::App* cmd, bool& repair) {
+  cmd->add_flag("--repair", repair,
+                "Real NGSIM input: drop rows that repeat another row exactly (same vehicle, "
+                "frame and values) instead of refusing the file, and report how many; "
+                "conflicting repeats are refused either way");
+}
+
 std::filesystem::path makeOutputDir(const std::string& dir) {
   const std::filesystem::path out(dir);
   std::error_code ec;

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "core/ngsim.h"
 #include "predictor/predictor.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
@@ -68,6 +69,14 @@ std::pair<int, int> parseShard(const std::string& s);
 // first submission; InputError when a later one asks for another count
 // (the cells of a shard would change under its finished ones).
 void checkShardCount(const std::filesystem::path& dir, int shards, bool dry_run);
+
+// A real NGSIM file (ngsim::read), refused when its structure is broken; with
+// repair (--repair), rows that repeat another exactly are dropped and the
+// count logged (unless !log: the caller reports ReadInfo::repaired itself).
+std::vector<ngsim::Row> readNgsimFile(const std::string& path, bool repair,
+                                      ngsim::ReadInfo* info = nullptr, bool log = true);
+// Adds --repair (for commands that read real NGSIM files).
+void addRepairOption(CLI::App* cmd, bool& repair);
 
 // Creates the directory (and parents); InputError naming it when it cannot.
 std::filesystem::path makeOutputDir(const std::string& dir);

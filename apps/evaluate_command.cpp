@@ -35,6 +35,7 @@ struct EvaluateArgs {
   int batch = 256;
   int threads = 0;
   std::string profile;  // keep only windows of this sensor profile
+  bool repair = false;  // a real NGSIM --data: drop exact repeated rows
 };
 
 int runEvaluate(const EvaluateArgs& a) {
@@ -48,8 +49,8 @@ int runEvaluate(const EvaluateArgs& a) {
   } else {
     // Real trajectories: every window scored over its full 5 s, so a host
     // needs 7 s of consecutive frames.
-    windows =
-        sim::windowsFromNgsim(ngsim::read(data), WindowSpec{}, 10, data.stem().string(), true);
+    windows = sim::windowsFromNgsim(readNgsimFile(a.data, a.repair), WindowSpec{}, 10,
+                                    data.stem().string(), true);
   }
   if (!a.profile.empty()) {
     std::vector<SceneWindow> kept;
@@ -148,6 +149,7 @@ Command addEvaluateCommand(CLI::App& app) {
   cmd->add_option("--sensor-profile", a->profile,
                   "Score only windows seen through this sensor profile")
       ->check(CLI::IsMember({"none", "gps", "ngsim-like", "ngsim"}));
+  addRepairOption(cmd, a->repair);
   return {cmd, [a] { return runEvaluate(*a); }};
 }
 

@@ -2,11 +2,11 @@
 // iaknn windows dataset (.h5).
 #include <cstdio>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 
 #include "apps/commands.h"
-#include <nlohmann/json.hpp>
-
+#include "apps/common.h"
 #include "core/build_config.h"
 #include "core/dataset.h"
 #include "core/error.h"
@@ -16,9 +16,9 @@
 namespace iaknn::apps {
 namespace {
 
-int inspectNgsim(const std::string& path, bool json) {
+int inspectNgsim(const std::string& path, bool json, bool repair) {
   ngsim::ReadInfo info;
-  const auto rows = ngsim::read(path, &info);
+  const auto rows = readNgsimFile(path, repair, &info, /*log=*/false);  // reported below
   std::set<std::int64_t> vehicles, frames;
   std::map<int, std::int64_t> lanes, classes;
   std::int64_t fmin = 0, fmax = -1;
@@ -51,6 +51,8 @@ int inspectNgsim(const std::string& path, bool json) {
     j["columns"] = info.present;
     j["derived"] = info.derived;
     j["defaulted"] = info.defaulted;
+    j["repaired"] = info.repaired;
+    j["dropped_duplicate_rows"] = info.dropped_duplicates;
     j["software_version"] = kVersion;
     std::printf("%s\n", j.dump(2).c_str());
     return kExitOk;
@@ -68,6 +70,7 @@ int inspectNgsim(const std::string& path, bool json) {
   std::printf("  columns: %s\n", cols.c_str());
   for (const auto& d : info.derived) std::printf("  derived: %s\n", d.c_str());
   for (const auto& d : info.defaulted) std::printf("  defaulted: %s\n", d.c_str());
+  for (const auto& d : info.repaired) std::printf("  repaired: %s\n", d.c_str());
   return kExitOk;
 }
 
@@ -141,13 +144,17 @@ int inspectDataset(const std::string& path, bool json) {
 Command addInspectCommand(CLI::App& app) {
   auto path = std::make_shared<std::string>();
   auto json = std::make_shared<bool>(false);
+  auto repair = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("inspect", "Describe a data file (NGSIM .csv/.txt or windows .h5)");
   cmd->add_option("file", *path, "File to describe")->required();
   cmd->add_flag("--json", *json, "Print the same facts as JSON");
-  return {cmd, [path, json] {
+  addRepairOption(cmd, *repair);
+  return {cmd, [path, json, repair] {
             const std::filesystem::path p(*path);
-            if (!std::filesystem::exists(p)) throw InputError("file '" + *path + "' does not exist");
-            return p.extension() == ".h5" ? inspectDataset(*path, *json) : inspectNgsim(*path, *json);
+            if (!std::filesystem::exists(p))
+              throw InputError("file '" + *path + "' does not exist");
+            return p.extension() == ".h5" ? inspectDataset(*path, *json)
+                                          : inspectNgsim(*path, *json, *repair);
           }};
 }
 

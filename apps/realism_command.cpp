@@ -18,6 +18,7 @@ struct RealismArgs {
   std::vector<std::string> truth;
   std::string run;
   std::string out;
+  bool repair = false;  // --real: drop exact repeated rows
 };
 
 void requireFile(const std::string& flag, const std::string& path) {
@@ -82,7 +83,7 @@ int runRealism(RealismArgs a) {
   const std::filesystem::path out = makeOutputDir(a.out);  // fail before the reading
 
   const eval::RealismOptions options;
-  const std::vector<ngsim::Row> real_rows = ngsim::read(a.real);
+  const std::vector<ngsim::Row> real_rows = readNgsimFile(a.real, a.repair);
   if (real_rows.empty()) throw InputError("--real: NGSIM file '" + a.real + "' holds no rows");
   const eval::RealismStats real = eval::measureRealism(real_rows, options);
   const eval::RealismStats observed = eval::measureRealism(readPooled(a.observed), options);
@@ -120,6 +121,7 @@ Command addRealismCommand(CLI::App& app) {
       ->excludes(truth);
   cmd->add_option("--out", a->out, "Output directory (realism.json, realism.md, *.png)")
       ->required();
+  addRepairOption(cmd, a->repair);
   return {cmd, [a] { return runRealism(*a); }};
 }
 

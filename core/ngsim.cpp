@@ -10,6 +10,7 @@
 #include <iomanip>
 #include <map>
 #include <sstream>
+#include <tuple>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -114,6 +115,25 @@ std::int64_t parseInt(const Ctx& ctx, const std::string& col, const std::string&
   return static_cast<std::int64_t>(v);
 }
 
+// A row with more fields than the header: refused, naming the vehicle and
+// frame where the fields before the extra one give them.
+[[noreturn]] void tooManyFields(const Ctx& ctx, const std::vector<std::string>& fields,
+                                const std::vector<int>& col_of_field, bool csv) {
+  std::string vehicle = "?", frame = "?";
+  for (std::size_t i = 0; i < col_of_field.size(); ++i) {
+    if (col_of_field[i] == kVehicleId) vehicle = fields[i];
+    if (col_of_field[i] == kFrameId) frame = fields[i];
+  }
+  throw InputError(ctx.path.string() + ":" + std::to_string(ctx.line) + ": row has " +
+                   std::to_string(fields.size()) + " fields, " +
+                   (csv ? "the header has " : "the NGSIM .txt layout has ") +
+                   std::to_string(col_of_field.size()) + " (vehicle " + vehicle + ", frame " +
+                   frame + " as read): " +
+                   (csv ? "a decimal comma or a stray ',' shifts every column after it"
+                        : "a stray field shifts every column after it") +
+                   "; the file cannot be read safely");
+}
+
 }  // namespace
 
 const std::vector<std::string>& columnNames() {
@@ -160,14 +180,140 @@ std::string requiredText() {
 }
 
 // Fills what the file did not hold, and says what was filled.
+void deriveFrameIds(std::vector<Row>& rows, const std::vector<bool>& seen, ReadInfo& info) {
+  if (seen[kFrameId]) return;
+  std::int64_t t0 = INT64_MAX;
+  for (const Row& r : rows) t0 = std::min(t0, r.global_time_ms);
+  for (Row& r : rows) r.frame_id = (r.global_time_ms - t0 + 50) / 100 + 1;
+  info.derived.push_back("Frame_ID (from Global_Time at 10 Hz, first frame 1)");
+}
+
+bool sameValues(const Row& a, const Row& b) {
+  return a.vehicle_id == b.vehicle_id && a.frame_id == b.frame_id &&
+         a.total_frames == b.total_frames && a.global_time_ms == b.global_time_ms &&
+         a.local_x_ft == b.local_x_ft && a.local_y_ft == b.local_y_ft &&
+         a.global_x_ft == b.global_x_ft && a.global_y_ft == b.global_y_ft &&
+         a.length_ft == b.length_ft && a.width_ft == b.width_ft && a.vclass == b.vclass &&
+         a.vel_ftps == b.vel_ftps && a.acc_ftps2 == b.acc_ftps2 && a.lane_id == b.lane_id &&
+         a.preceding == b.preceding && a.following == b.following &&
+         a.space_headway_ft == b.space_headway_ft && a.time_headway_s == b.time_headway_s;
+}
+
+std::string where(std::int64_t vehicle, std::int64_t frame) {
+  return "vehicle " + std::to_string(vehicle) + ", frame " + std::to_string(frame);
+}
+
+// Rows that repeat a (Vehicle_ID, Frame_ID) pair: refused, or with
+// o.repair exact repeats dropped (the first kept) and conflicting ones
+// refused. `line` holds each row's line number and is kept in step.
+void checkRepeats(const std::filesystem::path& path, std::vector<Row>& rows,
+                  std::vector<std::size_t>& line, const ReadOptions& o, ReadInfo& info) {
+  std::vector<std::size_t> order(rows.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return std::tie(rows[a].vehicle_id, rows[a].frame_id, line[a]) <
+           std::tie(rows[b].vehicle_id, rows[b].frame_id, line[b]);
+  });
+  std::vector<bool> drop(rows.size(), false);
+  std::size_t exact = 0, conflicting = 0;
+  std::string exact_example, conflict_example;
+  for (std::size_t k = 1; k < order.size(); ++k) {
+    const Row& first = rows[order[k - 1]];
+    const std::size_t i = order[k];
+    if (rows[i].vehicle_id != first.vehicle_id || rows[i].frame_id != first.frame_id) continue;
+    // The first row of the pair's group is the one kept.
+    std::size_t g = k - 1;
+    while (g > 0 && rows[order[g - 1]].vehicle_id == first.vehicle_id &&
+           rows[order[g - 1]].frame_id == first.frame_id) {
+      --g;
+    }
+    const std::size_t kept = order[g];
+    const std::string pair = "lines " + std::to_string(line[kept]) + " and " +
+                             std::to_string(line[i]) + " (" +
+                             where(rows[i].vehicle_id, rows[i].frame_id) + ")";
+    if (sameValues(rows[i], rows[kept])) {
+      ++exact;
+      drop[i] = true;
+      if (exact_example.empty()) exact_example = pair;
+    } else {
+      ++conflicting;
+      if (conflict_example.empty()) conflict_example = pair;
+    }
+  }
+  if (conflicting > 0) {
+    throw InputError(path.string() + ": " + std::to_string(conflicting) +
+                     " row(s) give a (Vehicle_ID, Frame_ID) pair that an earlier row gives with "
+                     "other values, first at " +
+                     conflict_example +
+                     "; a vehicle has one position per frame, so the file cannot be scored "
+                     "(--repair drops exact repeats only)");
+  }
+  if (exact == 0) return;
+  if (!o.repair) {
+    throw InputError(path.string() + ": " + std::to_string(exact) +
+                     " row(s) repeat an earlier row exactly, first at " + exact_example +
+                     "; give --repair to drop the repeats");
+  }
+  std::vector<Row> kept_rows;
+  std::vector<std::size_t> kept_lines;
+  kept_rows.reserve(rows.size() - exact);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (drop[i]) continue;
+    kept_rows.push_back(rows[i]);
+    kept_lines.push_back(line[i]);
+  }
+  rows = std::move(kept_rows);
+  line = std::move(kept_lines);
+  info.dropped_duplicates = exact;
+  info.repaired.push_back("dropped " + std::to_string(exact) +
+                          " row(s) that repeat an earlier row exactly (first at " + exact_example +
+                          ")");
+}
+
+// A vehicle that moves more than kMaxMovePerFrameM per frame between two of
+// its rows: a broken track (a stray digit, two vehicles under one id).
+void checkJumps(const std::filesystem::path& path, const std::vector<Row>& rows,
+                const std::vector<std::size_t>& line) {
+  std::vector<std::size_t> order(rows.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return std::tie(rows[a].vehicle_id, rows[a].frame_id) <
+           std::tie(rows[b].vehicle_id, rows[b].frame_id);
+  });
+  std::size_t jumps = 0;
+  std::string first;
+  for (std::size_t k = 1; k < order.size(); ++k) {
+    const Row& a = rows[order[k - 1]];
+    const Row& b = rows[order[k]];
+    if (a.vehicle_id != b.vehicle_id) continue;
+    const double frames = static_cast<double>(b.frame_id - a.frame_id);
+    const double move_m =
+        std::hypot(b.local_x_ft - a.local_x_ft, b.local_y_ft - a.local_y_ft) * 0.3048;
+    if (!(frames > 0) || move_m <= kMaxMovePerFrameM * frames) continue;
+    if (jumps++ == 0) {
+      char metres[32], text[240];
+      std::snprintf(metres, sizeof metres, move_m < 1e6 ? "%.1f" : "%.3g", move_m);
+      std::snprintf(text, sizeof text,
+                    "vehicle %lld moves %s m from frame %lld (line %zu) to frame %lld (line %zu)",
+                    static_cast<long long>(a.vehicle_id), metres,
+                    static_cast<long long>(a.frame_id), line[order[k - 1]],
+                    static_cast<long long>(b.frame_id), line[order[k]]);
+      first = text;
+    }
+  }
+  if (jumps > 0) {
+    char limit[64];
+    std::snprintf(limit, sizeof limit, "%.0f m per 0.1 s frame", kMaxMovePerFrameM);
+    throw InputError(path.string() + ": " + std::to_string(jumps) +
+                     " position jump(s) further than a vehicle can move (" + limit +
+                     "), first: " + first +
+                     "; the track is broken (a mistyped Local_X/Local_Y, or two vehicles "
+                     "under one Vehicle_ID)");
+  }
+}
+
 void completeRows(std::vector<Row>& rows, const std::vector<bool>& seen, const ReadOptions& o,
                   ReadInfo& info) {
-  if (!seen[kFrameId]) {
-    std::int64_t t0 = INT64_MAX;
-    for (const Row& r : rows) t0 = std::min(t0, r.global_time_ms);
-    for (Row& r : rows) r.frame_id = (r.global_time_ms - t0 + 50) / 100 + 1;
-    info.derived.push_back("Frame_ID (from Global_Time at 10 Hz, first frame 1)");
-  }
   if (!seen[kGlobalTime]) {
     for (Row& r : rows) r.global_time_ms = 100 * r.frame_id;
     info.derived.push_back("Global_Time (100 ms x Frame_ID, epoch unknown)");
@@ -262,6 +408,7 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
   std::vector<bool> seen(kNumCols, false);
   bool csv = false;
   std::vector<Row> rows;
+  std::vector<std::size_t> row_lines;  // each row's line number, for messages
   ReadInfo info;
 
   while (std::getline(in, line)) {
@@ -306,7 +453,7 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
         info.present.push_back(columnNames()[c]);
       }
     }
-    const auto fields = csv ? splitCsv(line) : splitWhitespace(line);
+    auto fields = csv ? splitCsv(line) : splitWhitespace(line);
     if (!csv && fields.size() < static_cast<std::size_t>(kNumCols)) {
       fail(ctx, columnNames()[fields.size()], "row has " + std::to_string(fields.size()) +
                                                   " fields, the NGSIM .txt layout needs 18");
@@ -315,6 +462,10 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
       fail(ctx, "(row)", "row has " + std::to_string(fields.size()) + " fields, header has " +
                              std::to_string(col_of_field.size()));
     }
+    // Empty fields past the header's (a trailing comma) say nothing; any
+    // other extra field shifts the columns after it.
+    while (fields.size() > col_of_field.size() && fields.back().empty()) fields.pop_back();
+    if (fields.size() > col_of_field.size()) tooManyFields(ctx, fields, col_of_field, csv);
     Row r;
     r.vclass = kDefaultClass;
     for (std::size_t i = 0; i < col_of_field.size(); ++i) {
@@ -354,8 +505,12 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
       }
     }
     rows.push_back(r);
+    row_lines.push_back(line_no);
   }
   if (col_of_field.empty()) throw InputError("NGSIM file '" + path.string() + "' is empty");
+  deriveFrameIds(rows, seen, info);
+  checkRepeats(path, rows, row_lines, options, info);
+  checkJumps(path, rows, row_lines);
   completeRows(rows, seen, options, info);
   if (info_out) *info_out = std::move(info);
   return rows;

@@ -42,7 +42,15 @@ void writeCsv(const std::filesystem::path& path, const std::vector<Row>& rows);
 struct ReadOptions {
   double lane_width_ft = 12.0;
   int max_lane_id = 8;  // US-101: 5 mainline, 6 auxiliary, 7 on-ramp, 8 off-ramp
+  // Drop rows that repeat another row exactly (same vehicle, frame and
+  // values) instead of refusing the file; conflicting repeats are refused
+  // either way. Reported in ReadInfo::repaired.
+  bool repair = false;
 };
+
+// A vehicle moving further than this between consecutive frames (0.1 s) is
+// a broken track (360 km/h), not driving: the file is refused.
+inline constexpr double kMaxMovePerFrameM = 10.0;
 
 // What a read found: the columns present, and what it derived or
 // defaulted for the columns that were absent (reported by `inspect`).
@@ -50,6 +58,8 @@ struct ReadInfo {
   std::vector<std::string> present;    // canonical names, file order
   std::vector<std::string> derived;    // e.g. "v_Vel (centred difference of Local_Y)"
   std::vector<std::string> defaulted;  // e.g. "v_length = 15.0 ft"
+  std::vector<std::string> repaired;   // what ReadOptions::repair changed, e.g. "dropped 3 ..."
+  std::size_t dropped_duplicates = 0;  // rows dropped by ReadOptions::repair
 };
 
 // Reads either layout:
@@ -62,7 +72,11 @@ struct ReadInfo {
 // derives the other at 10 Hz). v_Vel and v_Acc are derived from Local_Y as
 // NGSIM derived them when absent (deriveKinematics), Lane_ID from Local_X,
 // sizes and class defaulted. Throws InputError naming the file, line and
-// column on malformed input.
+// column on malformed input, and naming the lines, vehicle and frame for a
+// file whose structure is broken: a row with more fields than the header (a
+// decimal comma), a (Vehicle_ID, Frame_ID) pair on two rows (unless
+// ReadOptions::repair and the rows are equal), or a position that jumps
+// more than kMaxMovePerFrameM in one frame.
 std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info = nullptr,
                       const ReadOptions& options = {});
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <set>
 
 #include "core/error.h"
@@ -407,7 +408,9 @@ TEST(NgsimErrors, FuzzFindingsHugeIntegersAreRangeErrors) {
   const auto lane = dir.write(
       "lane.csv", kHeader + "8,129,448,1118846991800,1,2,3,4,15.5,5.4,2,35.38,-4.61,4294967300,5,21,58.17,1.64\n");
   EXPECT_THAT(inputErrorOf([&] { read(lane); }), HasSubstr("column 'Lane_ID'"));
-  const auto wide = dir.write("wide.csv", "Vehicle_ID,Frame_ID,Local_X,Local_Y\n1,1,1e300,5\n1,2,-1e300,6\n");
+  // Two vehicles: one vehicle there would be a 2e300 m jump, refused as such.
+  const auto wide =
+      dir.write("wide.csv", "Vehicle_ID,Frame_ID,Local_X,Local_Y\n1,1,1e300,5\n2,2,-1e300,6\n");
   const auto rows = read(wide);
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_EQ(rows[0].lane_id, 8);
@@ -504,6 +507,155 @@ TEST(NgsimErrors, EmptyFileNamesTheFile) {
     EXPECT_THAT(msg, HasSubstr(file.string()));
     EXPECT_THAT(msg, HasSubstr("empty"));
   }
+}
+
+// A row of kHeader's layout for vehicle v at frame f, at Local_Y = y ft.
+std::string rowAt(int v, int f, double y, double x = 39.973) {
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "%d,%d,448,%lld,%.3f,%.3f,6451408.651,1873038.558,15.5,5.4,2,35.38,-4.61,4,5,21,"
+                "58.17,1.64\n",
+                v, f, 1118846978900LL + 100LL * f, x, y);
+  return line;
+}
+
+// Three vehicles over ten frames at 3.5 ft per frame, lines 2..31.
+std::string cleanRows() {
+  std::string rows;
+  for (int v = 1; v <= 3; ++v) {
+    for (int f = 100; f < 110; ++f) rows += rowAt(v, f, 100.0 * v + 3.5 * (f - 100));
+  }
+  return rows;
+}
+
+TEST(NgsimStructure, RepeatedVehicleFrameRowsAreRefusedNamingLinesVehicleAndFrame) {
+  TempDir dir;
+  // Lines 2..31 clean; line 32 repeats line 14 (vehicle 2, frame 102)
+  // exactly, line 33 repeats line 25 (vehicle 3, frame 103).
+  const std::string rows = cleanRows();
+  const auto file =
+      dir.write("repeated.csv", kHeader + rows + rowAt(2, 102, 207.0) + rowAt(3, 103, 310.5));
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string()));
+  EXPECT_THAT(msg, HasSubstr("2 row(s) repeat an earlier row exactly"));
+  EXPECT_THAT(msg, HasSubstr("lines 14 and 32 (vehicle 2, frame 102)"));
+  EXPECT_THAT(msg, HasSubstr("--repair"));
+}
+
+TEST(NgsimStructure, RepairDropsExactRepeatsReportsThemAndKeepsEverythingElse) {
+  TempDir dir;
+  const auto clean = dir.write("clean.csv", kHeader + cleanRows());
+  const auto file = dir.write("repeated.csv", kHeader + cleanRows() + rowAt(2, 102, 207.0) +
+                                                  rowAt(3, 103, 310.5) + rowAt(3, 103, 310.5));
+  ReadOptions o;
+  o.repair = true;
+  ReadInfo info;
+  const std::vector<Row> repaired = read(file, &info, o);
+  const std::vector<Row> expected = read(clean);
+  ASSERT_EQ(repaired.size(), expected.size());
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    EXPECT_EQ(repaired[i].vehicle_id, expected[i].vehicle_id);
+    EXPECT_EQ(repaired[i].frame_id, expected[i].frame_id);
+    EXPECT_EQ(repaired[i].local_y_ft, expected[i].local_y_ft);
+  }
+  EXPECT_EQ(info.dropped_duplicates, 3u);
+  ASSERT_EQ(info.repaired.size(), 1u);
+  EXPECT_THAT(info.repaired[0], HasSubstr("dropped 3 row(s)"));
+  EXPECT_THAT(info.repaired[0], HasSubstr("lines 14 and 32"));
+  // A clean file under --repair: nothing reported.
+  ReadInfo clean_info;
+  read(clean, &clean_info, o);
+  EXPECT_EQ(clean_info.dropped_duplicates, 0u);
+  EXPECT_TRUE(clean_info.repaired.empty());
+}
+
+TEST(NgsimStructure, ConflictingRepeatsAreRefusedEvenWithRepair) {
+  TempDir dir;
+  // Vehicle 1, frame 105 again (line 32), at another Local_Y than line 7's.
+  const auto file = dir.write("conflict.csv", kHeader + cleanRows() + rowAt(1, 105, 140.0));
+  for (bool repair : {false, true}) {
+    ReadOptions o;
+    o.repair = repair;
+    const std::string msg = inputErrorOf([&] { read(file, nullptr, o); });
+    EXPECT_THAT(msg, HasSubstr(file.string()));
+    EXPECT_THAT(msg, HasSubstr("lines 7 and 32 (vehicle 1, frame 105)"));
+    EXPECT_THAT(msg, HasSubstr("other values"));
+  }
+}
+
+TEST(NgsimStructure, RowWithOneFieldMoreThanTheHeaderIsRefused) {
+  TempDir dir;
+  // A decimal comma in Local_Y on line 5 (vehicle 1, frame 103): 19 fields.
+  std::string rows = cleanRows();
+  const std::string bad = rowAt(1, 103, 110.5);
+  const std::size_t at = rows.find(bad);
+  ASSERT_NE(at, std::string::npos);
+  std::string comma = bad;
+  comma.replace(comma.find("110.500"), 7, "110,500");
+  rows.replace(at, bad.size(), comma);
+  const auto file = dir.write("decimal-comma.csv", kHeader + rows);
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string() + ":5:"));
+  EXPECT_THAT(msg, HasSubstr("row has 19 fields, the header has 18"));
+  EXPECT_THAT(msg, HasSubstr("vehicle 1, frame 103"));
+  EXPECT_THAT(msg, HasSubstr("decimal comma"));
+  // The 10-column subset layout too, and the .txt layout with a stray field.
+  const auto subset = dir.write(
+      "subset.csv",
+      "Vehicle_ID,Frame_ID,Total_Frames,Global_Time,Local_X,Local_Y,v_Vel,v_Acc,Space_Headway,"
+      "Time_Headway\n31,63,465,1118846985200,52.884,38.174,35.27,0.00,59.32,1.68\n"
+      "31,64,465,1118846985300,52.863,42,174,35.27,0.00,58.59,1.66\n");
+  EXPECT_THAT(inputErrorOf([&] { read(subset); }),
+              HasSubstr(":3: row has 11 fields, the header has 10 (vehicle 31, frame 64"));
+  const auto txt = dir.write(
+      "extra.txt",
+      "8 129 448 1118846991800 39.973 441.395 6451408.651 1873038.558 15.5 5.4 2 35.38 -4.61 4 5 "
+      "21 58.17 1.64 7\n");
+  EXPECT_THAT(inputErrorOf([&] { read(txt); }), HasSubstr(":1: row has 19 fields"));
+}
+
+TEST(NgsimStructure, TrailingEmptyFieldsAreNotExtraFields) {
+  TempDir dir;
+  std::string rows;
+  for (int f = 100; f < 105; ++f) {
+    std::string r = rowAt(1, f, 100.0 + 3.5 * (f - 100));
+    r.insert(r.size() - 1, ",,");
+    rows += r;
+  }
+  EXPECT_EQ(read(dir.write("trailing.csv", kHeader + rows)).size(), 5u);
+}
+
+TEST(NgsimStructure, PositionJumpsFurtherThanTenMetresPerFrameAreRefused) {
+  TempDir dir;
+  // Vehicle 2 moves 3.5 ft a frame, then 40 ft (12.2 m) from frame 104 to 105.
+  std::string rows;
+  for (int f = 100; f < 110; ++f)
+    rows += rowAt(2, f, 200.0 + 3.5 * (f - 100) + (f >= 105 ? 36.5 : 0));
+  const auto file = dir.write("jump.csv", kHeader + rows);
+  const std::string msg = inputErrorOf([&] { read(file); });
+  EXPECT_THAT(msg, HasSubstr(file.string()));
+  EXPECT_THAT(msg,
+              HasSubstr("vehicle 2 moves 12.2 m from frame 104 (line 6) to frame 105 (line 7)"));
+  EXPECT_THAT(msg, HasSubstr("10 m per 0.1 s frame"));
+  // A lateral jump counts too; --repair does not hide either.
+  ReadOptions o;
+  o.repair = true;
+  const auto lateral =
+      dir.write("lateral.csv", kHeader + rowAt(4, 10, 50.0, 10.0) + rowAt(4, 11, 53.5, 50.0));
+  EXPECT_THAT(inputErrorOf([&] { read(lateral, nullptr, o); }),
+              HasSubstr("vehicle 4 moves 12.2 m"));
+  // 30 ft over a gap of 3 frames (3 m per frame) is driving, not a jump.
+  const auto gap = dir.write("gap.csv", kHeader + rowAt(5, 10, 50.0) + rowAt(5, 13, 80.0));
+  EXPECT_EQ(read(gap).size(), 2u);
+}
+
+TEST(NgsimStructure, RealFilesHaveNoRepeatsExtraFieldsOrJumps) {
+  // The real sample and the subset slice pass the structural checks as they are.
+  EXPECT_EQ(read(kSample).size(), 150u);
+  EXPECT_GT(read(std::filesystem::path(IAKNN_TEST_DATA_DIR) / "ngsim" /
+                 "us101-0750am-frames1200-1799.csv")
+                .size(),
+            11000u);
 }
 
 }  // namespace
