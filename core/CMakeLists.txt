@@ -8,6 +8,7 @@ add_library(iaknn_core
   progress.cpp
   scene_window.cpp
   vehicle_state.cpp
+  write_failure.cpp
   ${IAKNN_VERSION_CPP}
 )
 add_dependencies(iaknn_core iaknn_version)

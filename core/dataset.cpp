@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -11,6 +12,7 @@
 #include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/hdf5_util.h"
+#include "core/write_failure.h"
 
 namespace iaknn {
 namespace {
@@ -58,6 +60,13 @@ std::string fileChecksum(const std::filesystem::path& path) {
   return want;
 }
 
+// A failed HDF5 write, with the errno its file driver recorded; finish()
+// turns it into a message about the file (writeFailureMessage).
+struct Hdf5WriteError : RuntimeFailure {
+  int err;
+  Hdf5WriteError(const std::string& what, int e) : RuntimeFailure(what), err(e) {}
+};
+
 void writeFileChecksum(const std::filesystem::path& path) {
   std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
   f.seekg(static_cast<std::streamoff>(kUserBlockBytes));
@@ -71,14 +80,18 @@ void writeFileChecksum(const std::filesystem::path& path) {
   f.seekp(0);
   const std::string tag = kFileTag + h.hex() + "\n";
   f.write(tag.data(), static_cast<std::streamsize>(tag.size()));
-  if (!f.flush()) throw RuntimeFailure("cannot write the checksum of '" + path.string() + "'");
+  if (!f.flush()) throw Hdf5WriteError("cannot write the checksum", errno);
 }
 
 using h5::Id;
 using h5::QuietHdf5;
 
 void check(herr_t rc, const std::string& what) {
-  if (rc < 0) throw RuntimeFailure("HDF5: " + what);
+  if (rc < 0) {
+    std::string inner;
+    const int err = hdf5Errno(&inner);
+    throw Hdf5WriteError("HDF5: " + what + (inner.empty() ? "" : ": " + inner), err);
+  }
 }
 
 void writeAttr(hid_t obj, const char* name, const std::string& value);
@@ -396,6 +409,13 @@ struct DatasetWriter::Impl {
 
     const QuietHdf5 quiet;
     const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
+    // The chunks are compressed already: refuse a file the disk cannot hold
+    // before writing any of it.
+    std::uintmax_t needed = kUserBlockBytes;
+    for (const auto& chunks : compressed) {
+      for (const auto& c : chunks) needed += c.size();
+    }
+    requireSpace(path, "dataset", needed);
     try {  // a failed write leaves no temp file behind
       Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
       check(H5Pset_userblock(fcpl, kUserBlockBytes), "user block");
@@ -405,11 +425,25 @@ struct DatasetWriter::Impl {
         throw InputError("cannot create '" + path.string() +
                          "': directory missing or not writable");
       }
+      // Until it is closed below, a failure closes it as abandoned.
+      struct Abandon {
+        Id& file;
+        const std::filesystem::path& tmp;
+        ~Abandon() { h5::closeAbandoned(file, tmp); }
+      } abandon{file, tmp};
       for (std::size_t i = 0; i < arrays.size(); ++i) writeArray(file, i, W, chunk_rows);
       writeAttributes(file);
       check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
-      file.reset();
+      const hid_t id = file.id;
+      file.id = -1;
+      check(H5Fclose(id), "close " + tmp.string());
       writeFileChecksum(tmp);  // before the rename: no reader sees the file without it
+    } catch (const Hdf5WriteError& e) {
+      const std::string message =
+          writeFailureMessage(path, "dataset", e.err, e.what(), tmp, needed);
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw RuntimeFailure(message);
     } catch (...) {
       std::error_code ec;
       std::filesystem::remove(tmp, ec);
@@ -438,7 +472,7 @@ struct DatasetWriter::Impl {
       H5Pset_deflate(plist, kDeflateLevel);
     }
     Id ds(H5Dcreate2(file, a.name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT), H5Dclose);
-    if (ds < 0) throw RuntimeFailure(std::string("HDF5: cannot create dataset ") + a.name);
+    if (ds < 0) check(-1, std::string("cannot create dataset ") + a.name);
     if (chunked) {
       std::vector<hsize_t> offset(dims.size(), 0);
       for (std::size_t c = 0; c < compressed[i].size(); ++c) {

@@ -8,6 +8,7 @@
 #include "core/chunk_worker.h"
 #include "core/error.h"
 #include "core/hdf5_util.h"
+#include "core/write_failure.h"
 
 namespace iaknn {
 namespace {
@@ -72,6 +73,12 @@ struct H5TableWriter::Impl {
   void fail(const std::string& what) const {
     throw RuntimeFailure("HDF5 '" + path.string() + "': " + what);
   }
+  // A write that HDF5 refused: a full disk says so (writeFailureMessage).
+  [[noreturn]] void failWrite(const std::string& what) const {
+    std::string inner;
+    const int err = hdf5Errno(&inner);
+    throwWriteFailure(path, "HDF5 file", err, what + (inner.empty() ? "" : ": " + inner), tmp);
+  }
   hid_t object(const std::string& name) {
     if (name.empty() || name == "/") return file;
     const auto it = arrays.find(name);
@@ -103,7 +110,7 @@ struct H5TableWriter::Impl {
     offset[0] = job->index * a.chunk_rows;
     if (H5Dwrite_chunk(a.ds, H5P_DEFAULT, 0, offset.data(), job->bytes.size(), job->bytes.data()) <
         0) {
-      fail("cannot write a chunk (disk full?)");
+      failWrite("cannot write a chunk");
     }
   }
 
@@ -134,9 +141,12 @@ H5TableWriter::H5TableWriter(std::filesystem::path path) : impl_(std::make_uniqu
 H5TableWriter::~H5TableWriter() {
   impl_->worker.reset();  // finishes its tasks, which read the arrays
   if (!impl_->committed) {
-    impl_->arrays.clear();
-    impl_->file.reset();
+    const QuietHdf5 quiet;
     std::error_code ec;
+    std::filesystem::resize_file(impl_->tmp, 0,
+                                 ec);  // room for the closing writes (closeAbandoned)
+    impl_->arrays.clear();
+    h5::closeAbandoned(impl_->file, impl_->tmp);
     std::filesystem::remove(impl_->tmp, ec);
   }
 }
@@ -169,7 +179,7 @@ void H5TableWriter::create(const std::string& name, H5Type type,
   a.ds =
       Id(H5Dcreate2(impl_->file, name.c_str(), nativeType(type), space, lcpl, plist, H5P_DEFAULT),
          H5Dclose);
-  if (a.ds < 0) impl_->fail("cannot create array '" + name + "'");
+  if (a.ds < 0) impl_->failWrite("cannot create array '" + name + "'");
   a.chunk_rows = chunk_rows;
   a.row_bytes = row_elems * typeSize(type);
   impl_->arrays[name] = std::move(a);
@@ -183,7 +193,7 @@ void H5TableWriter::append(const std::string& name, const void* data, std::size_
   Impl::Array& a = it->second;
   std::vector<hsize_t> dims = {static_cast<hsize_t>(a.rows + rows)};
   dims.insert(dims.end(), a.row_dims.begin(), a.row_dims.end());
-  if (H5Dset_extent(a.ds, dims.data()) < 0) impl_->fail("cannot extend '" + name + "'");
+  if (H5Dset_extent(a.ds, dims.data()) < 0) impl_->failWrite("cannot extend '" + name + "'");
   const auto* b = static_cast<const std::uint8_t*>(data);
   a.pending.insert(a.pending.end(), b, b + rows * a.row_bytes);
   a.rows += rows;
@@ -218,7 +228,7 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
   Id attr(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
   const std::string v = value.empty() ? std::string(1, '\0') : value;
   if (attr < 0 || H5Awrite(attr, type, v.data()) < 0)
-    impl_->fail("cannot write attribute '" + name + "'");
+    impl_->failWrite("cannot write attribute '" + name + "'");
 }
 
 void H5TableWriter::attribute(const std::string& object, const std::string& name, double value) {
@@ -229,7 +239,7 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
   Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT),
           H5Aclose);
   if (attr < 0 || H5Awrite(attr, H5T_NATIVE_DOUBLE, &value) < 0)
-    impl_->fail("cannot write attribute '" + name + "'");
+    impl_->failWrite("cannot write attribute '" + name + "'");
 }
 
 void H5TableWriter::attribute(const std::string& object, const std::string& name,
@@ -241,7 +251,7 @@ void H5TableWriter::attribute(const std::string& object, const std::string& name
   Id attr(H5Acreate2(obj, name.c_str(), H5T_NATIVE_INT64, space, H5P_DEFAULT, H5P_DEFAULT),
           H5Aclose);
   if (attr < 0 || H5Awrite(attr, H5T_NATIVE_INT64, &value) < 0)
-    impl_->fail("cannot write attribute '" + name + "'");
+    impl_->failWrite("cannot write attribute '" + name + "'");
 }
 
 void H5TableWriter::commit() {
@@ -249,8 +259,20 @@ void H5TableWriter::commit() {
   impl_->drain();
   impl_->worker->finish();
   impl_->arrays.clear();
-  if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0) impl_->fail("cannot flush");
-  impl_->file.reset();
+  if (H5Fflush(impl_->file, H5F_SCOPE_GLOBAL) < 0) impl_->failWrite("cannot flush");
+  // Closing writes what the flush left (the superblock's end of file).
+  const hid_t file = impl_->file.id;
+  impl_->file.id = -1;
+  if (H5Fclose(file) < 0) {
+    std::string inner;
+    const int err = hdf5Errno(&inner);
+    // A file HDF5 could not close crashes the library at exit: truncated,
+    // the retry has room (the file is removed either way).
+    std::error_code ec;
+    std::filesystem::resize_file(impl_->tmp, 0, ec);
+    H5Fclose(file);
+    throwWriteFailure(impl_->path, "HDF5 file", err, "cannot close: " + inner, impl_->tmp);
+  }
   std::error_code ec;
   std::filesystem::rename(impl_->tmp, impl_->path, ec);
   if (ec) impl_->fail("cannot rename the finished file into place: " + ec.message());

@@ -4,6 +4,7 @@
 #include <hdf5.h>
 
 #include <cstring>
+#include <filesystem>
 #include <string>
 
 #include "core/h5_table.h"  // H5Type
@@ -63,6 +64,17 @@ struct Id {
   }
   operator hid_t() const { return id; }
 };
+
+// Closes a file that is being abandoned after a failed write, truncated
+// first: on a full disk HDF5's closing flush fails too, and a file it could
+// not close makes the library crash when it shuts down at exit. The caller
+// removes the file.
+inline void closeAbandoned(Id& file, const std::filesystem::path& path) {
+  if (file.id < 0) return;
+  std::error_code ec;
+  std::filesystem::resize_file(path, 0, ec);
+  file.reset();
+}
 
 // Silences HDF5's own error-stack printing while alive; we report errors
 // ourselves, naming the file.

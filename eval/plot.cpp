@@ -1,13 +1,12 @@
 #include "eval/plot.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 
 namespace iaknn::eval {
@@ -128,11 +127,12 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
                legend_phase_px);
     cv::putText(img, s.name, {W - right + 52, ly}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
   }
-  const std::filesystem::path tmp = path.string() + ".tmp-" + std::to_string(::getpid()) + ".png";
-  if (!cv::imwrite(tmp.string(), img)) {
-    throw InputError("cannot write plot '" + path.string() + "' (directory missing or not writable)");
-  }
-  std::filesystem::rename(tmp, path);
+  // Encoded in memory and written through AtomicFile, which names a full
+  // disk and leaves no partial file.
+  std::vector<unsigned char> png;
+  if (!cv::imencode(".png", img, png))
+    throw RuntimeFailure("cannot encode plot '" + path.string() + "'");
+  writeFileAtomically(path, std::string(png.begin(), png.end()));
 }
 
 }  // namespace iaknn::eval

@@ -15,6 +15,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/write_failure.h"
 
 namespace iaknn::eval {
 namespace {
@@ -782,6 +783,19 @@ void VideoWriter::close() {
   impl_->writer.release();  // flushes the encoder and writes the trailer
   impl_->closed = true;
   std::error_code ec;
+  // OpenCV does not report FFmpeg's write errors: a video cut short by a
+  // full disk lacks its index, and is caught by reading it back.
+  if (frames_ > 0) {
+    cv::VideoCapture back(impl_->tmp.string(), cv::CAP_ANY);
+    const bool readable = back.isOpened() && back.get(cv::CAP_PROP_FRAME_COUNT) > 0;
+    back.release();
+    if (!readable) {
+      const std::string message = writeFailureMessage(
+          final_path_, "video", 0, "the finished file does not read back as a video", impl_->tmp);
+      std::filesystem::remove(impl_->tmp, ec);
+      throw RuntimeFailure(message);
+    }
+  }
   std::filesystem::rename(impl_->tmp, final_path_, ec);
   if (ec) {
     std::filesystem::remove(impl_->tmp, ec);

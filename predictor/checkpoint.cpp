@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -11,6 +12,7 @@
 #include "core/checksum.h"
 #include "core/error.h"
 #include "core/scene_window.h"
+#include "core/write_failure.h"
 #include "predictor/baselines.h"
 #include "predictor/predictor.h"
 
@@ -54,8 +56,9 @@ void addTrailer(const std::string& path) {
   b[b.size() - 1] = static_cast<char>(kTrailerLen >> 8);
   b += kTrailerTag + sha256Hex(b.data(), b.size());
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  errno = 0;
   out << b;
-  if (!out.flush()) throw InputError("cannot write checkpoint '" + path + "'");
+  if (!out.flush()) throwWriteFailure(path, "checkpoint", errno, "", path);
 }
 
 // "sha256:<hex>" when the trailer is present and matches; "" when the file
@@ -91,8 +94,16 @@ void saveCheckpoint(const std::string& path, const Checkpoint& c) {
     archive.save_to(tmp);
     addTrailer(tmp);  // before the rename: a reader never sees the file without it
   } catch (const c10::Error& e) {
-    std::filesystem::remove(tmp);
-    throw InputError("cannot write checkpoint '" + path + "': " + e.what_without_backtrace());
+    // libtorch's stream writer gives no errno; a full disk is told by the
+    // filesystem's free space.
+    const bool full = outOfSpace(path, 0);
+    const std::string message =
+        full ? writeFailureMessage(path, "checkpoint", 0, e.what_without_backtrace(), tmp)
+             : "cannot write checkpoint '" + path + "': " + e.what_without_backtrace();
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    if (full) throw RuntimeFailure(message);
+    throw InputError(message);
   } catch (...) {
     std::error_code ec;
     std::filesystem::remove(tmp, ec);

@@ -58,3 +58,9 @@ add_test(NAME slurm.local_cluster
          COMMAND bash ${CMAKE_SOURCE_DIR}/tests/slurm/slurm_test.sh $<TARGET_FILE:iaknn> ${CMAKE_BINARY_DIR}/tests-slurm)
 set_tests_properties(slurm.local_cluster PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo" TIMEOUT 900
                      SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+
+# A disk that fills up during generate and run (a small tmpfs; needs root).
+add_test(NAME reliability.full_disk
+         COMMAND bash ${CMAKE_SOURCE_DIR}/tests/reliability/full_disk_test.sh $<TARGET_FILE:iaknn> ${CMAKE_BINARY_DIR}/tests-full-disk)
+set_tests_properties(reliability.full_disk PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo" TIMEOUT 600
+                     SKIP_RETURN_CODE 77)
