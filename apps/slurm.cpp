@@ -31,16 +31,60 @@ std::string shellQuote(const std::string& s) {
 std::string commandLine(const std::vector<std::string>& argv) {
   std::string line;
   for (const auto& a : argv) {
-    // The task id, alone or inside an argument (--shard ID/N), expands in
-    // double quotes; everything else is quoted as is.
+    // The task id, alone or inside an argument (--shard ID/N), is the only
+    // expansion: it stands in double quotes between single-quoted parts, so
+    // nothing else in the argument ($, `, quotes) reaches the shell.
     const auto at = a.find(kSlurmTaskId);
-    const std::string q = at == std::string::npos
-                              ? shellQuote(a)
-                              : "\"" + a.substr(0, at) + "$SLURM_ARRAY_TASK_ID" +
-                                    a.substr(at + kSlurmTaskId.size()) + "\"";
+    std::string q;
+    if (at == std::string::npos) {
+      q = shellQuote(a);
+    } else {
+      const std::string head = a.substr(0, at), tail = a.substr(at + kSlurmTaskId.size());
+      q = (head.empty() ? "" : shellQuote(head)) + "\"$SLURM_ARRAY_TASK_ID\"" +
+          (tail.empty() ? "" : shellQuote(tail));
+    }
     line += (line.empty() ? "" : " ") + q;
   }
   return line;
+}
+
+// Refuses a value that no generated script can hold: a control character
+// (a newline would end a comment or an #SBATCH line and start a command).
+void refuseControlCharacters(const std::string& what, const std::string& value) {
+  for (unsigned char c : value) {
+    if (c < 0x20 || c == 0x7f) {
+      throw InputError("--slurm: " + what + " '" + value +
+                       "' holds a control character (a newline, a tab, ...), which the scripts "
+                       "that --slurm writes cannot hold; choose one without");
+    }
+  }
+}
+
+// An #SBATCH option's value as sbatch reads it from a script: in double
+// quotes, '"' and '\' escaped with a backslash (unquoted, a space would end
+// the value and a '#' start a comment).
+std::string sbatchQuote(const std::string& value) {
+  std::string q = "\"";
+  for (char c : value) {
+    if (c == '"' || c == '\\') q += '\\';
+    q += c;
+  }
+  return q + "\"";
+}
+
+// A log file for --output in `dir`: '%' is Slurm's pattern character, so a
+// literal one is written '%%'; a backslash turns Slurm's patterns off, so a
+// directory holding one is refused.
+std::string slurmOutputPattern(const std::filesystem::path& dir, const std::string& file) {
+  const std::string d = dir.string();
+  if (d.find('\\') != std::string::npos) {
+    throw InputError("--slurm: the output directory '" + d +
+                     "' holds a backslash, which Slurm's --output file patterns cannot hold; "
+                     "choose an --out without one");
+  }
+  std::string escaped;
+  for (char c : d) escaped += c == '%' ? std::string("%%") : std::string(1, c);
+  return escaped + "/" + file;
 }
 
 std::string script(const SlurmPlan& p, const std::string& what,
@@ -50,10 +94,13 @@ std::string script(const SlurmPlan& p, const std::string& what,
     << "# " << what
     << " (written by iaknn --slurm; resubmit unfinished shards by running the same\n"
     << "# iaknn command again, or one shard alone with: sbatch --array=K "
-    << (p.dir / "task.sh").string() << ")\n"
-    << "#SBATCH --job-name=" << p.job_name << "\n"
-    << "#SBATCH --chdir=" << p.work_dir.string() << "\n"
-    << extra_directives << "set -euo pipefail\n"
+    << shellQuote((p.dir / "task.sh").string()) << ")\n"
+    << "#SBATCH --job-name=" << sbatchQuote(p.job_name) << "\n"
+    << extra_directives
+    << "set -euo pipefail\n"
+    // The working directory with the shell's quoting, rather than --chdir,
+    // whose value sbatch would parse again.
+    << "cd -- " << shellQuote(p.work_dir.string()) << "\n"
     << "exec " << commandLine(argv) << "\n";
   return s.str();
 }
@@ -158,14 +205,22 @@ int submitSlurm(const SlurmPlan& p, const SlurmOptions& o) {
         "node, "
         "or give --dry-run to print the scripts)");
   }
+  // Every value that reaches a script, refused where a script cannot hold it.
+  refuseControlCharacters("the job name", p.job_name);
+  refuseControlCharacters("the working directory", p.work_dir.string());
+  for (const auto* argv : {&p.task_argv, &p.merge_argv}) {
+    for (const auto& a : *argv) refuseControlCharacters("the argument", a);
+  }
+  for (const auto& a : o.sbatch_args) refuseControlCharacters("--sbatch-arg", a);
   checkShardCount(p.dir, p.shards, o.dry_run);
   const auto task_path = p.dir / "task.sh", merge_path = p.dir / "merge.sh";
-  const std::string task =
-      script(p, "one shard of " + p.job_name + " per array task", p.task_argv,
-             "#SBATCH --array=1-" + std::to_string(p.shards) +
-                 "\n#SBATCH --output=" + (p.dir / "task-%a.log").string() + "\n");
-  const std::string merge = script(p, "merge of " + p.job_name + "'s shards", p.merge_argv,
-                                   "#SBATCH --output=" + (p.dir / "merge.log").string() + "\n");
+  const std::string task = script(
+      p, "one shard of " + p.job_name + " per array task", p.task_argv,
+      "#SBATCH --array=1-" + std::to_string(p.shards) +
+          "\n#SBATCH --output=" + sbatchQuote(slurmOutputPattern(p.dir, "task-%a.log")) + "\n");
+  const std::string merge =
+      script(p, "merge of " + p.job_name + "'s shards", p.merge_argv,
+             "#SBATCH --output=" + sbatchQuote(slurmOutputPattern(p.dir, "merge.log")) + "\n");
   std::vector<std::string> array_cmd = {"sbatch", "--parsable", "--array=" + ranges(p.pending)};
   array_cmd.insert(array_cmd.end(), o.sbatch_args.begin(), o.sbatch_args.end());
   array_cmd.push_back(task_path.string());

@@ -15,6 +15,7 @@
 #include "core/build_config.h"
 #include "core/checksum.h"
 #include "core/error.h"
+#include "core/names.h"
 #include "core/yaml_reader.h"
 
 namespace iaknn::sim {
@@ -204,14 +205,7 @@ void requireConnected(const YamlReader& r, const Network& n, const std::string& 
   }
 }
 
-bool validId(const std::string& s) {
-  if (s.empty() || s.size() > 64) return false;
-  for (char c : s) {
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
-      return false;
-  }
-  return true;
-}
+bool validId(const std::string& s) { return isPlainName(s); }
 
 bool validDepartSpeed(const std::string& s) {
   static const std::set<std::string> kWords = {"desired", "max",        "avg",
@@ -258,7 +252,7 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
   n.catalogue = catalogue;
   n.name = r.string(root["name"], "name");
   if (!validId(n.name) || n.name.size() > 40) {
-    r.fail("name", "value '" + n.name + "' must be 1 to 40 letters, digits, '_', '-' or '.'");
+    r.fail("name", "value '" + n.name + "' must be 1 to 40 " + kPlainNameRule);
   }
   if (catalogue && n.name != dir.filename().string()) {
     r.fail("name", "value '" + n.name + "' must equal the catalogue folder's name '" +
@@ -447,7 +441,7 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
       RouteSpec route;
       route.id = r.string(q["id"], f + ".id");
       if (!validId(route.id))
-        r.fail(f + ".id", "value '" + route.id + "' must be letters, digits, '_', '-' or '.'");
+        r.fail(f + ".id", "value '" + route.id + "' must be " + kPlainNameRule);
       if (!ids.insert(route.id).second)
         r.fail(f + ".id", "route '" + route.id + "' is given twice");
       route.edges = stringList(r, q["edges"], f + ".edges", false);

@@ -9,6 +9,7 @@
 
 #include "core/build_config.h"
 #include "core/error.h"
+#include "core/names.h"
 #include "core/yaml_reader.h"
 #include "sim/network.h"
 #include "sim/sensor.h"
@@ -64,9 +65,10 @@ Scenario loadScenario(const std::filesystem::path& path) {
     if (!root[key].IsDefined()) r.fail(key, "is required");
   }
   s.name = r.string(root["name"], "name");
-  if (s.name.empty() || s.name.size() > 40) {
-    r.fail("name", "value '" + s.name +
-                       "' must be 1 to 40 characters (datasets store it in a fixed-width field)");
+  if (s.name.size() > 40 || !isPlainName(s.name)) {
+    r.fail("name", "value '" + s.name + "' must be 1 to 40 " + kPlainNameRule +
+                       " (it names cells' folders and files; datasets store it in a fixed-width "
+                       "field)");
   }
   if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
   // A catalogue name, or a network folder relative to this file.

@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "core/names.h"
 #include "core/yaml_reader.h"
 #include "sim/scenario.h"
 #include "sim/sensor.h"
@@ -71,6 +72,10 @@ Suite loadSuite(const std::filesystem::path& path) {
     if (!root[key].IsDefined()) r.fail(key, "is required");
   }
   s.name = r.string(root["name"], "name");
+  if (!isPlainName(s.name)) {
+    r.fail("name", "value '" + s.name + "' must be 1 to 64 " + kPlainNameRule +
+                       " (it names Slurm jobs and shard folders)");
+  }
   if (root["description"].IsDefined()) s.description = r.string(root["description"], "description");
   auto list = [&](const char* key) {
     const YAML::Node n = root[key];

@@ -309,7 +309,7 @@ TEST(Cli, SlurmWithoutSbatchExitsTwoAndDryRunPrintsTheScripts) {
             "PATH=/nonexistent");
   ASSERT_EQ(d.code, 0) << d.err;
   EXPECT_THAT(d.out, HasSubstr("#SBATCH --array=1-2"));
-  EXPECT_THAT(d.out, HasSubstr("--shard \"$SLURM_ARRAY_TASK_ID/2\""));
+  EXPECT_THAT(d.out, HasSubstr("--shard \"$SLURM_ARRAY_TASK_ID\"/2"));
   EXPECT_THAT(d.out, HasSubstr("--dependency=afterok:"));
   EXPECT_THAT(d.out, HasSubstr("--merge " + (dir / "s" / "shards" / "1").string() + " " +
                                (dir / "s" / "shards" / "2").string()));
@@ -318,6 +318,159 @@ TEST(Cli, SlurmWithoutSbatchExitsTwoAndDryRunPrintsTheScripts) {
       iaknn(dir, "suite --suite " + suite + " --model cv --out s --slurm --shards 4 --dry-run");
   EXPECT_EQ(many.code, 2);
   EXPECT_THAT(many.err, HasSubstr("more than the suite's 3 cells"));
+}
+
+// Issue inputs: a real NGSIM file with (Vehicle_ID, Frame_ID) rows repeated,
+// and one with a decimal comma in Local_Y, must not be scored.
+TEST(Cli, RealNgsimFileWithRepeatedRowsOrAnExtraFieldIsNotScored) {
+  TempDir dir;
+  const std::string slice =
+      readFile(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv");
+  std::vector<std::string> lines;
+  for (std::size_t at = 0; at < slice.size();) {
+    const std::size_t nl = slice.find('\n', at);
+    lines.push_back(slice.substr(at, nl - at + 1));
+    at = nl + 1;
+  }
+  // Lines 101..110 (1-based, after the header) again at the end: 10 exact repeats.
+  std::string repeated = slice;
+  for (int i = 100; i < 110; ++i) repeated += lines[static_cast<std::size_t>(i)];
+  const auto dup = dir.write("repeated.csv", repeated);
+  const Result e = iaknn(dir, "evaluate --data " + quote(dup.string()) + " --model cv --out e1");
+  EXPECT_EQ(e.code, 2) << e.err;
+  EXPECT_THAT(e.err, HasSubstr(dup.string() + ": 10 row(s) repeat an earlier row exactly"));
+  EXPECT_THAT(e.err, HasSubstr("lines 101 and " + std::to_string(lines.size() + 1)));
+  EXPECT_THAT(e.err, HasSubstr("--repair"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "e1" / "metrics.json"));
+
+  // --repair drops them, says so, and scores what a clean copy scores.
+  const auto clean = dir.write("clean.csv", slice);
+  const Result r =
+      iaknn(dir, "evaluate --data " + quote(dup.string()) + " --model cv --out e2 --repair");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.err + r.out, HasSubstr("dropped 10 row(s) that repeat an earlier row exactly"));
+  const Result c = iaknn(dir, "evaluate --data " + quote(clean.string()) + " --model cv --out e3");
+  ASSERT_EQ(c.code, 0) << c.err;
+  const auto m2 = nlohmann::json::parse(readFile(dir / "e2" / "metrics.json"));
+  const auto m3 = nlohmann::json::parse(readFile(dir / "e3" / "metrics.json"));
+  EXPECT_EQ(m2["models"]["cv"]["host"]["rmse_m"], m3["models"]["cv"]["host"]["rmse_m"]);
+  EXPECT_EQ(m2["models"]["cv"]["windows"], m3["models"]["cv"]["windows"]);
+  const Result in = iaknn(dir, "inspect --repair " + quote(dup.string()));
+  ASSERT_EQ(in.code, 0) << in.err;
+  EXPECT_THAT(in.out, HasSubstr("repaired: dropped 10 row(s)"));
+  EXPECT_THAT(in.out, HasSubstr("rows 11146,"));
+  const Result ij = iaknn(dir, "inspect --json --repair " + quote(dup.string()));
+  ASSERT_EQ(ij.code, 0) << ij.err;
+  EXPECT_EQ(nlohmann::json::parse(ij.out)["dropped_duplicate_rows"], 10);
+  EXPECT_EQ(iaknn(dir, "inspect " + quote(dup.string())).code, 2);
+
+  // A decimal comma in Local_Y of line 51: refused with or without --repair.
+  std::string comma;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    std::string l = lines[i];
+    if (i == 50) {
+      // Local_Y is field 6: its '.' becomes ','.
+      std::size_t at = 0;
+      for (int k = 0; k < 5; ++k) at = l.find(',', at) + 1;
+      l[l.find('.', at)] = ',';
+    }
+    comma += l;
+  }
+  const auto bad = dir.write("decimal-comma.csv", comma);
+  for (const std::string flag : {"", " --repair"}) {
+    const Result b =
+        iaknn(dir, "evaluate --data " + quote(bad.string()) + " --model cv --out e4" + flag);
+    EXPECT_EQ(b.code, 2) << flag << b.err;
+    EXPECT_THAT(b.err, HasSubstr(bad.string() + ":51: row has 11 fields, the header has 10"));
+    EXPECT_THAT(b.err, HasSubstr("decimal comma"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "e4" / "metrics.json"));
+  }
+}
+
+// Issue input: an --out path with a space, both quotes, $(...), a backtick and
+// '%'. The scripts --slurm writes, run by bash as Slurm would run them (a
+// stand-in sbatch records the submissions), execute nothing the path says and
+// write where the path says.
+TEST(Cli, SlurmScriptsQuoteEveryPathAndRunNothingItNames) {
+  TempDir dir;
+  const std::string suite = std::string(IAKNN_TEST_DATA_DIR) + "/suite-lane1.yaml";
+  std::filesystem::create_directories(dir / "bin");
+  // Stand-in sbatch: records its arguments, answers a job id.
+  const auto sbatch =
+      dir.write("bin/sbatch",
+                "#!/bin/bash\nprintf '%s\\n' \"$@\" >> \"$(dirname \"$0\")/calls\"\n"
+                "echo 4242\n");
+  std::filesystem::permissions(sbatch, std::filesystem::perms::owner_all);
+  const std::string out = "runs/a b$(touch pwned1)\"y'`touch pwned2`%j";
+  const std::string env = "PATH=" + (dir / "bin").string() + ":/usr/bin:/bin";
+  const Result r = iaknn(dir,
+                         "suite --suite " + quote(suite) + " --model cv --out " + quote(out) +
+                             " --slurm --shards 1 --yes",
+                         env);
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  const std::filesystem::path abs_out = dir / out;
+  const std::string task = readFile(abs_out / "slurm" / "task.sh");
+  const std::string merge = readFile(abs_out / "slurm" / "merge.sh");
+  // #SBATCH values in double quotes, Slurm's '%' doubled, the quote escaped.
+  const std::string log_dir = (abs_out / "slurm").string();
+  std::string pattern;
+  for (char ch : log_dir)
+    pattern += ch == '%' ? std::string("%%") : ch == '"' ? std::string("\\\"") : std::string(1, ch);
+  EXPECT_THAT(task, HasSubstr("#SBATCH --output=\"" + pattern + "/task-%a.log\"\n")) << task;
+  EXPECT_THAT(merge, HasSubstr("#SBATCH --output=\"" + pattern + "/merge.log\"\n")) << merge;
+  // Run both scripts as Slurm would: the task, then the merge.
+  for (const auto& [script, id] :
+       {std::pair<std::string, std::string>{"task.sh", "1"}, {"merge.sh", ""}}) {
+    const std::string cmd = "cd / && env SUMO_HOME=/usr/share/sumo SLURM_ARRAY_TASK_ID=" + id +
+                            " bash " + quote((abs_out / "slurm" / script).string()) + " > " +
+                            quote((dir / (script + ".log")).string()) + " 2>&1";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << script << ":\n" << readFile(dir / (script + ".log"));
+  }
+  for (const char* marker : {"pwned1", "pwned2"}) {
+    EXPECT_FALSE(std::filesystem::exists(dir / marker)) << marker;
+    EXPECT_FALSE(std::filesystem::exists(std::filesystem::path("/") / marker)) << marker;
+  }
+  EXPECT_TRUE(std::filesystem::exists(abs_out / "shards" / "1" / "results.json"));
+  EXPECT_TRUE(std::filesystem::exists(abs_out / "results.json"));
+  EXPECT_TRUE(std::filesystem::exists(abs_out / "results.md"));
+  // The stand-in saw the task script's path as one argument.
+  EXPECT_THAT(readFile(dir / "bin" / "calls"),
+              HasSubstr((abs_out / "slurm" / "task.sh").string() + "\n"));
+
+  // A newline cannot be held by a script: refused, nothing written.
+  const Result nl = iaknn(dir, "suite --suite " + quote(suite) + " --model cv --out " +
+                                   quote("runs/new\nline") + " --slurm --dry-run");
+  EXPECT_EQ(nl.code, 2);
+  EXPECT_THAT(nl.err, HasSubstr("control character"));
+  const Result bs = iaknn(dir, "suite --suite " + quote(suite) + " --model cv --out " +
+                                   quote("runs/back\\slash") + " --slurm --dry-run");
+  EXPECT_EQ(bs.code, 2);
+  EXPECT_THAT(bs.err, HasSubstr("backslash"));
+}
+
+// SUMO's inputs in a folder whose name holds XML's special characters and
+// "--" (which an XML comment may not hold): SUMO reads them, as the run does;
+// a ',' (SUMO's list separator) is refused before SUMO starts.
+TEST(Cli, SumoInputsInAFolderWithXmlSpecialCharactersReadInSumo) {
+  TempDir dir;
+  const std::string scenario = std::string(IAKNN_TEST_DATA_DIR) + "/lane1-constant.yaml";
+  const std::string out = "runs/a&b \"c\" <d> --e' &amp;";
+  const Result r = iaknn(dir, "simulate --scenario " + quote(scenario) + " --out " + quote(out) +
+                                  " --duration 5");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir / out / "trajectories.csv"));
+  // SUMO itself loads the written configuration, whose comment and values
+  // hold the folder's name.
+  const auto cfg = dir / out / "sumo" / "scenario.sumocfg";
+  ASSERT_TRUE(std::filesystem::exists(cfg)) << cfg;
+  const std::string cmd = "sumo -c " + quote(cfg.string()) + " --end 2 --no-step-log > " +
+                          quote((dir / "sumo.out").string()) + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << readFile(dir / "sumo.out");
+  const Result comma = iaknn(dir, "simulate --scenario " + quote(scenario) + " --out " +
+                                      quote("runs/a,b") + " --duration 5");
+  EXPECT_EQ(comma.code, 2) << comma.err;
+  EXPECT_THAT(comma.err, HasSubstr("SUMO splits file lists at ','"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "runs/a,b/trajectories.csv"));
 }
 
 TEST(Cli, UnknownPresetExitsTwoListingPresets) {

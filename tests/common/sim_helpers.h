@@ -2,6 +2,8 @@
 // Small SUMO scenarios and whole-run capture for the simulation tests.
 #include <gtest/gtest.h>
 
+#include <cctype>
+#include <filesystem>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -25,7 +27,12 @@ struct SmallScenario {
 
   std::string yaml() const {
     std::ostringstream o;
-    o << "name: small-" << network << "\n"
+    // A network given by path ("./mine") names the scenario by its folder.
+    std::string tag = std::filesystem::path(network).filename().string();
+    for (char& c : tag) {
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '-';
+    }
+    o << "name: small-" << tag << "\n"
       << "network: " << network << "\n"
       << "seed: " << seed << "\n"
       << "warmup_s: " << warmup_s << "\n"

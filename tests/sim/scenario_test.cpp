@@ -399,7 +399,17 @@ INSTANTIATE_TEST_SUITE_P(
                 {"a scenario file must be a YAML mapping"}},
         BadCase{"invalid_yaml",
                 "name: t\nnetwork: us101\ndemand: {mainline_vph: 1000\nseed: 1\n",
-                {"not valid YAML", "line "}}),
+                {"not valid YAML", "line "}},
+        // Names become cells' folders and files: no path, quote or space.
+        BadCase{"name_with_a_path",
+                "name: ../../escape\nnetwork: us101\nseed: 1\ndemand: {mainline_vph: 1000}\n",
+                {"'name'", "'../../escape'", "letters, digits, '_', '-' or '.'"}},
+        BadCase{"name_with_a_space_and_quote",
+                "name: \"a b'c\"\nnetwork: us101\nseed: 1\ndemand: {mainline_vph: 1000}\n",
+                {"'name'", "not starting with '.' or '-'"}},
+        BadCase{"name_starting_with_a_dot",
+                "name: .hidden\nnetwork: us101\nseed: 1\ndemand: {mainline_vph: 1000}\n",
+                {"'name'", "'.hidden'"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) { return info.param.label; });
 
 TEST(ScenarioErrors, InvalidYamlReportsTheLine) {

@@ -226,6 +226,11 @@ TEST(Suite, BadFilesAreInputErrorsNamingFileAndField) {
       {"key given twice", head + "seeds: [1]\nseeds: [2]\n", "seeds", "lines 3 and 4"},
       {"nested key given twice", head + "seeds: [1]\nsplits: {train: 1.0, train: 0}\n",
        "splits.train", "key given twice"},
+      // The name becomes Slurm job names and shard folders.
+      {"name with a newline", "name: \"a\\nb\"\nscenarios: [us101-moderate]\nseeds: [1]\n", "name",
+       "letters, digits"},
+      {"name with a shell expansion", "name: \"x$(touch y)\"\nscenarios: [us101-moderate]\nseeds: [1]\n",
+       "name", "Slurm jobs"},
   };
   TempDir dir;
   int i = 0;

@@ -102,3 +102,17 @@ for s in train val test; do
   cmp "gen-slurm-$s.txt" "gen-local-$s.txt"
 done
 echo "generate: every run byte-identical to a local generate, the same splits"
+
+# An --out path with a space, both quotes, $(...), a backtick and '%': the
+# cluster runs the scripts, nothing the path names runs, and the merged tables
+# land in that folder, equal to the local run's.
+HOSTILE='odd dir $(touch pwned1) "q" '"'s'"' `touch pwned2` %j'
+"$IAKNN" suite --suite "$SUITE" $MODELS --out "$HOSTILE" --slurm --shards 2 | tee submit7.log
+wait_job "$(merge_id submit7.log)" || { tail -n 5 "$HOSTILE"/slurm/*.log >&2; exit 1; }
+same "$HOSTILE" local
+for m in pwned1 pwned2; do
+  if [ -e "$m" ] || [ -e "/$m" ] || [ -e "$HOSTILE/$m" ]; then echo "the path ran: $m exists" >&2; exit 1; fi
+done
+[ -s "$HOSTILE/slurm/task-1.log" ] && [ -s "$HOSTILE/slurm/merge.log" ] || { echo "logs not where --out says" >&2; ls -la "$HOSTILE/slurm" >&2; exit 1; }
+echo "suite: an --out of spaces, quotes, \$(...), backticks and % ran nothing and wrote where it says"
+
