@@ -64,3 +64,11 @@ add_test(NAME reliability.full_disk
          COMMAND bash ${CMAKE_SOURCE_DIR}/tests/reliability/full_disk_test.sh $<TARGET_FILE:iaknn> ${CMAKE_BINARY_DIR}/tests-full-disk)
 set_tests_properties(reliability.full_disk PROPERTIES ENVIRONMENT "SUMO_HOME=/usr/share/sumo" TIMEOUT 600
                      SKIP_RETURN_CODE 77)
+
+# Every relative link and image in README.md and docs/ resolves; the checker
+# itself must fail on a page with a missing file, image and anchor.
+add_test(NAME docs.links COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/docs/check_links.py ${CMAKE_SOURCE_DIR})
+add_test(NAME docs.links_checker_finds_broken_links
+         COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/docs/check_links.py ${CMAKE_SOURCE_DIR}/tests/docs/broken)
+set_tests_properties(docs.links_checker_finds_broken_links PROPERTIES
+                     PASS_REGULAR_EXPRESSION "links: 2 passed, 3 failed \\(2 pages\\)")
