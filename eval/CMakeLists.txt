@@ -3,6 +3,7 @@ add_library(iaknn_eval
   frame_builder.cpp
   metrics.cpp
   online_run.cpp
+  online_stages.cpp
   online_scorer.cpp
   prediction_log.cpp
   run_report.cpp

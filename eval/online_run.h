@@ -1,7 +1,9 @@
 #pragma once
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/vehicle_state.h"
@@ -16,7 +18,9 @@ namespace iaknn::eval {
 
 struct VideoOptions {
   std::filesystem::path path;  // empty = no video
-  RenderOptions render;
+  RenderOptions render;        // its view_start_m / view_end_m are set from fixed_view_m
+  // The fixed view's x range along the road; unset: the study area.
+  std::optional<std::pair<double, double>> fixed_view_m;
   std::int64_t follow_id = -1;  // stable vehicle id; -1 = automatic focus
   double from_s = -1.0;         // < 0: end of warm-up
   double to_s = -1.0;           // < 0: end of run
@@ -83,6 +87,7 @@ struct OnlineRunResult {
   // Video: where it went and whether the MJPG fallback was used; a video
   // that could not be written leaves video_error set and the rest intact.
   std::string video_path, snapshot_path, video_error;
+  std::pair<double, double> video_view_m{0.0, 0.0};  // the fixed view's x range drawn
   bool video_fallback = false;
   std::int64_t video_frames = 0;
 };

@@ -116,6 +116,29 @@ TEST(OnlineRunTest, ConstantVelocityHoldsInTheRoadFrameOfTheThreeLaneCurve) {
   }
 }
 
+// The fixed view: unset, the study area (0-800 m on the curve); a range that
+// is given is drawn, even 0-640 m, the old default that used to be taken as
+// "unset" and replaced by the study area.
+TEST(OnlineRunTest, AnUnsetFixedViewIsTheStudyAreaAndAGivenOneIsHonoured) {
+  TempDir dir;
+  const sim::Scenario s = sim::loadScenario(fixture("curve-constant.yaml"));
+  ASSERT_EQ(s.study_area.end_m, 800.0);
+  auto cv = predictor::makePredictor("cv");
+  std::vector<std::string> png;
+  for (const bool given : {false, true}) {
+    auto o = quietOptions("none");
+    o.sim.work_dir = dir / (given ? "given" : "unset");
+    o.video.snapshot_s = s.warmup_s + 10.0;
+    o.video.snapshot_path = dir / (given ? "given.png" : "unset.png");
+    if (given) o.video.fixed_view_m = std::make_pair(0.0, 640.0);
+    const auto r = eval::runOnline(s, {cv.get()}, {"cv"}, o);
+    ASSERT_TRUE(r.video_error.empty()) << r.video_error;
+    EXPECT_EQ(r.video_view_m, given ? std::make_pair(0.0, 640.0) : std::make_pair(0.0, 800.0));
+    png.push_back(test::readFile(o.video.snapshot_path));
+  }
+  EXPECT_NE(png[0], png[1]) << "the given view drew the same frame as the study area";
+}
+
 TEST(OnlineRunTest, OracleScoresZeroSoFramesAlignExactly) {
   TempDir dir;
   sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath("us101-moderate"));
