@@ -305,6 +305,163 @@ void stepGm2(double phi, double w, double& u, double& b) {
 
 }  // namespace
 
+void Sensor::stepBias(Track& tr, bool fresh) {
+  const SensorParams& p = params_;
+  const double phi = p.gm_tau_s > 0 ? std::exp(-step_s_ / p.gm_tau_s) : 0.0;
+  const double gm_gain = std::sqrt(std::max(0.0, 1.0 - phi * phi));
+  // In a stationary order-2 cascade, corr(u, b) = 1 / sqrt(1 + phi²).
+  const double gm2_rho = 1.0 / std::sqrt(1.0 + phi * phi);
+  const double g1 = normal_(rng_), g2 = normal_(rng_), g3 = normal_(rng_), g4 = normal_(rng_);
+  if (p.gm_order == 2) {
+    if (fresh) {  // the joint stationary distribution of (u, b)
+      tr.gm_long2 = g1;
+      tr.gm_long = gm2_rho * g1 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g2;
+      tr.gm_lat2 = g3;
+      tr.gm_lat = gm2_rho * g3 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g4;
+    } else {
+      stepGm2(phi, g1, tr.gm_long2, tr.gm_long);
+      stepGm2(phi, g3, tr.gm_lat2, tr.gm_lat);
+    }
+  } else if (fresh) {
+    tr.gm_long = g1;  // start in the stationary distribution
+    tr.gm_lat = g3;
+  } else {
+    tr.gm_long = phi * tr.gm_long + gm_gain * g1;
+    tr.gm_lat = phi * tr.gm_lat + gm_gain * g3;
+  }
+}
+
+void Sensor::startTrack(Track& tr, std::int64_t id) {
+  tr.scale = vehicleScale(id);
+  tr.phase = 2.0 * units::kPi * uniform_(rng_);
+  tr.length_err = tr.scale * params_.length_sigma_m * normal_(rng_);
+  tr.width_err = tr.scale * params_.width_sigma_m * normal_(rng_);
+}
+
+Sensor::FrameDraws Sensor::drawFrame() {
+  FrameDraws d{};
+  d.w_long = normal_(rng_);
+  d.w_lat = normal_(rng_);
+  d.u_drop = uniform_(rng_);
+  d.u_out = uniform_(rng_);
+  d.o_long = normal_(rng_);
+  d.o_lat = normal_(rng_);
+  d.n_speed = normal_(rng_);
+  d.n_accel = normal_(rng_);
+  d.n_head = normal_(rng_);
+  d.u_jit = uniform_(rng_);
+  d.j_long = uniform_(rng_);
+  d.j_lat = uniform_(rng_);
+  return d;
+}
+
+// Tracking jitter: starts an event, sums the active raised-cosine bumps.
+std::pair<double, double> Sensor::jitter(Track& tr, double time_s, const FrameDraws& d) const {
+  const SensorParams& p = params_;
+  if (d.u_jit < p.jitter_rate_hz * step_s_) {
+    // j in [0, 1): the sign from one half, the size from within it.
+    const auto amp = [](double amp_m, double j) {
+      const double size = 0.75 + 0.5 * (2.0 * std::fmod(j, 0.5));
+      return (j < 0.5 ? -1.0 : 1.0) * amp_m * size;
+    };
+    tr.jitters.push_back(
+        {time_s, amp(p.jitter_long_amp_m, d.j_long), amp(p.jitter_lat_amp_m, d.j_lat)});
+  }
+  double jit_long = 0.0, jit_lat = 0.0;
+  for (auto j = tr.jitters.begin(); j != tr.jitters.end();) {
+    const double u = (time_s - j->start_s) / p.jitter_duration_s;
+    if (u >= 1.0) {
+      j = tr.jitters.erase(j);
+      continue;
+    }
+    const double bump = 0.5 * (1.0 - std::cos(2.0 * units::kPi * u));
+    jit_long += j->long_m * bump;
+    jit_lat += j->lat_m * bump;
+    ++j;
+  }
+  return {jit_long, jit_lat};
+}
+
+// White noise, the bias and the jitter, scaled by the vehicle's factor and
+// the time- and space-varying σ; then outliers. Along and across the
+// vehicle's heading.
+std::pair<double, double> Sensor::positionError(const Track& tr, const VehicleState& t,
+                                                double time_s, const FrameDraws& d,
+                                                std::pair<double, double> jit) const {
+  const SensorParams& p = params_;
+  const double f = tr.scale;
+  const double time_factor =
+      1.0 +
+      p.hetero_time_amp * std::sin(2.0 * units::kPi * time_s / p.hetero_time_period_s + tr.phase);
+  const double space_factor =
+      1.0 + p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
+  const double scale = f * time_factor * space_factor;
+  double e_long =
+      scale * (p.white_long_sigma_m * d.w_long + p.gm_long_sigma_m * tr.gm_long + jit.first);
+  double e_lat =
+      scale * (p.white_lat_sigma_m * d.w_lat + p.gm_lat_sigma_m * tr.gm_lat + jit.second);
+  if (d.u_out < std::min(1.0, f * p.outlier_prob)) {
+    e_long += p.outlier_sigma_m * d.o_long;
+    e_lat += p.outlier_sigma_m * d.o_lat;
+  }
+  return {e_long, e_lat};
+}
+
+void Sensor::deriveKinematics(Track& tr, std::int64_t step, const VehicleState& t,
+                              VehicleState& o) const {
+  const SensorParams& p = params_;
+  tr.positions[step] = {o.x_m, o.y_m};
+  const int kv = std::max(1, p.derive_speed_frames), ka = std::max(1, p.derive_accel_frames);
+  const auto back = tr.positions.find(step - kv);
+  const auto aback = tr.positions.find(step - ka);
+  // Speed over the acceleration span, kept for the next differences.
+  const double speed_a =
+      aback != tr.positions.end()
+          ? std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) / (ka * step_s_)
+          : t.speed_mps;
+  tr.speeds[step] = speed_a;
+  if (back != tr.positions.end()) {
+    const double dx = o.x_m - back->second.first, dy = o.y_m - back->second.second;
+    o.speed_mps = std::hypot(dx, dy) / (kv * step_s_);
+    if (std::hypot(dx, dy) > 1e-3) o.heading_rad = std::atan2(dy, dx);
+    const auto vback = tr.speeds.find(step - ka);
+    o.accel_mps2 = vback != tr.speeds.end() && aback != tr.positions.end()
+                       ? std::clamp((speed_a - vback->second) / (ka * step_s_), -p.accel_limit_mps2,
+                                    p.accel_limit_mps2)
+                       : 0.0;
+  }
+  // (Without enough history the true reading stands: a tracker's
+  // initialisation, flagged by nothing; windows need 2 s of history.)
+  // Keep only what the differences need.
+  const int keep = 2 * std::max(kv, ka);
+  while (!tr.positions.empty() && tr.positions.begin()->first < step - keep) {
+    tr.positions.erase(tr.positions.begin());
+  }
+  while (!tr.speeds.empty() && tr.speeds.begin()->first < step - keep) {
+    tr.speeds.erase(tr.speeds.begin());
+  }
+}
+
+void Sensor::readKinematics(const Track& tr, const VehicleState& t, const FrameDraws& d,
+                            VehicleState& o) const {
+  const SensorParams& p = params_;
+  const double f = tr.scale;
+  o.speed_mps = std::max(0.0, t.speed_mps + f * p.speed_sigma_mps * d.n_speed);
+  o.accel_mps2 = t.accel_mps2 + f * p.accel_sigma_mps2 * d.n_accel;
+  o.heading_rad = t.heading_rad + f * p.heading_sigma_rad * d.n_head;
+}
+
+// Forgets vehicles not seen for 10 s (arrived, or teleported away).
+void Sensor::forgetStale(std::int64_t step) {
+  for (auto it = tracks_.begin(); it != tracks_.end();) {
+    if (it->second.last_step < step - 100) {
+      it = tracks_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
 WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
   const SensorParams& p = params_;
   WorldSnapshot obs;
@@ -315,144 +472,32 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
   obs.teleported = truth.teleported;
   obs.collided = truth.collided;
   obs.vehicles.reserve(truth.vehicles.size());
-  const double phi = p.gm_tau_s > 0 ? std::exp(-step_s_ / p.gm_tau_s) : 0.0;
-  const double gm_gain = std::sqrt(std::max(0.0, 1.0 - phi * phi));
-  // In a stationary order-2 cascade, corr(u, b) = 1 / sqrt(1 + phi²).
-  const double gm2_rho = 1.0 / std::sqrt(1.0 + phi * phi);
-  const double jitter_p = p.jitter_rate_hz * step_s_;
-
   // Vehicles in id order: the random stream is consumed deterministically.
   for (const VehicleState& t : truth.vehicles) {
     if (t.x_m < min_x_m_ || t.x_m > max_x_m_) continue;
     auto [it, fresh] = tracks_.try_emplace(t.id);
     Track& tr = it->second;
-    const double g1 = normal_(rng_), g2 = normal_(rng_), g3 = normal_(rng_), g4 = normal_(rng_);
-    if (p.gm_order == 2) {
-      if (fresh) {  // the joint stationary distribution of (u, b)
-        tr.gm_long2 = g1;
-        tr.gm_long = gm2_rho * g1 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g2;
-        tr.gm_lat2 = g3;
-        tr.gm_lat = gm2_rho * g3 + std::sqrt(1.0 - gm2_rho * gm2_rho) * g4;
-      } else {
-        stepGm2(phi, g1, tr.gm_long2, tr.gm_long);
-        stepGm2(phi, g3, tr.gm_lat2, tr.gm_lat);
-      }
-    } else if (fresh) {
-      tr.gm_long = g1;  // start in the stationary distribution
-      tr.gm_lat = g3;
-    } else {
-      tr.gm_long = phi * tr.gm_long + gm_gain * g1;
-      tr.gm_lat = phi * tr.gm_lat + gm_gain * g3;
-    }
-    if (fresh) {
-      tr.scale = vehicleScale(t.id);
-      tr.phase = 2.0 * units::kPi * uniform_(rng_);
-      tr.length_err = tr.scale * p.length_sigma_m * normal_(rng_);
-      tr.width_err = tr.scale * p.width_sigma_m * normal_(rng_);
-    }
-    const double f = tr.scale;
-    // Draw every random number every frame, used or not, so that changing one
-    // stage's parameter does not reshuffle the others.
-    const double w_long = normal_(rng_), w_lat = normal_(rng_);
-    const double u_drop = uniform_(rng_), u_out = uniform_(rng_);
-    const double o_long = normal_(rng_), o_lat = normal_(rng_);
-    const double n_speed = normal_(rng_), n_accel = normal_(rng_), n_head = normal_(rng_);
-    const double u_jit = uniform_(rng_), j_long = uniform_(rng_), j_lat = uniform_(rng_);
-
-    // Tracking jitter: start an event, sum the active raised-cosine bumps.
-    if (u_jit < jitter_p) {
-      // j in [0, 1): the sign from one half, the size from within it.
-      const auto amp = [](double amp_m, double j) {
-        const double size = 0.75 + 0.5 * (2.0 * std::fmod(j, 0.5));
-        return (j < 0.5 ? -1.0 : 1.0) * amp_m * size;
-      };
-      tr.jitters.push_back(
-          {truth.time_s, amp(p.jitter_long_amp_m, j_long), amp(p.jitter_lat_amp_m, j_lat)});
-    }
-    double jit_long = 0.0, jit_lat = 0.0;
-    for (auto j = tr.jitters.begin(); j != tr.jitters.end();) {
-      const double u = (truth.time_s - j->start_s) / p.jitter_duration_s;
-      if (u >= 1.0) {
-        j = tr.jitters.erase(j);
-        continue;
-      }
-      const double bump = 0.5 * (1.0 - std::cos(2.0 * units::kPi * u));
-      jit_long += j->long_m * bump;
-      jit_lat += j->lat_m * bump;
-      ++j;
-    }
-
-    const double time_factor =
-        1.0 + p.hetero_time_amp *
-                  std::sin(2.0 * units::kPi * truth.time_s / p.hetero_time_period_s + tr.phase);
-    const double space_factor =
-        1.0 +
-        p.hetero_space_amp * std::abs(std::sin(units::kPi * t.x_m / p.hetero_camera_spacing_m));
-    const double scale = f * time_factor * space_factor;
-    double e_long =
-        scale * (p.white_long_sigma_m * w_long + p.gm_long_sigma_m * tr.gm_long + jit_long);
-    double e_lat = scale * (p.white_lat_sigma_m * w_lat + p.gm_lat_sigma_m * tr.gm_lat + jit_lat);
-    if (u_out < std::min(1.0, f * p.outlier_prob)) {
-      e_long += p.outlier_sigma_m * o_long;
-      e_lat += p.outlier_sigma_m * o_lat;
-    }
-    // Longitudinal/lateral relative to the vehicle's heading.
+    stepBias(tr, fresh);
+    if (fresh) startTrack(tr, t.id);
+    const FrameDraws d = drawFrame();
+    const auto jit = jitter(tr, truth.time_s, d);
+    const auto [e_long, e_lat] = positionError(tr, t, truth.time_s, d, jit);
     const double c = std::cos(t.heading_rad), s = std::sin(t.heading_rad);
     VehicleState o = t;
     o.x_m = t.x_m + c * e_long - s * e_lat;
     o.y_m = t.y_m + s * e_long + c * e_lat;
     o.length_m = std::max(0.5, t.length_m + tr.length_err);
     o.width_m = std::max(0.3, t.width_m + tr.width_err);
-
     if (p.derive_kinematics) {
-      tr.positions[truth.step] = {o.x_m, o.y_m};
-      const int kv = std::max(1, p.derive_speed_frames), ka = std::max(1, p.derive_accel_frames);
-      const auto back = tr.positions.find(truth.step - kv);
-      const auto aback = tr.positions.find(truth.step - ka);
-      // Speed over the acceleration span, kept for the next differences.
-      const double speed_a =
-          aback != tr.positions.end()
-              ? std::hypot(o.x_m - aback->second.first, o.y_m - aback->second.second) /
-                    (ka * step_s_)
-              : t.speed_mps;
-      tr.speeds[truth.step] = speed_a;
-      if (back != tr.positions.end()) {
-        const double dx = o.x_m - back->second.first, dy = o.y_m - back->second.second;
-        o.speed_mps = std::hypot(dx, dy) / (kv * step_s_);
-        if (std::hypot(dx, dy) > 1e-3) o.heading_rad = std::atan2(dy, dx);
-        const auto vback = tr.speeds.find(truth.step - ka);
-        o.accel_mps2 = vback != tr.speeds.end() && aback != tr.positions.end()
-                           ? std::clamp((speed_a - vback->second) / (ka * step_s_),
-                                        -p.accel_limit_mps2, p.accel_limit_mps2)
-                           : 0.0;
-      }
-      // (Without enough history the true reading stands: a tracker's
-      // initialisation, flagged by nothing; windows need 2 s of history.)
-      // Keep only what the differences need.
-      const int keep = 2 * std::max(kv, ka);
-      while (!tr.positions.empty() && tr.positions.begin()->first < truth.step - keep) {
-        tr.positions.erase(tr.positions.begin());
-      }
-      while (!tr.speeds.empty() && tr.speeds.begin()->first < truth.step - keep) {
-        tr.speeds.erase(tr.speeds.begin());
-      }
+      deriveKinematics(tr, truth.step, t, o);
     } else {
-      o.speed_mps = std::max(0.0, t.speed_mps + f * p.speed_sigma_mps * n_speed);
-      o.accel_mps2 = t.accel_mps2 + f * p.accel_sigma_mps2 * n_accel;
-      o.heading_rad = t.heading_rad + f * p.heading_sigma_rad * n_head;
+      readKinematics(tr, t, d, o);
     }
     tr.last_step = truth.step;
-    if (u_drop < std::min(1.0, f * p.dropout_prob)) continue;  // missed detection
+    if (d.u_drop < std::min(1.0, tr.scale * p.dropout_prob)) continue;  // missed detection
     obs.vehicles.push_back(std::move(o));
   }
-  // Forget vehicles not seen for 10 s (arrived, or teleported away).
-  for (auto it = tracks_.begin(); it != tracks_.end();) {
-    if (it->second.last_step < truth.step - 100) {
-      it = tracks_.erase(it);
-    } else {
-      ++it;
-    }
-  }
+  forgetStale(truth.step);
   return obs;
 }
 

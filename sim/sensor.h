@@ -162,6 +162,26 @@ class Sensor {
     std::map<std::int64_t, double> speeds;                        // step -> speed over accel frames
     std::int64_t last_step = -1;
   };
+  // Every random number of one vehicle's frame, drawn every frame whether a
+  // stage uses it or not, so that changing one stage's parameter does not
+  // reshuffle the others.
+  struct FrameDraws {
+    double w_long, w_lat, u_drop, u_out, o_long, o_lat, n_speed, n_accel, n_head, u_jit, j_long,
+        j_lat;
+  };
+  // The stages of observe(), one vehicle at a time, in the order they draw.
+  void stepBias(Track& tr, bool fresh);         // Gauss-Markov bias
+  void startTrack(Track& tr, std::int64_t id);  // factor, phase, size errors
+  FrameDraws drawFrame();
+  std::pair<double, double> jitter(Track& tr, double time_s, const FrameDraws& d) const;
+  std::pair<double, double> positionError(const Track& tr, const VehicleState& t, double time_s,
+                                          const FrameDraws& d, std::pair<double, double> jit) const;
+  void deriveKinematics(Track& tr, std::int64_t step, const VehicleState& t,
+                        VehicleState& o) const;  // from the noisy positions
+  void readKinematics(const Track& tr, const VehicleState& t, const FrameDraws& d,
+                      VehicleState& o) const;  // the true ones with noise
+  void forgetStale(std::int64_t step);
+
   SensorParams params_;
   double step_s_;
   std::uint64_t seed_;
