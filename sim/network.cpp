@@ -216,51 +216,12 @@ bool validDepartSpeed(const std::string& s) {
   return !s.empty() && end && *end == '\0' && std::isfinite(v) && v >= 0.0 && v <= 100.0;
 }
 
-}  // namespace
+// The sections of a network descriptor, each read by one function of
+// loadNetwork in the order they depend on each other.
 
-int Network::ngsimLane(const std::string& edge_id, int lane_index) const {
-  const auto it = ngsim_lanes.find(edge_id);
-  if (it == ngsim_lanes.end() || lane_index < 0 ||
-      lane_index >= static_cast<int>(it->second.size())) {
-    return 0;
-  }
-  return it->second[lane_index];
-}
-
-Network loadNetwork(const fs::path& dir_in, bool catalogue) {
-  const fs::path dir = fs::absolute(dir_in).lexically_normal();
-  const fs::path desc = dir / kDescriptorName;
-  if (!fs::is_directory(dir))
-    throw InputError("network folder '" + dir.string() + "' does not exist");
-  if (!fs::exists(desc)) {
-    throw InputError("network folder '" + dir.string() + "' has no " + kDescriptorName +
-                     " (the descriptor; see networks/README.md)");
-  }
-  const YAML::Node root = YamlReader::load(desc, "network descriptor");
-  const YamlReader r(desc);
-  if (!root.IsMap()) r.fail("(top level)", "a network descriptor must be a YAML mapping");
-  r.checkKeys(root, "",
-              {"name", "description", "sources", "net_file", "netconvert_options", "reference_path",
-               "origin", "study_area", "routes", "bottleneck_edge", "hov_lanes", "mainline_lanes",
-               "mainline_depart_speed", "global_time_epoch_ms", "ngsim_lanes"});
-  for (const char* key : {"name", "reference_path", "study_area", "routes"}) {
-    if (!root[key].IsDefined()) r.fail(key, "is required");
-  }
-  Network n;
-  n.dir = dir;
-  n.descriptor = desc;
-  n.catalogue = catalogue;
-  n.name = r.string(root["name"], "name");
-  if (!validId(n.name) || n.name.size() > 40) {
-    r.fail("name", "value '" + n.name + "' must be 1 to 40 " + kPlainNameRule);
-  }
-  if (catalogue && n.name != dir.filename().string()) {
-    r.fail("name", "value '" + n.name + "' must equal the catalogue folder's name '" +
-                       dir.filename().string() + "'");
-  }
-  if (root["description"].IsDefined()) n.description = r.string(root["description"], "description");
-
-  // The net: a ready .net.xml, or plain-XML sources for netconvert.
+// The net: a ready .net.xml, or plain-XML sources for netconvert.
+void readNet(const YamlReader& r, const YAML::Node& root, const fs::path& dir, bool catalogue,
+             Network& n) {
   const bool has_net = root["net_file"].IsDefined(), has_sources = root["sources"].IsDefined();
   if (has_net == has_sources)
     r.fail(has_net ? "net_file" : "sources", "give exactly one of net_file and sources");
@@ -311,8 +272,17 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     }
   }
   n.net = std::make_shared<const NetFile>(readNetFile(n.net_file));
+}
 
-  // Reference path, origin and the road frame.
+// The edges along the road and where x = 0 lies on them: the line the road
+// frame follows, and each edge's arc length range on it.
+struct ReferencePath {
+  std::vector<Point2> line;
+  std::vector<std::pair<double, double>> edge_arc;
+  double origin_arc = 0.0;
+};
+
+ReferencePath readReferencePath(const YamlReader& r, const YAML::Node& root, Network& n) {
   n.reference_path = stringList(r, root["reference_path"], "reference_path", false);
   requireConnected(r, n, "reference_path", n.reference_path);
   std::vector<Point2> line;
@@ -339,6 +309,13 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     origin_arc = edge_arc[static_cast<std::size_t>(it - n.reference_path.begin())].first +
                  r.optNumber(o, "origin", "offset_m", 0.0, -1e6, 1e6);
   }
+  return {line, edge_arc, origin_arc};
+}
+
+// The road frame along the reference line, with distance as SUMO moves cars.
+void buildRoadFrame(const YamlReader& r, const ReferencePath& path, Network& n) {
+  const auto& line = path.line;
+  const double origin_arc = path.origin_arc;
   try {
     auto frame = std::make_shared<RoadFrame>(line, origin_arc);
     // Distance along the road as SUMO moves cars: each path edge's lanes
@@ -390,33 +367,33 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
   } catch (const InputError& e) {
     r.fail("reference_path", std::string("its geometry is degenerate: ") + e.what());
   }
-  n.min_x_m = n.frame->startX();
-  n.max_x_m = n.frame->endX();
+}
 
-  {
-    const YAML::Node s = root["study_area"];
-    r.checkKeys(s, "study_area", {"start_m", "end_m"});
-    if (!s["start_m"].IsDefined() || !s["end_m"].IsDefined())
-      r.fail("study_area", "needs start_m and end_m");
-    const std::string range = " (the reference path runs from x = " + YamlReader::fmt(n.min_x_m) +
-                              " to " + YamlReader::fmt(n.max_x_m) + " m in the road frame)";
-    const auto along = [&](const char* key) {
-      const double v = r.number(s[key], std::string("study_area.") + key, -1e9, 1e9);
-      if (v < n.min_x_m || v > n.max_x_m) {
-        r.fail(std::string("study_area.") + key,
-               "value " + YamlReader::fmt(v) + " is off the reference path" + range);
-      }
-      return v;
-    };
-    n.study_start_m = along("start_m");
-    n.study_end_m = along("end_m");
-    if (n.study_end_m - n.study_start_m < 50.0) {
-      r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
-                               YamlReader::fmt(n.study_start_m) + " .. " +
-                               YamlReader::fmt(n.study_end_m) + ")");
+void readStudyArea(const YamlReader& r, const YAML::Node& root, Network& n) {
+  const YAML::Node s = root["study_area"];
+  r.checkKeys(s, "study_area", {"start_m", "end_m"});
+  if (!s["start_m"].IsDefined() || !s["end_m"].IsDefined())
+    r.fail("study_area", "needs start_m and end_m");
+  const std::string range = " (the reference path runs from x = " + YamlReader::fmt(n.min_x_m) +
+                            " to " + YamlReader::fmt(n.max_x_m) + " m in the road frame)";
+  const auto along = [&](const char* key) {
+    const double v = r.number(s[key], std::string("study_area.") + key, -1e9, 1e9);
+    if (v < n.min_x_m || v > n.max_x_m) {
+      r.fail(std::string("study_area.") + key,
+             "value " + YamlReader::fmt(v) + " is off the reference path" + range);
     }
+    return v;
+  };
+  n.study_start_m = along("start_m");
+  n.study_end_m = along("end_m");
+  if (n.study_end_m - n.study_start_m < 50.0) {
+    r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
+                             YamlReader::fmt(n.study_start_m) + " .. " +
+                             YamlReader::fmt(n.study_end_m) + ")");
   }
+}
 
+void readDepartSpeed(const YamlReader& r, const YAML::Node& root, Network& n) {
   n.mainline_depart_speed = "desired";
   if (root["mainline_depart_speed"].IsDefined()) {
     n.mainline_depart_speed = r.string(root["mainline_depart_speed"], "mainline_depart_speed");
@@ -427,131 +404,130 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
                  "desired, max, avg, random, speedLimit, last");
     }
   }
+}
 
-  // Routes, in the order their flows are written.
-  {
-    const YAML::Node rs = root["routes"];
-    if (!rs.IsSequence() || rs.size() == 0) r.fail("routes", "must be a non-empty list of routes");
-    std::set<std::string> ids;
+// Off-ramp shares of one demand: given for all of them and summing to 1, or
+// for none (split equally).
+void checkOffRampShares(const YamlReader& r, const YAML::Node& rs, Network& n) {
+  for (const std::string key : {"mainline", "onramp"}) {
+    int count = 0, given = 0;
+    double sum = 0.0;
     for (std::size_t i = 0; i < rs.size(); ++i) {
-      const std::string f = "routes[" + std::to_string(i) + "]";
-      const YAML::Node q = rs[i];
-      r.checkKeys(q, f, {"id", "edges", "demand", "offramp", "share", "depart_speed"});
-      if (!q["id"].IsDefined() || !q["edges"].IsDefined()) r.fail(f, "needs id and edges");
-      RouteSpec route;
-      route.id = r.string(q["id"], f + ".id");
-      if (!validId(route.id))
-        r.fail(f + ".id", "value '" + route.id + "' must be " + kPlainNameRule);
-      if (!ids.insert(route.id).second)
-        r.fail(f + ".id", "route '" + route.id + "' is given twice");
-      route.edges = stringList(r, q["edges"], f + ".edges", false);
-      requireConnected(r, n, f + ".edges", route.edges);
-      if (q["demand"].IsDefined())
-        route.demand = r.choice(q["demand"], f + ".demand", {"mainline", "onramp"});
-      if (q["offramp"].IsDefined()) {
-        const std::string v = r.choice(q["offramp"], f + ".offramp", {"true", "false"});
-        route.offramp = v == "true";
-      }
-      route.share = r.optNumber(q, f, "share", 1.0, 0.0, 1.0, true);
-      if (q["share"].IsDefined() && !route.offramp)
-        r.fail(f + ".share", "applies to off-ramp routes only");
-      route.depart_speed = route.demand == "onramp" ? "desired" : n.mainline_depart_speed;
-      if (q["depart_speed"].IsDefined()) {
-        route.depart_speed = r.string(q["depart_speed"], f + ".depart_speed");
-        if (!validDepartSpeed(route.depart_speed)) {
-          r.fail(f + ".depart_speed",
-                 "value '" + route.depart_speed +
-                     "' is not a SUMO departSpeed; allowed: a "
-                     "speed in m/s (0 to 100), desired, max, avg, random, speedLimit, last");
-        }
-      }
-      n.routes.push_back(route);
+      if (n.routes[i].demand != key || !n.routes[i].offramp) continue;
+      ++count;
+      given += rs[i]["share"].IsDefined() ? 1 : 0;
+      sum += n.routes[i].share;
     }
-    // Off-ramp shares of one demand: given for all of them and summing to 1,
-    // or for none (split equally).
-    for (const std::string key : {"mainline", "onramp"}) {
-      int count = 0, given = 0;
-      double sum = 0.0;
-      for (std::size_t i = 0; i < rs.size(); ++i) {
-        if (n.routes[i].demand != key || !n.routes[i].offramp) continue;
-        ++count;
-        given += rs[i]["share"].IsDefined() ? 1 : 0;
-        sum += n.routes[i].share;
-      }
-      if (given != 0 && (given != count || std::abs(sum - 1.0) > 1e-9)) {
-        r.fail("routes", "the shares of the " + key + " off-ramp routes must be given for all " +
-                             std::to_string(count) + " of them and sum to 1 (got " +
-                             YamlReader::fmt(sum) + ")");
-      }
-      for (auto& route : n.routes) {
-        if (route.demand == key && route.offramp && given == 0) route.share = 1.0 / count;
-      }
+    if (given != 0 && (given != count || std::abs(sum - 1.0) > 1e-9)) {
+      r.fail("routes", "the shares of the " + key + " off-ramp routes must be given for all " +
+                           std::to_string(count) + " of them and sum to 1 (got " +
+                           YamlReader::fmt(sum) + ")");
     }
-    bool has_mainline = false;
-    for (const auto& route : n.routes) {
-      has_mainline = has_mainline || (route.demand == "mainline" && !route.offramp);
-      n.has_onramp = n.has_onramp || route.demand == "onramp";
-      n.has_offramp = n.has_offramp || route.offramp;
-    }
-    if (!has_mainline) r.fail("routes", "needs a mainline route that does not take an off-ramp");
-  }
-
-  if (root["bottleneck_edge"].IsDefined()) {
-    n.bottleneck_edge = r.string(root["bottleneck_edge"], "bottleneck_edge");
-    requireEdge(r, n, "bottleneck_edge", n.bottleneck_edge);
-  }
-
-  // NGSIM lane numbers. Default: the order across the road, 1 for the lane
-  // whose left border is the road's left edge, counting right, and an edge
-  // whose leftmost lane starts k lane widths right of that edge starts at
-  // k + 1 (ramps). Then the descriptor's overrides.
-  {
-    const auto leftBorder = [&](const NetLane& l, const Point2& p) {
-      return n.frame->toRoad(p.x_m, p.y_m).y_m + l.width_m / 2;
-    };
-    double left_edge = -1e300;
-    for (std::size_t i = 0; i < n.reference_path.size(); ++i) {
-      const NetEdge& e = *n.net->edge(n.reference_path[i]);
-      const NetLane& l = e.lanes.back();
-      for (const auto& p : l.shape) left_edge = std::max(left_edge, leftBorder(l, p));
-    }
-    for (const auto& [id, e] : n.net->edges) {
-      const NetLane& l = e.lanes.back();
-      double nearest = 1e300;
-      for (const auto& p : l.shape) {
-        const double b = leftBorder(l, p);
-        if (std::abs(left_edge - b) < std::abs(left_edge - nearest)) nearest = b;
-      }
-      const int k =
-          l.width_m > 0 && nearest < 1e299
-              ? std::max(0, static_cast<int>(std::floor((left_edge - nearest) / l.width_m + 0.5)))
-              : 0;
-      std::vector<int> ids(e.lanes.size());
-      for (std::size_t j = 0; j < ids.size(); ++j)
-        ids[j] = static_cast<int>(ids.size() - 1 - j) + 1 + k;
-      n.ngsim_lanes[id] = ids;
-    }
-    if (root["ngsim_lanes"].IsDefined()) {
-      const YAML::Node m = root["ngsim_lanes"];
-      r.requireMap(m, "ngsim_lanes");
-      for (const auto& kv : m) {
-        const std::string edge = kv.first.Scalar();
-        const std::string f = "ngsim_lanes." + edge;
-        const NetEdge& e = requireEdge(r, n, f, edge);
-        if (!kv.second.IsSequence() || kv.second.size() != e.lanes.size()) {
-          r.fail(f, "must list one NGSIM Lane_ID per lane of edge '" + edge +
-                        "', rightmost (SUMO index 0) first: " + std::to_string(e.lanes.size()) +
-                        " numbers");
-        }
-        std::vector<int> ids;
-        for (std::size_t j = 0; j < kv.second.size(); ++j) {
-          ids.push_back(wholeNumber(r, kv.second[j], f + "[" + std::to_string(j) + "]", 1, 99));
-        }
-        n.ngsim_lanes[edge] = ids;
-      }
+    for (auto& route : n.routes) {
+      if (route.demand == key && route.offramp && given == 0) route.share = 1.0 / count;
     }
   }
+}
 
+// Routes, in the order their flows are written.
+void readRoutes(const YamlReader& r, const YAML::Node& root, Network& n) {
+  const YAML::Node rs = root["routes"];
+  if (!rs.IsSequence() || rs.size() == 0) r.fail("routes", "must be a non-empty list of routes");
+  std::set<std::string> ids;
+  for (std::size_t i = 0; i < rs.size(); ++i) {
+    const std::string f = "routes[" + std::to_string(i) + "]";
+    const YAML::Node q = rs[i];
+    r.checkKeys(q, f, {"id", "edges", "demand", "offramp", "share", "depart_speed"});
+    if (!q["id"].IsDefined() || !q["edges"].IsDefined()) r.fail(f, "needs id and edges");
+    RouteSpec route;
+    route.id = r.string(q["id"], f + ".id");
+    if (!validId(route.id)) r.fail(f + ".id", "value '" + route.id + "' must be " + kPlainNameRule);
+    if (!ids.insert(route.id).second) r.fail(f + ".id", "route '" + route.id + "' is given twice");
+    route.edges = stringList(r, q["edges"], f + ".edges", false);
+    requireConnected(r, n, f + ".edges", route.edges);
+    if (q["demand"].IsDefined())
+      route.demand = r.choice(q["demand"], f + ".demand", {"mainline", "onramp"});
+    if (q["offramp"].IsDefined()) {
+      const std::string v = r.choice(q["offramp"], f + ".offramp", {"true", "false"});
+      route.offramp = v == "true";
+    }
+    route.share = r.optNumber(q, f, "share", 1.0, 0.0, 1.0, true);
+    if (q["share"].IsDefined() && !route.offramp)
+      r.fail(f + ".share", "applies to off-ramp routes only");
+    route.depart_speed = route.demand == "onramp" ? "desired" : n.mainline_depart_speed;
+    if (q["depart_speed"].IsDefined()) {
+      route.depart_speed = r.string(q["depart_speed"], f + ".depart_speed");
+      if (!validDepartSpeed(route.depart_speed)) {
+        r.fail(f + ".depart_speed",
+               "value '" + route.depart_speed +
+                   "' is not a SUMO departSpeed; allowed: a "
+                   "speed in m/s (0 to 100), desired, max, avg, random, speedLimit, last");
+      }
+    }
+    n.routes.push_back(route);
+  }
+  checkOffRampShares(r, rs, n);
+  bool has_mainline = false;
+  for (const auto& route : n.routes) {
+    has_mainline = has_mainline || (route.demand == "mainline" && !route.offramp);
+    n.has_onramp = n.has_onramp || route.demand == "onramp";
+    n.has_offramp = n.has_offramp || route.offramp;
+  }
+  if (!has_mainline) r.fail("routes", "needs a mainline route that does not take an off-ramp");
+}
+
+// NGSIM lane numbers. Default: the order across the road, 1 for the lane
+// whose left border is the road's left edge, counting right, and an edge
+// whose leftmost lane starts k lane widths right of that edge starts at
+// k + 1 (ramps). Then the descriptor's overrides.
+void readNgsimLanes(const YamlReader& r, const YAML::Node& root, Network& n) {
+  const auto leftBorder = [&](const NetLane& l, const Point2& p) {
+    return n.frame->toRoad(p.x_m, p.y_m).y_m + l.width_m / 2;
+  };
+  double left_edge = -1e300;
+  for (std::size_t i = 0; i < n.reference_path.size(); ++i) {
+    const NetEdge& e = *n.net->edge(n.reference_path[i]);
+    const NetLane& l = e.lanes.back();
+    for (const auto& p : l.shape) left_edge = std::max(left_edge, leftBorder(l, p));
+  }
+  for (const auto& [id, e] : n.net->edges) {
+    const NetLane& l = e.lanes.back();
+    double nearest = 1e300;
+    for (const auto& p : l.shape) {
+      const double b = leftBorder(l, p);
+      if (std::abs(left_edge - b) < std::abs(left_edge - nearest)) nearest = b;
+    }
+    const int k =
+        l.width_m > 0 && nearest < 1e299
+            ? std::max(0, static_cast<int>(std::floor((left_edge - nearest) / l.width_m + 0.5)))
+            : 0;
+    std::vector<int> ids(e.lanes.size());
+    for (std::size_t j = 0; j < ids.size(); ++j)
+      ids[j] = static_cast<int>(ids.size() - 1 - j) + 1 + k;
+    n.ngsim_lanes[id] = ids;
+  }
+  if (root["ngsim_lanes"].IsDefined()) {
+    const YAML::Node m = root["ngsim_lanes"];
+    r.requireMap(m, "ngsim_lanes");
+    for (const auto& kv : m) {
+      const std::string edge = kv.first.Scalar();
+      const std::string f = "ngsim_lanes." + edge;
+      const NetEdge& e = requireEdge(r, n, f, edge);
+      if (!kv.second.IsSequence() || kv.second.size() != e.lanes.size()) {
+        r.fail(f, "must list one NGSIM Lane_ID per lane of edge '" + edge +
+                      "', rightmost (SUMO index 0) first: " + std::to_string(e.lanes.size()) +
+                      " numbers");
+      }
+      std::vector<int> ids;
+      for (std::size_t j = 0; j < kv.second.size(); ++j) {
+        ids.push_back(wholeNumber(r, kv.second[j], f + "[" + std::to_string(j) + "]", 1, 99));
+      }
+      n.ngsim_lanes[edge] = ids;
+    }
+  }
+}
+
+void readHovLanes(const YamlReader& r, const YAML::Node& root, Network& n) {
   if (root["hov_lanes"].IsDefined()) {
     const YAML::Node h = root["hov_lanes"];
     if (!h.IsSequence()) r.fail("hov_lanes", "must be a list of NGSIM Lane_IDs");
@@ -574,20 +550,87 @@ Network loadNetwork(const fs::path& dir_in, bool catalogue) {
     }
     n.has_hov_lane = !n.hov_lanes.empty();
   }
+}
 
-  {
-    int lanes = 0;
-    for (std::size_t i = 0; i < n.reference_path.size(); ++i) {
-      const double a = edge_arc[i].first - origin_arc, b = edge_arc[i].second - origin_arc;
-      if (std::max(a, n.study_start_m) < std::min(b, n.study_end_m)) {
-        const int k = static_cast<int>(n.net->edge(n.reference_path[i])->lanes.size());
-        lanes = lanes == 0 ? k : std::min(lanes, k);
-      }
+// The mainline's lane count: the narrowest edge of the study area, unless given.
+void readMainlineLanes(const YamlReader& r, const YAML::Node& root, const ReferencePath& path,
+                       Network& n) {
+  const auto& edge_arc = path.edge_arc;
+  const double origin_arc = path.origin_arc;
+  int lanes = 0;
+  for (std::size_t i = 0; i < n.reference_path.size(); ++i) {
+    const double a = edge_arc[i].first - origin_arc, b = edge_arc[i].second - origin_arc;
+    if (std::max(a, n.study_start_m) < std::min(b, n.study_end_m)) {
+      const int k = static_cast<int>(n.net->edge(n.reference_path[i])->lanes.size());
+      lanes = lanes == 0 ? k : std::min(lanes, k);
     }
-    n.mainline_lanes = root["mainline_lanes"].IsDefined()
-                           ? wholeNumber(r, root["mainline_lanes"], "mainline_lanes", 1, 30)
-                           : std::max(1, lanes);
   }
+  n.mainline_lanes = root["mainline_lanes"].IsDefined()
+                         ? wholeNumber(r, root["mainline_lanes"], "mainline_lanes", 1, 30)
+                         : std::max(1, lanes);
+}
+
+}  // namespace
+
+int Network::ngsimLane(const std::string& edge_id, int lane_index) const {
+  const auto it = ngsim_lanes.find(edge_id);
+  if (it == ngsim_lanes.end() || lane_index < 0 ||
+      lane_index >= static_cast<int>(it->second.size())) {
+    return 0;
+  }
+  return it->second[lane_index];
+}
+
+Network loadNetwork(const fs::path& dir_in, bool catalogue) {
+  const fs::path dir = fs::absolute(dir_in).lexically_normal();
+  const fs::path desc = dir / kDescriptorName;
+  if (!fs::is_directory(dir))
+    throw InputError("network folder '" + dir.string() + "' does not exist");
+  if (!fs::exists(desc)) {
+    throw InputError("network folder '" + dir.string() + "' has no " + kDescriptorName +
+                     " (the descriptor; see networks/README.md)");
+  }
+  const YAML::Node root = YamlReader::load(desc, "network descriptor");
+  const YamlReader r(desc);
+  if (!root.IsMap()) r.fail("(top level)", "a network descriptor must be a YAML mapping");
+  r.checkKeys(root, "",
+              {"name", "description", "sources", "net_file", "netconvert_options", "reference_path",
+               "origin", "study_area", "routes", "bottleneck_edge", "hov_lanes", "mainline_lanes",
+               "mainline_depart_speed", "global_time_epoch_ms", "ngsim_lanes"});
+  for (const char* key : {"name", "reference_path", "study_area", "routes"}) {
+    if (!root[key].IsDefined()) r.fail(key, "is required");
+  }
+  Network n;
+  n.dir = dir;
+  n.descriptor = desc;
+  n.catalogue = catalogue;
+  n.name = r.string(root["name"], "name");
+  if (!validId(n.name) || n.name.size() > 40) {
+    r.fail("name", "value '" + n.name + "' must be 1 to 40 " + kPlainNameRule);
+  }
+  if (catalogue && n.name != dir.filename().string()) {
+    r.fail("name", "value '" + n.name + "' must equal the catalogue folder's name '" +
+                       dir.filename().string() + "'");
+  }
+  if (root["description"].IsDefined()) n.description = r.string(root["description"], "description");
+
+  readNet(r, root, dir, catalogue, n);
+  const ReferencePath path = readReferencePath(r, root, n);
+  buildRoadFrame(r, path, n);
+  n.min_x_m = n.frame->startX();
+  n.max_x_m = n.frame->endX();
+
+  readStudyArea(r, root, n);
+  readDepartSpeed(r, root, n);
+  readRoutes(r, root, n);
+  if (root["bottleneck_edge"].IsDefined()) {
+    n.bottleneck_edge = r.string(root["bottleneck_edge"], "bottleneck_edge");
+    requireEdge(r, n, "bottleneck_edge", n.bottleneck_edge);
+  }
+
+  readNgsimLanes(r, root, n);
+  readHovLanes(r, root, n);
+  readMainlineLanes(r, root, path, n);
   if (root["global_time_epoch_ms"].IsDefined()) {
     n.global_time_epoch_ms = static_cast<std::int64_t>(
         r.number(root["global_time_epoch_ms"], "global_time_epoch_ms", 0, 4102444800000.0));

@@ -50,6 +50,174 @@ VehicleClassMix defaultMix(VehicleClass c) {
 
 }  // namespace
 
+namespace {
+
+// The sections of a scenario file, each read by one function of
+// loadScenario (the network's bounds come first: they bound the others).
+
+void readDemand(const YamlReader& r, const YAML::Node& root, const Network& net, Scenario& s) {
+  const YAML::Node d = root["demand"];
+  r.checkKeys(d, "demand", {"mainline_vph", "onramp_vph", "offramp_share"});
+  if (!d["mainline_vph"].IsDefined()) r.fail("demand.mainline_vph", "is required");
+  const double max_vph = kMaxLaneDemandVph * std::max(1, net.mainline_lanes);
+  // Above the bound the message gives the reason; below 0 it is the usual range error.
+  const double asked_vph = r.number(d["mainline_vph"], "demand.mainline_vph", -1e300, 1e300);
+  if (asked_vph > max_vph) {
+    r.fail("demand.mainline_vph", "value " + YamlReader::fmt(asked_vph) +
+                                      " is more than network '" + s.network + "'s " +
+                                      std::to_string(net.mainline_lanes) + " lanes can take (" +
+                                      YamlReader::fmt(kMaxLaneDemandVph) +
+                                      " veh/h per lane, above any freeway's capacity; SUMO would "
+                                      "queue the excess without bound); "
+                                      "allowed: 0 to " +
+                                      YamlReader::fmt(max_vph));
+  }
+  s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, max_vph);
+  s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
+  if (s.demand.onramp_vph > 0 && !net.has_onramp) {
+    r.fail("demand.onramp_vph", "network '" + s.network + "' has no on-ramp; allowed: 0");
+  }
+  s.demand.offramp_share = r.optNumber(d, "demand", "offramp_share", 0.0, 0.0, 1.0);
+  if (s.demand.offramp_share > 0 && !net.has_offramp) {
+    r.fail("demand.offramp_share", "network '" + s.network + "' has no off-ramp; allowed: 0");
+  }
+}
+
+// Vehicle mix: a mapping class -> {share, length_m, width_m, max_speed_mps}.
+void readVehicleMix(const YamlReader& r, const YAML::Node& root, Scenario& s) {
+  const std::vector<std::pair<std::string, VehicleClass>> classes = {
+      {"car", VehicleClass::kCar},
+      {"truck", VehicleClass::kTruck},
+      {"motorcycle", VehicleClass::kMotorcycle}};
+  if (root["vehicle_mix"].IsDefined()) {
+    const YAML::Node mix = root["vehicle_mix"];
+    r.checkKeys(mix, "vehicle_mix", {"car", "truck", "motorcycle"});
+    for (const auto& [key, cls] : classes) {
+      const YAML::Node n = mix[key];
+      if (!n.IsDefined()) continue;
+      const std::string f = "vehicle_mix." + key;
+      r.checkKeys(n, f, {"share", "length_m", "width_m", "max_speed_mps"});
+      VehicleClassMix m = defaultMix(cls);
+      if (!n["share"].IsDefined()) r.fail(f + ".share", "is required");
+      m.share = r.number(n["share"], f + ".share", 0.0, 1.0);
+      m.length_m = distribution(r, n, f, "length_m", m.length_m, 1.0, 30.0);
+      m.width_m = distribution(r, n, f, "width_m", m.width_m, 0.5, 3.5);
+      m.max_speed_mps = r.optNumber(n, f, "max_speed_mps", m.max_speed_mps, 5.0, 70.0);
+      if (m.share > 0) s.vehicle_mix.push_back(m);
+    }
+  } else {
+    for (const auto& kv : classes) s.vehicle_mix.push_back(defaultMix(kv.second));
+  }
+  double total_share = 0.0;
+  for (const auto& m : s.vehicle_mix) total_share += m.share;
+  if (std::abs(total_share - 1.0) > 1e-6) {
+    r.fail("vehicle_mix",
+           "shares add up to " + YamlReader::fmt(total_share) + "; they must add up to 1");
+  }
+}
+
+void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
+  if (root["drivers"].IsDefined()) {
+    const YAML::Node n = root["drivers"];
+    const std::string f = "drivers";
+    r.checkKeys(
+        n, f,
+        {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
+         "car_follow_model", "idm_delta", "krauss_sigma", "lc_keep_right", "lc_assertive",
+         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
+    DriverParams& d = s.drivers;
+    const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
+    if (std::floor(types) != types)
+      r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
+    d.types_per_class = static_cast<int>(types);
+    d.speed_factor = distribution(r, n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
+    d.accel_mps2 = distribution(r, n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
+    d.decel_mps2 = distribution(r, n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
+    d.headway_s = distribution(r, n, f, "headway_s", d.headway_s, 0.3, 4.0);
+    d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
+    if (n["car_follow_model"].IsDefined()) {
+      d.car_follow_model =
+          r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "Krauss"});
+    }
+    d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
+    d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
+    d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
+    d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
+    d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
+    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
+    d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
+    d.lane_change_duration_s =
+        r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
+  }
+}
+
+void readStudyArea(const YamlReader& r, const YAML::Node& root, const Network& net, Scenario& s) {
+  s.study_area = {net.study_start_m, net.study_end_m};
+  if (root["study_area"].IsDefined()) {
+    const YAML::Node n = root["study_area"];
+    r.checkKeys(n, "study_area", {"start_m", "end_m"});
+    s.study_area.start_m =
+        r.optNumber(n, "study_area", "start_m", s.study_area.start_m, net.min_x_m, net.max_x_m);
+    s.study_area.end_m =
+        r.optNumber(n, "study_area", "end_m", s.study_area.end_m, net.min_x_m, net.max_x_m);
+    if (s.study_area.end_m - s.study_area.start_m < 50.0) {
+      r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
+                               YamlReader::fmt(s.study_area.start_m) + " .. " +
+                               YamlReader::fmt(s.study_area.end_m) + ")");
+    }
+  }
+}
+
+void readSensor(const YamlReader& r, const YAML::Node& root, Scenario& s) {
+  if (root["sensor"].IsDefined()) {
+    const YAML::Node n = root["sensor"];
+    r.checkKeys(n, "sensor", {"profile", "noise_scale", "overrides", "params"});
+    if (n["params"].IsDefined()) {
+      // A full parameter set: every field not given is the "none" profile's.
+      if (n["profile"].IsDefined() || n["overrides"].IsDefined()) {
+        r.fail("sensor.params",
+               "give either params (a full parameter set) or profile with overrides, not both");
+      }
+      s.sensor.profile = "none";
+      s.sensor.overrides = readSensorOverrides(r, n["params"], "sensor.params");
+    } else {
+      if (n["profile"].IsDefined())
+        s.sensor.profile = r.choice(n["profile"], "sensor.profile", sensorProfiles());
+      if (n["overrides"].IsDefined())
+        s.sensor.overrides = readSensorOverrides(r, n["overrides"], "sensor.overrides");
+    }
+    s.sensor.noise_scale = r.optNumber(n, "sensor", "noise_scale", 1.0, 0.0, 100.0);
+  }
+}
+
+// hosts, prediction and sumo.
+void readRunSections(const YamlReader& r, const YAML::Node& root, Scenario& s) {
+  if (root["hosts"].IsDefined()) {
+    const YAML::Node n = root["hosts"];
+    r.checkKeys(n, "hosts", {"history_s", "horizon_s"});
+    s.hosts.history_s = r.optNumber(n, "hosts", "history_s", s.hosts.history_s, 0.1, 30.0);
+    s.hosts.horizon_s = r.optNumber(n, "hosts", "horizon_s", s.hosts.horizon_s, 0.1, 30.0);
+  }
+  if (root["prediction"].IsDefined()) {
+    const YAML::Node n = root["prediction"];
+    r.checkKeys(n, "prediction", {"cadence_s"});
+    s.prediction.cadence_s =
+        r.optNumber(n, "prediction", "cadence_s", s.prediction.cadence_s, s.step_length_s, 60.0);
+  }
+  if (root["sumo"].IsDefined()) {
+    const YAML::Node n = root["sumo"];
+    r.checkKeys(n, "sumo", {"collision_action", "time_to_teleport_s"});
+    if (n["collision_action"].IsDefined()) {
+      s.sumo.collision_action = r.choice(n["collision_action"], "sumo.collision_action",
+                                         {"none", "warn", "teleport", "remove"});
+    }
+    s.sumo.time_to_teleport_s =
+        r.optNumber(n, "sumo", "time_to_teleport_s", s.sumo.time_to_teleport_s, -1.0, 3600.0);
+  }
+}
+
+}  // namespace
+
 Scenario loadScenario(const std::filesystem::path& path) {
   const YAML::Node root = YamlReader::load(path, "scenario");
   const YamlReader r(path);
@@ -91,159 +259,18 @@ Scenario loadScenario(const std::filesystem::path& path) {
   s.duration_s = r.optNumber(root, "", "duration_s", 600.0, 0.0, 86400.0, true);
   s.warmup_s = r.optNumber(root, "", "warmup_s", 180.0, 0.0, 3600.0);
 
-  {
-    const YAML::Node d = root["demand"];
-    r.checkKeys(d, "demand", {"mainline_vph", "onramp_vph", "offramp_share"});
-    if (!d["mainline_vph"].IsDefined()) r.fail("demand.mainline_vph", "is required");
-    const double max_vph = kMaxLaneDemandVph * std::max(1, net.mainline_lanes);
-    // Above the bound the message gives the reason; below 0 it is the usual range error.
-    const double asked_vph = r.number(d["mainline_vph"], "demand.mainline_vph", -1e300, 1e300);
-    if (asked_vph > max_vph) {
-      r.fail("demand.mainline_vph", "value " + YamlReader::fmt(asked_vph) +
-                                        " is more than network '" + s.network + "'s " +
-                                        std::to_string(net.mainline_lanes) + " lanes can take (" +
-                                        YamlReader::fmt(kMaxLaneDemandVph) +
-                                        " veh/h per lane, above any freeway's capacity; SUMO would "
-                                        "queue the excess without bound); "
-                                        "allowed: 0 to " +
-                                        YamlReader::fmt(max_vph));
-    }
-    s.demand.mainline_vph = r.number(d["mainline_vph"], "demand.mainline_vph", 0.0, max_vph);
-    s.demand.onramp_vph = r.optNumber(d, "demand", "onramp_vph", 0.0, 0.0, 3000.0);
-    if (s.demand.onramp_vph > 0 && !net.has_onramp) {
-      r.fail("demand.onramp_vph", "network '" + s.network + "' has no on-ramp; allowed: 0");
-    }
-    s.demand.offramp_share = r.optNumber(d, "demand", "offramp_share", 0.0, 0.0, 1.0);
-    if (s.demand.offramp_share > 0 && !net.has_offramp) {
-      r.fail("demand.offramp_share", "network '" + s.network + "' has no off-ramp; allowed: 0");
-    }
-  }
+  readDemand(r, root, net, s);
   s.bottleneck_speed_mps = r.optNumber(root, "", "bottleneck_speed_mps", 0.0, 0.0, 50.0);
   s.hov_share = r.optNumber(root, "", "hov_share", 0.0, 0.0, 1.0);
   if (s.hov_share > 0 && !net.has_hov_lane) {
     r.fail("hov_share", "network '" + s.network + "' has no HOV lane; allowed: 0");
   }
 
-  // Vehicle mix: a mapping class -> {share, length_m, width_m, max_speed_mps}.
-  const std::vector<std::pair<std::string, VehicleClass>> classes = {
-      {"car", VehicleClass::kCar},
-      {"truck", VehicleClass::kTruck},
-      {"motorcycle", VehicleClass::kMotorcycle}};
-  if (root["vehicle_mix"].IsDefined()) {
-    const YAML::Node mix = root["vehicle_mix"];
-    r.checkKeys(mix, "vehicle_mix", {"car", "truck", "motorcycle"});
-    for (const auto& [key, cls] : classes) {
-      const YAML::Node n = mix[key];
-      if (!n.IsDefined()) continue;
-      const std::string f = "vehicle_mix." + key;
-      r.checkKeys(n, f, {"share", "length_m", "width_m", "max_speed_mps"});
-      VehicleClassMix m = defaultMix(cls);
-      if (!n["share"].IsDefined()) r.fail(f + ".share", "is required");
-      m.share = r.number(n["share"], f + ".share", 0.0, 1.0);
-      m.length_m = distribution(r, n, f, "length_m", m.length_m, 1.0, 30.0);
-      m.width_m = distribution(r, n, f, "width_m", m.width_m, 0.5, 3.5);
-      m.max_speed_mps = r.optNumber(n, f, "max_speed_mps", m.max_speed_mps, 5.0, 70.0);
-      if (m.share > 0) s.vehicle_mix.push_back(m);
-    }
-  } else {
-    for (const auto& kv : classes) s.vehicle_mix.push_back(defaultMix(kv.second));
-  }
-  double total_share = 0.0;
-  for (const auto& m : s.vehicle_mix) total_share += m.share;
-  if (std::abs(total_share - 1.0) > 1e-6) {
-    r.fail("vehicle_mix",
-           "shares add up to " + YamlReader::fmt(total_share) + "; they must add up to 1");
-  }
-
-  if (root["drivers"].IsDefined()) {
-    const YAML::Node n = root["drivers"];
-    const std::string f = "drivers";
-    r.checkKeys(
-        n, f,
-        {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
-         "car_follow_model", "idm_delta", "krauss_sigma", "lc_keep_right", "lc_assertive",
-         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
-    DriverParams& d = s.drivers;
-    const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
-    if (std::floor(types) != types)
-      r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
-    d.types_per_class = static_cast<int>(types);
-    d.speed_factor = distribution(r, n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
-    d.accel_mps2 = distribution(r, n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
-    d.decel_mps2 = distribution(r, n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
-    d.headway_s = distribution(r, n, f, "headway_s", d.headway_s, 0.3, 4.0);
-    d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
-    if (n["car_follow_model"].IsDefined()) {
-      d.car_follow_model =
-          r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "Krauss"});
-    }
-    d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
-    d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
-    d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
-    d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
-    d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
-    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
-    d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
-    d.lane_change_duration_s =
-        r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
-  }
-
-  s.study_area = {net.study_start_m, net.study_end_m};
-  if (root["study_area"].IsDefined()) {
-    const YAML::Node n = root["study_area"];
-    r.checkKeys(n, "study_area", {"start_m", "end_m"});
-    s.study_area.start_m =
-        r.optNumber(n, "study_area", "start_m", s.study_area.start_m, net.min_x_m, net.max_x_m);
-    s.study_area.end_m =
-        r.optNumber(n, "study_area", "end_m", s.study_area.end_m, net.min_x_m, net.max_x_m);
-    if (s.study_area.end_m - s.study_area.start_m < 50.0) {
-      r.fail("study_area", "end_m must be at least 50 m past start_m (got " +
-                               YamlReader::fmt(s.study_area.start_m) + " .. " +
-                               YamlReader::fmt(s.study_area.end_m) + ")");
-    }
-  }
-
-  if (root["sensor"].IsDefined()) {
-    const YAML::Node n = root["sensor"];
-    r.checkKeys(n, "sensor", {"profile", "noise_scale", "overrides", "params"});
-    if (n["params"].IsDefined()) {
-      // A full parameter set: every field not given is the "none" profile's.
-      if (n["profile"].IsDefined() || n["overrides"].IsDefined()) {
-        r.fail("sensor.params",
-               "give either params (a full parameter set) or profile with overrides, not both");
-      }
-      s.sensor.profile = "none";
-      s.sensor.overrides = readSensorOverrides(r, n["params"], "sensor.params");
-    } else {
-      if (n["profile"].IsDefined())
-        s.sensor.profile = r.choice(n["profile"], "sensor.profile", sensorProfiles());
-      if (n["overrides"].IsDefined())
-        s.sensor.overrides = readSensorOverrides(r, n["overrides"], "sensor.overrides");
-    }
-    s.sensor.noise_scale = r.optNumber(n, "sensor", "noise_scale", 1.0, 0.0, 100.0);
-  }
-  if (root["hosts"].IsDefined()) {
-    const YAML::Node n = root["hosts"];
-    r.checkKeys(n, "hosts", {"history_s", "horizon_s"});
-    s.hosts.history_s = r.optNumber(n, "hosts", "history_s", s.hosts.history_s, 0.1, 30.0);
-    s.hosts.horizon_s = r.optNumber(n, "hosts", "horizon_s", s.hosts.horizon_s, 0.1, 30.0);
-  }
-  if (root["prediction"].IsDefined()) {
-    const YAML::Node n = root["prediction"];
-    r.checkKeys(n, "prediction", {"cadence_s"});
-    s.prediction.cadence_s =
-        r.optNumber(n, "prediction", "cadence_s", s.prediction.cadence_s, s.step_length_s, 60.0);
-  }
-  if (root["sumo"].IsDefined()) {
-    const YAML::Node n = root["sumo"];
-    r.checkKeys(n, "sumo", {"collision_action", "time_to_teleport_s"});
-    if (n["collision_action"].IsDefined()) {
-      s.sumo.collision_action = r.choice(n["collision_action"], "sumo.collision_action",
-                                         {"none", "warn", "teleport", "remove"});
-    }
-    s.sumo.time_to_teleport_s =
-        r.optNumber(n, "sumo", "time_to_teleport_s", s.sumo.time_to_teleport_s, -1.0, 3600.0);
-  }
+  readVehicleMix(r, root, s);
+  readDrivers(r, root, s);
+  readStudyArea(r, root, net, s);
+  readSensor(r, root, s);
+  readRunSections(r, root, s);
   // Cross-field checks.
   const double steps = s.prediction.cadence_s / s.step_length_s;
   if (std::abs(steps - std::round(steps)) > 1e-6) {

@@ -58,6 +58,126 @@ std::vector<SuiteCell> Suite::cells() const {
   return out;
 }
 
+namespace {
+
+// The sections of a suite file that take more than a line, each read by one
+// function of loadSuite.
+
+void readScenarios(const YamlReader& r, const YAML::Node& n, const std::filesystem::path& path,
+                   Suite& s) {
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const std::string field = "scenarios[" + std::to_string(i) + "]";
+    const std::string v = r.string(n[i], field);
+    std::filesystem::path rel = path.parent_path() / v;
+    try {
+      s.scenarios.push_back(std::filesystem::exists(rel) && !std::filesystem::is_directory(rel)
+                                ? rel
+                                : resolveScenarioPath(v));
+    } catch (const InputError& e) {
+      r.fail(field, e.what());
+    }
+    loadScenario(s.scenarios.back());  // validate now, not in a worker
+  }
+}
+
+void readSeeds(const YamlReader& r, const YAML::Node& n, Suite& s) {
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const std::string field = "seeds[" + std::to_string(i) + "]";
+    const double v = r.number(n[i], field, 0, 4294967295.0);
+    if (std::floor(v) != v) r.fail(field, "must be a whole number in [0, 4294967295]");
+    for (auto prev : s.seeds) {
+      if (prev == static_cast<std::uint64_t>(v))
+        r.fail(field, "seed " + YamlReader::fmt(v) + " is listed twice");
+    }
+    s.seeds.push_back(static_cast<std::uint64_t>(v));
+  }
+}
+
+// A parameter's values at the levels (name empty: the level list itself,
+// whose numbers must differ, as they name the cells).
+std::vector<double> levels(const YamlReader& r, const YAML::Node& list, const std::string& field,
+                           const std::string& name, bool distinct) {
+  if (!list.IsSequence() || list.size() == 0) r.fail(field, "must be a non-empty list of levels");
+  std::vector<double> v;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string f = field + "[" + std::to_string(i) + "]";
+    v.push_back(r.number(list[i], f, -1e300, 1e300));
+    const std::string error = name.empty() ? std::string() : sensorFieldError(name, v.back());
+    if (!error.empty()) r.fail(f, error);
+    for (std::size_t j = 0; distinct && j + 1 < v.size(); ++j) {
+      if (v[j] == v.back()) r.fail(f, "level " + YamlReader::fmt(v.back()) + " is listed twice");
+    }
+  }
+  return v;
+}
+
+// One axis of the sweep: a parameter's list of levels, or a stage (a mapping
+// of parameters to parallel lists, with an optional 'level' list).
+SweepAxis readSweepAxis(const YamlReader& r, const std::string& key, const YAML::Node& value) {
+  SweepAxis axis;
+  axis.name = key;
+  const std::string field = YamlReader::sub("sweep", axis.name);
+  if (axis.name.empty() ||
+      axis.name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_") != std::string::npos) {
+    r.fail(field, "an axis name is lower-case letters, digits and '_' (it names cells and plots)");
+  }
+  if (value.IsSequence()) {  // gm_long_sigma_m: [0, 0.5, 1]
+    if (!isSensorField(axis.name))
+      r.fail(field,
+             sensorFieldError(axis.name, 0.0) + " (or give a stage: {FIELD: [levels], ...})");
+    axis.fields = {axis.name};
+    axis.values = {levels(r, value, field, axis.name, true)};
+    axis.level = axis.values.front();
+  } else if (value.IsMap()) {
+    // white: {level: [0, 1, 10], white_long_sigma_m: [...], white_lat_sigma_m: [...]}
+    for (const auto& f : value) {
+      const std::string name = f.first.Scalar(), sub = YamlReader::sub(field, name);
+      if (name == "level") {
+        axis.level = levels(r, f.second, sub, "", true);
+        continue;
+      }
+      if (!isSensorField(name))
+        r.fail(sub, sensorFieldError(name, 0.0) + "; or 'level' (the axis's own numbers)");
+      axis.fields.push_back(name);
+      axis.values.push_back(levels(r, f.second, sub, name, false));
+    }
+    if (axis.fields.empty()) r.fail(field, "must name at least one sensor parameter");
+    if (axis.level.empty()) {  // the first parameter's values name the levels
+      axis.level = levels(r, value[axis.fields.front()],
+                          YamlReader::sub(field, axis.fields.front()), "", true);
+    }
+    for (std::size_t f = 0; f < axis.fields.size(); ++f) {
+      if (axis.values[f].size() != axis.level.size()) {
+        r.fail(YamlReader::sub(field, axis.fields[f]),
+               "has " + std::to_string(axis.values[f].size()) + " values for " +
+                   std::to_string(axis.level.size()) +
+                   " levels (the parameters of one axis step together)");
+      }
+    }
+  } else {
+    r.fail(field,
+           "must be a list of levels of that parameter, or a mapping of parameters to parallel "
+           "lists");
+  }
+  return axis;
+}
+
+void readModels(const YamlReader& r, const YAML::Node& n, const std::filesystem::path& path,
+                Suite& s) {
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const std::string v = r.string(n[i], "models[" + std::to_string(i) + "]");
+    // A model file (checkpoint, cv-kf .json, TorchScript .ts) is relative
+    // to the suite file; a model name is kept.
+    const std::filesystem::path rel = path.parent_path() / v;
+    const std::string ext = std::filesystem::path(v).extension().string();
+    const bool file_like = v.find('/') != std::string::npos || ext == ".pt" || ext == ".json" ||
+                           ext == ".ts" || ext == ".torchscript";
+    s.models.push_back(file_like && std::filesystem::exists(rel) ? rel.string() : v);
+  }
+}
+
+}  // namespace
+
 Suite loadSuite(const std::filesystem::path& path) {
   const YAML::Node root = YamlReader::load(path, "suite");
   const YamlReader r(path);
@@ -82,35 +202,8 @@ Suite loadSuite(const std::filesystem::path& path) {
     if (!n.IsSequence() || n.size() == 0) r.fail(key, "must be a non-empty list");
     return n;
   };
-  {
-    const YAML::Node n = list("scenarios");
-    for (std::size_t i = 0; i < n.size(); ++i) {
-      const std::string field = "scenarios[" + std::to_string(i) + "]";
-      const std::string v = r.string(n[i], field);
-      std::filesystem::path rel = path.parent_path() / v;
-      try {
-        s.scenarios.push_back(std::filesystem::exists(rel) && !std::filesystem::is_directory(rel)
-                                  ? rel
-                                  : resolveScenarioPath(v));
-      } catch (const InputError& e) {
-        r.fail(field, e.what());
-      }
-      loadScenario(s.scenarios.back());  // validate now, not in a worker
-    }
-  }
-  {
-    const YAML::Node n = list("seeds");
-    for (std::size_t i = 0; i < n.size(); ++i) {
-      const std::string field = "seeds[" + std::to_string(i) + "]";
-      const double v = r.number(n[i], field, 0, 4294967295.0);
-      if (std::floor(v) != v) r.fail(field, "must be a whole number in [0, 4294967295]");
-      for (auto prev : s.seeds) {
-        if (prev == static_cast<std::uint64_t>(v))
-          r.fail(field, "seed " + YamlReader::fmt(v) + " is listed twice");
-      }
-      s.seeds.push_back(static_cast<std::uint64_t>(v));
-    }
-  }
+  readScenarios(r, list("scenarios"), path, s);
+  readSeeds(r, list("seeds"), s);
   if (root["sensor_profiles"].IsDefined()) {
     const YAML::Node n = list("sensor_profiles");
     s.sensor_profiles.clear();
@@ -134,88 +227,9 @@ Suite loadSuite(const std::filesystem::path& path) {
     const YAML::Node n = root["sweep"];
     r.requireMap(n, "sweep");
     if (n.size() == 0) r.fail("sweep", "must name at least one axis");
-    // A parameter's values at the levels (name empty: the level list itself,
-    // whose numbers must differ, as they name the cells).
-    auto levels = [&](const YAML::Node& list, const std::string& field, const std::string& name,
-                      bool distinct) {
-      if (!list.IsSequence() || list.size() == 0)
-        r.fail(field, "must be a non-empty list of levels");
-      std::vector<double> v;
-      for (std::size_t i = 0; i < list.size(); ++i) {
-        const std::string f = field + "[" + std::to_string(i) + "]";
-        v.push_back(r.number(list[i], f, -1e300, 1e300));
-        const std::string error = name.empty() ? std::string() : sensorFieldError(name, v.back());
-        if (!error.empty()) r.fail(f, error);
-        for (std::size_t j = 0; distinct && j + 1 < v.size(); ++j) {
-          if (v[j] == v.back())
-            r.fail(f, "level " + YamlReader::fmt(v.back()) + " is listed twice");
-        }
-      }
-      return v;
-    };
-    for (const auto& kv : n) {
-      SweepAxis axis;
-      axis.name = kv.first.Scalar();
-      const std::string field = YamlReader::sub("sweep", axis.name);
-      if (axis.name.empty() || axis.name.find_first_not_of(
-                                   "abcdefghijklmnopqrstuvwxyz0123456789_") != std::string::npos) {
-        r.fail(field,
-               "an axis name is lower-case letters, digits and '_' (it names cells and plots)");
-      }
-      if (kv.second.IsSequence()) {  // gm_long_sigma_m: [0, 0.5, 1]
-        if (!isSensorField(axis.name))
-          r.fail(field,
-                 sensorFieldError(axis.name, 0.0) + " (or give a stage: {FIELD: [levels], ...})");
-        axis.fields = {axis.name};
-        axis.values = {levels(kv.second, field, axis.name, true)};
-        axis.level = axis.values.front();
-      } else if (kv.second.IsMap()) {
-        // white: {level: [0, 1, 10], white_long_sigma_m: [...], white_lat_sigma_m: [...]}
-        for (const auto& f : kv.second) {
-          const std::string name = f.first.Scalar(), sub = YamlReader::sub(field, name);
-          if (name == "level") {
-            axis.level = levels(f.second, sub, "", true);
-            continue;
-          }
-          if (!isSensorField(name))
-            r.fail(sub, sensorFieldError(name, 0.0) + "; or 'level' (the axis's own numbers)");
-          axis.fields.push_back(name);
-          axis.values.push_back(levels(f.second, sub, name, false));
-        }
-        if (axis.fields.empty()) r.fail(field, "must name at least one sensor parameter");
-        if (axis.level.empty()) {  // the first parameter's values name the levels
-          axis.level = levels(kv.second[axis.fields.front()],
-                              YamlReader::sub(field, axis.fields.front()), "", true);
-        }
-        for (std::size_t f = 0; f < axis.fields.size(); ++f) {
-          if (axis.values[f].size() != axis.level.size()) {
-            r.fail(YamlReader::sub(field, axis.fields[f]),
-                   "has " + std::to_string(axis.values[f].size()) + " values for " +
-                       std::to_string(axis.level.size()) +
-                       " levels (the parameters of one axis step together)");
-          }
-        }
-      } else {
-        r.fail(field,
-               "must be a list of levels of that parameter, or a mapping of parameters to parallel "
-               "lists");
-      }
-      s.sweep.push_back(std::move(axis));
-    }
+    for (const auto& kv : n) s.sweep.push_back(readSweepAxis(r, kv.first.Scalar(), kv.second));
   }
-  if (root["models"].IsDefined()) {
-    const YAML::Node n = list("models");
-    for (std::size_t i = 0; i < n.size(); ++i) {
-      const std::string v = r.string(n[i], "models[" + std::to_string(i) + "]");
-      // A model file (checkpoint, cv-kf .json, TorchScript .ts) is relative
-      // to the suite file; a model name is kept.
-      const std::filesystem::path rel = path.parent_path() / v;
-      const std::string ext = std::filesystem::path(v).extension().string();
-      const bool file_like = v.find('/') != std::string::npos || ext == ".pt" || ext == ".json" ||
-                             ext == ".ts" || ext == ".torchscript";
-      s.models.push_back(file_like && std::filesystem::exists(rel) ? rel.string() : v);
-    }
-  }
+  if (root["models"].IsDefined()) readModels(r, list("models"), path, s);
   s.duration_s = r.optNumber(root, "", "duration_s", 0.0, 0.0, 86400.0);
   s.warmup_s = r.optNumber(root, "", "warmup_s", -1.0, -1.0, 3600.0);
   s.cadence_s = r.optNumber(root, "", "cadence_s", 1.0, 0.1, 60.0);
