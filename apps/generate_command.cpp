@@ -114,83 +114,38 @@ int submitGenerate(const GenerateArgs& a, const sim::Suite& suite) {
   return submitSlurm(p, a.slurm);
 }
 
-int runGenerate(const GenerateArgs& a) {
-  const sim::Suite suite = sim::loadSuite(a.suite);
-  confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
-  if (a.slurm.enabled) return submitGenerate(a, suite);
-  int shard_k = 1, shard_n = 1;
-  if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
-  const std::filesystem::path out(a.out);
-  std::filesystem::create_directories(out / "runs");
-  const auto cells = suite.cells();
-  const std::string self = selfExecutable();
+// The child process that generates one cell's windows file.
+Job cellJob(const std::string& self, const sim::Suite& suite, const sim::SuiteCell& c,
+            const std::filesystem::path& out, bool ngsim_csv) {
+  std::vector<std::string> args = {
+      self,
+      "generate-cell",
+      "--scenario",
+      c.scenario_path.string(),
+      "--seed",
+      std::to_string(c.seed),
+      "--sensor",
+      c.sensor_profile,
+      "--noise-scale",
+      YamlReader::fmt(c.noise_scale),
+      "--cadence",
+      YamlReader::fmt(suite.cadence_s),
+      "--out",
+      (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
+  if (suite.duration_s > 0)
+    args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+  if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+  if (ngsim_csv) args.push_back("--ngsim-csv");
+  for (const auto& [field, value] : c.sensor_overrides) {
+    args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
+  }
+  return {args, {}, c.key()};
+}
 
-  std::vector<std::size_t> todo;
-  std::size_t mine = 0;
-  for (std::size_t i = 0; i < cells.size(); ++i) {
-    if (static_cast<int>(i % shard_n) != shard_k - 1) continue;
-    ++mine;
-    if (!runDone(out, cells[i], a.ngsim_csv)) todo.push_back(i);
-  }
-  spdlog::info(
-      "suite {}: {} runs{}, {} already done, {} to run with {} jobs", suite.name, mine,
-      shard_n > 1 ? " in shard " + a.shard + " of " + std::to_string(cells.size()) : std::string(),
-      mine - todo.size(), todo.size(), a.jobs);
-  const auto t0 = std::chrono::steady_clock::now();
-  Progress progress("generate " + suite.name, static_cast<double>(todo.size()), "runs");
-  std::vector<Job> jobs;
-  for (std::size_t i : todo) {
-    const sim::SuiteCell& c = cells[i];
-    std::vector<std::string> args = {
-        self,
-        "generate-cell",
-        "--scenario",
-        c.scenario_path.string(),
-        "--seed",
-        std::to_string(c.seed),
-        "--sensor",
-        c.sensor_profile,
-        "--noise-scale",
-        YamlReader::fmt(c.noise_scale),
-        "--cadence",
-        YamlReader::fmt(suite.cadence_s),
-        "--out",
-        (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
-    if (suite.duration_s > 0)
-      args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
-    if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
-    if (a.ngsim_csv) args.push_back("--ngsim-csv");
-    for (const auto& [field, value] : c.sensor_overrides) {
-      args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
-    }
-    jobs.push_back({args, {}, c.key()});
-  }
-  std::size_t done = 0;
-  std::vector<std::string> failures;
-  for (const auto& f : runJobs(jobs, a.jobs, [&](std::size_t, bool) {
-         progress.update(static_cast<double>(++done));
-       })) {
-    failures.push_back(f.label);
-    spdlog::error("run {} failed (exit {})", f.label, f.exit_code);
-  }
-  progress.finish();
-  if (!failures.empty()) {
-    throw RuntimeFailure(std::to_string(failures.size()) + " of " + std::to_string(todo.size()) +
-                         " runs failed (first: " + failures.front() +
-                         "); finished runs are kept in " + (out / "runs").string() +
-                         " and are reused on the next call");
-  }
-  const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (shard_n > 1) {
-    std::printf(
-        "shard %s: %zu runs done in %s/runs (%.1f s); `iaknn generate` without --shard merges them "
-        "into "
-        "splits once every shard is done\n",
-        a.shard.c_str(), mine, out.c_str(), gen_s);
-    return kExitOk;
-  }
-
-  // Merge runs into splits and write the card.
+// Merges every cell's windows into the splits and writes them with the
+// card (dataset.json).
+void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
+                 const std::filesystem::path& out, double gen_s) {
   std::map<std::string, std::vector<SceneWindow>> splits = {
       {"train", {}}, {"val", {}}, {"test", {}}};
   nlohmann::json card;
@@ -239,6 +194,62 @@ int runGenerate(const GenerateArgs& a) {
   writeFileAtomically(out / "dataset.json", card_text + "\n");
   std::printf("wrote %s: train %zu, val %zu, test %zu windows (%.1f s)\n", out.c_str(),
               splits["train"].size(), splits["val"].size(), splits["test"].size(), gen_s);
+}
+
+int runGenerate(const GenerateArgs& a) {
+  const sim::Suite suite = sim::loadSuite(a.suite);
+  confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
+  if (a.slurm.enabled) return submitGenerate(a, suite);
+  int shard_k = 1, shard_n = 1;
+  if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
+  const std::filesystem::path out(a.out);
+  std::filesystem::create_directories(out / "runs");
+  const auto cells = suite.cells();
+  const std::string self = selfExecutable();
+
+  std::vector<std::size_t> todo;
+  std::size_t mine = 0;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    if (static_cast<int>(i % shard_n) != shard_k - 1) continue;
+    ++mine;
+    if (!runDone(out, cells[i], a.ngsim_csv)) todo.push_back(i);
+  }
+  spdlog::info(
+      "suite {}: {} runs{}, {} already done, {} to run with {} jobs", suite.name, mine,
+      shard_n > 1 ? " in shard " + a.shard + " of " + std::to_string(cells.size()) : std::string(),
+      mine - todo.size(), todo.size(), a.jobs);
+  const auto t0 = std::chrono::steady_clock::now();
+  Progress progress("generate " + suite.name, static_cast<double>(todo.size()), "runs");
+  std::vector<Job> jobs;
+  for (std::size_t i : todo) {
+    jobs.push_back(cellJob(self, suite, cells[i], out, a.ngsim_csv));
+  }
+  std::size_t done = 0;
+  std::vector<std::string> failures;
+  for (const auto& f : runJobs(jobs, a.jobs, [&](std::size_t, bool) {
+         progress.update(static_cast<double>(++done));
+       })) {
+    failures.push_back(f.label);
+    spdlog::error("run {} failed (exit {})", f.label, f.exit_code);
+  }
+  progress.finish();
+  if (!failures.empty()) {
+    throw RuntimeFailure(std::to_string(failures.size()) + " of " + std::to_string(todo.size()) +
+                         " runs failed (first: " + failures.front() +
+                         "); finished runs are kept in " + (out / "runs").string() +
+                         " and are reused on the next call");
+  }
+  const double gen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (shard_n > 1) {
+    std::printf(
+        "shard %s: %zu runs done in %s/runs (%.1f s); `iaknn generate` without --shard merges them "
+        "into "
+        "splits once every shard is done\n",
+        a.shard.c_str(), mine, out.c_str(), gen_s);
+    return kExitOk;
+  }
+
+  mergeSplits(suite, cells, out, gen_s);
   return kExitOk;
 }
 

@@ -46,63 +46,67 @@ double quantile(std::vector<double> v, double q) {
   return i + 1 < v.size() ? v[i] + (pos - i) * (v[i + 1] - v[i]) : v[i];
 }
 
-int runNoiseResponse(const NoiseResponseArgs& a) {
-  predictor::setThreads(a.threads);
-  predictor::MeasurementNoiseProbe probe(a.model);  // fails before any simulation
-  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(a.scenario));
-  if (a.seed >= 0) s.seed = static_cast<std::uint64_t>(a.seed);
-  s.duration_s = a.duration_s;
-  if (a.warmup_s >= 0) s.warmup_s = a.warmup_s;
-  const std::filesystem::path out = makeOutputDir(a.out);
+// LSTM_R's position variance at one noise scale (m²).
+struct Row {
+  double scale;
+  std::size_t windows;
+  double host_median, host_p25, host_p75, host_mean, all_median;
+  double host_next_median, host_next_p25, host_next_p75;  // R of the first future index
+};
 
-  struct Row {
-    double scale;
-    std::size_t windows;
-    double host_median, host_p25, host_p75, host_mean, all_median;
-    double host_next_median, host_next_p25, host_next_p75;  // R of the first future index
-  };
-  std::vector<Row> rows;
-  Progress progress("noise-response " + s.name, static_cast<double>(a.scales.size()), "scales");
-  for (std::size_t i = 0; i < a.scales.size(); ++i) {
-    sim::ExportOptions o;
-    o.sensor_profile = a.sensor;
-    o.noise_scale = a.scales[i];
-    o.cadence_s = a.cadence_s;
-    o.spec = sim::windowSpecOf(s);
-    sim::SimulationOptions so;
-    so.work_dir = out / ("sumo-x" + YamlReader::fmt(a.scales[i]));
-    const auto windows = sim::collectWindows(s, so, o);
-    std::filesystem::remove_all(so.work_dir);
-    std::vector<double> host, all, host_next;
-    const int N = probe.agents(), L = probe.horizon();
-    for (std::size_t b = 0; b < windows.size(); b += 256) {
-      std::vector<const SceneWindow*> batch;
-      for (std::size_t j = b; j < std::min(windows.size(), b + 256); ++j)
-        batch.push_back(&windows[j]);
-      const std::vector<float> r = probe.positionR(batch);
-      for (std::size_t j = 0; j < batch.size(); ++j) {
-        for (int n = 0; n < N; ++n) {
-          if (!batch[j]->agent_mask[n]) continue;
-          const float* rk = &r[(j * N + n) * L];
-          double horizon_mean = 0;
-          for (int k = 0; k < L; ++k) horizon_mean += rk[k] / L;
-          all.push_back(horizon_mean);
-          if (n == 0) {
-            host.push_back(horizon_mean);
-            host_next.push_back(rk[0]);
-          }
+// Simulates the scenario at one noise scale and reads the model's R on
+// every window.
+Row measureScale(const NoiseResponseArgs& a, const sim::Scenario& s,
+                 predictor::MeasurementNoiseProbe& probe, const std::filesystem::path& out,
+                 double scale) {
+  sim::ExportOptions o;
+  o.sensor_profile = a.sensor;
+  o.noise_scale = scale;
+  o.cadence_s = a.cadence_s;
+  o.spec = sim::windowSpecOf(s);
+  sim::SimulationOptions so;
+  so.work_dir = out / ("sumo-x" + YamlReader::fmt(scale));
+  const auto windows = sim::collectWindows(s, so, o);
+  std::filesystem::remove_all(so.work_dir);
+  std::vector<double> host, all, host_next;
+  const int N = probe.agents(), L = probe.horizon();
+  for (std::size_t b = 0; b < windows.size(); b += 256) {
+    std::vector<const SceneWindow*> batch;
+    for (std::size_t j = b; j < std::min(windows.size(), b + 256); ++j)
+      batch.push_back(&windows[j]);
+    const std::vector<float> r = probe.positionR(batch);
+    for (std::size_t j = 0; j < batch.size(); ++j) {
+      for (int n = 0; n < N; ++n) {
+        if (!batch[j]->agent_mask[n]) continue;
+        const float* rk = &r[(j * N + n) * L];
+        double horizon_mean = 0;
+        for (int k = 0; k < L; ++k) horizon_mean += rk[k] / L;
+        all.push_back(horizon_mean);
+        if (n == 0) {
+          host.push_back(horizon_mean);
+          host_next.push_back(rk[0]);
         }
       }
     }
-    double mean = 0;
-    for (double v : host) mean += v / std::max<std::size_t>(1, host.size());
-    rows.push_back({a.scales[i], windows.size(), quantile(host, 0.5), quantile(host, 0.25),
-                    quantile(host, 0.75), mean, quantile(all, 0.5), quantile(host_next, 0.5),
-                    quantile(host_next, 0.25), quantile(host_next, 0.75)});
-    progress.update(static_cast<double>(i + 1));
   }
-  progress.finish();
+  double mean = 0;
+  for (double v : host) mean += v / std::max<std::size_t>(1, host.size());
+  return {scale,
+          windows.size(),
+          quantile(host, 0.5),
+          quantile(host, 0.25),
+          quantile(host, 0.75),
+          mean,
+          quantile(all, 0.5),
+          quantile(host_next, 0.5),
+          quantile(host_next, 0.25),
+          quantile(host_next, 0.75)};
+}
 
+// noise_response.md / .json, r_vs_noise.csv and the two plots; returns the
+// Markdown.
+std::string writeReport(const NoiseResponseArgs& a, const sim::Scenario& s,
+                        const std::vector<Row>& rows, const std::filesystem::path& out) {
   std::ostringstream csv, md;
   csv << "noise_scale,windows,host_r_median_m2,host_r_p25_m2,host_r_p75_m2,host_r_mean_m2,all_r_"
          "median_m2,host_r_next_median_m2,host_r_next_p25_m2,host_r_next_p75_m2\n";
@@ -170,7 +174,28 @@ int runNoiseResponse(const NoiseResponseArgs& a) {
   writeFileAtomically(out / "r_vs_noise.csv", csv.str());
   writeFileAtomically(out / "noise_response.json", j.dump(2) + "\n");
   writeFileAtomically(out / "noise_response.md", md.str());
-  std::fputs(md.str().c_str(), stdout);
+  return md.str();
+}
+
+int runNoiseResponse(const NoiseResponseArgs& a) {
+  predictor::setThreads(a.threads);
+  predictor::MeasurementNoiseProbe probe(a.model);  // fails before any simulation
+  sim::Scenario s = sim::loadScenario(sim::resolveScenarioPath(a.scenario));
+  if (a.seed >= 0) s.seed = static_cast<std::uint64_t>(a.seed);
+  s.duration_s = a.duration_s;
+  if (a.warmup_s >= 0) s.warmup_s = a.warmup_s;
+  const std::filesystem::path out = makeOutputDir(a.out);
+
+  std::vector<Row> rows;
+  Progress progress("noise-response " + s.name, static_cast<double>(a.scales.size()), "scales");
+  for (std::size_t i = 0; i < a.scales.size(); ++i) {
+    rows.push_back(measureScale(a, s, probe, out, a.scales[i]));
+    progress.update(static_cast<double>(i + 1));
+  }
+  progress.finish();
+
+  const std::string md = writeReport(a, s, rows, out);
+  std::fputs(md.c_str(), stdout);
   std::printf(
       "\nwrote %s/r_vs_noise.png, r_next_vs_noise.png (and r_vs_noise.csv, "
       "noise_response.json, noise_response.md)\n",

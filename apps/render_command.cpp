@@ -29,6 +29,39 @@ struct RenderArgs {
   double fps = 10.0;
 };
 
+// The logged vehicles and observed points of one step into the frame builder.
+void beginStep(const eval::PredictionLog& log, std::int64_t step, eval::FrameBuilder& frames) {
+  std::vector<eval::RenderVehicle> vs;
+  if (const auto it = log.truth.find(step); it != log.truth.end()) {
+    for (const auto& r : it->second) {
+      vs.push_back({r.id, r.cx_m, r.cy_m, r.heading_rad, r.length_m, r.width_m,
+                    static_cast<VehicleClass>(r.vclass & 15), (r.vclass & 16) != 0});
+    }
+  }
+  std::vector<eval::ObservedPoint> obs;
+  if (const auto it = log.observed.find(step); it != log.observed.end()) {
+    for (const auto& r : it->second) obs.push_back({r.id, r.cx_m, r.cy_m});
+  }
+  frames.beginStep(step, step * log.header.dt_s, std::move(vs), obs);
+}
+
+// The running host RMSE shown in the frames: the host points whose truth
+// arrives at this step, as the online scorer saw them.
+void scoreArrivals(const std::multimap<std::int64_t, const eval::ScoredWindow*>& by_frame,
+                   std::int64_t step, int L, int N,
+                   std::vector<eval::MetricsAccumulator>& running) {
+  for (auto it = by_frame.lower_bound(step - L); it != by_frame.end() && it->first < step; ++it) {
+    const eval::ScoredWindow& w = *it->second;
+    const std::size_t pi = static_cast<std::size_t>(step - w.frame - 1) * N;  // host = agent 0
+    if (!w.truth_mask[pi]) continue;
+    for (std::size_t m = 0; m < running.size(); ++m) {
+      running[m].addPoint(static_cast<int>(step - w.frame - 1), true,
+                          w.mean[m][pi * 2] - w.truth[pi * 2],
+                          w.mean[m][pi * 2 + 1] - w.truth[pi * 2 + 1], nullptr);
+    }
+  }
+}
+
 int runRender(const RenderArgs& a) {
   const std::filesystem::path dir(a.run);
   const eval::PredictionLog log = eval::readPredictionLog(dir / "predictions.h5");
@@ -86,29 +119,8 @@ int runRender(const RenderArgs& a) {
   const int L = h.horizon_frames, N = h.agents;
   Progress progress("render", static_cast<double>(to - first + 1), "steps");
   for (std::int64_t step = first; step <= std::max(to, snapshot); ++step) {
-    std::vector<eval::RenderVehicle> vs;
-    if (const auto it = log.truth.find(step); it != log.truth.end()) {
-      for (const auto& r : it->second) {
-        vs.push_back({r.id, r.cx_m, r.cy_m, r.heading_rad, r.length_m, r.width_m,
-                      static_cast<VehicleClass>(r.vclass & 15), (r.vclass & 16) != 0});
-      }
-    }
-    std::vector<eval::ObservedPoint> obs;
-    if (const auto it = log.observed.find(step); it != log.observed.end()) {
-      for (const auto& r : it->second) obs.push_back({r.id, r.cx_m, r.cy_m});
-    }
-    frames.beginStep(step, step * dt, std::move(vs), obs);
-    // Host points whose truth arrives at this step, as the online scorer saw them.
-    for (auto it = by_frame.lower_bound(step - L); it != by_frame.end() && it->first < step; ++it) {
-      const eval::ScoredWindow& w = *it->second;
-      const std::size_t pi = static_cast<std::size_t>(step - w.frame - 1) * N;  // host = agent 0
-      if (!w.truth_mask[pi]) continue;
-      for (std::size_t m = 0; m < h.models.size(); ++m) {
-        running[m].addPoint(static_cast<int>(step - w.frame - 1), true,
-                            w.mean[m][pi * 2] - w.truth[pi * 2],
-                            w.mean[m][pi * 2 + 1] - w.truth[pi * 2 + 1], nullptr);
-      }
-    }
+    beginStep(log, step, frames);
+    scoreArrivals(by_frame, step, L, N, running);
     const auto [b, e] = by_frame.equal_range(step);
     for (auto it = b; it != e; ++it) frames.addPrediction(*it->second);
     std::vector<eval::ModelRmse> rmse;

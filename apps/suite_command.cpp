@@ -132,6 +132,39 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
   return submitSlurm(p, a.slurm);
 }
 
+// The child process that runs one cell of the suite into `dir`.
+Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite,
+            const sim::SuiteCell& c, const std::vector<std::string>& models,
+            const std::filesystem::path& dir, const std::filesystem::path& out) {
+  std::vector<std::string> args = {self,
+                                   "run",
+                                   "--scenario",
+                                   c.scenario_path.string(),
+                                   "--seed",
+                                   std::to_string(c.seed),
+                                   "--sensor",
+                                   c.sensor_profile,
+                                   "--noise-scale",
+                                   YamlReader::fmt(c.noise_scale),
+                                   "--cadence",
+                                   YamlReader::fmt(suite.cadence_s),
+                                   "--out",
+                                   dir.string(),
+                                   "--threads",
+                                   std::to_string(a.threads),
+                                   "--quiet",
+                                   "--metrics-only",
+                                   "--yes"};  // the suite confirmed its cost
+  if (suite.duration_s > 0)
+    args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+  if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+  for (const auto& [field, value] : c.sensor_overrides) {
+    args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
+  }
+  for (const auto& m : models) args.insert(args.end(), {"--model", m});
+  return {args, out / "cells" / (c.key() + ".log"), c.key()};
+}
+
 int runSuite(const SuiteArgs& a) {
   if (!a.merge.empty()) return runMerge(a);
   if (a.suite.empty()) throw InputError("suite: give --suite FILE (or --merge DIR...)");
@@ -170,33 +203,7 @@ int runSuite(const SuiteArgs& a) {
                                            {"sweep_level", c.sweep_level}};
       writeFileAtomically(dir / "cell.json", cell.dump(2) + "\n");
     }
-    std::vector<std::string> args = {self,
-                                     "run",
-                                     "--scenario",
-                                     c.scenario_path.string(),
-                                     "--seed",
-                                     std::to_string(c.seed),
-                                     "--sensor",
-                                     c.sensor_profile,
-                                     "--noise-scale",
-                                     YamlReader::fmt(c.noise_scale),
-                                     "--cadence",
-                                     YamlReader::fmt(suite.cadence_s),
-                                     "--out",
-                                     dir.string(),
-                                     "--threads",
-                                     std::to_string(a.threads),
-                                     "--quiet",
-                                     "--metrics-only",
-                                     "--yes"};  // the suite confirmed its cost
-    if (suite.duration_s > 0)
-      args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
-    if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
-    for (const auto& [field, value] : c.sensor_overrides) {
-      args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
-    }
-    for (const auto& m : models) args.insert(args.end(), {"--model", m});
-    jobs.push_back({args, out / "cells" / (c.key() + ".log"), c.key()});
+    jobs.push_back(cellJob(self, a, suite, c, models, dir, out));
   }
   spdlog::info(
       "suite {}: {} cells{}, {} already done, {} to run with {} jobs", suite.name, mine,

@@ -399,119 +399,139 @@ void deriveKinematics(std::vector<Row>& rows, bool speed, bool accel) {
   }
 }
 
+namespace {
+
+// The file's layout, from its first non-empty line: which column each field
+// is (-1: ignored), and which columns are there.
+struct Layout {
+  bool csv = false;
+  std::vector<int> col_of_field;
+  std::vector<bool> seen = std::vector<bool>(kNumCols, false);
+};
+
+// True when `line` was the header (a CSV); false for the positional .txt
+// layout, whose first line is already a row.
+bool readLayout(const Ctx& ctx, const std::string& line, Layout& l, ReadInfo& info) {
+  l.csv = line.find(',') != std::string::npos;
+  const auto fields = l.csv ? splitCsv(line) : splitWhitespace(line);
+  bool header = false;
+  for (const auto& f : fields) {
+    if (!f.empty() && std::isalpha(static_cast<unsigned char>(f[0]))) header = true;
+  }
+  const std::string where = ctx.path.string() + ":" + std::to_string(ctx.line);
+  if (!header) {
+    l.col_of_field.resize(kNumCols);
+    for (int c = 0; c < kNumCols; ++c) {
+      l.col_of_field[c] = c;
+      l.seen[c] = true;
+      info.present.push_back(columnNames()[c]);
+    }
+    return false;
+  }
+  l.col_of_field.assign(fields.size(), -1);
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    const int c = columnForHeader(fields[i]);
+    if (c >= 0 && !l.seen[c]) {
+      l.col_of_field[i] = c;
+      l.seen[c] = true;
+      info.present.push_back(columnNames()[c]);
+    }
+  }
+  for (int c : {kVehicleId, kLocalX, kLocalY}) {
+    if (!l.seen[c]) {
+      throw InputError(where + ": missing required NGSIM column '" + columnNames()[c] + "' (" +
+                       requiredText() + ")");
+    }
+  }
+  if (!l.seen[kFrameId] && !l.seen[kGlobalTime]) {
+    throw InputError(where + ": missing required NGSIM column 'Frame_ID' or 'Global_Time' (" +
+                     requiredText() + ")");
+  }
+  return true;
+}
+
+// One value into its column of the row.
+void setField(const Ctx& ctx, int c, const std::string& v, Row& r) {
+  const std::string& name = columnNames()[c];
+  // A column that is there must be filled, except the neighbour and headway
+  // columns (blank where undefined in real files).
+  const bool required = c < kPreceding;
+  switch (c) {
+    case kVehicleId: r.vehicle_id = parseInt(ctx, name, v, required); break;
+    case kFrameId: r.frame_id = parseInt(ctx, name, v, required); break;
+    case kTotalFrames: r.total_frames = parseInt(ctx, name, v, required); break;
+    case kGlobalTime: r.global_time_ms = parseInt(ctx, name, v, required); break;
+    case kLocalX: r.local_x_ft = parseDouble(ctx, name, v, required); break;
+    case kLocalY: r.local_y_ft = parseDouble(ctx, name, v, required); break;
+    case kGlobalX: r.global_x_ft = parseDouble(ctx, name, v, required); break;
+    case kGlobalY: r.global_y_ft = parseDouble(ctx, name, v, required); break;
+    case kLength: r.length_ft = parseDouble(ctx, name, v, required); break;
+    case kWidth: r.width_ft = parseDouble(ctx, name, v, required); break;
+    case kClass: {
+      const std::int64_t vclass = parseInt(ctx, name, v, required);
+      if (vclass < 1 || vclass > 3) {
+        fail(ctx, name, "value '" + v + "' is not an NGSIM class (1 motorcycle, 2 auto, 3 truck)");
+      }
+      r.vclass = static_cast<int>(vclass);
+      break;
+    }
+    case kVel: r.vel_ftps = parseDouble(ctx, name, v, required); break;
+    case kAcc: r.acc_ftps2 = parseDouble(ctx, name, v, required); break;
+    case kLane: r.lane_id = static_cast<int>(parseInt(ctx, name, v, required, -1000.0, 1000.0)); break;
+    case kPreceding: r.preceding = parseInt(ctx, name, v, false); break;
+    case kFollowing: r.following = parseInt(ctx, name, v, false); break;
+    case kSpaceHeadway: r.space_headway_ft = parseDouble(ctx, name, v, false); break;
+    case kTimeHeadway: r.time_headway_s = parseDouble(ctx, name, v, false); break;
+  }
+}
+
+Row readRow(const Ctx& ctx, const std::string& line, const Layout& l) {
+  auto fields = l.csv ? splitCsv(line) : splitWhitespace(line);
+  if (!l.csv && fields.size() < static_cast<std::size_t>(kNumCols)) {
+    fail(ctx, columnNames()[fields.size()],
+         "row has " + std::to_string(fields.size()) + " fields, the NGSIM .txt layout needs 18");
+  }
+  if (l.csv && fields.size() < l.col_of_field.size()) {
+    fail(ctx, "(row)", "row has " + std::to_string(fields.size()) + " fields, header has " +
+                           std::to_string(l.col_of_field.size()));
+  }
+  // Empty fields past the header's (a trailing comma) say nothing; any other
+  // extra field shifts the columns after it.
+  while (fields.size() > l.col_of_field.size() && fields.back().empty()) fields.pop_back();
+  if (fields.size() > l.col_of_field.size()) tooManyFields(ctx, fields, l.col_of_field, l.csv);
+  Row r;
+  r.vclass = kDefaultClass;
+  for (std::size_t i = 0; i < l.col_of_field.size(); ++i) {
+    if (l.col_of_field[i] >= 0) setField(ctx, l.col_of_field[i], fields[i], r);
+  }
+  return r;
+}
+
+}  // namespace
+
 std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, const ReadOptions& options) {
   std::ifstream in(path);
   if (!in) throw InputError("cannot open NGSIM file '" + path.string() + "'");
   std::string line;
   std::size_t line_no = 0;
-  std::vector<int> col_of_field;  // field index -> Col, or -1
-  std::vector<bool> seen(kNumCols, false);
-  bool csv = false;
+  Layout layout;
   std::vector<Row> rows;
   std::vector<std::size_t> row_lines;  // each row's line number, for messages
   ReadInfo info;
-
   while (std::getline(in, line)) {
     ++line_no;
     if (trim(line).empty()) continue;
     const Ctx ctx{path, line_no};
-    if (col_of_field.empty()) {
-      // First non-empty line decides the layout.
-      csv = line.find(',') != std::string::npos;
-      const auto fields = csv ? splitCsv(line) : splitWhitespace(line);
-      bool header = false;
-      for (const auto& f : fields) {
-        if (!f.empty() && std::isalpha(static_cast<unsigned char>(f[0]))) header = true;
-      }
-      if (header) {
-        col_of_field.assign(fields.size(), -1);
-        for (std::size_t i = 0; i < fields.size(); ++i) {
-          const int c = columnForHeader(fields[i]);
-          if (c >= 0 && !seen[c]) {
-            col_of_field[i] = c;
-            seen[c] = true;
-            info.present.push_back(columnNames()[c]);
-          }
-        }
-        for (int c : {kVehicleId, kLocalX, kLocalY}) {
-          if (!seen[c]) {
-            throw InputError(path.string() + ":" + std::to_string(line_no) + ": missing required NGSIM column '" +
-                             columnNames()[c] + "' (" + requiredText() + ")");
-          }
-        }
-        if (!seen[kFrameId] && !seen[kGlobalTime]) {
-          throw InputError(path.string() + ":" + std::to_string(line_no) +
-                           ": missing required NGSIM column 'Frame_ID' or 'Global_Time' (" + requiredText() + ")");
-        }
-        continue;
-      }
-      // Original .txt layout: positional.
-      col_of_field.resize(kNumCols);
-      for (int c = 0; c < kNumCols; ++c) {
-        col_of_field[c] = c;
-        seen[c] = true;
-        info.present.push_back(columnNames()[c]);
-      }
-    }
-    auto fields = csv ? splitCsv(line) : splitWhitespace(line);
-    if (!csv && fields.size() < static_cast<std::size_t>(kNumCols)) {
-      fail(ctx, columnNames()[fields.size()], "row has " + std::to_string(fields.size()) +
-                                                  " fields, the NGSIM .txt layout needs 18");
-    }
-    if (csv && fields.size() < col_of_field.size()) {
-      fail(ctx, "(row)", "row has " + std::to_string(fields.size()) + " fields, header has " +
-                             std::to_string(col_of_field.size()));
-    }
-    // Empty fields past the header's (a trailing comma) say nothing; any
-    // other extra field shifts the columns after it.
-    while (fields.size() > col_of_field.size() && fields.back().empty()) fields.pop_back();
-    if (fields.size() > col_of_field.size()) tooManyFields(ctx, fields, col_of_field, csv);
-    Row r;
-    r.vclass = kDefaultClass;
-    for (std::size_t i = 0; i < col_of_field.size(); ++i) {
-      const int c = col_of_field[i];
-      if (c < 0) continue;
-      const std::string& name = columnNames()[c];
-      const std::string& v = fields[i];
-      // A column that is there must be filled, except the neighbour and
-      // headway columns (blank where undefined in real files).
-      const bool required = c < kPreceding;
-      switch (c) {
-        case kVehicleId: r.vehicle_id = parseInt(ctx, name, v, required); break;
-        case kFrameId: r.frame_id = parseInt(ctx, name, v, required); break;
-        case kTotalFrames: r.total_frames = parseInt(ctx, name, v, required); break;
-        case kGlobalTime: r.global_time_ms = parseInt(ctx, name, v, required); break;
-        case kLocalX: r.local_x_ft = parseDouble(ctx, name, v, required); break;
-        case kLocalY: r.local_y_ft = parseDouble(ctx, name, v, required); break;
-        case kGlobalX: r.global_x_ft = parseDouble(ctx, name, v, required); break;
-        case kGlobalY: r.global_y_ft = parseDouble(ctx, name, v, required); break;
-        case kLength: r.length_ft = parseDouble(ctx, name, v, required); break;
-        case kWidth: r.width_ft = parseDouble(ctx, name, v, required); break;
-        case kClass: {
-          const std::int64_t vclass = parseInt(ctx, name, v, required);
-          if (vclass < 1 || vclass > 3) {
-            fail(ctx, name, "value '" + v + "' is not an NGSIM class (1 motorcycle, 2 auto, 3 truck)");
-          }
-          r.vclass = static_cast<int>(vclass);
-          break;
-        }
-        case kVel: r.vel_ftps = parseDouble(ctx, name, v, required); break;
-        case kAcc: r.acc_ftps2 = parseDouble(ctx, name, v, required); break;
-        case kLane: r.lane_id = static_cast<int>(parseInt(ctx, name, v, required, -1000.0, 1000.0)); break;
-        case kPreceding: r.preceding = parseInt(ctx, name, v, false); break;
-        case kFollowing: r.following = parseInt(ctx, name, v, false); break;
-        case kSpaceHeadway: r.space_headway_ft = parseDouble(ctx, name, v, false); break;
-        case kTimeHeadway: r.time_headway_s = parseDouble(ctx, name, v, false); break;
-      }
-    }
-    rows.push_back(r);
+    // The first non-empty line decides the layout.
+    if (layout.col_of_field.empty() && readLayout(ctx, line, layout, info)) continue;
+    rows.push_back(readRow(ctx, line, layout));
     row_lines.push_back(line_no);
   }
-  if (col_of_field.empty()) throw InputError("NGSIM file '" + path.string() + "' is empty");
-  deriveFrameIds(rows, seen, info);
+  if (layout.col_of_field.empty()) throw InputError("NGSIM file '" + path.string() + "' is empty");
+  deriveFrameIds(rows, layout.seen, info);
   checkRepeats(path, rows, row_lines, options, info);
   checkJumps(path, rows, row_lines);
-  completeRows(rows, seen, options, info);
+  completeRows(rows, layout.seen, options, info);
   if (info_out) *info_out = std::move(info);
   return rows;
 }

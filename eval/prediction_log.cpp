@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 #include <sstream>
 #include <type_traits>
 
@@ -247,16 +248,14 @@ void PredictionLogWriter::close() {
   o.commit();
 }
 
-PredictionLog readPredictionLog(const std::filesystem::path& path) {
-  H5TableReader r(path);
-  auto fail = [&](const std::string& what) -> void {
-    throw InputError("predictions file '" + path.string() + "': " + what);
-  };
-  if (!r.has("windows/frame") || r.stringAttribute("", "format") != "iaknn-predictions") {
-    fail("not an iaknn predictions file (expected attribute format = iaknn-predictions)");
-  }
-  PredictionLog log;
-  PredictionLogHeader& h = log.header;
+namespace {
+
+// Throws InputError naming the file.
+using Fail = std::function<void(const std::string&)>;
+
+// The file's attributes; the window arrays' layout in *time_last.
+PredictionLogHeader readHeader(const H5TableReader& r, const Fail& fail, bool* time_last) {
+  PredictionLogHeader h;
   const int version = static_cast<int>(r.numberAttribute("", "format_version"));
   if (version != 1 && version != kPredictionLogVersion) {
     fail("format_version " + std::to_string(version) + " is not supported (this build reads 1 to " +
@@ -264,7 +263,7 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
   }
   // Version 1 stored the window arrays as [W, L, N, C], the scorer's own
   // layout; version 2 stores [W, N, C, L].
-  const bool time_last = version >= 2;
+  *time_last = version >= 2;
   h.dt_s = r.numberAttribute("", "dt_s");
   h.history_frames = static_cast<int>(r.numberAttribute("", "history_frames"));
   h.horizon_frames = static_cast<int>(r.numberAttribute("", "horizon_frames"));
@@ -290,9 +289,16 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
   h.configuration = r.stringAttribute("", "configuration");
   h.view_start_m = r.numberAttribute("", "view_start_m");
   h.view_end_m = r.numberAttribute("", "view_end_m");
-  const std::size_t L = h.horizon_frames, N = h.agents, M = h.models.size();
-  if (L == 0 || N == 0 || L > 10000 || N > 1000) fail("implausible window shape");
+  if (h.horizon_frames <= 0 || h.agents <= 0 || h.horizon_frames > 10000 || h.agents > 1000)
+    fail("implausible window shape");
 
+  return h;
+}
+
+// windows/ and models/: every scored window, in the scorer's [L, N, C] layout.
+void readWindows(const H5TableReader& r, const Fail& fail, bool time_last, PredictionLog& log) {
+  const PredictionLogHeader& h = log.header;
+  const std::size_t L = h.horizon_frames, N = h.agents, M = h.models.size();
   const auto frame = r.int64s("windows/frame");
   const std::size_t W = frame.size();
   const auto time = r.doubles("windows/time_s");
@@ -338,6 +344,9 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
       if (!cov[m].empty()) w.cov[m] = window(cov[m], 3);
     }
   }
+}
+
+void readTruthFrames(const H5TableReader& r, const Fail& fail, PredictionLog& log) {
   const auto ts = r.int64s("frames/truth/step");
   const auto tid = r.int64s("frames/truth/id");
   const auto tst = r.floats("frames/truth/state");
@@ -349,49 +358,9 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
     log.truth[ts[i]].push_back({tid[i], tst[i * 5], tst[i * 5 + 1], tst[i * 5 + 2], tst[i * 5 + 3],
                                 tst[i * 5 + 4], tcl[i]});
   }
-  if (r.has("lanes/first_point")) {
-    const auto first = r.int64s("lanes/first_point");
-    const auto points = r.doubles("lanes/points");
-    const auto width = r.doubles("lanes/width");
-    const auto index = r.int64s("lanes/index");
-    const auto ngsim = r.int64s("lanes/ngsim");
-    const auto ids = splitLines(r.stringAttribute("lanes/first_point", "ids"));
-    const auto edges = splitLines(r.stringAttribute("lanes/first_point", "edges"));
-    std::vector<std::string> allowed;
-    {
-      const std::string al = r.stringAttribute("lanes/first_point", "allowed");
-      std::size_t pos = 0;
-      while (true) {
-        const auto nl = al.find('\n', pos);
-        allowed.push_back(al.substr(pos, nl == std::string::npos ? std::string::npos : nl - pos));
-        if (nl == std::string::npos) break;
-        pos = nl + 1;
-      }
-    }
-    const std::size_t nl = first.size();
-    if (width.size() != nl || index.size() != nl || ngsim.size() != nl || ids.size() != nl ||
-        edges.size() != nl || (nl > 0 && allowed.size() != nl)) {
-      fail("the lanes/ arrays disagree in length");
-    }
-    log.lanes.left_edge_y_m = r.numberAttribute("lanes/first_point", "left_edge_y_m");
-    for (std::size_t i = 0; i < nl; ++i) {
-      sim::LaneShape l;
-      l.lane_id = ids[i];
-      l.edge_id = edges[i];
-      l.index = static_cast<int>(index[i]);
-      l.ngsim_lane = static_cast<int>(ngsim[i]);
-      l.width_m = width[i];
-      const std::int64_t end =
-          i + 1 < nl ? first[i + 1] : static_cast<std::int64_t>(points.size() / 2);
-      if (first[i] < 0 || end < first[i] || static_cast<std::size_t>(end) * 2 > points.size())
-        fail("bad lane points");
-      for (std::int64_t p = first[i]; p < end; ++p)
-        l.road_shape.push_back({points[p * 2], points[p * 2 + 1]});
-      std::istringstream in(allowed[i]);
-      for (std::string c; in >> c;) l.allowed.push_back(c);
-      log.lanes.lanes.push_back(std::move(l));
-    }
-  }
+}
+
+void readObservedFrames(const H5TableReader& r, const Fail& fail, PredictionLog& log) {
   const auto os = r.int64s("frames/observed/step");
   const auto oid = r.int64s("frames/observed/id");
   const auto oxy = r.floats("frames/observed/xy");
@@ -399,6 +368,70 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
     fail("the frames/observed arrays disagree in length");
   for (std::size_t i = 0; i < os.size(); ++i)
     log.observed[os[i]].push_back({oid[i], oxy[i * 2], oxy[i * 2 + 1]});
+}
+
+// lanes/: the lane shapes in the road frame, for the renderer.
+void readLanes(const H5TableReader& r, const Fail& fail, PredictionLog& log) {
+  const auto first = r.int64s("lanes/first_point");
+  const auto points = r.doubles("lanes/points");
+  const auto width = r.doubles("lanes/width");
+  const auto index = r.int64s("lanes/index");
+  const auto ngsim = r.int64s("lanes/ngsim");
+  const auto ids = splitLines(r.stringAttribute("lanes/first_point", "ids"));
+  const auto edges = splitLines(r.stringAttribute("lanes/first_point", "edges"));
+  std::vector<std::string> allowed;
+  {
+    const std::string al = r.stringAttribute("lanes/first_point", "allowed");
+    std::size_t pos = 0;
+    while (true) {
+      const auto nl = al.find('\n', pos);
+      allowed.push_back(al.substr(pos, nl == std::string::npos ? std::string::npos : nl - pos));
+      if (nl == std::string::npos) break;
+      pos = nl + 1;
+    }
+  }
+  const std::size_t nl = first.size();
+  if (width.size() != nl || index.size() != nl || ngsim.size() != nl || ids.size() != nl ||
+      edges.size() != nl || (nl > 0 && allowed.size() != nl)) {
+    fail("the lanes/ arrays disagree in length");
+  }
+  log.lanes.left_edge_y_m = r.numberAttribute("lanes/first_point", "left_edge_y_m");
+  for (std::size_t i = 0; i < nl; ++i) {
+    sim::LaneShape l;
+    l.lane_id = ids[i];
+    l.edge_id = edges[i];
+    l.index = static_cast<int>(index[i]);
+    l.ngsim_lane = static_cast<int>(ngsim[i]);
+    l.width_m = width[i];
+    const std::int64_t end =
+        i + 1 < nl ? first[i + 1] : static_cast<std::int64_t>(points.size() / 2);
+    if (first[i] < 0 || end < first[i] || static_cast<std::size_t>(end) * 2 > points.size())
+      fail("bad lane points");
+    for (std::int64_t p = first[i]; p < end; ++p)
+      l.road_shape.push_back({points[p * 2], points[p * 2 + 1]});
+    std::istringstream in(allowed[i]);
+    for (std::string c; in >> c;) l.allowed.push_back(c);
+    log.lanes.lanes.push_back(std::move(l));
+  }
+}
+
+}  // namespace
+
+PredictionLog readPredictionLog(const std::filesystem::path& path) {
+  H5TableReader r(path);
+  const Fail fail = [&](const std::string& what) {
+    throw InputError("predictions file '" + path.string() + "': " + what);
+  };
+  if (!r.has("windows/frame") || r.stringAttribute("", "format") != "iaknn-predictions") {
+    fail("not an iaknn predictions file (expected attribute format = iaknn-predictions)");
+  }
+  PredictionLog log;
+  bool time_last = true;
+  log.header = readHeader(r, fail, &time_last);
+  readWindows(r, fail, time_last, log);
+  readTruthFrames(r, fail, log);
+  if (r.has("lanes/first_point")) readLanes(r, fail, log);
+  readObservedFrames(r, fail, log);
   return log;
 }
 

@@ -460,9 +460,10 @@ struct Renderer::Impl {
   cv::Mat legend_band;       // static legend row (follow view copies it in)
 };
 
-Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
-    : impl_(std::make_unique<Impl>()), options_(options) {
-  const RenderOptions& o = options_;
+namespace {
+
+// Refuses options no frame can be drawn with.
+void validate(const RenderOptions& o) {
   if (o.width_px < kMinWidthPx || o.height_px < kMinHeightPx || o.width_px > 8192 ||
       o.height_px > 8192) {
     throw InputError("video size " + std::to_string(o.width_px) + "x" +
@@ -480,6 +481,49 @@ Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
   if (!(o.fps > 0) || !std::isfinite(o.fps)) {
     throw InputError("render fps " + std::to_string(o.fps) + " must be > 0");
   }
+}
+
+// The static legend row: vehicles, observations, truth, the HOV lane.
+cv::Mat legendBand(int W, bool any_hov) {
+  cv::Mat b(kLegendPx, W, CV_8UC3, kBackground);
+  const int y = kLegendPx - 9;
+  const auto box = [](const Bgr& c) {
+    return [c](cv::Mat& m, cv::Rect r) { cv::rectangle(m, r, scalar(c), cv::FILLED); };
+  };
+  int x = 8;
+  x = legendItem(b, x, y, "host", box(Renderer::hostColour()));
+  x = legendItem(b, x, y, "neighbour", [](cv::Mat& m, cv::Rect r) {
+    cv::rectangle(m, r, scalar(Renderer::classColour(VehicleClass::kCar, false)), cv::FILLED);
+    cv::rectangle(m, r, kNeighbour, 2);
+  });
+  x = legendItem(b, x, y, "car", box(Renderer::classColour(VehicleClass::kCar, false)));
+  x = legendItem(b, x, y, "HOV car", box(Renderer::classColour(VehicleClass::kCar, true)));
+  x = legendItem(b, x, y, "truck", box(Renderer::classColour(VehicleClass::kTruck, false)));
+  x = legendItem(b, x, y, "motorcycle", box(Renderer::classColour(VehicleClass::kMotorcycle, false)));
+  x = legendItem(b, x, y, "observed", [](cv::Mat& m, cv::Rect r) {
+    for (int i = 0; i < 3; ++i)
+      cv::circle(m, {r.x + 3 + 7 * i, r.y + 5}, 2, kObserved, cv::FILLED, cv::LINE_AA);
+  });
+  x = legendItem(b, x, y, "truth", [](cv::Mat& m, cv::Rect r) {
+    cv::line(m, {r.x, r.y + 5}, {r.x + r.width, r.y + 5}, kTruth, 2, cv::LINE_AA);
+  });
+  if (any_hov) {
+    legendItem(b, x, y, "HOV lane", [](cv::Mat& m, cv::Rect r) {
+      const cv::Point c(r.x + 10, r.y + 5);
+      const std::vector<cv::Point> d = {c + cv::Point(-9, 0), c + cv::Point(0, 4),
+                                        c + cv::Point(9, 0), c + cv::Point(0, -4)};
+      cv::polylines(m, d, true, kHovMarking, 1, cv::LINE_AA);
+    });
+  }
+  return b;
+}
+
+}  // namespace
+
+Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
+    : impl_(std::make_unique<Impl>()), options_(options) {
+  const RenderOptions& o = options_;
+  validate(o);
   impl_->road = buildRoad(lanes);
   const int W = o.width_px, H = o.height_px;
 
@@ -518,40 +562,7 @@ Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
     impl_->tiles.push_back(t);
   }
 
-  // Static legend row: vehicles, observations, truth, HOV lane.
-  impl_->legend_band = cv::Mat(kLegendPx, W, CV_8UC3, kBackground);
-  {
-    cv::Mat& b = impl_->legend_band;
-    const int y = kLegendPx - 9;
-    const auto box = [](const Bgr& c) {
-      return [c](cv::Mat& m, cv::Rect r) { cv::rectangle(m, r, scalar(c), cv::FILLED); };
-    };
-    int x = 8;
-    x = legendItem(b, x, y, "host", box(hostColour()));
-    x = legendItem(b, x, y, "neighbour", [](cv::Mat& m, cv::Rect r) {
-      cv::rectangle(m, r, scalar(classColour(VehicleClass::kCar, false)), cv::FILLED);
-      cv::rectangle(m, r, kNeighbour, 2);
-    });
-    x = legendItem(b, x, y, "car", box(classColour(VehicleClass::kCar, false)));
-    x = legendItem(b, x, y, "HOV car", box(classColour(VehicleClass::kCar, true)));
-    x = legendItem(b, x, y, "truck", box(classColour(VehicleClass::kTruck, false)));
-    x = legendItem(b, x, y, "motorcycle", box(classColour(VehicleClass::kMotorcycle, false)));
-    x = legendItem(b, x, y, "observed", [](cv::Mat& m, cv::Rect r) {
-      for (int i = 0; i < 3; ++i)
-        cv::circle(m, {r.x + 3 + 7 * i, r.y + 5}, 2, kObserved, cv::FILLED, cv::LINE_AA);
-    });
-    x = legendItem(b, x, y, "truth", [](cv::Mat& m, cv::Rect r) {
-      cv::line(m, {r.x, r.y + 5}, {r.x + r.width, r.y + 5}, kTruth, 2, cv::LINE_AA);
-    });
-    if (impl_->road.any_hov) {
-      legendItem(b, x, y, "HOV lane", [](cv::Mat& m, cv::Rect r) {
-        const cv::Point c(r.x + 10, r.y + 5);
-        const std::vector<cv::Point> d = {c + cv::Point(-9, 0), c + cv::Point(0, 4),
-                                          c + cv::Point(9, 0), c + cv::Point(0, -4)};
-        cv::polylines(m, d, true, kHovMarking, 1, cv::LINE_AA);
-      });
-    }
-  }
+  impl_->legend_band = legendBand(W, impl_->road.any_hov);
 
   impl_->fixed_background = cv::Mat(H, W, CV_8UC3, kBackground);
   for (const Tile& t : impl_->tiles) {

@@ -4,7 +4,9 @@
 
 #include "core/atomic_file.h"
 #include "core/build_config.h"
+#include "core/yaml_reader.h"
 #include "eval/plot.h"
+#include "sim/sensor.h"
 
 namespace iaknn::eval {
 
@@ -41,7 +43,8 @@ void appendCalibratedReference(std::vector<Series>* out) {
   out->push_back(b);
 }
 
-nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const std::vector<std::string>& specs,
+nlohmann::ordered_json perModelJson(const std::vector<std::string>& names,
+                                    const std::vector<std::string>& specs,
                                     const std::vector<MetricsAccumulator>& metrics) {
   nlohmann::ordered_json out = nlohmann::ordered_json::object();
   for (std::size_t i = 0; i < names.size(); ++i) {
@@ -55,15 +58,17 @@ nlohmann::ordered_json perModelJson(const std::vector<std::string>& names, const
   return out;
 }
 
-std::string writeMetricsReport(const std::filesystem::path& dir, const std::string& title, const std::string& intro,
-                               nlohmann::ordered_json meta, const nlohmann::ordered_json& per_model) {
+std::string writeMetricsReport(const std::filesystem::path& dir, const std::string& title,
+                               const std::string& intro, nlohmann::ordered_json meta,
+                               const nlohmann::ordered_json& per_model) {
   meta["software_version"] = kVersion;
   meta["models"] = per_model;
-  std::string md = "# " + title + "\n\n" + intro +
-                   "RMSE, ADE, FDE in metres; miss = FDE > 2 m; NLL in nats; coverage: share of ground truth "
-                   "inside the 1σ / 2σ ellipses (a calibrated Gaussian gives 39 % / 86 %).\n\n## Host\n\n" +
-                   metricsMarkdown(per_model, "host") + "\n## All agents\n\n" + metricsMarkdown(per_model, "all") +
-                   "\nsoftware " + kVersion + "\n";
+  std::string md =
+      "# " + title + "\n\n" + intro +
+      "RMSE, ADE, FDE in metres; miss = FDE > 2 m; NLL in nats; coverage: share of ground truth "
+      "inside the 1σ / 2σ ellipses (a calibrated Gaussian gives 39 % / 86 %).\n\n## Host\n\n" +
+      metricsMarkdown(per_model, "host") + "\n## All agents\n\n" +
+      metricsMarkdown(per_model, "all") + "\nsoftware " + kVersion + "\n";
 
   std::vector<Series> rmse, calib;
   int index = 0;
@@ -81,13 +86,88 @@ std::string writeMetricsReport(const std::filesystem::path& dir, const std::stri
   }
   writeFileAtomically(dir / "metrics.json", meta.dump(2) + "\n");
   writeFileAtomically(dir / "metrics.md", md);
-  writeLinePlot(dir / "rmse.png", "Host RMSE vs horizon: " + title, "horizon [s]", "RMSE [m]", rmse);
+  writeLinePlot(dir / "rmse.png", "Host RMSE vs horizon: " + title, "horizon [s]", "RMSE [m]",
+                rmse);
   if (!calib.empty()) {
     appendCalibratedReference(&calib);
-    writeLinePlot(dir / "calibration.png",
-                  "Share of host truth inside the 1s (solid) / 2s (dashed) ellipse; calibrated = grey", "horizon [s]",
-                  "coverage", calib);
+    writeLinePlot(
+        dir / "calibration.png",
+        "Share of host truth inside the 1s (solid) / 2s (dashed) ellipse; calibrated = grey",
+        "horizon [s]", "coverage", calib);
   }
+  return md;
+}
+
+std::string writeOnlineRunReport(const std::filesystem::path& dir, const sim::Scenario& scenario,
+                                 const OnlineRunOptions& o, const OnlineRunResult& r,
+                                 const OnlineRunInfo& info) {
+  const sim::SensorSpec sensor_spec{o.sensor_profile, o.noise_scale, o.sensor_overrides};
+  const auto& c = r.counts;
+  nlohmann::ordered_json counts = {{"windows", c.windows},
+                                   {"agents_predicted", c.agents_predicted},
+                                   {"host_left_early", c.host_left_early},
+                                   {"agents_left_early", c.agents_left_early},
+                                   {"host_never_scored", c.host_never_scored},
+                                   {"prediction_times", r.prediction_times},
+                                   {"max_batch", r.max_batch}};
+  nlohmann::ordered_json times = {{"sumo_s", r.times.sumo_s},
+                                  {"sensor_windows_s", r.times.sensor_windows_s},
+                                  {"trajectories_s", r.times.trajectories_s},
+                                  {"producer_wait_s", r.times.producer_wait_s},
+                                  {"sumo_thread_models_s", r.times.sumo_thread_models_s},
+                                  {"scoring_s", r.times.scoring_s},
+                                  {"recording_s", r.times.recording_s},
+                                  {"video_s", r.times.video_s},
+                                  {"total_s", r.times.total_s}};
+  for (std::size_t m = 0; m < r.models.size(); ++m)
+    times["model_s"][r.models[m]] = r.times.model_s[m];
+  const double rtf = r.times.total_s > 0 ? r.simulated_s / r.times.total_s : 0.0;
+  nlohmann::ordered_json meta = {{"scenario", scenario.name},
+                                 {"seed", scenario.seed},
+                                 {"sensor_profile", o.sensor_profile},
+                                 {"noise_scale", o.noise_scale},
+                                 {"cadence_s", o.cadence_s},
+                                 {"warmup_s", scenario.warmup_s},
+                                 {"duration_s", scenario.duration_s},
+                                 {"backend", info.backend},
+                                 {"windows", c.windows},
+                                 {"counts", counts}};
+  nlohmann::ordered_json overrides = nlohmann::ordered_json::object();
+  for (const auto& [k, v] : o.sensor_overrides) overrides[k] = v;
+  if (!o.sensor_overrides.empty()) meta["sensor_overrides"] = overrides;
+  const std::string intro =
+      "Online run of `" + scenario.name + "` (seed " + std::to_string(scenario.seed) + ", sensor " +
+      sensor_spec.label() + ", a prediction every " + YamlReader::fmt(o.cadence_s) +
+      " s for every eligible host): " + std::to_string(c.windows) + " windows; " +
+      std::to_string(c.host_left_early) +
+      " hosts left the simulation before their 5 s and are scored for the horizons they "
+      "reached.\n\n";
+  const std::string md = writeMetricsReport(dir, "Online run: " + scenario.name, intro, meta,
+                                            perModelJson(r.models, info.model_specs, r.metrics));
+  nlohmann::ordered_json run = {{"software_version", kVersion},
+                                {"scenario", scenario.name},
+                                {"scenario_file", scenario.source.string()},
+                                {"seed", scenario.seed},
+                                {"models", info.model_specs},
+                                {"sensor_profile", o.sensor_profile},
+                                {"noise_scale", o.noise_scale},
+                                {"cadence_s", o.cadence_s},
+                                {"backend", info.backend},
+                                {"threads", info.threads},
+                                {"configuration", sim::toYaml(scenario)},
+                                {"steps", r.steps},
+                                {"simulated_s", r.simulated_s},
+                                {"real_time_factor", rtf},
+                                {"times", times},
+                                {"counts", counts}};
+  if (!o.sensor_overrides.empty()) run["sensor_overrides"] = overrides;
+  if (!r.video_path.empty()) {
+    run["video"] = {{"path", r.video_path},
+                    {"frames", r.video_frames},
+                    {"codec", r.video_fallback ? "MJPG" : "avc1"}};
+  }
+  writeFileAtomically(dir / "scenario.resolved.yaml", sim::toYaml(scenario));
+  writeFileAtomically(dir / "run.json", run.dump(2) + "\n");
   return md;
 }
 

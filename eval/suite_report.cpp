@@ -96,27 +96,34 @@ CellResult readCellResult(const std::filesystem::path& dir) {
   }
 }
 
-std::string writeSuiteReport(const std::filesystem::path& dir, const std::string& suite_name,
-                             std::vector<CellResult> cells) {
-  std::sort(cells.begin(), cells.end(),
-            [](const CellResult& a, const CellResult& b) { return a.key < b.key; });
-  if (cells.empty()) throw InputError("suite '" + suite_name + "': no finished cells to report");
+namespace {
 
-  // Per-cell rows.
-  std::ostringstream csv;
+// condition ("" = all), model, sensor, noise, sweep axis ("" = none), level
+using Key = std::tuple<std::string, std::string, std::string, double, std::string, double>;
+
+// The cells merged: per (model, sensor, noise[, sweep level]) over all
+// conditions and per condition.
+struct Aggregates {
+  std::map<Key, MetricsAccumulator> agg;
+  std::vector<std::string> model_order;  // as the cells first name them
+  std::set<std::string> conditions;
   bool sweeps = false;
-  for (const CellResult& c : cells) sweeps |= !c.sweep_axis.empty();
+  // Outside any sweep.
+  const MetricsAccumulator* merged(const std::string& cond, const std::string& model,
+                                   const std::string& sensor, double noise) const {
+    const auto it = agg.find(Key{cond, model, sensor, noise, "", 0.0});
+    return it == agg.end() ? nullptr : &it->second;
+  }
+};
+
+// results.csv's rows and results.json's cells; fills the aggregates.
+std::string cellRows(const std::vector<CellResult>& cells, Aggregates& t,
+                     nlohmann::ordered_json& jcells) {
+  std::ostringstream csv;
   csv << "cell,scenario,condition,seed,sensor_profile,noise_scale,"
-      << (sweeps ? "sweep_axis,sweep_level," : "")
+      << (t.sweeps ? "sweep_axis,sweep_level," : "")
       << "model,windows,rmse_1s_m,rmse_2s_m,rmse_3s_m,"
          "rmse_4s_m,rmse_5s_m,ade_m,fde_m,miss_rate,nll_5s,coverage_1sigma_5s,coverage_2sigma_5s\n";
-  nlohmann::ordered_json jcells = nlohmann::ordered_json::array();
-  // Aggregates: (model, sensor, noise) and (condition, model, sensor, noise).
-  // condition ("" = all), model, sensor, noise, sweep axis ("" = none), level
-  using Key = std::tuple<std::string, std::string, std::string, double, std::string, double>;
-  std::map<Key, MetricsAccumulator> agg;
-  std::vector<std::string> model_order;
-  std::set<std::string> conditions;
   for (const CellResult& c : cells) {
     nlohmann::ordered_json jc = {{"cell", c.key},
                                  {"scenario", c.scenario},
@@ -128,15 +135,15 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
       jc["sweep_axis"] = c.sweep_axis;
       jc["sweep_level"] = c.sweep_level;
     }
-    conditions.insert(c.condition);
+    t.conditions.insert(c.condition);
     for (std::size_t m = 0; m < c.models.size(); ++m) {
       const std::string& name = c.models[m];
-      if (std::find(model_order.begin(), model_order.end(), name) == model_order.end())
-        model_order.push_back(name);
+      if (std::find(t.model_order.begin(), t.model_order.end(), name) == t.model_order.end())
+        t.model_order.push_back(name);
       const nlohmann::json j = c.metrics[m].toJson();
       csv << c.key << "," << c.scenario << "," << c.condition << "," << c.seed << ","
           << c.sensor_profile << "," << scale(c.noise_scale) << ",";
-      if (sweeps)
+      if (t.sweeps)
         csv << c.sweep_axis << "," << (c.sweep_axis.empty() ? "" : scale(c.sweep_level)) << ",";
       csv << name << "," << j["windows"].get<std::int64_t>();
       for (int s = 1; s <= 5; ++s) csv << "," << num(c.metrics[m].rmse(true, s));
@@ -150,9 +157,9 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
       jc["models"][name] = hostSummary(c.metrics[m]);
       for (const std::string& cond : {std::string(), c.condition}) {
         const Key k{cond, name, c.sensor_profile, c.noise_scale, c.sweep_axis, c.sweep_level};
-        auto it = agg.find(k);
-        if (it == agg.end()) {
-          agg.emplace(k, c.metrics[m]);
+        auto it = t.agg.find(k);
+        if (it == t.agg.end()) {
+          t.agg.emplace(k, c.metrics[m]);
         } else {
           it->second.merge(c.metrics[m]);
         }
@@ -161,91 +168,78 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
     jcells.push_back(jc);
   }
 
-  nlohmann::ordered_json jagg = nlohmann::ordered_json::array();
-  std::ostringstream md;
-  md << "# Suite " << suite_name << "\n\n"
-     << cells.size()
-     << " cells. Host RMSE in metres at each horizon, merged over scenarios and seeds; NLL in "
-        "nats; coverage "
-        "= share of ground truth inside the 1σ / 2σ ellipse at 5 s (calibrated: 39 % / 86 %).\n\n";
-  auto table = [&](const std::string& cond) {
-    md << "| model | sensor | noise |" << (sweeps ? " sweep |" : "")
-       << " windows | 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | NLL 5 s | 1σ / 2σ 5 s |\n"
-       << "|---|---|---|" << (sweeps ? "---|" : "") << "---|---|---|---|---|---|---|---|---|---|\n";
-    for (const std::string& model : model_order) {
-      for (const auto& [k, m] : agg) {
-        if (std::get<0>(k) != cond || std::get<1>(k) != model) continue;
-        const nlohmann::json j = m.toJson();
-        md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | ";
-        if (sweeps)
-          md << (std::get<4>(k).empty() ? "–" : std::get<4>(k) + " = " + scale(std::get<5>(k)))
-             << " | ";
-        md << j["windows"].get<std::int64_t>() << " |";
-        auto cell = [](double x) { return std::isfinite(x) ? num(x, 2) : std::string("–"); };
-        for (int s = 1; s <= 5; ++s) md << " " << cell(m.rmse(true, s)) << " |";
-        auto v = [&](const char* key) {
-          return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN;
-        };
-        md << " " << cell(v("ade_m")) << " | " << cell(v("fde_m")) << " | " << cell(at5(j, "nll"))
-           << " | ";
-        const double c1 = at5(j, "coverage_1sigma"), c2 = at5(j, "coverage_2sigma");
-        md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–")
-           << " |\n";
-        nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond},
-                                    {"model", model},
-                                    {"sensor_profile", std::get<2>(k)},
-                                    {"noise_scale", std::get<3>(k)}};
-        if (!std::get<4>(k).empty()) {
-          e["sweep_axis"] = std::get<4>(k);
-          e["sweep_level"] = std::get<5>(k);
-        }
-        e["host"] = hostSummary(m);
-        jagg.push_back(e);
-      }
-    }
-    md << "\n";
-  };
-  md << "## All conditions\n\n";
-  table("");
-  for (const std::string& cond : conditions) {
-    md << "## " << cond << "\n\n";
-    table(cond);
-  }
-  md << "software " << kVersion << "\n";
+  return csv.str();
+}
 
-  // Plots.
+// One Markdown table of the aggregates of a condition ("" = all), and its
+// rows in results.json.
+void appendTable(const Aggregates& t, const std::string& cond, std::ostringstream& md,
+                 nlohmann::ordered_json& jagg) {
+  md << "| model | sensor | noise |" << (t.sweeps ? " sweep |" : "")
+     << " windows | 1 s | 2 s | 3 s | 4 s | 5 s | ADE | FDE | NLL 5 s | 1σ / 2σ 5 s |\n"
+     << "|---|---|---|" << (t.sweeps ? "---|" : "") << "---|---|---|---|---|---|---|---|---|---|\n";
+  for (const std::string& model : t.model_order) {
+    for (const auto& [k, m] : t.agg) {
+      if (std::get<0>(k) != cond || std::get<1>(k) != model) continue;
+      const nlohmann::json j = m.toJson();
+      md << "| " << model << " | " << std::get<2>(k) << " | " << scale(std::get<3>(k)) << " | ";
+      if (t.sweeps)
+        md << (std::get<4>(k).empty() ? "–" : std::get<4>(k) + " = " + scale(std::get<5>(k)))
+           << " | ";
+      md << j["windows"].get<std::int64_t>() << " |";
+      auto cell = [](double x) { return std::isfinite(x) ? num(x, 2) : std::string("–"); };
+      for (int s = 1; s <= 5; ++s) md << " " << cell(m.rmse(true, s)) << " |";
+      auto v = [&](const char* key) {
+        return j["host"][key].is_number() ? j["host"][key].get<double>() : NAN;
+      };
+      md << " " << cell(v("ade_m")) << " | " << cell(v("fde_m")) << " | " << cell(at5(j, "nll"))
+         << " | ";
+      const double c1 = at5(j, "coverage_1sigma"), c2 = at5(j, "coverage_2sigma");
+      md << (std::isfinite(c1) ? num(100 * c1, 0) + " % / " + num(100 * c2, 0) + " %" : "–")
+         << " |\n";
+      nlohmann::ordered_json e = {{"condition", cond.empty() ? "all" : cond},
+                                  {"model", model},
+                                  {"sensor_profile", std::get<2>(k)},
+                                  {"noise_scale", std::get<3>(k)}};
+      if (!std::get<4>(k).empty()) {
+        e["sweep_axis"] = std::get<4>(k);
+        e["sweep_level"] = std::get<5>(k);
+      }
+      e["host"] = hostSummary(m);
+      jagg.push_back(e);
+    }
+  }
+  md << "\n";
+}
+
+// The sensor profiles and noise scales outside any sweep, and each sweep
+// axis's levels.
+struct PlotAxes {
   std::set<std::string> sensors;
   std::set<double> noises;
-  std::map<std::string, std::set<double>> axes;  // sweep axis -> levels
-  for (const auto& [k, m] : agg) {
-    if (!std::get<4>(k).empty()) {
-      axes[std::get<4>(k)].insert(std::get<5>(k));
-      continue;
-    }
-    sensors.insert(std::get<2>(k));
-    noises.insert(std::get<3>(k));
-  }
+  std::map<std::string, std::set<double>> axes;
+};
+
+// rmse_horizon.png and calibration.png at the noise scale closest to 1 of
+// the first sensor (cells outside any sweep; a suite of sweeps alone has none).
+void horizonPlots(const std::filesystem::path& dir, const std::string& suite_name,
+                  const Aggregates& t, const PlotAxes& p) {
+  const auto& sensors = p.sensors;
+  const auto& noises = p.noises;
   std::vector<Series> horizon, calib;
-  auto merged = [&](const std::string& cond, const std::string& model, const std::string& sensor,
-                    double noise) -> const MetricsAccumulator* {
-    const auto it = agg.find(Key{cond, model, sensor, noise, "", 0.0});
-    return it == agg.end() ? nullptr : &it->second;
-  };
-  // RMSE vs horizon at the noise scale closest to 1 of the first sensor
-  // (cells outside any sweep; a suite of sweeps alone has none).
   const std::string sensor0 = sensors.empty() ? std::string() : *sensors.begin();
   double noise_ref = noises.empty() ? 1.0 : *noises.begin();
   for (double n : noises) noise_ref = std::abs(n - 1.0) < std::abs(noise_ref - 1.0) ? n : noise_ref;
-  for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
-    const MetricsAccumulator* m = merged("", model_order[mi], sensor0, noise_ref);
+  for (std::size_t mi = 0; mi < t.model_order.size(); ++mi) {
+    const MetricsAccumulator* m = t.merged("", t.model_order[mi], sensor0, noise_ref);
     if (!m) continue;
-    Series s{model_order[mi], {}, {}, false, static_cast<int>(mi)};
-    for (int t = 1; t <= 5; ++t) {
-      s.x.push_back(t);
-      s.y.push_back(m->rmse(true, t));
+    Series s{t.model_order[mi], {}, {}, false, static_cast<int>(mi)};
+    for (int h = 1; h <= 5; ++h) {
+      s.x.push_back(h);
+      s.y.push_back(m->rmse(true, h));
     }
     horizon.push_back(s);
-    appendCalibrationSeries(model_order[mi], m->raw(), static_cast<int>(mi), &calib);
+    appendCalibrationSeries(t.model_order[mi], m->raw(), static_cast<int>(mi), &calib);
   }
   if (!horizon.empty())
     writeLinePlot(dir / "rmse_horizon.png",
@@ -259,17 +253,24 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
                       "); grey = calibrated",
                   "horizon [s]", "coverage", calib);
   }
+}
+
+// rmse5_noise.png (and one per condition): host RMSE at 5 s against the
+// noise scale.
+void noisePlots(const std::filesystem::path& dir, const Aggregates& t, const PlotAxes& p) {
+  const auto& sensors = p.sensors;
+  const auto& noises = p.noises;
   auto noisePlot = [&](const std::string& cond, const std::filesystem::path& file) {
     std::vector<Series> out;
-    for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
+    for (std::size_t mi = 0; mi < t.model_order.size(); ++mi) {
       for (const std::string& sensor : sensors) {
-        Series s{model_order[mi] + (sensors.size() > 1 ? " " + sensor : ""),
+        Series s{t.model_order[mi] + (sensors.size() > 1 ? " " + sensor : ""),
                  {},
                  {},
                  false,
                  static_cast<int>(mi)};
         for (double n : noises) {
-          const MetricsAccumulator* m = merged(cond, model_order[mi], sensor, n);
+          const MetricsAccumulator* m = t.merged(cond, t.model_order[mi], sensor, n);
           if (!m) continue;
           s.x.push_back(n);
           s.y.push_back(m->rmse(true, 5));
@@ -284,28 +285,32 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
   };
   if (noises.size() > 1) {
     noisePlot("", dir / "rmse5_noise.png");
-    for (const std::string& cond : conditions)
+    for (const std::string& cond : t.conditions)
       noisePlot(cond, dir / ("rmse5_noise_" + cond + ".png"));
   }
-  // One plot per sweep axis: host RMSE at 5 s against the axis's level,
-  // over all conditions, one line per model (and sensor × noise scale when
-  // the suite has several).
+}
+
+// One plot per sweep axis: host RMSE at 5 s against the axis's level, over
+// all conditions, one line per model (and sensor × noise scale when the
+// suite has several).
+void sweepPlots(const std::filesystem::path& dir, const std::string& suite_name,
+                const Aggregates& t, const PlotAxes& p) {
   std::set<std::pair<std::string, double>> bases;
-  for (const auto& [k, m] : agg) {
+  for (const auto& [k, m] : t.agg) {
     if (!std::get<4>(k).empty()) bases.insert({std::get<2>(k), std::get<3>(k)});
   }
-  for (const auto& [axis, levels] : axes) {
+  for (const auto& [axis, levels] : p.axes) {
     std::vector<Series> out;
-    for (std::size_t mi = 0; mi < model_order.size(); ++mi) {
+    for (std::size_t mi = 0; mi < t.model_order.size(); ++mi) {
       for (const auto& [sensor, noise] : bases) {
-        Series s{model_order[mi] + (bases.size() > 1 ? " " + sensor + " x" + scale(noise) : ""),
+        Series s{t.model_order[mi] + (bases.size() > 1 ? " " + sensor + " x" + scale(noise) : ""),
                  {},
                  {},
                  false,
                  static_cast<int>(mi)};
         for (double level : levels) {
-          const auto it = agg.find(Key{"", model_order[mi], sensor, noise, axis, level});
-          if (it == agg.end()) continue;
+          const auto it = t.agg.find(Key{"", t.model_order[mi], sensor, noise, axis, level});
+          if (it == t.agg.end()) continue;
           s.x.push_back(level);
           s.y.push_back(it->second.rmse(true, 5));
         }
@@ -316,12 +321,53 @@ std::string writeSuiteReport(const std::filesystem::path& dir, const std::string
                   "Host RMSE at 5 s vs " + axis + " (suite " + suite_name + ")", axis + " level",
                   "RMSE at 5 s [m]", out);
   }
+}
+
+}  // namespace
+
+std::string writeSuiteReport(const std::filesystem::path& dir, const std::string& suite_name,
+                             std::vector<CellResult> cells) {
+  std::sort(cells.begin(), cells.end(),
+            [](const CellResult& a, const CellResult& b) { return a.key < b.key; });
+  if (cells.empty()) throw InputError("suite '" + suite_name + "': no finished cells to report");
+  Aggregates t;
+  for (const CellResult& c : cells) t.sweeps |= !c.sweep_axis.empty();
+  nlohmann::ordered_json jcells = nlohmann::ordered_json::array();
+  const std::string csv = cellRows(cells, t, jcells);
+
+  nlohmann::ordered_json jagg = nlohmann::ordered_json::array();
+  std::ostringstream md;
+  md << "# Suite " << suite_name << "\n\n"
+     << cells.size()
+     << " cells. Host RMSE in metres at each horizon, merged over scenarios and seeds; NLL in "
+        "nats; coverage "
+        "= share of ground truth inside the 1σ / 2σ ellipse at 5 s (calibrated: 39 % / 86 %).\n\n";
+  md << "## All conditions\n\n";
+  appendTable(t, "", md, jagg);
+  for (const std::string& cond : t.conditions) {
+    md << "## " << cond << "\n\n";
+    appendTable(t, cond, md, jagg);
+  }
+  md << "software " << kVersion << "\n";
+
+  PlotAxes axes;
+  for (const auto& [k, m] : t.agg) {
+    if (!std::get<4>(k).empty()) {
+      axes.axes[std::get<4>(k)].insert(std::get<5>(k));
+      continue;
+    }
+    axes.sensors.insert(std::get<2>(k));
+    axes.noises.insert(std::get<3>(k));
+  }
+  horizonPlots(dir, suite_name, t, axes);
+  noisePlots(dir, t, axes);
+  sweepPlots(dir, suite_name, t, axes);
 
   nlohmann::ordered_json results = {{"suite", suite_name},
                                     {"software_version", kVersion},
                                     {"cells", jcells},
                                     {"aggregates", jagg}};
-  writeFileAtomically(dir / "results.csv", csv.str());
+  writeFileAtomically(dir / "results.csv", csv);
   writeFileAtomically(dir / "results.json", results.dump(2) + "\n");
   writeFileAtomically(dir / "results.md", md.str());
   return md.str();

@@ -11,6 +11,7 @@ PACKAGES=(
   libyaml-cpp-dev libexpat1-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-dev   # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh)
+  universal-ctags         # tests/style/check_function_length.py
   python3-torch python3-h5py   # examples/python: a model of one's own, exported to TorchScript
   slurm-wlm munge              # --slurm, tested on a local single-node cluster
 )

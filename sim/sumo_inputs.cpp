@@ -31,18 +31,24 @@ std::string num(double v, int precision = 3) {
 
 const char* sumoClass(VehicleClass c, bool hov) {
   switch (c) {
-    case VehicleClass::kMotorcycle: return "motorcycle";
-    case VehicleClass::kTruck: return "truck";
-    case VehicleClass::kCar: return hov ? "hov" : "passenger";
+    case VehicleClass::kMotorcycle:
+      return "motorcycle";
+    case VehicleClass::kTruck:
+      return "truck";
+    case VehicleClass::kCar:
+      return hov ? "hov" : "passenger";
   }
   return "passenger";
 }
 
 const char* guiShape(VehicleClass c) {
   switch (c) {
-    case VehicleClass::kMotorcycle: return "motorcycle";
-    case VehicleClass::kTruck: return "truck";
-    case VehicleClass::kCar: return "passenger";
+    case VehicleClass::kMotorcycle:
+      return "motorcycle";
+    case VehicleClass::kTruck:
+      return "truck";
+    case VehicleClass::kCar:
+      return "passenger";
   }
   return "passenger";
 }
@@ -51,6 +57,103 @@ std::string edgesOf(const RouteSpec& r) {
   std::string out;
   for (const auto& e : r.edges) out += (out.empty() ? "" : " ") + e;
   return out;
+}
+
+// routes.rou.xml's vehicle types: SUMO gives each vType one length and
+// width, so types_per_class types are sampled per class; heterogeneous
+// drivers come with them. speedFactor is drawn per vehicle by SUMO itself
+// (normc).
+void writeVehicleTypes(const Scenario& s, std::mt19937_64& rng, std::ostringstream& r) {
+  r << "  <vTypeDistribution id=\"mix\">\n";
+  const DriverParams& d = s.drivers;
+  for (const auto& m : s.vehicle_mix) {
+    for (int hov = 0; hov < 2; ++hov) {
+      const bool is_hov = hov == 1;
+      if (is_hov && (m.vclass != VehicleClass::kCar || s.hov_share <= 0.0)) continue;
+      double share = m.share;
+      if (m.vclass == VehicleClass::kCar) share *= is_hov ? s.hov_share : 1.0 - s.hov_share;
+      if (share <= 0.0) continue;
+      for (int k = 0; k < d.types_per_class; ++k) {
+        const double length = draw(rng, m.length_m);
+        const double width = draw(rng, m.width_m);
+        const double accel =
+            draw(rng, d.accel_mps2) * (m.vclass == VehicleClass::kTruck ? 0.6 : 1.0);
+        const double decel = draw(rng, d.decel_mps2);
+        const double tau = draw(rng, d.headway_s);
+        const double min_gap = draw(rng, d.min_gap_m);
+        r << "    <vType id=\"" << toString(m.vclass) << (is_hov ? "_hov" : "") << "_" << k
+          << "\" vClass=\"" << sumoClass(m.vclass, is_hov) << "\" guiShape=\"" << guiShape(m.vclass)
+          << "\" probability=\"" << num(share / d.types_per_class, 6) << "\" length=\""
+          << num(length, 2) << "\" width=\"" << num(width, 2) << "\" minGap=\"" << num(min_gap, 2)
+          << "\" maxSpeed=\"" << num(m.max_speed_mps, 2) << "\" accel=\"" << num(accel, 2)
+          << "\" decel=\"" << num(decel, 2) << "\" emergencyDecel=\""
+          << num(std::max(decel, 7.5), 2) << "\" tau=\"" << num(tau, 2) << "\" speedFactor=\"normc("
+          << num(d.speed_factor.mean, 3) << "," << num(d.speed_factor.std, 3) << ","
+          << num(d.speed_factor.min, 3) << "," << num(d.speed_factor.max, 3)
+          << ")\" carFollowModel=\"" << d.car_follow_model << "\" "
+          << (d.car_follow_model == "IDM" ? "delta=\"" + num(d.idm_delta, 2)
+                                          : "sigma=\"" + num(d.krauss_sigma, 3))
+          << "\" laneChangeModel=\"LC2013\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
+          << "\" lcAssertive=\"" << num(d.lc_assertive, 3) << "\" lcCooperative=\""
+          << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\"" << num(d.lc_speed_gain, 3)
+          << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
+      }
+    }
+  }
+  r << "  </vTypeDistribution>\n";
+}
+
+// routes.rou.xml's routes and flows: one flow per descriptor route, in its
+// order.
+void writeFlows(const Scenario& s, const Network& net, double end_time_s, std::ostringstream& r) {
+  // One flow per descriptor route, in its order: a demand's through routes
+  // share what its off-ramp routes do not take (the scenario's
+  // offramp_share, split by the routes' shares).
+  std::vector<std::pair<const RouteSpec*, double>> flows;
+  for (const RouteSpec& route : net.routes) {
+    const double demand_vph =
+        route.demand == "onramp" ? s.demand.onramp_vph : s.demand.mainline_vph;
+    int through = 0;
+    bool exits = false;
+    for (const RouteSpec& o : net.routes) {
+      if (o.demand != route.demand) continue;
+      through += o.offramp ? 0 : 1;
+      exits = exits || o.offramp;
+    }
+    const double exit_share = exits ? s.demand.offramp_share : 0.0;
+    flows.push_back({&route, route.offramp ? demand_vph * exit_share * route.share
+                                           : demand_vph * (1.0 - exit_share) / through});
+  }
+  for (const auto& [route, vph] : flows) {
+    r << "  <route id=\"" << xmlEscape(route->id) << "\" edges=\"" << xmlEscape(edgesOf(*route))
+      << "\"/>\n";
+  }
+  for (const auto& [route, vph] : flows) {
+    if (vph <= 0.0) continue;
+    // Random (Poisson) arrivals: real demand is not a metronome.
+    r << "  <flow id=\"" << xmlEscape(route->id) << "\" type=\"mix\" route=\""
+      << xmlEscape(route->id) << "\" begin=\"0\" end=\"" << num(end_time_s, 1) << "\" period=\"exp("
+      << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
+      << xmlEscape(route->depart_speed) << "\"/>\n";
+  }
+  r << "</routes>\n";
+}
+
+// additional.add.xml: the bottleneck's variable speed sign.
+std::string additionalXml(const Scenario& s, const Network& net) {
+  std::ostringstream a;
+  a << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<additional>\n";
+  if (s.bottleneck_speed_mps > 0.0 && !net.bottleneck_edge.empty()) {
+    const auto& lanes = net.net->edge(net.bottleneck_edge)->lanes;
+    a << "  <variableSpeedSign id=\"bottleneck\" lanes=\"";
+    for (std::size_t i = 0; i < lanes.size(); ++i) {
+      a << (i ? " " : "") << xmlEscape(net.bottleneck_edge) << "_" << i;
+    }
+    a << "\">\n    <step time=\"0\" speed=\"" << num(s.bottleneck_speed_mps, 2)
+      << "\"/>\n  </variableSpeedSign>\n";
+  }
+  a << "</additional>\n";
+  return a.str();
 }
 
 }  // namespace
@@ -80,95 +183,16 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
   }
   in.end_time_s = s.warmup_s + s.duration_s;
 
-  // Vehicle types: SUMO gives each vType one length and width, so sample
-  // types_per_class types per class; heterogeneous drivers come with them.
-  // speedFactor is drawn per vehicle by SUMO itself (normc).
-  std::mt19937_64 rng(s.seed * 0x9E3779B97F4A7C15ULL + 17);
+  std::mt19937_64 rng(s.seed * 0x9E3779B97F4A7C15ULL + 17);  // the vehicle types' draws
   std::ostringstream r;
   r << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
   r << "<!-- generated by iaknn " << kVersion << " from " << xmlCommentText(s.source.string())
     << ", seed " << s.seed << " -->\n<routes>\n";
-  r << "  <vTypeDistribution id=\"mix\">\n";
-  const DriverParams& d = s.drivers;
-  for (const auto& m : s.vehicle_mix) {
-    for (int hov = 0; hov < 2; ++hov) {
-      const bool is_hov = hov == 1;
-      if (is_hov && (m.vclass != VehicleClass::kCar || s.hov_share <= 0.0)) continue;
-      double share = m.share;
-      if (m.vclass == VehicleClass::kCar) share *= is_hov ? s.hov_share : 1.0 - s.hov_share;
-      if (share <= 0.0) continue;
-      for (int k = 0; k < d.types_per_class; ++k) {
-        const double length = draw(rng, m.length_m);
-        const double width = draw(rng, m.width_m);
-        const double accel = draw(rng, d.accel_mps2) * (m.vclass == VehicleClass::kTruck ? 0.6 : 1.0);
-        const double decel = draw(rng, d.decel_mps2);
-        const double tau = draw(rng, d.headway_s);
-        const double min_gap = draw(rng, d.min_gap_m);
-        r << "    <vType id=\"" << toString(m.vclass) << (is_hov ? "_hov" : "") << "_" << k
-          << "\" vClass=\"" << sumoClass(m.vclass, is_hov) << "\" guiShape=\""
-          << guiShape(m.vclass) << "\" probability=\"" << num(share / d.types_per_class, 6)
-          << "\" length=\"" << num(length, 2) << "\" width=\"" << num(width, 2)
-          << "\" minGap=\"" << num(min_gap, 2) << "\" maxSpeed=\"" << num(m.max_speed_mps, 2)
-          << "\" accel=\"" << num(accel, 2) << "\" decel=\"" << num(decel, 2)
-          << "\" emergencyDecel=\"" << num(std::max(decel, 7.5), 2) << "\" tau=\""
-          << num(tau, 2) << "\" speedFactor=\"normc(" << num(d.speed_factor.mean, 3) << ","
-          << num(d.speed_factor.std, 3) << "," << num(d.speed_factor.min, 3) << ","
-          << num(d.speed_factor.max, 3) << ")\" carFollowModel=\"" << d.car_follow_model << "\" "
-          << (d.car_follow_model == "IDM" ? "delta=\"" + num(d.idm_delta, 2) : "sigma=\"" + num(d.krauss_sigma, 3))
-          << "\" laneChangeModel=\"LC2013\" lcKeepRight=\""
-          << num(d.lc_keep_right, 3) << "\" lcAssertive=\"" << num(d.lc_assertive, 3)
-          << "\" lcCooperative=\"" << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\""
-          << num(d.lc_speed_gain, 3) << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
-      }
-    }
-  }
-  r << "  </vTypeDistribution>\n";
-  // One flow per descriptor route, in its order: a demand's through routes
-  // share what its off-ramp routes do not take (the scenario's
-  // offramp_share, split by the routes' shares).
-  std::vector<std::pair<const RouteSpec*, double>> flows;
-  for (const RouteSpec& route : net.routes) {
-    const double demand_vph = route.demand == "onramp" ? s.demand.onramp_vph : s.demand.mainline_vph;
-    int through = 0;
-    bool exits = false;
-    for (const RouteSpec& o : net.routes) {
-      if (o.demand != route.demand) continue;
-      through += o.offramp ? 0 : 1;
-      exits = exits || o.offramp;
-    }
-    const double exit_share = exits ? s.demand.offramp_share : 0.0;
-    flows.push_back({&route, route.offramp ? demand_vph * exit_share * route.share
-                                           : demand_vph * (1.0 - exit_share) / through});
-  }
-  for (const auto& [route, vph] : flows) {
-    r << "  <route id=\"" << xmlEscape(route->id) << "\" edges=\"" << xmlEscape(edgesOf(*route))
-      << "\"/>\n";
-  }
-  for (const auto& [route, vph] : flows) {
-    if (vph <= 0.0) continue;
-    // Random (Poisson) arrivals: real demand is not a metronome.
-    r << "  <flow id=\"" << xmlEscape(route->id) << "\" type=\"mix\" route=\""
-      << xmlEscape(route->id) << "\" begin=\"0\" end=\"" << num(in.end_time_s, 1)
-      << "\" period=\"exp(" << num(vph / 3600.0, 6)
-      << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
-      << xmlEscape(route->depart_speed) << "\"/>\n";
-  }
-  r << "</routes>\n";
+  writeVehicleTypes(s, rng, r);
+  writeFlows(s, net, in.end_time_s, r);
   writeFileAtomically(in.routes_file, r.str());
 
-  std::ostringstream a;
-  a << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<additional>\n";
-  if (s.bottleneck_speed_mps > 0.0 && !net.bottleneck_edge.empty()) {
-    const auto& lanes = net.net->edge(net.bottleneck_edge)->lanes;
-    a << "  <variableSpeedSign id=\"bottleneck\" lanes=\"";
-    for (std::size_t i = 0; i < lanes.size(); ++i) {
-      a << (i ? " " : "") << xmlEscape(net.bottleneck_edge) << "_" << i;
-    }
-    a << "\">\n    <step time=\"0\" speed=\"" << num(s.bottleneck_speed_mps, 2)
-      << "\"/>\n  </variableSpeedSign>\n";
-  }
-  a << "</additional>\n";
-  writeFileAtomically(in.additional_file, a.str());
+  writeFileAtomically(in.additional_file, additionalXml(s, net));
 
   in.options = {
       {"--net-file", std::filesystem::absolute(net.netFile()).string()},

@@ -72,3 +72,13 @@ add_test(NAME docs.links_checker_finds_broken_links
          COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/docs/check_links.py ${CMAKE_SOURCE_DIR}/tests/docs/broken)
 set_tests_properties(docs.links_checker_finds_broken_links PROPERTIES
                      PASS_REGULAR_EXPRESSION "links: 2 passed, 3 failed \\(2 pages\\)")
+
+# No function in apps/ core/ sim/ predictor/ eval/ over 100 lines (Universal
+# Ctags; the allow-list in the script says why for each exception); the check
+# itself must refuse a 102-line function.
+add_test(NAME style.function_length
+         COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/style/check_function_length.py ${CMAKE_SOURCE_DIR})
+add_test(NAME style.function_length_checker_finds_long_functions
+         COMMAND python3 ${CMAKE_SOURCE_DIR}/tests/style/check_function_length.py ${CMAKE_SOURCE_DIR}/tests/style/long)
+set_tests_properties(style.function_length_checker_finds_long_functions PROPERTIES
+                     PASS_REGULAR_EXPRESSION "apps/long.cpp:tooLong \\(line 2\\): 102 lines.*function length: 1 passed, 1 failed")
