@@ -41,15 +41,12 @@ IAKNN_KERNEL void filterStepScene(const FilterScene& f, int64_t E, float dt, flo
   float* __restrict op = f.out_p, * __restrict ov = f.out_v, * __restrict oa = f.out_ppp, * __restrict ob = f.out_ppv, * __restrict oc = f.out_pvv;
 #pragma GCC ivdep
   for (int64_t e = 0; e < E; ++e) {
-    // choleskyToCov: [l11 0; l21 l22] times its transpose, the diagonal
-    // through softplus.
-    const float ql11 = fastmath::softplus(q[e]) + eps_q, ql21 = q[E + e],
-                ql22 = fastmath::softplus(q[2 * E + e]) + eps_q;
-    const float rl11 = fastmath::softplus(r[e]) + eps_r, rl21 = r[E + e],
-                rl22 = fastmath::softplus(r[2 * E + e]) + eps_r;
-    const KalmanElement k = kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], ql11 * ql11,
-                                          ql11 * ql21, ql21 * ql21 + ql22 * ql22, rl11 * rl11,
-                                          rl11 * rl21, rl21 * rl21 + rl22 * rl22, tp[e], tv[e], dt);
+    // choleskyToCov: [l11 0; l21 l22] times its transpose.
+    const Cholesky lq = choleskyAt(q, E, e, eps_q), lr = choleskyAt(r, E, e, eps_r);
+    const KalmanElement k =
+        kalmanElement(p[e], v[e], pa[e], pb[e], pc[e], uu[e], lq.l11 * lq.l11, lq.l11 * lq.l21,
+                      lq.l21 * lq.l21 + lq.l22 * lq.l22, lr.l11 * lr.l11, lr.l11 * lr.l21,
+                      lr.l21 * lr.l21 + lr.l22 * lr.l22, tp[e], tv[e], dt);
     op[e] = k.p;
     ov[e] = k.v;
     oa[e] = k.ppp;
@@ -65,13 +62,10 @@ IAKNN_KERNEL void filterStepSceneBackward(const FilterScene& f, const FilterScen
   float* __restrict dp = g.d_p, * __restrict dv = g.d_v, * __restrict da = g.d_ppp, * __restrict db = g.d_ppv, * __restrict dc = g.d_pvv, * __restrict du = g.d_u, * __restrict dq = g.d_q_raw, * __restrict dr = g.d_r_raw, * __restrict dtp = g.d_tp, * __restrict dtv = g.d_tv;
 #pragma GCC ivdep
   for (int64_t e = 0; e < E; ++e) {
-    const float ql11 = fastmath::softplus(q[e]) + eps_q, ql21 = q[E + e],
-                ql22 = fastmath::softplus(q[2 * E + e]) + eps_q;
-    const float rl11 = fastmath::softplus(r[e]) + eps_r, rl21 = r[E + e],
-                rl22 = fastmath::softplus(r[2 * E + e]) + eps_r;
+    const Cholesky lq = choleskyAt(q, E, e, eps_q), lr = choleskyAt(r, E, e, eps_r);
     const KalmanElementGrad<float> k = kalmanElementBackward<float>(
-        p[e], v[e], pa[e], pb[e], pc[e], uu[e], ql11, ql21, ql22, rl11, rl21, rl22, tp[e], tv[e],
-        dt, gp[e], gv[e], ga[e], gb[e], gc[e]);
+        p[e], v[e], pa[e], pb[e], pc[e], uu[e], lq.l11, lq.l21, lq.l22, lr.l11, lr.l21, lr.l22,
+        tp[e], tv[e], dt, gp[e], gv[e], ga[e], gb[e], gc[e]);
     dp[e] = k.p;
     dv[e] = k.v;
     da[e] = k.pa;

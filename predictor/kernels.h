@@ -6,42 +6,88 @@
 // calls them with the tensors' pointers.
 #include <cstdint>
 
+#include "predictor/fast_math.h"
+
 namespace iaknn::predictor::kernels {
 
 // One element of kalmanPredict then kalmanUpdate (Joseph form), the
-// algebra of those functions operation for operation.
+// algebra of those functions operation for operation: the intermediates, in
+// the one order that kalmanElement and its reverse mode share.
+template <class T>
+struct KalmanForward {
+  T pp, pv, a, b, c, s11, s12, s22, det, i11, i12, i22, k11, k12, k21, k22, yp, yv;
+  T a11, a12, a21, a22, m11, m12, m21, m22, n11, n12, n21, n22;
+};
+
+// always_inline: the kernel loops vectorise only with the bodies inlined.
+template <class T>
+__attribute__((always_inline)) inline KalmanForward<T> kalmanForward(T p, T v, T pa, T pb, T pc,
+                                                                     T u, T qa, T qb, T qc, T r11,
+                                                                     T r12, T r22, T tp, T tv,
+                                                                     T dt) {
+  KalmanForward<T> f;
+  const T half_dt2 = T(0.5) * dt * dt;
+  // Predict (kalmanPredict).
+  f.pp = p + dt * v + half_dt2 * u;
+  f.pv = v + dt * u;
+  f.a = pa + T(2) * dt * pb + dt * dt * pc + qa;
+  f.b = pb + dt * pc + qb;
+  f.c = pc + qc;
+  // Update (kalmanUpdate).
+  f.s11 = f.a + r11;
+  f.s12 = f.b + r12;
+  f.s22 = f.c + r22;
+  f.det = f.s11 * f.s22 - f.s12 * f.s12;
+  f.i11 = f.s22 / f.det;
+  f.i12 = -f.s12 / f.det;
+  f.i22 = f.s11 / f.det;
+  f.k11 = f.a * f.i11 + f.b * f.i12;
+  f.k12 = f.a * f.i12 + f.b * f.i22;
+  f.k21 = f.b * f.i11 + f.c * f.i12;
+  f.k22 = f.b * f.i12 + f.c * f.i22;
+  f.yp = tp - f.pp;
+  f.yv = tv - f.pv;
+  f.a11 = T(1) - f.k11;
+  f.a12 = -f.k12;
+  f.a21 = -f.k21;
+  f.a22 = T(1) - f.k22;
+  f.m11 = f.a11 * f.a + f.a12 * f.b;
+  f.m12 = f.a11 * f.b + f.a12 * f.c;
+  f.m21 = f.a21 * f.a + f.a22 * f.b;
+  f.m22 = f.a21 * f.b + f.a22 * f.c;
+  f.n11 = f.k11 * r11 + f.k12 * r12;
+  f.n12 = f.k11 * r12 + f.k12 * r22;
+  f.n21 = f.k21 * r11 + f.k22 * r12;
+  f.n22 = f.k21 * r12 + f.k22 * r22;
+  return f;
+}
+
 struct KalmanElement {
   float p, v, ppp, ppv, pvv;
 };
 inline KalmanElement kalmanElement(float p, float v, float pa, float pb, float pc, float u,
                                    float qa, float qb, float qc, float r11, float r12, float r22,
                                    float tp, float tv, float dt) {
-  const float half_dt2 = 0.5f * dt * dt;
-  // Predict (kalmanPredict).
-  const float pp = p + dt * v + half_dt2 * u, pv = v + dt * u;
-  const float a = pa + 2.0f * dt * pb + dt * dt * pc + qa;
-  const float b = pb + dt * pc + qb;
-  const float c = pc + qc;
-  // Update (kalmanUpdate).
-  const float s11 = a + r11, s12 = b + r12, s22 = c + r22;
-  const float det = s11 * s22 - s12 * s12;
-  const float i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
-  const float k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
-  const float k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
-  const float yp = tp - pp, yv = tv - pv;
+  const KalmanForward<float> f =
+      kalmanForward<float>(p, v, pa, pb, pc, u, qa, qb, qc, r11, r12, r22, tp, tv, dt);
   KalmanElement o;
-  o.p = pp + k11 * yp + k12 * yv;
-  o.v = pv + k21 * yp + k22 * yv;
-  const float a11 = 1.0f - k11, a12 = -k12, a21 = -k21, a22 = 1.0f - k22;
-  const float m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
-  const float m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
-  const float n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
-  const float n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
-  o.ppp = m11 * a11 + m12 * a12 + n11 * k11 + n12 * k12;
-  o.ppv = 0.5f * ((m11 * a21 + m12 * a22 + n11 * k21 + n12 * k22) +
-                  (m21 * a11 + m22 * a12 + n21 * k11 + n22 * k12));
-  o.pvv = m21 * a21 + m22 * a22 + n21 * k21 + n22 * k22;
+  o.p = f.pp + f.k11 * f.yp + f.k12 * f.yv;
+  o.v = f.pv + f.k21 * f.yp + f.k22 * f.yv;
+  o.ppp = f.m11 * f.a11 + f.m12 * f.a12 + f.n11 * f.k11 + f.n12 * f.k12;
+  o.ppv = 0.5f * ((f.m11 * f.a21 + f.m12 * f.a22 + f.n11 * f.k21 + f.n12 * f.k22) +
+                  (f.m21 * f.a11 + f.m22 * f.a12 + f.n21 * f.k11 + f.n22 * f.k12));
+  o.pvv = f.m21 * f.a21 + f.m22 * f.a22 + f.n21 * f.k21 + f.n22 * f.k22;
   return o;
+}
+
+// A Cholesky factor [l11 0; l21 l22] from its raw [3, E] array at element
+// e, the diagonal through softplus (choleskyToCov).
+struct Cholesky {
+  float l11, l21, l22;
+};
+__attribute__((always_inline)) inline Cholesky choleskyAt(const float* raw, int64_t E, int64_t e,
+                                                          float eps) {
+  return {fastmath::softplus(raw[e]) + eps, raw[E + e], fastmath::softplus(raw[2 * E + e]) + eps};
 }
 
 // Reverse mode of one filter element, for training: the gradients of
@@ -55,7 +101,6 @@ struct KalmanElementGrad {
   T p, v, pa, pb, pc, u, ql11, ql21, ql22, rl11, rl21, rl22, tp, tv;
 };
 
-// always_inline: the kernel loop vectorises only with the body inlined.
 template <class T>
 __attribute__((always_inline)) inline KalmanElementGrad<T> kalmanElementBackward(
     T p, T v, T pa, T pb, T pc, T u, T ql11, T ql21, T ql22, T rl11, T rl21, T rl22, T tp, T tv,
@@ -63,22 +108,14 @@ __attribute__((always_inline)) inline KalmanElementGrad<T> kalmanElementBackward
   const T half_dt2 = T(0.5) * dt * dt;
   const T qa = ql11 * ql11, qb = ql11 * ql21, qc = ql21 * ql21 + ql22 * ql22;
   const T r11 = rl11 * rl11, r12 = rl11 * rl21, r22 = rl21 * rl21 + rl22 * rl22;
-  // Forward, as kalmanElement.
-  const T pp = p + dt * v + half_dt2 * u, pv = v + dt * u;
-  const T a = pa + T(2) * dt * pb + dt * dt * pc + qa;
-  const T b = pb + dt * pc + qb;
-  const T c = pc + qc;
-  const T s11 = a + r11, s12 = b + r12, s22 = c + r22;
-  const T det = s11 * s22 - s12 * s12;
-  const T i11 = s22 / det, i12 = -s12 / det, i22 = s11 / det;
-  const T k11 = a * i11 + b * i12, k12 = a * i12 + b * i22;
-  const T k21 = b * i11 + c * i12, k22 = b * i12 + c * i22;
-  const T yp = tp - pp, yv = tv - pv;
-  const T a11 = T(1) - k11, a12 = -k12, a21 = -k21, a22 = T(1) - k22;
-  const T m11 = a11 * a + a12 * b, m12 = a11 * b + a12 * c;
-  const T m21 = a21 * a + a22 * b, m22 = a21 * b + a22 * c;
-  const T n11 = k11 * r11 + k12 * r12, n12 = k11 * r12 + k12 * r22;
-  const T n21 = k21 * r11 + k22 * r12, n22 = k21 * r12 + k22 * r22;
+  // The forward's intermediates, recomputed as kalmanElement computes them.
+  const KalmanForward<T> f =
+      kalmanForward<T>(p, v, pa, pb, pc, u, qa, qb, qc, r11, r12, r22, tp, tv, dt);
+  const T a = f.a, b = f.b, c = f.c, s11 = f.s11, s12 = f.s12, s22 = f.s22, det = f.det;
+  const T i11 = f.i11, i12 = f.i12, i22 = f.i22, k11 = f.k11, k12 = f.k12, k21 = f.k21, k22 = f.k22,
+          yp = f.yp, yv = f.yv;
+  const T a11 = f.a11, a12 = f.a12, a21 = f.a21, a22 = f.a22, m11 = f.m11, m12 = f.m12, m21 = f.m21,
+          m22 = f.m22, n11 = f.n11, n12 = f.n12, n21 = f.n21, n22 = f.n22;
   // Covariance outputs: Ppv is the mean of the two off-diagonal products.
   const T gh = T(0.5) * g_ob;
   const T g_m11 = g_oa * a11 + gh * a21, g_m12 = g_oa * a12 + gh * a22;

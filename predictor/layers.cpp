@@ -1,5 +1,7 @@
 #include "predictor/layers.h"
 
+#include <array>
+
 #include "predictor/kernels.h"
 
 namespace iaknn::predictor {
@@ -346,6 +348,30 @@ FilterState fusedKalmanStep(const FilterState& s, const Tensor& u, const Tensor&
   return o;
 }
 
+namespace {
+
+// The inputs of one scene's filter step, the scene `off` elements into the
+// [B, N, L, 2] state tensors (p, v, Ppp, Ppv, Pvv, u) and 3·off into the raw
+// Cholesky factors [B, 3, N, L, 2]; tp and tv point at the scene's T_t.
+kernels::FilterScene sceneInputs(const std::array<Tensor, 6>& state, const float* q_raw,
+                                 const float* r_raw, const float* tp, const float* tv,
+                                 int64_t off) {
+  kernels::FilterScene f{};
+  f.p = state[0].data_ptr<float>() + off;
+  f.v = state[1].data_ptr<float>() + off;
+  f.ppp = state[2].data_ptr<float>() + off;
+  f.ppv = state[3].data_ptr<float>() + off;
+  f.pvv = state[4].data_ptr<float>() + off;
+  f.u = state[5].data_ptr<float>() + off;
+  f.q_raw = q_raw + 3 * off;
+  f.r_raw = r_raw + 3 * off;
+  f.tp = tp;
+  f.tv = tv;
+  return f;
+}
+
+}  // namespace
+
 FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor& q_raw,
                             const Tensor& r_raw, const Tensor& tp, const Tensor& tv, double dt_d,
                             double eps_q_d, double eps_r_d) {
@@ -373,17 +399,9 @@ FilterState fusedFilterStep(const FilterState& s, const Tensor& u, const Tensor&
   forScenes(B, [&](int64_t b0, int64_t b1) {
     for (int64_t b = b0; b < b1; ++b) {
       const int64_t off = b * E;
-      kernels::FilterScene f;
-      f.p = P.data_ptr<float>() + off;
-      f.v = V.data_ptr<float>() + off;
-      f.ppp = A.data_ptr<float>() + off;
-      f.ppv = Bc.data_ptr<float>() + off;
-      f.pvv = C.data_ptr<float>() + off;
-      f.u = U.data_ptr<float>() + off;
-      f.q_raw = q + b * 3 * E;
-      f.r_raw = r + b * 3 * E;
-      f.tp = tp.data_ptr<float>() + b * t_stride;
-      f.tv = tv.data_ptr<float>() + b * t_stride;
+      kernels::FilterScene f =
+          sceneInputs({P, V, A, Bc, C, U}, q, r, tp.data_ptr<float>() + b * t_stride,
+                      tv.data_ptr<float>() + b * t_stride, off);
       f.out_p = o.p.data_ptr<float>() + off;
       f.out_v = o.v.data_ptr<float>() + off;
       f.out_ppp = o.Ppp.data_ptr<float>() + off;
@@ -447,17 +465,9 @@ struct FilterStepFunction : torch::autograd::Function<FilterStepFunction> {
       for (int64_t b = b0; b < b1; ++b) {
         const int64_t off = b * E;
         const auto at = [&](const Tensor& t, int64_t o) { return t.data_ptr<float>() + o; };
-        kernels::FilterScene f;
-        f.p = at(P, off);
-        f.v = at(V, off);
-        f.ppp = at(A, off);
-        f.ppv = at(Bc, off);
-        f.pvv = at(C, off);
-        f.u = at(U, off);
-        f.q_raw = at(Q, 3 * off);
-        f.r_raw = at(R, 3 * off);
-        f.tp = at(TP, off);
-        f.tv = at(TV, off);
+        const kernels::FilterScene f =
+            sceneInputs({P, V, A, Bc, C, U}, Q.data_ptr<float>(), R.data_ptr<float>(), at(TP, off),
+                        at(TV, off), off);
         kernels::FilterSceneGrad d;
         d.g_p = at(g[0], off);
         d.g_v = at(g[1], off);
