@@ -98,6 +98,10 @@ int runRender(const RenderArgs& a) {
   fo.history_frames = h.history_frames;
   fo.horizon_frames = h.horizon_frames;
   fo.follow_id = a.follow_id;
+  if (ro.view == eval::RenderView::kFixed) {
+    fo.view_start_m = ro.view_start_m;
+    fo.view_end_m = ro.view_end_m;
+  }
   eval::FrameBuilder frames(fo);
 
   std::filesystem::path video_path;
@@ -135,8 +139,14 @@ int runRender(const RenderArgs& a) {
       std::snprintf(name, sizeof name, "snapshot-%.1fs.png", step * dt);
       const std::filesystem::path png = a.out.empty() ? dir / name : std::filesystem::path(a.out);
       renderer.writePng(frames.frame(), png);
-      std::printf("wrote %s (t = %.1f s, focus vehicle %lld)\n", png.c_str(), step * dt,
-                  static_cast<long long>(frames.focusId()));
+      if (frames.focusId() >= 0) {
+        std::printf("wrote %s (t = %.1f s, focus vehicle %lld, inside the view)\n", png.c_str(),
+                    step * dt, static_cast<long long>(frames.focusId()));
+      } else {
+        std::printf("wrote %s (t = %.1f s, no focus: no host predicted so far is inside the view "
+                    "at this time)\n",
+                    png.c_str(), step * dt);
+      }
     }
     progress.update(static_cast<double>(step - first + 1));
   }

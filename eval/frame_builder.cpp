@@ -15,6 +15,13 @@ bool FrameBuilder::present(std::int64_t id) const {
   return std::any_of(vehicles_.begin(), vehicles_.end(), [id](const RenderVehicle& v) { return v.id == id; });
 }
 
+bool FrameBuilder::inView(std::int64_t id) const {
+  if (o_.follow_id >= 0) return present(id);
+  return std::any_of(vehicles_.begin(), vehicles_.end(), [&](const RenderVehicle& v) {
+    return v.id == id && v.cx_m >= o_.view_start_m && v.cx_m <= o_.view_end_m;
+  });
+}
+
 void FrameBuilder::beginStep(std::int64_t step, double time_s, std::vector<RenderVehicle> vehicles,
                              const std::vector<ObservedPoint>& observed) {
   step_ = step;
@@ -32,12 +39,22 @@ void FrameBuilder::beginStep(std::int64_t step, double time_s, std::vector<Rende
   for (auto it = observed_.begin(); it != observed_.end();) {
     it = seen.count(it->first) ? std::next(it) : observed_.erase(it);
   }
-  if (focus_id_ >= 0 && !present(focus_id_)) {
+  if (focus_id_ >= 0 && !inView(focus_id_)) {
     have_prediction_ = false;
     truth_future_.clear();
     if (o_.follow_id < 0) focus_id_ = -1;
   }
-  choosing_ = focus_id_ < 0;
+  // Gone between prediction steps: the most upstream host of the newest
+  // predictions that is in view, with the truth it has met since.
+  if (focus_id_ < 0 && o_.follow_id < 0) {
+    const ScoredWindow* best = nullptr;
+    for (const ScoredWindow& w : last_batch_) {
+      if (inView(w.host_id) && (!best || w.origin_x_m < best->origin_x_m)) best = &w;
+    }
+    if (best) adopt(*best);
+    provisional_ = best != nullptr;
+  }
+  choosing_ = focus_id_ < 0 || provisional_;
   if (have_prediction_) {
     const std::int64_t k = step - focus_window_.frame;
     if (k >= 1 && k <= o_.horizon_frames) {
@@ -56,11 +73,24 @@ void FrameBuilder::adopt(const ScoredWindow& w) {
 }
 
 void FrameBuilder::addPrediction(const ScoredWindow& w) {
+  if (o_.follow_id < 0) {
+    if (w.frame != last_batch_step_) last_batch_.clear();
+    last_batch_step_ = w.frame;
+    last_batch_.push_back(w);
+  }
   if (o_.follow_id >= 0) {
     if (w.host_id == o_.follow_id) adopt(w);
     return;
   }
-  if (w.host_id == focus_id_ || (choosing_ && (!have_prediction_ || w.origin_x_m < focus_window_.origin_x_m))) {
+  // A focus taken from the previous predictions gives way to this step's, as
+  // a focus lost at a prediction step would.
+  if (choosing_ && provisional_) {
+    have_prediction_ = false;
+    provisional_ = false;
+  }
+  if (w.host_id == focus_id_ ||
+      (choosing_ && inView(w.host_id) &&
+       (!have_prediction_ || w.origin_x_m < focus_window_.origin_x_m))) {
     adopt(w);
   }
 }
@@ -73,7 +103,7 @@ RenderFrame FrameBuilder::frame() const {
   f.vehicles = vehicles_;
   f.models = o_.models;
   f.rmse = rmse_;
-  f.has_focus = focus_id_ >= 0 && present(focus_id_);
+  f.has_focus = focus_id_ >= 0 && inView(focus_id_);
   if (!f.has_focus) return f;
   RenderFocus& fo = f.focus;
   fo.host_id = focus_id_;

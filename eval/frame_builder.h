@@ -22,14 +22,18 @@ struct FrameBuilderOptions {
   int history_frames = 20;
   int horizon_frames = 50;
   std::int64_t follow_id = -1;  // -1: pick a host automatically
+  // The fixed view's x range: an automatic focus is a host inside it (the
+  // vehicles fed reach past it, and a host out there would show its trail
+  // at the edge but not itself). The follow view: unbounded.
+  double view_start_m = -1e300, view_end_m = 1e300;
 };
 
 // Composes what a video frame shows from the step-by-step state of a run,
 // using only what is known at that step: the online loop feeds it live and
 // `iaknn render` feeds it from predictions.h5 in the same order, so both give
 // the same frames. The focus host is the followed vehicle, or else (when the
-// current one has gone) the most upstream host of the newest predictions,
-// which stays in view longest.
+// current one has gone or left the view) the most upstream host of the
+// newest predictions that is in view, which stays in view longest.
 class FrameBuilder {
  public:
   explicit FrameBuilder(FrameBuilderOptions options);
@@ -47,6 +51,7 @@ class FrameBuilder {
 
  private:
   bool present(std::int64_t id) const;
+  bool inView(std::int64_t id) const;  // present, and inside the view when chosen automatically
   void adopt(const ScoredWindow& w);
 
   FrameBuilderOptions o_;
@@ -64,6 +69,11 @@ class FrameBuilder {
   // True during a step that started without a focus: the step's most
   // upstream prediction becomes the focus.
   bool choosing_ = false;
+  // The newest prediction step's windows: a focus that leaves the view
+  // between prediction steps is replaced from them at once.
+  std::vector<ScoredWindow> last_batch_;
+  std::int64_t last_batch_step_ = -1;
+  bool provisional_ = false;  // the focus came from last_batch_ at this step
 };
 
 }  // namespace iaknn::eval

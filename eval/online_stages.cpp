@@ -223,6 +223,10 @@ VideoStage::VideoStage(const sim::Scenario& scenario, const sim::SensorSpec& sen
   fo.history_frames = plan.history;
   fo.horizon_frames = plan.horizon;
   fo.follow_id = o.video.follow_id;
+  if (ro.view == RenderView::kFixed) {
+    fo.view_start_m = ro.view_start_m;
+    fo.view_end_m = ro.view_end_m;
+  }
   frames_ = std::make_unique<FrameBuilder>(fo);
   const double dt = plan.dt;
   from_ = o.video.from_s >= 0 ? std::llround(o.video.from_s / dt) : plan.warmup_steps + 1;

@@ -11,6 +11,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "core/error.h"
+#include "eval/frame_builder.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
 #include "tests/common/sim_helpers.h"
@@ -127,6 +128,64 @@ std::string str(const Bgr& c) {
 }
 
 #define EXPECT_COLOUR(actual, expected) EXPECT_EQ(str(actual), str(expected))
+
+// A snapshot's host is inside the view. Host A (upstream, so chosen) runs
+// out of the fixed view 0-100 m while the vehicles fed still reach past it;
+// the focus then moves to the newest predictions' host that is in view (B),
+// and at the next prediction step to that step's most upstream host (C).
+// With the view unbounded (the follow view) A stays the focus.
+TEST(FrameBuilderTest, TheAutomaticFocusIsAHostInsideTheFixedView) {
+  const auto window = [](std::int64_t step, std::int64_t host, double x) {
+    eval::ScoredWindow w;
+    w.frame = step;
+    w.time_s = step * 0.1;
+    w.host_id = host;
+    w.origin_x_m = x;
+    w.agent_ids = {host};
+    w.mean = {std::vector<float>(50 * 2, 0.0f)};
+    w.cov = {{}};
+    return w;
+  };
+  // A at 10 m + 5 m per step, B at 40 m + 1 m, C at 5 m from step 30 on.
+  const auto x = [](char id, std::int64_t step) {
+    return id == 'A' ? 10.0 + 5.0 * (step - 10) : id == 'B' ? 40.0 + (step - 10) : 5.0 + (step - 30);
+  };
+  for (const bool bounded : {true, false}) {
+    SCOPED_TRACE(bounded ? "fixed view 0-100 m" : "unbounded");
+    eval::FrameBuilderOptions o;
+    o.models = {"cv"};
+    if (bounded) {
+      o.view_start_m = 0.0;
+      o.view_end_m = 100.0;
+    }
+    eval::FrameBuilder frames(o);
+    for (std::int64_t step = 10; step <= 30; ++step) {
+      std::vector<eval::RenderVehicle> vs = {{1, x('A', step), 0.0, 0.0, 4.5, 1.8},
+                                             {2, x('B', step), 3.7, 0.0, 4.5, 1.8}};
+      if (step >= 30) vs.push_back({3, x('C', step), 0.0, 0.0, 4.5, 1.8});
+      frames.beginStep(step, step * 0.1, vs, {});
+      if (step == 10) {
+        frames.addPrediction(window(10, 1, x('A', 10)));
+        frames.addPrediction(window(10, 2, x('B', 10)));
+      }
+      if (step == 30) {
+        frames.addPrediction(window(30, 2, x('B', 30)));
+        frames.addPrediction(window(30, 3, x('C', 30)));
+      }
+      const eval::RenderFrame f = frames.frame();
+      ASSERT_TRUE(f.has_focus) << "step " << step;
+      const std::int64_t want = !bounded ? 1 : step <= 28 ? 1 : step == 29 ? 2 : 3;
+      EXPECT_EQ(f.focus.host_id, want) << "step " << step;
+      if (bounded) {
+        for (const auto& v : f.vehicles) {
+          if (v.id == f.focus.host_id) {
+            EXPECT_LE(v.cx_m, 100.0) << "step " << step;
+          }
+        }
+      }
+    }
+  }
+}
 
 TEST(RendererTest, FixedSingleStripMapsXLinearlyAndPaintsHostRoadAndClasses) {
   // 200 m of three lanes at 1280x260 fit one strip across the full width, so
