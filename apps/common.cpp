@@ -54,8 +54,10 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_flag("--video", a.video, "Record a top-down video (DIR/video.mp4) while running");
   cmd->add_option("--video-out", a.video_out,
                   "Video file (implies --video; default DIR/video.mp4)");
-  cmd->add_option("--view", a.view, "Video camera: fixed (study area) or follow (a host)")
-      ->check(CLI::IsMember({"fixed", "follow"}));
+  cmd->add_option("--view", a.view,
+                  "Video camera: fixed (study area, straightened), follow (a host) or map (the "
+                  "road as it lies in SUMO's coordinates)")
+      ->check(CLI::IsMember({"fixed", "follow", "map"}));
   cmd->add_option("--follow", a.follow_id,
                   "Vehicle id the video focuses on (default: chosen automatically)")
       ->check(CLI::Range(0LL, 1LL << 40));

@@ -14,6 +14,7 @@
 #include "eval/metrics.h"
 #include "eval/prediction_log.h"
 #include "eval/renderer.h"
+#include "sim/network.h"
 #include "sim/sensor.h"
 
 namespace iaknn::apps {
@@ -87,7 +88,17 @@ int runRender(const RenderArgs& a) {
   ro.width_px = a.width_px;
   ro.height_px = a.height_px;
   ro.fps = a.fps;
-  ro.view = a.view == "follow" ? eval::RenderView::kFollow : eval::RenderView::kFixed;
+  ro.view = a.view == "follow" ? eval::RenderView::kFollow
+            : a.view == "map"  ? eval::RenderView::kMap
+                               : eval::RenderView::kFixed;
+  if (ro.view == eval::RenderView::kMap) {
+    try {
+      ro.road_frame = sim::network(h.network).frame;
+    } catch (const InputError& e) {
+      throw InputError("--view map: the run's network '" + h.network +
+                       "' is needed to lay the road as it lies: " + e.what());
+    }
+  }
   ro.view_start_m = h.view_start_m + 150.0;  // the study area (the log keeps a 150 m margin)
   ro.view_end_m = h.view_end_m - 150.0;
   eval::Renderer renderer(log.lanes, ro);
@@ -98,7 +109,7 @@ int runRender(const RenderArgs& a) {
   fo.history_frames = h.history_frames;
   fo.horizon_frames = h.horizon_frames;
   fo.follow_id = a.follow_id;
-  if (ro.view == eval::RenderView::kFixed) {
+  if (ro.view != eval::RenderView::kFollow) {
     fo.view_start_m = ro.view_start_m;
     fo.view_end_m = ro.view_end_m;
   }
@@ -143,9 +154,10 @@ int runRender(const RenderArgs& a) {
         std::printf("wrote %s (t = %.1f s, focus vehicle %lld, inside the view)\n", png.c_str(),
                     step * dt, static_cast<long long>(frames.focusId()));
       } else {
-        std::printf("wrote %s (t = %.1f s, no focus: no host predicted so far is inside the view "
-                    "at this time)\n",
-                    png.c_str(), step * dt);
+        std::printf(
+            "wrote %s (t = %.1f s, no focus: no host predicted so far is inside the view "
+            "at this time)\n",
+            png.c_str(), step * dt);
       }
     }
     progress.update(static_cast<double>(step - first + 1));
@@ -173,8 +185,10 @@ Command addRenderCommand(CLI::App& app) {
                   "Video file (.mp4) or, with --snapshot, PNG (default: in the run directory)");
   cmd->add_option("--follow", a->follow_id, "Vehicle id to follow and highlight")
       ->check(CLI::Range(0LL, 1LL << 40));
-  cmd->add_option("--view", a->view, "fixed (study area) or follow")
-      ->check(CLI::IsMember({"fixed", "follow"}));
+  cmd->add_option("--view", a->view,
+                  "fixed (study area, straightened), follow (a host) or map (the road as it lies "
+                  "in SUMO's coordinates)")
+      ->check(CLI::IsMember({"fixed", "follow", "map"}));
   cmd->add_option("--from", a->from_s, "Start, simulated seconds")->check(CLI::NonNegativeNumber);
   cmd->add_option("--to", a->to_s, "End, simulated seconds")->check(CLI::NonNegativeNumber);
   cmd->add_option("--snapshot", a->snapshot_s,

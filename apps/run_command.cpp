@@ -77,7 +77,9 @@ void setVideo(const RunArgs& a, const std::filesystem::path& out, eval::VideoOpt
     v.render.width_px = a.width_px;
     v.render.height_px = a.height_px;
     v.render.fps = a.fps;
-    v.render.view = a.view == "follow" ? eval::RenderView::kFollow : eval::RenderView::kFixed;
+    v.render.view = a.view == "follow" ? eval::RenderView::kFollow
+                    : a.view == "map"  ? eval::RenderView::kMap
+                                       : eval::RenderView::kFixed;
     v.follow_id = a.follow_id;
     v.from_s = a.from_s;
     v.to_s = a.to_s;

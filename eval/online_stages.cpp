@@ -215,6 +215,7 @@ VideoStage::VideoStage(const sim::Scenario& scenario, const sim::SensorSpec& sen
   ro.view_start_m = view.first;
   ro.view_end_m = view.second;
   res.video_view_m = view;
+  if (ro.view == RenderView::kMap) ro.road_frame = sim::network(scenario.network).frame;
   renderer_ = std::make_unique<Renderer>(simulation.laneGeometry(), ro);
   FrameBuilderOptions fo;
   fo.models = models;
@@ -223,7 +224,7 @@ VideoStage::VideoStage(const sim::Scenario& scenario, const sim::SensorSpec& sen
   fo.history_frames = plan.history;
   fo.horizon_frames = plan.horizon;
   fo.follow_id = o.video.follow_id;
-  if (ro.view == RenderView::kFixed) {
+  if (ro.view != RenderView::kFollow) {
     fo.view_start_m = ro.view_start_m;
     fo.view_end_m = ro.view_end_m;
   }

@@ -285,17 +285,30 @@ bool roadYRange(const sim::LaneGeometry& geo, double x0, double x1, double* ymin
 
 // One camera: a rectangle of the image showing network x from x0_m at a
 // scale of px_per_m, y flipped (left of travel is up), y = yc_m mid-height.
+//
+// The map view's camera instead maps road points through the road frame to
+// SUMO's coordinates (north up), centred on (mx0, my0): the road as it lies.
 struct Tile {
   cv::Rect rect;
   double x0_m = 0.0;
   double yc_m = 0.0;
   double px_per_m = 1.0;
+  const sim::RoadFrame* map = nullptr;
+  double mx0 = 0.0, my0 = 0.0, x1_m = 0.0;  // map view: centre, road x range end
 
   double u(double x) const { return (x - x0_m) * px_per_m; }
   double v(double y) const { return rect.height * 0.5 - (y - yc_m) * px_per_m; }
-  double xEnd() const { return x0_m + rect.width / px_per_m; }
+  double xEnd() const { return map ? x1_m : x0_m + rect.width / px_per_m; }
+  // Pixel (fractional) of a road point.
+  cv::Point2d px(double x, double y) const {
+    if (!map) return {u(x), v(y)};
+    const sim::Point2 q = map->toNetwork(x, y);
+    return {rect.width * 0.5 + (q.x_m - mx0) * px_per_m,
+            rect.height * 0.5 - (q.y_m - my0) * px_per_m};
+  }
   cv::Point fixed(double x, double y) const {
-    return {static_cast<int>(std::lround(u(x) * kOne)), static_cast<int>(std::lround(v(y) * kOne))};
+    const cv::Point2d q = px(x, y);
+    return {static_cast<int>(std::lround(q.x * kOne)), static_cast<int>(std::lround(q.y * kOne))};
   }
   cv::Point fixed(const cv::Point2d& p) const { return fixed(p.x, p.y); }
   cv::Point fixed(const sim::Point2& p) const { return fixed(p.x_m, p.y_m); }
@@ -343,6 +356,19 @@ void vehicleCorners(const Tile& t, const RenderVehicle& v, cv::Point out[4]) {
   }
 }
 
+}  // namespace
+
+std::array<double, 3> mapCovariance(const sim::RoadFrame& frame, const sim::Point2& p,
+                                    const std::array<double, 3>& cov) {
+  // R Σ Rᵀ, R the rotation by the road's direction at p.
+  const double th = frame.directionRad(p.x_m), c = std::cos(th), s = std::sin(th);
+  const double a = cov[0], b = cov[1], d = cov[2];
+  return {c * c * a - 2 * c * s * b + s * s * d, c * s * (a - d) + (c * c - s * s) * b,
+          s * s * a + 2 * c * s * b + c * c * d};
+}
+
+namespace {
+
 int modelIndex(const RenderFrame& f, const std::string& model, int fallback) {
   const auto it = std::find(f.models.begin(), f.models.end(), model);
   return it == f.models.end() ? fallback : static_cast<int>(it - f.models.begin());
@@ -351,7 +377,8 @@ int modelIndex(const RenderFrame& f, const std::string& model, int fallback) {
 // 1σ and 2σ ellipses of a 2x2 covariance (σxx, σxy, σyy) at p.
 void drawEllipses(cv::Mat& img, const Tile& t, const sim::Point2& p,
                   const std::array<double, 3>& cov, const cv::Scalar& colour) {
-  const double a = cov[0], b = cov[1], c = cov[2];
+  const std::array<double, 3> m = t.map ? mapCovariance(*t.map, p, cov) : cov;
+  const double a = m[0], b = m[1], c = m[2];
   if (!std::isfinite(a) || !std::isfinite(b) || !std::isfinite(c)) return;
   const double mid = (a + c) / 2, r = std::hypot((a - c) / 2, b);
   const double l1 = std::max(0.0, mid + r), l2 = std::max(0.0, mid - r);
@@ -464,6 +491,9 @@ namespace {
 
 // Refuses options no frame can be drawn with.
 void validate(const RenderOptions& o) {
+  if (o.view == RenderView::kMap && !o.road_frame) {
+    throw InputError("the map view needs the network's road frame (RenderOptions::road_frame)");
+  }
   if (o.width_px < kMinWidthPx || o.height_px < kMinHeightPx || o.width_px > 8192 ||
       o.height_px > 8192) {
     throw InputError("video size " + std::to_string(o.width_px) + "x" +
@@ -499,7 +529,8 @@ cv::Mat legendBand(int W, bool any_hov) {
   x = legendItem(b, x, y, "car", box(Renderer::classColour(VehicleClass::kCar, false)));
   x = legendItem(b, x, y, "HOV car", box(Renderer::classColour(VehicleClass::kCar, true)));
   x = legendItem(b, x, y, "truck", box(Renderer::classColour(VehicleClass::kTruck, false)));
-  x = legendItem(b, x, y, "motorcycle", box(Renderer::classColour(VehicleClass::kMotorcycle, false)));
+  x = legendItem(b, x, y, "motorcycle",
+                 box(Renderer::classColour(VehicleClass::kMotorcycle, false)));
   x = legendItem(b, x, y, "observed", [](cv::Mat& m, cv::Rect r) {
     for (int i = 0; i < 3; ++i)
       cv::circle(m, {r.x + 3 + 7 * i, r.y + 5}, 2, kObserved, cv::FILLED, cv::LINE_AA);
@@ -520,17 +551,16 @@ cv::Mat legendBand(int W, bool any_hov) {
 
 }  // namespace
 
-Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
-    : impl_(std::make_unique<Impl>()), options_(options) {
-  const RenderOptions& o = options_;
-  validate(o);
-  impl_->road = buildRoad(lanes);
-  const int W = o.width_px, H = o.height_px;
+namespace {
 
-  // Fixed view. A 640 m x ~25 m road across 1280 px would be a 2 px/m
-  // sliver, so the x range is cut into n equal strips stacked top to bottom
-  // (like lines of text), n in 1..4 chosen for the largest scale at 1:1
-  // aspect that fits between the HUD and the legend.
+// The fixed view. A 640 m x ~25 m road across 1280 px would be a 2 px/m
+// sliver, so the x range is cut into n equal strips stacked top to bottom
+// (like lines of text), n in 1..4 chosen for the largest scale at 1:1 aspect
+// that fits between the HUD and the legend.
+std::vector<Tile> stripTiles(const sim::LaneGeometry& lanes, const RenderOptions& o,
+                             double* tile_len_m) {
+  const int W = o.width_px, H = o.height_px;
+  std::vector<Tile> tiles;
   double ymin = 0.0, ymax = 0.0;
   if (!roadYRange(lanes, o.view_start_m, o.view_end_m, &ymin, &ymax)) {
     ymin = -11.1;  // no road in view: a three-lane-high strip of verge
@@ -548,18 +578,73 @@ Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
       best_n = n;
     }
   }
-  impl_->tile_len_m = range_m / best_n;
-  const int tile_w = std::min(W, static_cast<int>(std::lround(impl_->tile_len_m * best_s)));
+  *tile_len_m = range_m / best_n;
+  const int tile_w = std::min(W, static_cast<int>(std::lround(*tile_len_m * best_s)));
   const int tile_h = std::max(1, std::min(avail_px, static_cast<int>(std::floor(band_m * best_s))));
   const int stack_h = best_n * tile_h + (best_n - 1) * kTileGapPx;
   const int top = kHudPx + std::max(0, (avail_px - stack_h) / 2);
   for (int k = 0; k < best_n; ++k) {
     Tile t;
     t.rect = cv::Rect((W - tile_w) / 2, top + k * (tile_h + kTileGapPx), tile_w, tile_h);
-    t.x0_m = o.view_start_m + k * impl_->tile_len_m;
+    t.x0_m = o.view_start_m + k * *tile_len_m;
     t.yc_m = (ymin + ymax) / 2;
     t.px_per_m = best_s;
-    impl_->tiles.push_back(t);
+    tiles.push_back(t);
+  }
+
+  return tiles;
+}
+
+// The map view: one camera over the road of [view_start_m, view_end_m] as it
+// lies in SUMO's coordinates, north up, at the largest scale that fits.
+Tile mapTile(const sim::LaneGeometry& lanes, const RenderOptions& o) {
+  const sim::RoadFrame& frame = *o.road_frame;
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const auto& l : lanes.lanes) {
+    for (const auto& p : roadShape(l)) {
+      if (p.x_m < o.view_start_m || p.x_m > o.view_end_m) continue;
+      const sim::Point2 q = frame.toNetwork(p.x_m, p.y_m);
+      const double pad = l.width_m;
+      x0 = std::min(x0, q.x_m - pad);
+      x1 = std::max(x1, q.x_m + pad);
+      y0 = std::min(y0, q.y_m - pad);
+      y1 = std::max(y1, q.y_m + pad);
+    }
+  }
+  if (!(x1 > x0) || !(y1 > y0)) {  // no road in view: the reference line's ends
+    const sim::Point2 a = frame.toNetwork(o.view_start_m, 0.0),
+                      b = frame.toNetwork(o.view_end_m, 0.0);
+    x0 = std::min(a.x_m, b.x_m) - 20;
+    x1 = std::max(a.x_m, b.x_m) + 20;
+    y0 = std::min(a.y_m, b.y_m) - 20;
+    y1 = std::max(a.y_m, b.y_m) + 20;
+  }
+  Tile t;
+  const int avail_px = o.height_px - kHudPx - kLegendPx;
+  t.rect = cv::Rect(0, kHudPx, o.width_px, avail_px);
+  t.map = &frame;
+  t.px_per_m = std::min(o.width_px / (x1 - x0), avail_px / (y1 - y0));
+  t.mx0 = (x0 + x1) / 2;
+  t.my0 = (y0 + y1) / 2;
+  t.x0_m = o.view_start_m;
+  t.x1_m = o.view_end_m;
+  return t;
+}
+
+}  // namespace
+
+Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
+    : impl_(std::make_unique<Impl>()), options_(options) {
+  const RenderOptions& o = options_;
+  validate(o);
+  impl_->road = buildRoad(lanes);
+  const int W = o.width_px, H = o.height_px;
+
+  if (o.view == RenderView::kMap) {
+    impl_->tiles = {mapTile(lanes, o)};
+    impl_->tile_len_m = o.view_end_m - o.view_start_m;
+  } else {
+    impl_->tiles = stripTiles(lanes, o, &impl_->tile_len_m);
   }
 
   impl_->legend_band = legendBand(W, impl_->road.any_hov);
@@ -568,7 +653,8 @@ Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
   for (const Tile& t : impl_->tiles) {
     cv::Mat roi = impl_->fixed_background(t.rect);
     drawRoad(roi, t, impl_->road);
-    const std::string label = fmt("x %.0f", t.x0_m) + fmt(" - %.0f m", t.x0_m + impl_->tile_len_m);
+    const std::string label = fmt("x %.0f", t.x0_m) + fmt(" - %.0f m", t.x0_m + impl_->tile_len_m) +
+                              (t.map ? " of road, as it lies (north up)" : "");
     cv::putText(roi, label, {4, 12}, kFont, 0.38, kDimText, 1, cv::LINE_AA);
   }
   impl_->legend_band.copyTo(impl_->fixed_background(cv::Rect(0, H - kLegendPx, W, kLegendPx)));
@@ -678,8 +764,9 @@ std::array<int, 2> Renderer::toPixel(const RenderFrame& frame, double x_m, doubl
         static_cast<int>(std::floor((x_m - options_.view_start_m) / impl_->tile_len_m)), 0, n - 1);
     t = impl_->tiles[k];
   }
-  return {t.rect.x + static_cast<int>(std::lround(t.u(x_m))),
-          t.rect.y + static_cast<int>(std::lround(t.v(y_m)))};
+  const cv::Point2d q = t.px(x_m, y_m);
+  return {t.rect.x + static_cast<int>(std::lround(q.x)),
+          t.rect.y + static_cast<int>(std::lround(q.y))};
 }
 
 void Renderer::writePng(const RenderFrame& frame, const std::filesystem::path& path) {

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/vehicle_state.h"
+#include "sim/road_frame.h"
 #include "sim/simulation.h"
 
 namespace iaknn::eval {
@@ -26,8 +27,8 @@ struct RenderVehicle {
 
 struct RenderPrediction {
   std::string model;
-  std::vector<sim::Point2> mean;             // host centre per future frame
-  std::vector<std::array<double, 3>> cov;    // (σxx, σxy, σyy) m², network frame; empty = none
+  std::vector<sim::Point2> mean;           // host centre per future frame
+  std::vector<std::array<double, 3>> cov;  // (σxx, σxy, σyy) m², network frame; empty = none
 };
 
 // The highlighted host of the frame and what is known about it.
@@ -57,7 +58,10 @@ struct RenderFrame {
   std::vector<ModelRmse> rmse;
 };
 
-enum class RenderView { kFixed, kFollow };
+// kFixed: the study area straightened along the road, in strips; kFollow: a
+// camera on the host; kMap: the road as it lies in SUMO's coordinates, curves
+// as curves, everything mapped back through the road frame.
+enum class RenderView { kFixed, kFollow, kMap };
 
 struct RenderOptions {
   int width_px = 1280;
@@ -69,7 +73,16 @@ struct RenderOptions {
   double view_end_m = 640.0;
   // Follow view: metres of road across the frame, camera centred on the focus.
   double follow_span_m = 120.0;
+  // Map view: the network's road frame (road -> SUMO coordinates); the view
+  // shows [view_start_m, view_end_m] of road as it lies, north up.
+  std::shared_ptr<const sim::RoadFrame> road_frame;
 };
+
+// A covariance (σxx, σxy, σyy) in the road frame at road point p, in SUMO's
+// coordinates: rotated by the road's direction there (the map view's
+// ellipses turn with the road).
+std::array<double, 3> mapCovariance(const sim::RoadFrame& frame, const sim::Point2& p,
+                                    const std::array<double, 3>& cov);
 
 // Draws frames off-screen (no display is used). Colours are fixed per
 // vehicle class and per model index so that a legend means the same in every

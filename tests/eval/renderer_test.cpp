@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "eval/frame_builder.h"
+#include "sim/network.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
 #include "tests/common/sim_helpers.h"
@@ -330,6 +331,71 @@ TEST(RendererTest, FixedViewOfTheCurveFollowsTheRoad) {
   }
   EXPECT_COLOUR(img.at(r.toPixel(f, 100, ly(4))), Renderer::roadColour());  // acceleration lane
   EXPECT_COLOUR(img.at(r.toPixel(f, 400, ly(2))), Renderer::hostColour());
+}
+
+// The map view of the S-curve: the road as it lies. Every lane centre point
+// that SUMO reports (network frame), drawn from its road-frame point, lands
+// where one affine map (one scale, north up) of SUMO's coordinates puts it,
+// on road; a prediction's ellipse, long along the road, turns with it.
+TEST(RendererTest, MapViewOfTheCurveFollowsSumosLaneShapes) {
+  const sim::LaneGeometry geo = builtLanes("curve");
+  const sim::Network& net = sim::network("curve");
+  RenderOptions o;
+  o.view = RenderView::kMap;
+  o.view_start_m = 0;
+  o.view_end_m = 800;
+  o.road_frame = net.frame;
+  Renderer r(geo, o);
+  RenderFrame f = frameWithHost(1, {});
+  const Image img = renderOf(r, f);
+  // The affine map from two far-apart lane points.
+  const sim::LaneShape* lane = nullptr;
+  for (const auto& l : geo.lanes) {
+    if (!lane || l.shape.size() > lane->shape.size()) lane = &l;
+  }
+  ASSERT_GE(lane->shape.size(), 3u);
+  std::vector<std::pair<sim::Point2, std::array<int, 2>>> pts;  // SUMO point, pixel
+  for (const auto& l : geo.lanes) {
+    ASSERT_EQ(l.shape.size(), l.road_shape.size()) << l.lane_id;
+    for (std::size_t i = 0; i < l.shape.size(); ++i) {
+      const auto& q = l.road_shape[i];
+      if (q.x_m < 1 || q.x_m > 799) continue;
+      pts.push_back({l.shape[i], r.toPixel(f, q.x_m, q.y_m)});
+    }
+  }
+  ASSERT_GT(pts.size(), 20u);
+  const auto& [a, pa] = pts.front();
+  const auto far = std::max_element(pts.begin(), pts.end(), [&](const auto& p, const auto& q) {
+    return std::hypot(p.first.x_m - a.x_m, p.first.y_m - a.y_m) <
+           std::hypot(q.first.x_m - a.x_m, q.first.y_m - a.y_m);
+  });
+  const double scale = std::hypot(far->second[0] - pa[0], far->second[1] - pa[1]) /
+                       std::hypot(far->first.x_m - a.x_m, far->first.y_m - a.y_m);
+  ASSERT_GT(scale, 0.5);
+  double y_span = 0;
+  for (const auto& [q, px] : pts) {
+    const double u = pa[0] + scale * (q.x_m - a.x_m), v = pa[1] - scale * (q.y_m - a.y_m);
+    EXPECT_NEAR(px[0], u, 2.0) << q.x_m << ", " << q.y_m;
+    EXPECT_NEAR(px[1], v, 2.0) << q.x_m << ", " << q.y_m;
+    EXPECT_NE(str(img.at(px)), str(Bgr{38, 52, 38})) << "off road at " << q.x_m << ", " << q.y_m;
+    y_span = std::max(y_span, std::abs(q.y_m - a.y_m));
+  }
+  EXPECT_GT(y_span, 100.0) << "the map shows the curve's bends, not a strip";
+  // An ellipse four times longer along the road than across it points along
+  // the road: its major axis turns with the road's direction.
+  for (const double x : {100.0, 400.0, 700.0}) {
+    const std::array<double, 3> m = mapCovariance(*net.frame, {x, -5.0}, {16.0, 0.0, 1.0});
+    const double theta = 0.5 * std::atan2(2 * m[1], m[0] - m[2]);
+    const double dir = net.frame->directionRad(x);
+    EXPECT_NEAR(std::remainder(theta - dir, M_PI), 0.0, 1e-9) << "x " << x;
+    EXPECT_NEAR(m[0] + m[2], 17.0, 1e-9);  // a rotation keeps the trace
+  }
+  EXPECT_GT(std::abs(net.frame->directionRad(100) - net.frame->directionRad(400)), 0.3)
+      << "the test points lie on different bends";
+  // The map view needs the road frame.
+  RenderOptions bad = o;
+  bad.road_frame = nullptr;
+  EXPECT_THROW(Renderer(geo, bad), InputError);
 }
 
 TEST(RendererTest, FollowViewKeepsHostAtImageCentre) {
