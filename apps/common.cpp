@@ -11,6 +11,7 @@
 #include "apps/process_pool.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/yaml_reader.h"
 #include "sim/scenario.h"
 
 namespace iaknn::apps {
@@ -200,6 +201,32 @@ std::vector<std::unique_ptr<predictor::Predictor>> loadModels(
     }
   }
   return out;
+}
+
+std::vector<std::string> cellArgs(const std::string& self, const std::string& command,
+                                  const sim::Suite& suite, const sim::SuiteCell& c,
+                                  const std::filesystem::path& out) {
+  std::vector<std::string> args = {self,
+                                   command,
+                                   "--scenario",
+                                   c.scenario_path.string(),
+                                   "--seed",
+                                   std::to_string(c.seed),
+                                   "--sensor",
+                                   c.sensor_profile,
+                                   "--noise-scale",
+                                   YamlReader::fmt(c.noise_scale),
+                                   "--cadence",
+                                   YamlReader::fmt(suite.cadence_s),
+                                   "--out",
+                                   out.string()};
+  if (suite.duration_s > 0)
+    args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
+  if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+  for (const auto& [field, value] : c.sensor_overrides) {
+    args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
+  }
+  return args;
 }
 
 std::pair<int, int> parseShard(const std::string& s) {

@@ -21,10 +21,10 @@ struct RunArgs {
   double duration_s = -1.0;
   double warmup_s = -1.0;
   long long seed = -1;
-  std::string sensor;         // empty: the scenario's
-  double noise_scale = -1.0;  // < 0: the scenario's
+  std::string sensor;                   // empty: the scenario's
+  double noise_scale = -1.0;            // < 0: the scenario's
   std::vector<std::string> sensor_set;  // FIELD=VALUE overrides of single sensor parameters
-  double cadence_s = -1.0;    // <= 0: the scenario's
+  double cadence_s = -1.0;              // <= 0: the scenario's
   std::string backend = "libsumo";
   std::string traci;
   int threads = 1;
@@ -62,6 +62,13 @@ std::vector<std::unique_ptr<predictor::Predictor>> loadModels(
 // The child-process half of that for one spec (a no-op unless it is a .ts
 // file): InputError with the child's message, or saying that it crashed.
 void checkTorchScriptInChild(const std::string& spec);
+
+// The command line of one suite cell's child process: SELF COMMAND with the
+// cell's scenario, seed, sensor, noise scale and sensor overrides, the
+// suite's cadence, duration and warm-up, and --out OUT; callers add the rest.
+std::vector<std::string> cellArgs(const std::string& self, const std::string& command,
+                                  const sim::Suite& suite, const sim::SuiteCell& c,
+                                  const std::filesystem::path& out);
 
 // --shard K/N -> (K, N); InputError unless 1 <= K <= N.
 std::pair<int, int> parseShard(const std::string& s);

@@ -117,28 +117,10 @@ int submitGenerate(const GenerateArgs& a, const sim::Suite& suite) {
 // The child process that generates one cell's windows file.
 Job cellJob(const std::string& self, const sim::Suite& suite, const sim::SuiteCell& c,
             const std::filesystem::path& out, bool ngsim_csv) {
-  std::vector<std::string> args = {
-      self,
-      "generate-cell",
-      "--scenario",
-      c.scenario_path.string(),
-      "--seed",
-      std::to_string(c.seed),
-      "--sensor",
-      c.sensor_profile,
-      "--noise-scale",
-      YamlReader::fmt(c.noise_scale),
-      "--cadence",
-      YamlReader::fmt(suite.cadence_s),
-      "--out",
-      (out / "runs" / (c.key() + ".h5")).string()};  // cost confirmed above
-  if (suite.duration_s > 0)
-    args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
-  if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
+  // The suite confirmed its cost above.
+  std::vector<std::string> args =
+      cellArgs(self, "generate-cell", suite, c, out / "runs" / (c.key() + ".h5"));
   if (ngsim_csv) args.push_back("--ngsim-csv");
-  for (const auto& [field, value] : c.sensor_overrides) {
-    args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
-  }
   return {args, {}, c.key()};
 }
 

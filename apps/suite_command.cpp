@@ -136,31 +136,10 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
 Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite,
             const sim::SuiteCell& c, const std::vector<std::string>& models,
             const std::filesystem::path& dir, const std::filesystem::path& out) {
-  std::vector<std::string> args = {self,
-                                   "run",
-                                   "--scenario",
-                                   c.scenario_path.string(),
-                                   "--seed",
-                                   std::to_string(c.seed),
-                                   "--sensor",
-                                   c.sensor_profile,
-                                   "--noise-scale",
-                                   YamlReader::fmt(c.noise_scale),
-                                   "--cadence",
-                                   YamlReader::fmt(suite.cadence_s),
-                                   "--out",
-                                   dir.string(),
-                                   "--threads",
-                                   std::to_string(a.threads),
-                                   "--quiet",
-                                   "--metrics-only",
-                                   "--yes"};  // the suite confirmed its cost
-  if (suite.duration_s > 0)
-    args.insert(args.end(), {"--duration", YamlReader::fmt(suite.duration_s)});
-  if (suite.warmup_s >= 0) args.insert(args.end(), {"--warmup", YamlReader::fmt(suite.warmup_s)});
-  for (const auto& [field, value] : c.sensor_overrides) {
-    args.insert(args.end(), {"--sensor-set", field + "=" + YamlReader::fmt(value)});
-  }
+  std::vector<std::string> args = cellArgs(self, "run", suite, c, dir);
+  // The suite confirmed its cost.
+  args.insert(args.end(),
+              {"--threads", std::to_string(a.threads), "--quiet", "--metrics-only", "--yes"});
   for (const auto& m : models) args.insert(args.end(), {"--model", m});
   return {args, out / "cells" / (c.key() + ".log"), c.key()};
 }
