@@ -63,6 +63,46 @@ void scoreArrivals(const std::multimap<std::int64_t, const eval::ScoredWindow*>&
   }
 }
 
+// The camera of `render`: the command line's view and size over the
+// recorded study area (the log keeps a 150 m margin around it).
+eval::RenderOptions renderOptions(const RenderArgs& a, const eval::PredictionLogHeader& h) {
+  eval::RenderOptions ro;
+  ro.width_px = a.width_px;
+  ro.height_px = a.height_px;
+  ro.fps = a.fps;
+  ro.view = a.view == "follow" ? eval::RenderView::kFollow
+            : a.view == "map"  ? eval::RenderView::kMap
+                               : eval::RenderView::kFixed;
+  if (ro.view == eval::RenderView::kMap) {
+    try {
+      ro.road_frame = sim::network(h.network).frame;
+    } catch (const InputError& e) {
+      throw InputError("--view map: the run's network '" + h.network +
+                       "' is needed to lay the road as it lies: " + e.what());
+    }
+  }
+  ro.view_start_m = h.view_start_m + 150.0;  // the study area (the log keeps a 150 m margin)
+  ro.view_end_m = h.view_end_m - 150.0;
+  return ro;
+}
+
+// What the frames show and where the automatic focus may be.
+eval::FrameBuilderOptions frameOptions(const RenderArgs& a, const eval::PredictionLogHeader& h,
+                                       const eval::RenderOptions& ro) {
+  eval::FrameBuilderOptions fo;
+  fo.models = h.models;
+  fo.scenario = h.scenario;
+  fo.sensor = sim::SensorSpec{h.sensor_profile, h.noise_scale, h.sensor_overrides}.label();
+  fo.history_frames = h.history_frames;
+  fo.horizon_frames = h.horizon_frames;
+  fo.follow_id = a.follow_id;
+  if (ro.view != eval::RenderView::kFollow) {
+    fo.view_start_m = ro.view_start_m;
+    fo.view_end_m = ro.view_end_m;
+  }
+  return fo;
+}
+
 int runRender(const RenderArgs& a) {
   const std::filesystem::path dir(a.run);
   const eval::PredictionLog log = eval::readPredictionLog(dir / "predictions.h5");
@@ -84,35 +124,9 @@ int runRender(const RenderArgs& a) {
   }
   if (snapshot < 0 && from > to) throw InputError("--from/--to: empty time range");
 
-  eval::RenderOptions ro;
-  ro.width_px = a.width_px;
-  ro.height_px = a.height_px;
-  ro.fps = a.fps;
-  ro.view = a.view == "follow" ? eval::RenderView::kFollow
-            : a.view == "map"  ? eval::RenderView::kMap
-                               : eval::RenderView::kFixed;
-  if (ro.view == eval::RenderView::kMap) {
-    try {
-      ro.road_frame = sim::network(h.network).frame;
-    } catch (const InputError& e) {
-      throw InputError("--view map: the run's network '" + h.network +
-                       "' is needed to lay the road as it lies: " + e.what());
-    }
-  }
-  ro.view_start_m = h.view_start_m + 150.0;  // the study area (the log keeps a 150 m margin)
-  ro.view_end_m = h.view_end_m - 150.0;
+  const eval::RenderOptions ro = renderOptions(a, h);
   eval::Renderer renderer(log.lanes, ro);
-  eval::FrameBuilderOptions fo;
-  fo.models = h.models;
-  fo.scenario = h.scenario;
-  fo.sensor = sim::SensorSpec{h.sensor_profile, h.noise_scale, h.sensor_overrides}.label();
-  fo.history_frames = h.history_frames;
-  fo.horizon_frames = h.horizon_frames;
-  fo.follow_id = a.follow_id;
-  if (ro.view != eval::RenderView::kFollow) {
-    fo.view_start_m = ro.view_start_m;
-    fo.view_end_m = ro.view_end_m;
-  }
+  const eval::FrameBuilderOptions fo = frameOptions(a, h, ro);
   eval::FrameBuilder frames(fo);
 
   std::filesystem::path video_path;
