@@ -103,6 +103,7 @@ RoadFrame::RoadFrame(const std::vector<Point2>& line, double origin_arc_m) {
   }
   start_x_m_ = -origin_arc_m;
   end_x_m_ = arc - origin_arc_m;
+  buildGrid();
 }
 
 double RoadFrame::solveT(const Segment& s, double px, double py) const {
@@ -149,28 +150,142 @@ std::size_t RoadFrame::segmentAt(double arc_x) const {
 }
 
 RoadPoint RoadFrame::toRoad(double x_m, double y_m) const {
-  RoadPoint r = toRoadArc(x_m, y_m);
+  RoadPoint r = toRoadArc(x_m, y_m, false);
   if (!knots_.empty()) r.x_m = toDistance(r.x_m);
   return r;
 }
 
-RoadPoint RoadFrame::toRoadArc(double x_m, double y_m) const {
-  if (segments_.size() == 1) return onSegment(segments_[0], x_m, y_m, nullptr);
-  // The segment nearest the point, then its neighbours while the projection
-  // falls off its ends.
+RoadPoint RoadFrame::toRoadByScan(double x_m, double y_m) const {
+  RoadPoint r = toRoadArc(x_m, y_m, true);
+  if (!knots_.empty()) r.x_m = toDistance(r.x_m);
+  return r;
+}
+
+double RoadFrame::distance2(std::size_t i, double px, double py) const {
+  const Segment& s = segments_[i];
+  const double qx = px - s.ax, qy = py - s.ay;
+  const double t = std::clamp((qx * s.ux + qy * s.uy) / s.length_m, 0.0, 1.0);
+  const double dx = qx - t * s.ex, dy = qy - t * s.ey;
+  return dx * dx + dy * dy;
+}
+
+std::size_t RoadFrame::nearestByScan(double px, double py) const {
   std::size_t best = 0;
   double best_d2 = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < segments_.size(); ++i) {
-    const Segment& s = segments_[i];
-    const double qx = x_m - s.ax, qy = y_m - s.ay;
-    const double t = std::clamp((qx * s.ux + qy * s.uy) / s.length_m, 0.0, 1.0);
-    const double dx = qx - t * s.ex, dy = qy - t * s.ey;
-    const double d2 = dx * dx + dy * dy;
+    const double d2 = distance2(i, px, py);
     if (d2 < best_d2) {
       best_d2 = d2;
       best = i;
     }
   }
+  return best;
+}
+
+std::size_t RoadFrame::nearestByGrid(double px, double py) const {
+  const Grid& g = grid_;
+  const auto cellOf = [&](double v, double v0, long n) {
+    const double c = std::floor((v - v0) / g.cell_m);
+    return static_cast<long>(std::clamp(c, 0.0, static_cast<double>(n - 1)));
+  };
+  const long cx = cellOf(px, g.x0, g.nx), cy = cellOf(py, g.y0, g.ny);
+  std::size_t best = segments_.size();
+  double best_d2 = std::numeric_limits<double>::infinity();
+  const auto visit = [&](long ix, long iy) {
+    if (ix < 0 || iy < 0 || ix >= g.nx || iy >= g.ny) return;
+    const std::size_t c = static_cast<std::size_t>(iy * g.nx + ix);
+    for (std::uint32_t k = g.first[c]; k < g.first[c + 1]; ++k) {
+      const std::size_t i = g.items[k];
+      const double d2 = distance2(i, px, py);
+      if (d2 < best_d2 || (d2 == best_d2 && i < best)) {
+        best_d2 = d2;
+        best = i;
+      }
+    }
+  };
+  // Rings of cells around the point's (clamped) cell: every cell of ring
+  // r + 1 lies at least r cells away, so once the best distance is below
+  // that no segment outside can be nearer (or as near: ties go to the
+  // lowest index, as in the scan).
+  const long max_r = std::max({cx, cy, g.nx - 1 - cx, g.ny - 1 - cy});
+  for (long r = 0; r <= max_r; ++r) {
+    if (r > 0 && best < segments_.size()) {
+      const double reach = static_cast<double>(r - 1) * g.cell_m;
+      if (reach * reach > best_d2) break;
+    }
+    if (r == 0) {
+      visit(cx, cy);
+      continue;
+    }
+    for (long ix = cx - r; ix <= cx + r; ++ix) {
+      visit(ix, cy - r);
+      visit(ix, cy + r);
+    }
+    for (long iy = cy - r + 1; iy <= cy + r - 1; ++iy) {
+      visit(cx - r, iy);
+      visit(cx + r, iy);
+    }
+  }
+  return best;
+}
+
+void RoadFrame::buildGrid() {
+  grid_ = Grid{};
+  constexpr std::size_t kScanBelow = 16;  // a scan of a few segments is as fast
+  if (segments_.size() < kScanBelow) return;
+  double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+  double total_m = 0.0;
+  for (const Segment& s : segments_) {
+    x0 = std::min({x0, s.ax, s.ax + s.ex});
+    x1 = std::max({x1, s.ax, s.ax + s.ex});
+    y0 = std::min({y0, s.ay, s.ay + s.ey});
+    y1 = std::max({y1, s.ay, s.ay + s.ey});
+    total_m += s.length_m;
+  }
+  // Cells about a segment long, fewer than 16 per segment over the box.
+  const double n = static_cast<double>(segments_.size());
+  double cell = std::max(total_m / n, 1e-3);
+  while (std::ceil((x1 - x0) / cell + 1) * std::ceil((y1 - y0) / cell + 1) > 16 * n) cell *= 2;
+  Grid& g = grid_;
+  g.x0 = x0;
+  g.y0 = y0;
+  g.cell_m = cell;
+  g.nx = static_cast<long>(std::floor((x1 - x0) / cell)) + 1;
+  g.ny = static_cast<long>(std::floor((y1 - y0) / cell)) + 1;
+  const auto range = [&](const Segment& s, long* ix0, long* ix1, long* iy0, long* iy1) {
+    const auto c = [&](double v, double v0, long nn) {
+      return std::clamp(static_cast<long>(std::floor((v - v0) / cell)), 0L, nn - 1);
+    };
+    *ix0 = c(std::min(s.ax, s.ax + s.ex), x0, g.nx);
+    *ix1 = c(std::max(s.ax, s.ax + s.ex), x0, g.nx);
+    *iy0 = c(std::min(s.ay, s.ay + s.ey), y0, g.ny);
+    *iy1 = c(std::max(s.ay, s.ay + s.ey), y0, g.ny);
+  };
+  std::vector<std::uint32_t> count(static_cast<std::size_t>(g.nx * g.ny) + 1, 0);
+  for (const Segment& s : segments_) {
+    long a, b, c, d;
+    range(s, &a, &b, &c, &d);
+    for (long iy = c; iy <= d; ++iy)
+      for (long ix = a; ix <= b; ++ix) ++count[static_cast<std::size_t>(iy * g.nx + ix) + 1];
+  }
+  for (std::size_t i = 1; i < count.size(); ++i) count[i] += count[i - 1];
+  g.first = count;
+  g.items.resize(count.back());
+  for (std::size_t i = 0; i < segments_.size(); ++i) {
+    long a, b, c, d;
+    range(segments_[i], &a, &b, &c, &d);
+    for (long iy = c; iy <= d; ++iy)
+      for (long ix = a; ix <= b; ++ix)
+        g.items[count[static_cast<std::size_t>(iy * g.nx + ix)]++] = static_cast<std::uint32_t>(i);
+  }
+}
+
+RoadPoint RoadFrame::toRoadArc(double x_m, double y_m, bool scan) const {
+  if (segments_.size() == 1) return onSegment(segments_[0], x_m, y_m, nullptr);
+  // The segment nearest the point, then its neighbours while the projection
+  // falls off its ends.
+  std::size_t best =
+      scan || grid_.first.empty() ? nearestByScan(x_m, y_m) : nearestByGrid(x_m, y_m);
   double t = 0.0;
   RoadPoint r = onSegment(segments_[best], x_m, y_m, &t);
   const auto beyondEnds = [&] {

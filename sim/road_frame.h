@@ -1,4 +1,5 @@
 #pragma once
+#include <cstdint>
 #include <utility>
 #include <vector>
 
@@ -46,7 +47,13 @@ class RoadFrame {
   void setDistance(std::vector<std::pair<double, double>> knots);
 
   // Network -> road. Points beyond the ends continue the end segments.
+  // The nearest segment comes from a uniform grid over the segments: O(1)
+  // per point near the road whatever the path's length (an imported road
+  // has thousands of points), the same answer as a scan of every segment.
   RoadPoint toRoad(double x_m, double y_m) const;
+  // toRoad() with the nearest segment found by scanning them all: the
+  // reference the grid is tested and benchmarked against.
+  RoadPoint toRoadByScan(double x_m, double y_m) const;
   // Road -> network: the inverse of toRoad() on the road.
   Point2 toNetwork(double x_m, double y_m) const;
   // Direction of the reference line's chord at road x, CCW from the
@@ -80,8 +87,14 @@ class RoadFrame {
   // blended normal passes through p.
   double solveT(const Segment& s, double px, double py) const;
   RoadPoint onSegment(const Segment& s, double px, double py, double* t) const;
-  RoadPoint toRoadArc(double x_m, double y_m) const;  // x as arc length
-  std::size_t segmentAt(double arc_x) const;          // the segment holding arc x
+  RoadPoint toRoadArc(double x_m, double y_m, bool scan) const;  // x as arc length
+  // The segment nearest p (least squared distance, the lowest index among
+  // equals), by the grid or by the scan.
+  std::size_t nearestByScan(double px, double py) const;
+  std::size_t nearestByGrid(double px, double py) const;
+  double distance2(std::size_t i, double px, double py) const;
+  void buildGrid();
+  std::size_t segmentAt(double arc_x) const;  // the segment holding arc x
 
   double toDistance(double arc_x) const;
   double toArc(double x) const;
@@ -89,6 +102,14 @@ class RoadFrame {
   std::vector<std::pair<double, double>> knots_;  // (arc x, distance); empty = identity
   std::vector<Point2> line_;
   std::vector<Segment> segments_;
+  // Segment indices per grid cell (cells row-major, each listing every
+  // segment whose bounding box touches it); empty for short lines.
+  struct Grid {
+    double x0 = 0, y0 = 0, cell_m = 1;
+    long nx = 0, ny = 0;
+    std::vector<std::uint32_t> first;  // [nx*ny + 1] offsets into items
+    std::vector<std::uint32_t> items;
+  } grid_;
   double start_x_m_ = 0.0, end_x_m_ = 0.0;
 };
 

@@ -127,5 +127,47 @@ TEST(RoadFrame, DistanceKnotsStretchXAndInvert) {
   EXPECT_THROW(id.setDistance({{0.0, 0.0}, {0.0, 1.0}}), InputError);
 }
 
+// A 5,000-point road that winds (an S of arcs of varying radius, drawn every
+// 2 m, like an imported OpenStreetMap way): the grid's nearest segment is
+// the scan's, so toRoad() equals the scan to the bit at 10,000 random points
+// on and around the road, beyond its ends and far off it.
+TEST(RoadFrame, TheGridIndexAnswersAsTheScanOnALongCurvedPath) {
+  std::vector<Point2> line;
+  double x = 0, y = 0, heading = 0;
+  for (int i = 0; i < 5000; ++i) {
+    line.push_back({x, y});
+    const double curvature = 1.0 / 300.0 * std::sin(i / 400.0);  // radius >= 300 m
+    heading += 2.0 * curvature;
+    x += 2.0 * std::cos(heading);
+    y += 2.0 * std::sin(heading);
+  }
+  const RoadFrame f(line, 100.0);
+  ASSERT_FALSE(f.straight());
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<std::size_t> vertex(0, line.size() - 1);
+  std::uniform_real_distribution<double> off(-25, 25), far(-3000, 12000), u(0, 1);
+  for (int i = 0; i < 10000; ++i) {
+    double px, py;
+    if (u(rng) < 0.8) {  // near the road, where vehicles are
+      const Point2& v = line[vertex(rng)];
+      px = v.x_m + off(rng);
+      py = v.y_m + off(rng);
+    } else {  // anywhere in and around the road's box
+      px = far(rng);
+      py = far(rng) / 2;
+    }
+    const RoadPoint a = f.toRoad(px, py), b = f.toRoadByScan(px, py);
+    ASSERT_EQ(a.x_m, b.x_m) << px << ", " << py;
+    ASSERT_EQ(a.y_m, b.y_m) << px << ", " << py;
+  }
+  // And the frame is continuous along it: road x grows with the vertices.
+  double last = -1e300;
+  for (const Point2& p : f.line()) {
+    const double rx = f.toRoad(p.x_m, p.y_m).x_m;
+    ASSERT_GT(rx, last);
+    last = rx;
+  }
+}
+
 }  // namespace
 }  // namespace iaknn::sim
