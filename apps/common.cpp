@@ -50,8 +50,11 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_flag("--quiet", a.quiet, "Print only the summary lines");
   cmd->add_flag("--yes", a.yes,
                 "Run even when the scenario simulates more than 3 h (its cost is stated first)");
-  cmd->add_flag("--metrics-only", a.metrics_only,
-                "Write metrics and plots only: no predictions.h5, no trajectories.csv");
+  cmd->add_option("--record", a.record,
+                  "What to keep beside metrics and plots: full (predictions.h5 of every agent, "
+                  "trajectories.csv), host (predictions.h5 of each window's host) or metrics")
+      ->check(CLI::IsMember({"full", "host", "metrics"}));
+  cmd->add_flag("--metrics-only", a.metrics_only, "The same as --record metrics");
   cmd->add_flag("--video", a.video, "Record a top-down video (DIR/video.mp4) while running");
   cmd->add_option("--video-out", a.video_out,
                   "Video file (implies --video; default DIR/video.mp4)");

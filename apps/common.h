@@ -29,8 +29,12 @@ struct RunArgs {
   std::string traci;
   int threads = 1;
   bool quiet = false;
-  bool metrics_only = false;  // no predictions.h5 / trajectories.csv (suite cells)
-  bool yes = false;           // run even above the cost that needs consent
+  // What the run records beside its metrics: full (predictions.h5 of every
+  // agent, trajectories.csv), host (predictions.h5 of each window's host)
+  // or metrics (nothing more; --metrics-only is its old name).
+  std::string record = "host";
+  bool metrics_only = false;
+  bool yes = false;  // run even above the cost that needs consent
   // Video.
   bool video = false;
   std::string video_out;  // default DIR/video.mp4

@@ -49,11 +49,11 @@ void beginStep(const eval::PredictionLog& log, std::int64_t step, eval::FrameBui
 // The running host RMSE shown in the frames: the host points whose truth
 // arrives at this step, as the online scorer saw them.
 void scoreArrivals(const std::multimap<std::int64_t, const eval::ScoredWindow*>& by_frame,
-                   std::int64_t step, int L, int N,
-                   std::vector<eval::MetricsAccumulator>& running) {
+                   std::int64_t step, int L, std::vector<eval::MetricsAccumulator>& running) {
   for (auto it = by_frame.lower_bound(step - L); it != by_frame.end() && it->first < step; ++it) {
     const eval::ScoredWindow& w = *it->second;
-    const std::size_t pi = static_cast<std::size_t>(step - w.frame - 1) * N;  // host = agent 0
+    // Host = agent 0; a host-only log stores one agent per window.
+    const std::size_t pi = static_cast<std::size_t>(step - w.frame - 1) * w.agent_ids.size();
     if (!w.truth_mask[pi]) continue;
     for (std::size_t m = 0; m < running.size(); ++m) {
       running[m].addPoint(static_cast<int>(step - w.frame - 1), true,
@@ -145,11 +145,11 @@ int runRender(const RenderArgs& a) {
   std::vector<eval::MetricsAccumulator> running(h.models.size(),
                                                 eval::MetricsAccumulator(h.horizon_frames, dt));
   const std::int64_t stride = std::max<std::int64_t>(1, std::llround(1.0 / (ro.fps * dt)));
-  const int L = h.horizon_frames, N = h.agents;
+  const int L = h.horizon_frames;
   Progress progress("render", static_cast<double>(to - first + 1), "steps");
   for (std::int64_t step = first; step <= std::max(to, snapshot); ++step) {
     beginStep(log, step, frames);
-    scoreArrivals(by_frame, step, L, N, running);
+    scoreArrivals(by_frame, step, L, running);
     const auto [b, e] = by_frame.equal_range(step);
     for (auto it = b; it != e; ++it) frames.addPrediction(*it->second);
     std::vector<eval::ModelRmse> rmse;

@@ -109,8 +109,12 @@ int runRun(const RunArgs& a) {
   for (const auto& m : owned) models.push_back(m.get());
   const std::filesystem::path out = makeOutputDir(a.out);
   o.sim.work_dir = out;  // SUMO inputs and log in DIR/sumo/
-  if (!a.metrics_only) o.predictions_path = out / "predictions.h5";
-  if (!a.metrics_only) o.trajectories_path = out / "trajectories.csv";
+  const std::string record = a.metrics_only ? "metrics" : a.record;
+  if (record != "metrics") o.predictions_path = out / "predictions.h5";
+  o.record_host_only = record == "host";
+  // The NGSIM file holds every vehicle's whole life until the run ends, so
+  // it grows with the run: only a full record keeps it.
+  if (record == "full") o.trajectories_path = out / "trajectories.csv";
   o.progress = !a.quiet;
   setVideo(a, out, o.video);
   auto file_sink =
@@ -126,7 +130,7 @@ int runRun(const RunArgs& a) {
   const std::string md =
       eval::writeOnlineRunReport(out, scenario, o, r, {a.models, a.backend, a.threads});
   if (!a.quiet) std::fputs(md.c_str(), stdout);
-  printSummary(r, out, a.metrics_only);
+  printSummary(r, out, record == "metrics");
   if (!r.video_error.empty()) throw InputError(r.video_error + " (the metrics were written)");
   return kExitOk;
 }

@@ -35,6 +35,7 @@ struct SuiteArgs {
   std::vector<std::string> models;
   std::vector<std::string> merge;
   int threads = 1;
+  std::string record = "metrics";  // each cell's `run --record`
   bool yes = false;
   SlurmOptions slurm;
 };
@@ -123,6 +124,7 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
                  "--shard",   kSlurmTaskId + "/" + std::to_string(n),
                  "--jobs",    std::to_string(a.jobs),
                  "--threads", std::to_string(a.threads),
+                 "--record",  a.record,
                  "--yes"};
   for (const auto& m : models)
     p.task_argv.insert(p.task_argv.end(), {"--model", absoluteIfFile(m)});
@@ -139,7 +141,7 @@ Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite
   std::vector<std::string> args = cellArgs(self, "run", suite, c, dir);
   // The suite confirmed its cost.
   args.insert(args.end(),
-              {"--threads", std::to_string(a.threads), "--quiet", "--metrics-only", "--yes"});
+              {"--threads", std::to_string(a.threads), "--quiet", "--record", a.record, "--yes"});
   for (const auto& m : models) args.insert(args.end(), {"--model", m});
   return {args, out / "cells" / (c.key() + ".log"), c.key()};
 }
@@ -240,6 +242,10 @@ Command addSuiteCommand(CLI::App& app) {
       "--yes", a->yes,
       "Run even when the suite simulates more than 48 h in all (its cost is stated first)");
   cmd->add_option("--threads", a->threads, "Torch threads per cell")->check(CLI::Range(1, 256));
+  cmd->add_option("--record", a->record,
+                  "What each cell keeps beside its metrics (as `run --record`): full, host or "
+                  "metrics")
+      ->check(CLI::IsMember({"full", "host", "metrics"}));
   cmd->add_option("--merge", a->merge,
                   "Merge the cells of these suite output directories into --out (a cell in "
                   "several joins their models; a model in several is taken from the first)")

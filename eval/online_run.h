@@ -35,6 +35,7 @@ struct OnlineRunOptions {
   double cadence_s = 1.0;                                        // prediction cadence
   sim::SimulationOptions sim;
   std::filesystem::path predictions_path;   // predictions.h5; empty = not written
+  bool record_host_only = false;            // predictions.h5 keeps each window's host only
   std::filesystem::path trajectories_path;  // NGSIM-format truth CSV; empty = not written
   VideoOptions video;
   bool progress = true;

@@ -110,7 +110,7 @@ void OnlineScorer::observe(const WorldSnapshot& truth) {
     const std::int64_t k = truth.step - e.w.frame - 1;
     if (k < 0) continue;  // submitted at this step: its future starts next step
     if (k >= horizon_) {  // a step was skipped: nothing more can be scored
-      finish(e);
+      finish(e, truth.step);
       continue;
     }
     bool any_alive = false;
@@ -123,7 +123,7 @@ void OnlineScorer::observe(const WorldSnapshot& truth) {
         continue;
       }
       any_alive = true;
-      const auto [cx, cy] = sim::centreOf(*v);
+      const auto [cx, cy] = sim::recordedCentreOf(*v);
       float tx = 0, ty = 0;
       sim::toScene(cx, cy, e.w.origin_x_m, e.w.origin_y_m, &tx, &ty);
       const std::size_t pi = (static_cast<std::size_t>(k) * N + n);
@@ -140,7 +140,7 @@ void OnlineScorer::observe(const WorldSnapshot& truth) {
       }
       ++a.reached;
     }
-    if (!any_alive || k == horizon_ - 1) finish(e);
+    if (!any_alive || k == horizon_ - 1) finish(e, truth.step);
   }
   while (!queue_.empty() && queue_.front().complete) {
     if (on_complete) on_complete(queue_.front().w);
@@ -148,7 +148,8 @@ void OnlineScorer::observe(const WorldSnapshot& truth) {
   }
 }
 
-void OnlineScorer::finish(Pending& e) {
+void OnlineScorer::finish(Pending& e, std::int64_t step) {
+  e.w.complete_step = step;
   const int M = static_cast<int>(models_.size());
   for (int n = 0; n < agents_; ++n) {
     if (e.w.agent_ids[n] < 0) continue;

@@ -14,7 +14,9 @@
 namespace iaknn::eval {
 
 // One prediction time of one host, with every model's output and, as SUMO
-// produces it, the ground truth it is scored against (scene frame, metres).
+// produces it, the ground truth it is scored against (scene frame, metres;
+// each centre rounded to float32 first, as predictions.h5 records it, so
+// that the recorded frames give back this truth to the bit).
 struct ScoredWindow {
   std::int64_t frame = 0;  // step of the last observed frame
   double time_s = 0.0;
@@ -25,6 +27,9 @@ struct ScoredWindow {
   std::vector<std::vector<float>> cov;        // per model [L][N][3]; empty = none
   std::vector<float> truth;                   // [L][N][2]
   std::vector<std::uint8_t> truth_mask;       // [L][N]
+  // The step whose observe() completed the window: the order in which the
+  // scorer added the windows' trajectory sums (rescore() repeats it).
+  std::int64_t complete_step = -1;
 };
 
 // The pending queue of the online loop (`eval::Scorer` in ARCHITECTURE.md).
@@ -78,7 +83,7 @@ class OnlineScorer {
     int submitted = 0;  // models that have submitted
     bool complete = false;
   };
-  void finish(Pending& p);
+  void finish(Pending& p, std::int64_t step);
 
   // The truth of the current step by stable id, rebuilt once per observe().
   struct TruthIndex {

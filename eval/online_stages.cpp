@@ -168,6 +168,7 @@ RecordingStage::RecordingStage(const sim::Scenario& scenario,
     h.configuration = sim::toYaml(scenario);
     h.view_start_m = plan.view_start_m;
     h.view_end_m = plan.view_end_m;
+    h.host_only = o.record_host_only;
     log_ = std::make_unique<PredictionLogWriter>(o.predictions_path, h);
     log_->setLanes(simulation.laneGeometry());
   }

@@ -1,11 +1,13 @@
 #include "eval/prediction_log.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <sstream>
 #include <type_traits>
+#include <unordered_map>
 
 #include "core/error.h"
 #include "core/h5_table.h"
@@ -15,6 +17,22 @@ namespace iaknn::eval {
 namespace {
 
 constexpr std::size_t kFlushWindows = 256;
+
+std::size_t storedAgents(const PredictionLogHeader& h) {
+  return h.host_only ? 1 : static_cast<std::size_t>(h.agents);
+}
+
+// The first `n` agents of a window: its [L, N, C] array cut to [L, n, C].
+template <class T>
+std::vector<T> firstAgents(const std::vector<T>& in, std::size_t L, std::size_t N, std::size_t n,
+                           std::size_t C) {
+  if (n == N) return in;
+  std::vector<T> out;
+  out.reserve(L * n * C);
+  for (std::size_t k = 0; k < L; ++k)
+    out.insert(out.end(), in.begin() + (k * N) * C, in.begin() + (k * N + n) * C);
+  return out;
+}
 
 std::string joinLines(const std::vector<std::string>& v) {
   std::string s;
@@ -58,15 +76,16 @@ std::vector<std::string> splitLines(const std::string& s) {
 
 PredictionLogWriter::PredictionLogWriter(const std::filesystem::path& path, PredictionLogHeader h)
     : out_(std::make_unique<H5TableWriter>(path)), header_(std::move(h)) {
-  const std::size_t L = header_.horizon_frames, N = header_.agents;
+  const std::size_t L = header_.horizon_frames, N = storedAgents(header_);
   auto& o = *out_;
   o.create("windows/frame", H5Type::kInt64);
   o.create("windows/time_s", H5Type::kFloat64);
   o.create("windows/host_id", H5Type::kInt64);
   o.create("windows/agent_ids", H5Type::kInt64, {N});
   o.create("windows/origin", H5Type::kFloat64, {2});
-  o.create("windows/truth", H5Type::kFloat32, {N, 2, L});
   o.create("windows/truth_mask", H5Type::kUInt8, {N, L});
+  // When the other agents are not stored, nor is when each window completed.
+  if (header_.host_only) o.create("windows/complete_step", H5Type::kInt64);
   o.create("frames/truth/step", H5Type::kInt64);
   o.create("frames/truth/id", H5Type::kInt64);
   o.create("frames/truth/state", H5Type::kFloat32, {5});
@@ -117,7 +136,7 @@ void PredictionLogWriter::setLanes(const sim::LaneGeometry& g) {
 }
 
 void PredictionLogWriter::createModelArrays() {
-  const std::size_t L = header_.horizon_frames, N = header_.agents;
+  const std::size_t L = header_.horizon_frames, N = storedAgents(header_);
   auto& o = *out_;
   has_cov_.assign(header_.models.size(), false);
   for (std::size_t m = 0; m < header_.models.size(); ++m) {
@@ -132,22 +151,30 @@ void PredictionLogWriter::createModelArrays() {
 }
 
 void PredictionLogWriter::addWindow(const ScoredWindow& w) {
-  buffer_.push_back(w);
+  const std::size_t L = header_.horizon_frames, N = header_.agents, n = storedAgents(header_);
+  ScoredWindow kept;
+  kept.frame = w.frame;
+  kept.time_s = w.time_s;
+  kept.host_id = w.host_id;
+  kept.origin_x_m = w.origin_x_m;
+  kept.origin_y_m = w.origin_y_m;
+  kept.complete_step = w.complete_step;
+  kept.agent_ids.assign(w.agent_ids.begin(), w.agent_ids.begin() + n);
+  kept.truth_mask = firstAgents(w.truth_mask, L, N, n, 1);
+  for (std::size_t m = 0; m < w.mean.size(); ++m) {
+    kept.mean.push_back(firstAgents(w.mean[m], L, N, n, 2));
+    kept.cov.push_back(w.cov[m].empty() ? std::vector<float>{} : firstAgents(w.cov[m], L, N, n, 3));
+  }
+  // The rows its truth is made of, wherever the agents were.
+  for (std::size_t k = 0; k < L; ++k)
+    for (std::size_t a = 0; a < n; ++a)
+      if (kept.truth_mask[k * n + a])
+        needed_[w.frame + 1 + static_cast<std::int64_t>(k)].push_back(kept.agent_ids[a]);
+  buffer_.push_back(std::move(kept));
   if (buffer_.size() >= kFlushWindows) flush();
 }
 
 void PredictionLogWriter::addFrame(const WorldSnapshot& truth, const WorldSnapshot& observed) {
-  for (const VehicleState& v : truth.vehicles) {
-    const auto [cx, cy] = sim::centreOf(v);
-    if (cx < header_.view_start_m || cx > header_.view_end_m) continue;
-    t_step_.push_back(truth.step);
-    t_id_.push_back(v.id);
-    t_state_.insert(
-        t_state_.end(),
-        {static_cast<float>(cx), static_cast<float>(cy), static_cast<float>(v.heading_rad),
-         static_cast<float>(v.length_m), static_cast<float>(v.width_m)});
-    t_class_.push_back(static_cast<std::uint8_t>(static_cast<int>(v.vclass) + (v.hov ? 16 : 0)));
-  }
   for (const VehicleState& v : observed.vehicles) {
     const auto [cx, cy] = sim::centreOf(v);
     if (cx < header_.view_start_m || cx > header_.view_end_m) continue;
@@ -155,7 +182,36 @@ void PredictionLogWriter::addFrame(const WorldSnapshot& truth, const WorldSnapsh
     o_id_.push_back(v.id);
     o_xy_.insert(o_xy_.end(), {static_cast<float>(cx), static_cast<float>(cy)});
   }
+  // Windows complete by their last future frame, horizon_frames steps after
+  // their first: once this step is added, a step that far back can be
+  // needed by no window still to come.
+  pending_.push_back({truth.step, truth.vehicles});
+  while (!pending_.empty() && pending_.front().step <= truth.step - header_.horizon_frames) {
+    emitTruth(pending_.front());
+    pending_.pop_front();
+  }
   if (t_step_.size() >= 16384) flush();
+}
+
+void PredictionLogWriter::emitTruth(const PendingStep& p) {
+  std::vector<std::int64_t> ids;
+  if (const auto it = needed_.find(p.step); it != needed_.end()) {
+    ids = std::move(it->second);
+    std::sort(ids.begin(), ids.end());
+    needed_.erase(it);
+  }
+  for (const VehicleState& v : p.truth) {
+    const auto [cx, cy] = sim::centreOf(v);
+    const bool in_view = cx >= header_.view_start_m && cx <= header_.view_end_m;
+    if (!in_view && !std::binary_search(ids.begin(), ids.end(), v.id)) continue;
+    const auto [fx, fy] = sim::recordedCentreOf(v);
+    t_step_.push_back(p.step);
+    t_id_.push_back(v.id);
+    t_state_.insert(t_state_.end(),
+                    {fx, fy, static_cast<float>(v.heading_rad), static_cast<float>(v.length_m),
+                     static_cast<float>(v.width_m)});
+    t_class_.push_back(static_cast<std::uint8_t>(static_cast<int>(v.vclass) + (v.hov ? 16 : 0)));
+  }
 }
 
 void PredictionLogWriter::flush() {
@@ -163,18 +219,17 @@ void PredictionLogWriter::flush() {
   const std::size_t W = buffer_.size();
   if (has_cov_.empty() && W > 0) createModelArrays();
   if (W > 0) {
-    std::vector<std::int64_t> frame, host, ids;
+    std::vector<std::int64_t> frame, host, ids, complete;
     std::vector<double> time, origin;
-    std::vector<float> truth;
     std::vector<std::uint8_t> mask;
-    const std::size_t L = header_.horizon_frames, N = header_.agents;
+    const std::size_t L = header_.horizon_frames, N = storedAgents(header_);
     for (const auto& w : buffer_) {
       frame.push_back(w.frame);
+      complete.push_back(w.complete_step);
       host.push_back(w.host_id);
       time.push_back(w.time_s);
       origin.insert(origin.end(), {w.origin_x_m, w.origin_y_m});
       ids.insert(ids.end(), w.agent_ids.begin(), w.agent_ids.end());
-      appendTimeLast(truth, w.truth, L, N, 2);
       appendTimeLast(mask, w.truth_mask, L, N, 1);
     }
     o.append("windows/frame", frame.data(), W);
@@ -182,8 +237,8 @@ void PredictionLogWriter::flush() {
     o.append("windows/host_id", host.data(), W);
     o.append("windows/agent_ids", ids.data(), W);
     o.append("windows/origin", origin.data(), W);
-    o.append("windows/truth", truth.data(), W);
     o.append("windows/truth_mask", mask.data(), W);
+    if (header_.host_only) o.append("windows/complete_step", complete.data(), W);
     for (std::size_t m = 0; m < header_.models.size(); ++m) {
       const std::string g = "models/" + std::to_string(m);
       std::vector<float> mean, cov;
@@ -214,6 +269,8 @@ void PredictionLogWriter::flush() {
 }
 
 void PredictionLogWriter::close() {
+  for (const PendingStep& p : pending_) emitTruth(p);
+  pending_.clear();
   flush();
   if (has_cov_.empty()) createModelArrays();  // a run without predictions
   auto& o = *out_;
@@ -245,6 +302,7 @@ void PredictionLogWriter::close() {
   o.attribute("", "configuration", h.configuration);
   o.attribute("", "view_start_m", h.view_start_m);
   o.attribute("", "view_end_m", h.view_end_m);
+  o.attribute("", "record", std::string(h.host_only ? "host" : "full"));
   o.commit();
 }
 
@@ -254,16 +312,14 @@ namespace {
 using Fail = std::function<void(const std::string&)>;
 
 // The file's attributes; the window arrays' layout in *time_last.
-PredictionLogHeader readHeader(const H5TableReader& r, const Fail& fail, bool* time_last) {
+PredictionLogHeader readHeader(const H5TableReader& r, const Fail& fail, int* version_out) {
   PredictionLogHeader h;
   const int version = static_cast<int>(r.numberAttribute("", "format_version"));
-  if (version != 1 && version != kPredictionLogVersion) {
+  if (version < 1 || version > kPredictionLogVersion) {
     fail("format_version " + std::to_string(version) + " is not supported (this build reads 1 to " +
          std::to_string(kPredictionLogVersion) + ")");
   }
-  // Version 1 stored the window arrays as [W, L, N, C], the scorer's own
-  // layout; version 2 stores [W, N, C, L].
-  *time_last = version >= 2;
+  *version_out = version;
   h.dt_s = r.numberAttribute("", "dt_s");
   h.history_frames = static_cast<int>(r.numberAttribute("", "history_frames"));
   h.horizon_frames = static_cast<int>(r.numberAttribute("", "horizon_frames"));
@@ -289,28 +345,83 @@ PredictionLogHeader readHeader(const H5TableReader& r, const Fail& fail, bool* t
   h.configuration = r.stringAttribute("", "configuration");
   h.view_start_m = r.numberAttribute("", "view_start_m");
   h.view_end_m = r.numberAttribute("", "view_end_m");
+  if (r.hasAttribute("", "record")) {
+    const std::string record = r.stringAttribute("", "record");
+    if (record != "full" && record != "host")
+      fail("attribute record is '" + record + "'; allowed: full, host");
+    h.host_only = record == "host";
+  }
   if (h.horizon_frames <= 0 || h.agents <= 0 || h.horizon_frames > 10000 || h.agents > 1000)
     fail("implausible window shape");
 
   return h;
 }
 
+// A window's truth from the truth rows (format version 3): each agent in
+// the scene frame at every future frame it reached, as the online scorer
+// computed it. A reached frame without its row is an inconsistent file.
+struct StepId {
+  std::int64_t step, id;
+  bool operator==(const StepId& o) const { return step == o.step && id == o.id; }
+};
+struct StepIdHash {
+  std::size_t operator()(const StepId& k) const {
+    return std::hash<std::int64_t>()(k.step * 1000003 + k.id);
+  }
+};
+using TruthIndex = std::unordered_map<StepId, const TruthRow*, StepIdHash>;
+
+TruthIndex indexTruth(const PredictionLog& log) {
+  TruthIndex index;
+  for (const auto& [step, rows] : log.truth)
+    for (const TruthRow& t : rows) index.emplace(StepId{step, t.id}, &t);
+  return index;
+}
+
+void truthFromFrames(const TruthIndex& index, std::size_t L, const Fail& fail, std::size_t i,
+                     ScoredWindow& w) {
+  const std::size_t N = w.agent_ids.size();
+  w.truth.assign(L * N * 2, 0.0f);
+  for (std::size_t k = 0; k < L; ++k) {
+    for (std::size_t n = 0; n < N; ++n) {
+      const std::size_t pi = k * N + n;
+      if (!w.truth_mask[pi]) continue;
+      const auto it = index.find({w.frame + 1 + static_cast<std::int64_t>(k), w.agent_ids[n]});
+      const TruthRow* row = it == index.end() ? nullptr : it->second;
+      if (!row) {
+        fail("window " + std::to_string(i) + ": agent " + std::to_string(w.agent_ids[n]) +
+             " reached future frame " + std::to_string(k) + " but frames/truth has no row of it");
+      }
+      sim::toScene(row->cx_m, row->cy_m, w.origin_x_m, w.origin_y_m, &w.truth[pi * 2],
+                   &w.truth[pi * 2 + 1]);
+    }
+  }
+}
+
 // windows/ and models/: every scored window, in the scorer's [L, N, C] layout.
-void readWindows(const H5TableReader& r, const Fail& fail, bool time_last, PredictionLog& log) {
+void readWindows(const H5TableReader& r, const Fail& fail, int version, PredictionLog& log) {
   const PredictionLogHeader& h = log.header;
-  const std::size_t L = h.horizon_frames, N = h.agents, M = h.models.size();
+  // Version 1 stored the window arrays as [W, L, N, C], the scorer's own
+  // layout; later versions [W, N, C, L].
+  const bool time_last = version >= 2;
+  const std::size_t L = h.horizon_frames, N = storedAgents(h), M = h.models.size();
   const auto frame = r.int64s("windows/frame");
   const std::size_t W = frame.size();
   const auto time = r.doubles("windows/time_s");
   const auto host = r.int64s("windows/host_id");
   const auto ids = r.int64s("windows/agent_ids");
   const auto origin = r.doubles("windows/origin");
-  const auto truth = r.floats("windows/truth");
+  const auto truth = version < 3 ? r.floats("windows/truth") : std::vector<float>{};
   const auto mask = r.bytes("windows/truth_mask");
+  const auto complete = r.has("windows/complete_step") ? r.int64s("windows/complete_step")
+                                                       : std::vector<std::int64_t>{};
   if (time.size() != W || host.size() != W || ids.size() != W * N || origin.size() != W * 2 ||
-      truth.size() != W * L * N * 2 || mask.size() != W * L * N) {
+      (version < 3 && truth.size() != W * L * N * 2) || mask.size() != W * L * N ||
+      (!complete.empty() && complete.size() != W)) {
     fail("the windows/ arrays disagree in length");
   }
+  if (h.host_only && complete.empty()) fail("a host-only file lacks windows/complete_step");
+  const TruthIndex index = version >= 3 ? indexTruth(log) : TruthIndex{};
   std::vector<std::vector<float>> mean(M), cov(M);
   for (std::size_t m = 0; m < M; ++m) {
     const std::string g = "models/" + std::to_string(m);
@@ -329,14 +440,19 @@ void readWindows(const H5TableReader& r, const Fail& fail, bool time_last, Predi
     w.host_id = host[i];
     w.origin_x_m = origin[i * 2];
     w.origin_y_m = origin[i * 2 + 1];
+    if (!complete.empty()) w.complete_step = complete[i];
     w.agent_ids.assign(ids.begin() + i * N, ids.begin() + (i + 1) * N);
     auto window = [&](const auto& a, std::size_t C) {
       using T = typename std::decay_t<decltype(a)>::value_type;
       if (time_last) return timeFirst(a, i, L, N, C);
       return std::vector<T>(a.begin() + i * L * N * C, a.begin() + (i + 1) * L * N * C);
     };
-    w.truth = window(truth, 2);
     w.truth_mask = window(mask, 1);
+    if (version < 3) {
+      w.truth = window(truth, 2);
+    } else {
+      truthFromFrames(index, L, fail, i, w);
+    }
     w.mean.resize(M);
     w.cov.resize(M);
     for (std::size_t m = 0; m < M; ++m) {
@@ -426,22 +542,55 @@ PredictionLog readPredictionLog(const std::filesystem::path& path) {
     fail("not an iaknn predictions file (expected attribute format = iaknn-predictions)");
   }
   PredictionLog log;
-  bool time_last = true;
-  log.header = readHeader(r, fail, &time_last);
-  readWindows(r, fail, time_last, log);
-  readTruthFrames(r, fail, log);
+  int version = 0;
+  log.header = readHeader(r, fail, &version);
+  readTruthFrames(r, fail, log);  // version 3 builds the windows' truth from it
+  readWindows(r, fail, version, log);
   if (r.has("lanes/first_point")) readLanes(r, fail, log);
   readObservedFrames(r, fail, log);
   return log;
 }
 
+namespace {
+
+// The step at which the online scorer completed window w: stored for a
+// host-only file; else after its last future frame, or at the first frame
+// none of its agents reached.
+std::int64_t completeStep(const ScoredWindow& w, int L) {
+  if (w.complete_step >= 0) return w.complete_step;
+  const std::size_t N = w.agent_ids.size();
+  int reached = -1;
+  for (int k = 0; k < L; ++k)
+    for (std::size_t n = 0; n < N; ++n)
+      if (w.truth_mask[static_cast<std::size_t>(k) * N + n]) reached = k;
+  return w.frame + 1 + (reached == L - 1 ? reached : reached + 1);
+}
+
+}  // namespace
+
 std::vector<MetricsAccumulator> rescore(const PredictionLog& log) {
-  const int L = log.header.horizon_frames, N = log.header.agents;
+  const int L = log.header.horizon_frames;
   const int M = static_cast<int>(log.header.models.size());
   std::vector<MetricsAccumulator> out(M, MetricsAccumulator(L, log.header.dt_s));
-  for (const ScoredWindow& w : log.windows) {
+  // Each frame's squared errors in window order, as the scorer added them
+  // (at each step, the windows in submission order, which is the log's);
+  // each window's trajectory sums when it completed, ties in window order.
+  struct Trajectory {
+    std::int64_t complete_step;
+    std::size_t window;
+    int model;
+    bool host;
+    double mean_d, last_d;
+    bool complete;
+  };
+  std::vector<Trajectory> trajectories;
+  std::vector<std::pair<std::int64_t, std::size_t>> finished;  // (complete step, window)
+  for (std::size_t i = 0; i < log.windows.size(); ++i) {
+    const ScoredWindow& w = log.windows[i];
+    const int N = static_cast<int>(w.agent_ids.size());
+    const std::int64_t c = completeStep(w, L);
+    finished.emplace_back(c, i);
     for (int m = 0; m < M; ++m) {
-      bool host_scored = false;
       for (int n = 0; n < N; ++n) {
         if (w.agent_ids[n] < 0) continue;
         double sum = 0, last = 0;
@@ -457,10 +606,23 @@ std::vector<MetricsAccumulator> rescore(const PredictionLog& log) {
           ++reached;
         }
         if (reached == 0) continue;
-        if (n == 0) host_scored = true;
-        out[m].addTrajectory(n == 0, sum / reached,
-                             w.truth_mask[static_cast<std::size_t>(L - 1) * N + n] != 0, last);
+        trajectories.push_back({c, i, m, n == 0, sum / reached, last,
+                                w.truth_mask[static_cast<std::size_t>(L - 1) * N + n] != 0});
       }
+    }
+  }
+  std::stable_sort(
+      trajectories.begin(), trajectories.end(),
+      [](const Trajectory& a, const Trajectory& b) { return a.complete_step < b.complete_step; });
+  for (const Trajectory& t : trajectories)
+    out[t.model].addTrajectory(t.host, t.mean_d, t.complete, t.last_d);
+  for (const auto& [c, i] : finished) {
+    const ScoredWindow& w = log.windows[i];
+    const int N = static_cast<int>(w.agent_ids.size());
+    bool host_scored = false;
+    for (int k = 0; k < L; ++k)
+      host_scored = host_scored || w.truth_mask[static_cast<std::size_t>(k) * N];
+    for (int m = 0; m < M; ++m) {
       out[m].addWindow();
       if (!host_scored) out[m].addDropped();
     }

@@ -154,6 +154,9 @@ std::string writeOnlineRunReport(const std::filesystem::path& dir, const sim::Sc
                                 {"cadence_s", o.cadence_s},
                                 {"backend", info.backend},
                                 {"threads", info.threads},
+                                {"record", o.predictions_path.empty() ? "metrics"
+                                           : o.record_host_only       ? "host"
+                                                                      : "full"},
                                 {"configuration", sim::toYaml(scenario)},
                                 {"steps", r.steps},
                                 {"simulated_s", r.simulated_s},

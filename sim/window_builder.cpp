@@ -10,6 +10,11 @@ std::pair<double, double> centreOf(const VehicleState& v) {
           v.y_m - 0.5 * v.length_m * std::sin(v.heading_rad)};
 }
 
+std::pair<float, float> recordedCentreOf(const VehicleState& v) {
+  const auto [cx, cy] = centreOf(v);
+  return {static_cast<float>(cx), static_cast<float>(cy)};
+}
+
 void toScene(double x, double y, double ox, double oy, float* sx, float* sy) {
   *sx = static_cast<float>(-(y - oy));
   *sy = static_cast<float>(x - ox);
@@ -21,12 +26,14 @@ void WindowBuilder::push(const WorldSnapshot& truth, const WorldSnapshot& observ
   Frame f;
   f.truth = truth;
   f.observed = observed;
-  for (int i = 0; i < static_cast<int>(truth.vehicles.size()); ++i) f.truth_index[truth.vehicles[i].id] = i;
+  for (int i = 0; i < static_cast<int>(truth.vehicles.size()); ++i)
+    f.truth_index[truth.vehicles[i].id] = i;
   for (int i = 0; i < static_cast<int>(observed.vehicles.size()); ++i) {
     f.observed_index[observed.vehicles[i].id] = i;
   }
   frames_.push_back(std::move(f));
-  const std::size_t keep = static_cast<std::size_t>(spec_.history_frames + spec_.horizon_frames + 1);
+  const std::size_t keep =
+      static_cast<std::size_t>(spec_.history_frames + spec_.horizon_frames + 1);
   while (frames_.size() > keep) frames_.pop_front();
 }
 

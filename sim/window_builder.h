@@ -56,6 +56,11 @@ class WindowBuilder {
 
 // Vehicle centre from its front-bumper position, heading and length.
 std::pair<double, double> centreOf(const VehicleState& v);
+// The centre rounded to float32, as predictions.h5 records it: what the
+// online scorer scores against, so that the recorded frames give back the
+// scored truth to the bit. (Out of line: inlined, GCC may fold the
+// double -> float -> double round trip away.)
+std::pair<float, float> recordedCentreOf(const VehicleState& v);
 
 // Network frame (x along the road, y left) <-> a window's scene frame (x
 // right, y forward) with origin (ox, oy). The scene coordinates are float,

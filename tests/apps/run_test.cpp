@@ -4,12 +4,14 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <thread>
 
 #include "core/build_config.h"
+#include "core/h5_table.h"
 #include "tests/common/cli.h"
 #include "tests/common/temp_dir.h"
 
@@ -43,7 +45,7 @@ TEST(RunCommandTest, WritesMetricsInTheEvaluateSchemaPredictionsAndProvenance) {
   const auto r =
       iaknn(dir,
             "run --scenario us101-moderate --warmup 60 --duration 12 --model cv --model cv-kf "
-            "--sensor gps --seed 5 --out out");
+            "--sensor gps --seed 5 --record full --out out");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("| cv-kf |"));
   EXPECT_THAT(r.out, HasSubstr("real time"));
@@ -77,6 +79,41 @@ TEST(RunCommandTest, WritesMetricsInTheEvaluateSchemaPredictionsAndProvenance) {
   EXPECT_THAT(run["configuration"].get<std::string>(), HasSubstr("us101-moderate"));
   EXPECT_GT(run["real_time_factor"].get<double>(), 0.0);
   EXPECT_TRUE(tempFiles(dir / "out").empty());
+}
+
+// --record: full keeps every agent's predictions and trajectories.csv, host
+// (the default) each window's host, metrics neither; the metrics are the
+// same in all three, and run.json says which was kept.
+TEST(RunCommandTest, EachRecordModeKeepsWhatItSays) {
+  TempDir dir;
+  const std::string base =
+      "run --scenario us101-moderate --warmup 60 --duration 10 --model cv --seed 5 --quiet ";
+  std::map<std::string, std::string> metrics;
+  for (const std::string mode : {"full", "host", "metrics", "default"}) {
+    const auto r =
+        iaknn(dir, base + (mode == "default" ? "" : "--record " + mode) + " --out " + mode);
+    ASSERT_EQ(r.code, 0) << mode << ": " << r.err;
+    const auto out = dir / mode;
+    const std::string kept = mode == "default" ? "host" : mode;
+    EXPECT_EQ(readJson(out / "run.json")["record"], kept) << mode;
+    EXPECT_EQ(std::filesystem::exists(out / "predictions.h5"), kept != "metrics") << mode;
+    EXPECT_EQ(std::filesystem::exists(out / "trajectories.csv"), kept == "full") << mode;
+    if (kept != "metrics") {
+      H5TableReader h5(out / "predictions.h5");
+      EXPECT_EQ(h5.stringAttribute("", "record"), kept);
+      EXPECT_EQ(h5.dims("models/0/mean")[1], kept == "full" ? 6u : 1u) << mode;
+      EXPECT_FALSE(h5.has("windows/truth"));
+    }
+    auto m = readJson(out / "metrics.json")["models"]["cv"];
+    metrics[mode] = m.dump();
+  }
+  EXPECT_EQ(metrics["full"], metrics["host"]);
+  EXPECT_EQ(metrics["full"], metrics["metrics"]);
+  EXPECT_LT(std::filesystem::file_size(dir / "host/predictions.h5"),
+            std::filesystem::file_size(dir / "full/predictions.h5"));
+  const auto bad = iaknn(dir, base + "--record everything --out bad");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("--record"));
 }
 
 TEST(RunCommandTest, BadModelFailsBeforeSimulatingAndNamesIt) {

@@ -148,7 +148,8 @@ TEST(OnlineRunTest, OracleScoresZeroSoFramesAlignExactly) {
   auto record = quietOptions("ngsim-like");
   record.sim.work_dir = dir / "record";
   record.on_truth = [&table](const WorldSnapshot& truth) {
-    for (const auto& v : truth.vehicles) table[{truth.step, v.id}] = sim::centreOf(v);
+    // The scorer scores against centres rounded to float32, as recorded.
+    for (const auto& v : truth.vehicles) table[{truth.step, v.id}] = sim::recordedCentreOf(v);
   };
   auto cv = predictor::makePredictor("cv");
   const auto first = eval::runOnline(s, {cv.get()}, {"cv"}, record);
@@ -222,18 +223,19 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
   EXPECT_FALSE(log.lanes.lanes.empty());
   EXPECT_FALSE(log.truth.empty());
   // On disk each agent's coordinate runs over the horizon ([W, N, C, L]);
-  // in memory the scorer's [L, N, C]. Indexed here by hand.
+  // in memory the scorer's [L, N, C]. Indexed here by hand. The truth is
+  // not stored: the reader builds it from frames/truth.
   {
     H5TableReader raw(o.predictions_path);
     const std::size_t W = log.windows.size(), L = 50, N = 6;
     ASSERT_GT(W, 10u);
-    EXPECT_EQ(raw.numberAttribute("", "format_version"), 2);
+    EXPECT_EQ(raw.numberAttribute("", "format_version"), 3);
+    EXPECT_EQ(raw.stringAttribute("", "record"), "full");
+    EXPECT_FALSE(raw.has("windows/truth"));
     EXPECT_EQ(raw.dims("models/1/mean"), (std::vector<std::size_t>{W, N, 2, L}));
     EXPECT_EQ(raw.dims("models/1/cov"), (std::vector<std::size_t>{W, N, 3, L}));
-    EXPECT_EQ(raw.dims("windows/truth"), (std::vector<std::size_t>{W, N, 2, L}));
     EXPECT_EQ(raw.dims("windows/truth_mask"), (std::vector<std::size_t>{W, N, L}));
     const auto mean = raw.floats("models/1/mean"), cov = raw.floats("models/1/cov");
-    const auto truth = raw.floats("windows/truth");
     const auto mask = raw.bytes("windows/truth_mask");
     std::size_t differ = 0, masked = 0;
     for (std::size_t i = 0; i < W; ++i) {
@@ -243,10 +245,8 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
           const std::size_t p = k * N + n;
           differ += mask[(i * N + n) * L + k] != w.truth_mask[p];
           masked += w.truth_mask[p] == 0;
-          for (std::size_t c = 0; c < 2; ++c) {
+          for (std::size_t c = 0; c < 2; ++c)
             differ += mean[((i * N + n) * 2 + c) * L + k] != w.mean[1][p * 2 + c];
-            differ += truth[((i * N + n) * 2 + c) * L + k] != w.truth[p * 2 + c];
-          }
           for (std::size_t c = 0; c < 3; ++c)
             differ += cov[((i * N + n) * 3 + c) * L + k] != w.cov[1][p * 3 + c];
         }
@@ -255,22 +255,50 @@ TEST(OnlineRunTest, PredictionsFileRescoresToTheOnlineMetrics) {
     EXPECT_EQ(differ, 0u);
     EXPECT_GT(masked, 0u);  // some agents leave or are missing: the mask is not trivial
   }
+  // The rebuilt truth and the replayed order give the run's metrics to the
+  // bit, every one of them.
   const auto again = eval::rescore(log);
   for (int m = 0; m < 2; ++m) {
-    const auto a = r.metrics[m].toJson(), b = again[m].toJson();
-    EXPECT_EQ(a["windows"], b["windows"]);
-    EXPECT_EQ(a["all"]["points"], b["all"]["points"]);
-    EXPECT_EQ(a["all"]["complete_predictions"], b["all"]["complete_predictions"]);
-    for (int t = 1; t <= 5; ++t) {
-      const std::string k = std::to_string(t);
-      // Same points, summed in another order.
-      EXPECT_NEAR(a["all"]["rmse_m"][k].get<double>(), b["all"]["rmse_m"][k].get<double>(), 1e-9);
-      if (m == 1) {
-        EXPECT_EQ(a["all"]["coverage_2sigma"][k].get<double>(),
-                  b["all"]["coverage_2sigma"][k].get<double>());
-        EXPECT_NEAR(a["all"]["nll"][k].get<double>(), b["all"]["nll"][k].get<double>(), 1e-9);
+    EXPECT_EQ(r.metrics[m].toJson().dump(), again[m].toJson().dump()) << m;
+    EXPECT_GT(again[m].rmse(false, 5), 0.5);
+  }
+
+  // --record host: each window's host only, a sixth of the predictions;
+  // re-scored, the host metrics of the run to the bit.
+  auto ho = quietOptions("ngsim-like");
+  ho.sim.work_dir = dir / "sumo-host";
+  ho.predictions_path = dir / "host.h5";
+  ho.record_host_only = true;
+  const auto rh = eval::runOnline(s, {cv.get(), kf.get()}, {"cv", "cv-kf"}, ho);
+  const auto host_log = eval::readPredictionLog(ho.predictions_path);
+  ASSERT_EQ(host_log.windows.size(), log.windows.size());
+  EXPECT_TRUE(host_log.header.host_only);
+  {
+    H5TableReader raw(ho.predictions_path);
+    EXPECT_EQ(raw.stringAttribute("", "record"), "host");
+    EXPECT_EQ(raw.dims("models/1/cov"), (std::vector<std::size_t>{log.windows.size(), 1, 3, 50}));
+  }
+  EXPECT_LT(std::filesystem::file_size(ho.predictions_path),
+            std::filesystem::file_size(o.predictions_path));
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < log.windows.size(); ++i) {
+    const auto& f = log.windows[i];
+    const auto& h = host_log.windows[i];
+    ASSERT_EQ(h.agent_ids.size(), 1u);
+    ASSERT_EQ(h.agent_ids[0], f.host_id);
+    for (std::size_t k = 0; k < 50; ++k) {
+      differ += h.truth_mask[k] != f.truth_mask[k * 6];
+      for (int c = 0; c < 2; ++c) {
+        differ += h.truth[k * 2 + c] != f.truth[k * 6 * 2 + c];
+        differ += h.mean[1][k * 2 + c] != f.mean[1][k * 6 * 2 + c];
       }
     }
+  }
+  EXPECT_EQ(differ, 0u);
+  const auto host_again = eval::rescore(host_log);
+  for (int m = 0; m < 2; ++m) {
+    EXPECT_EQ(rh.metrics[m].toJson()["host"].dump(), host_again[m].toJson()["host"].dump()) << m;
+    EXPECT_EQ(rh.metrics[m].toJson().dump(), r.metrics[m].toJson().dump());  // same run
   }
 }
 
