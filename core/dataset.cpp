@@ -186,6 +186,69 @@ struct Reader {
     return out;
   }
 
+  // Rows [first, first + count) of an array whose shape was checked (see
+  // checkShape), read by hyperslab.
+  template <class T>
+  std::vector<T> rows(const char* name, hid_t type, hsize_t per_row, hsize_t first,
+                      hsize_t count) const {
+    std::vector<T> out(count * per_row);
+    if (count > 0) readRows(name, type, first, count, out.data());
+    return out;
+  }
+
+  void readRows(const char* name, hid_t type, hsize_t first, hsize_t count, void* buf) const {
+    Id ds(open(name));
+    Id space(H5Dget_space(ds), H5Sclose);
+    const int rank = H5Sget_simple_extent_ndims(space);
+    std::vector<hsize_t> dims(rank), start(rank, 0), n(rank);
+    H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+    n = dims;
+    start[0] = first;
+    n[0] = count;
+    H5Sselect_hyperslab(space, H5S_SELECT_SET, start.data(), nullptr, n.data(), nullptr);
+    Id mem(H5Screate_simple(rank, n.data(), nullptr), H5Sclose);
+    if (H5Dread(ds, type, mem, space, H5P_DEFAULT, buf) < 0) {
+      fail(std::string("cannot read dataset '") + name + "' (file truncated or corrupt?)");
+    }
+  }
+
+  // The array's shape is {W, tail...}, and it is not larger than the file
+  // could hold.
+  void checkShape(const char* name, const std::vector<hsize_t>& expect,
+                  std::size_t element_bytes) const {
+    Id ds(open(name));
+    Id space(H5Dget_space(ds), H5Sclose);
+    const int rank = H5Sget_simple_extent_ndims(space);
+    std::vector<hsize_t> dims(rank > 0 ? rank : 0);
+    if (rank > 0) H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+    if (dims != expect) {
+      std::string got, want;
+      for (auto d : dims) got += (got.empty() ? "" : "x") + std::to_string(d);
+      for (auto d : expect) want += (want.empty() ? "" : "x") + std::to_string(d);
+      fail(std::string("dataset '") + name + "' has shape " + got + ", expected " + want);
+    }
+    hsize_t total = 1;
+    for (auto d : dims) total *= d;
+    checkSize(name, total, element_bytes);
+  }
+
+  // The per-array checksum of a file read without the whole-file one,
+  // computed over the array read in slices of `rows_per_read` rows.
+  void verifyStreamed(const char* name, hid_t type, std::size_t row_bytes, hsize_t W,
+                      hsize_t rows_per_read) const {
+    if (!promised) return;
+    Sha256 sha;
+    std::vector<unsigned char> buf;
+    for (hsize_t first = 0; first < W; first += rows_per_read) {
+      const hsize_t n = std::min(rows_per_read, W - first);
+      buf.resize(n * row_bytes);
+      readRows(name, type, first, n, buf.data());
+      sha.update(buf.data(), buf.size());
+    }
+    Id ds(open(name));
+    expectChecksum(ds, name, sha.hex());
+  }
+
   Id open(const char* name) const {
     if (H5Lexists(file, name, H5P_DEFAULT) <= 0)
       fail(std::string("missing dataset '") + name + "'");
@@ -213,6 +276,10 @@ struct Reader {
   // unverified, which readDataset reports.
   void verify(hid_t ds, const char* name, const void* data, std::size_t bytes) const {
     if (!promised) return;
+    expectChecksum(ds, name, sha256Hex(data, bytes));
+  }
+
+  void expectChecksum(hid_t ds, const char* name, const std::string& got) const {
     if (H5Aexists(ds, kArrayChecksumAttr) <= 0)
       fail(std::string("dataset '") + name + "' has no '" + kArrayChecksumAttr +
            "' attribute although the file promises " + kIntegrityScheme + " (edited?)");
@@ -222,7 +289,6 @@ struct Reader {
     if (H5Tget_class(type) != H5T_STRING || !h5::readStringAttribute(attr, type, &want)) {
       fail(std::string("dataset '") + name + "': checksum attribute is unreadable");
     }
-    const std::string got = sha256Hex(data, bytes);
     if (got != want) {
       fail(std::string("checksum mismatch in array '") + name + "': contents hash to sha256 " +
            got.substr(0, 16) + "..., the file records " + want.substr(0, 16) +
@@ -271,6 +337,8 @@ hid_t fileType(const ArrayDesc& a, Id& string_type) {
 
 // Windows per chunk along W (smaller files get one chunk of W windows).
 constexpr std::size_t kChunkWindows = 256;
+// DatasetReader's slices when it hashes an array: whole chunks.
+constexpr hsize_t kReadWindows = 16 * kChunkWindows;
 // HDF5's deflate level for every array.
 constexpr int kDeflateLevel = 4;
 
@@ -609,69 +677,137 @@ DatasetInfo readDatasetInfo(const std::filesystem::path& path, const DatasetRead
   return info;
 }
 
-std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out,
-                                     const DatasetReadOptions& options) {
-  const bool verified = checkBeforeParsing(path, options);
-  const QuietHdf5 quiet;
-  Id file(openOrFail(path), H5Fclose);
-  Reader r{path, file, false, false, std::filesystem::file_size(path)};
-  DatasetInfo info = readInfo(r);
-  // The file's checksum already covers every array; hashing each again is
-  // only worth it for a file read without one.
-  r.promised = r.has_array_checksums && !verified;
-  info.verified = verified;
-  const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
-                F = info.features;
-  const auto inputs = r.array<float>("inputs", H5T_NATIVE_FLOAT, {W, H, N, F});
-  const auto input_mask = r.array<std::uint8_t>("input_mask", H5T_NATIVE_UINT8, {W, H, N});
-  const auto history_truth = r.array<float>("history_truth", H5T_NATIVE_FLOAT, {W, H, N, 2});
-  const auto targets = r.array<float>("targets", H5T_NATIVE_FLOAT, {W, L, N, 2});
-  const auto target_mask = r.array<std::uint8_t>("target_mask", H5T_NATIVE_UINT8, {W, L, N});
-  const auto agent_ids = r.array<std::int64_t>("agent_ids", H5T_NATIVE_INT64, {W, N});
-  const auto host_id = r.array<std::int64_t>("host_id", H5T_NATIVE_INT64, {W});
-  const auto frame = r.array<std::int64_t>("frame", H5T_NATIVE_INT64, {W});
-  const auto time_s = r.array<double>("time_s", H5T_NATIVE_DOUBLE, {W});
-  const auto noise = r.array<double>("noise_scale", H5T_NATIVE_DOUBLE, {W});
-  const auto origin = r.array<double>("origin", H5T_NATIVE_DOUBLE, {W, 2});
-  const auto seed = r.array<std::uint64_t>("seed", H5T_NATIVE_UINT64, {W});
-  const auto scenario = r.strings("scenario", W);
-  const auto profile = r.strings("sensor_profile", W);
+struct DatasetReader::Impl {
+  std::filesystem::path path;
+  Id file;
+  Reader r;
+  DatasetInfo info;
+  Id string_type;
 
-  std::vector<SceneWindow> out(W);
-  for (hsize_t i = 0; i < W; ++i) {
-    SceneWindow& w = out[i];
-    w.history = static_cast<int>(H);
-    w.horizon = static_cast<int>(L);
-    w.agents = static_cast<int>(N);
-    w.features = static_cast<int>(F);
-    auto slice = [i](const auto& v, hsize_t per) {
-      using T = typename std::decay_t<decltype(v)>::value_type;
-      return std::vector<T>(v.begin() + static_cast<std::ptrdiff_t>(i * per),
-                            v.begin() + static_cast<std::ptrdiff_t>((i + 1) * per));
+  Impl(std::filesystem::path p, const DatasetReadOptions& options)
+      : path(std::move(p)), file(-1, H5Fclose), r{path, -1, false, false, 0} {
+    const bool verified = checkBeforeParsing(path, options);
+    const QuietHdf5 quiet;
+    file = Id(openOrFail(path), H5Fclose);
+    r.file = file;
+    r.file_bytes = std::filesystem::file_size(path);
+    info = readInfo(r);
+    // The file's checksum already covers every array; hashing each again is
+    // only worth it for a file read without one.
+    r.promised = r.has_array_checksums && !verified;
+    info.verified = verified;
+    string_type = Id(H5Tcopy(H5T_C_S1), H5Tclose);
+    H5Tset_size(string_type, kStringLen);
+    H5Tset_strpad(string_type, H5T_STR_NULLPAD);
+    const hsize_t W = info.windows, H = info.history, L = info.horizon, N = info.agents,
+                  F = info.features;
+    struct Shape {
+      const char* name;
+      std::vector<hsize_t> dims;
+      hid_t type;
+      std::size_t bytes;
     };
-    w.inputs = slice(inputs, H * N * F);
-    w.input_mask = slice(input_mask, H * N);
-    w.history_truth = slice(history_truth, H * N * 2);
-    w.targets = slice(targets, L * N * 2);
-    w.target_mask = slice(target_mask, L * N);
-    w.agent_ids = slice(agent_ids, N);
-    w.agent_mask.resize(N);
-    for (hsize_t n = 0; n < N; ++n) w.agent_mask[n] = w.agent_ids[n] >= 0;
-    w.host_id = host_id[i];
-    w.frame = frame[i];
-    w.time_s = time_s[i];
-    w.noise_scale = noise[i];
-    w.origin_x_m = origin[2 * i];
-    w.origin_y_m = origin[2 * i + 1];
-    w.seed = seed[i];
-    w.scenario = scenario[i];
-    w.sensor_profile = profile[i];
-    for (float v : w.inputs) {
-      if (!std::isfinite(v))
-        r.fail("window " + std::to_string(i) + " has a non-finite input (NaN/inf)");
+    const std::vector<Shape> shapes = {{"inputs", {W, H, N, F}, H5T_NATIVE_FLOAT, 4},
+                                       {"input_mask", {W, H, N}, H5T_NATIVE_UINT8, 1},
+                                       {"history_truth", {W, H, N, 2}, H5T_NATIVE_FLOAT, 4},
+                                       {"targets", {W, L, N, 2}, H5T_NATIVE_FLOAT, 4},
+                                       {"target_mask", {W, L, N}, H5T_NATIVE_UINT8, 1},
+                                       {"agent_ids", {W, N}, H5T_NATIVE_INT64, 8},
+                                       {"host_id", {W}, H5T_NATIVE_INT64, 8},
+                                       {"frame", {W}, H5T_NATIVE_INT64, 8},
+                                       {"time_s", {W}, H5T_NATIVE_DOUBLE, 8},
+                                       {"noise_scale", {W}, H5T_NATIVE_DOUBLE, 8},
+                                       {"origin", {W, 2}, H5T_NATIVE_DOUBLE, 8},
+                                       {"seed", {W}, H5T_NATIVE_UINT64, 8},
+                                       {"scenario", {W}, string_type, kStringLen},
+                                       {"sensor_profile", {W}, string_type, kStringLen}};
+    for (const Shape& a : shapes) {
+      r.checkShape(a.name, a.dims, a.bytes);
+      std::size_t row = a.bytes;
+      for (std::size_t d = 1; d < a.dims.size(); ++d) row *= a.dims[d];
+      r.verifyStreamed(a.name, a.type, row, W, kReadWindows);
     }
   }
-  if (info_out) *info_out = info;
+
+  std::vector<SceneWindow> read(hsize_t first, hsize_t count) {
+    const QuietHdf5 quiet;
+    const hsize_t H = info.history, L = info.horizon, N = info.agents, F = info.features;
+    const auto inputs = r.rows<float>("inputs", H5T_NATIVE_FLOAT, H * N * F, first, count);
+    const auto input_mask =
+        r.rows<std::uint8_t>("input_mask", H5T_NATIVE_UINT8, H * N, first, count);
+    const auto history_truth =
+        r.rows<float>("history_truth", H5T_NATIVE_FLOAT, H * N * 2, first, count);
+    const auto targets = r.rows<float>("targets", H5T_NATIVE_FLOAT, L * N * 2, first, count);
+    const auto target_mask =
+        r.rows<std::uint8_t>("target_mask", H5T_NATIVE_UINT8, L * N, first, count);
+    const auto agent_ids = r.rows<std::int64_t>("agent_ids", H5T_NATIVE_INT64, N, first, count);
+    const auto host_id = r.rows<std::int64_t>("host_id", H5T_NATIVE_INT64, 1, first, count);
+    const auto frame = r.rows<std::int64_t>("frame", H5T_NATIVE_INT64, 1, first, count);
+    const auto time_s = r.rows<double>("time_s", H5T_NATIVE_DOUBLE, 1, first, count);
+    const auto noise = r.rows<double>("noise_scale", H5T_NATIVE_DOUBLE, 1, first, count);
+    const auto origin = r.rows<double>("origin", H5T_NATIVE_DOUBLE, 2, first, count);
+    const auto seed = r.rows<std::uint64_t>("seed", H5T_NATIVE_UINT64, 1, first, count);
+    const auto scenario = r.rows<char>("scenario", string_type, kStringLen, first, count);
+    const auto profile = r.rows<char>("sensor_profile", string_type, kStringLen, first, count);
+    const auto str = [](const std::vector<char>& raw, hsize_t i) {
+      return std::string(&raw[i * kStringLen], strnlen(&raw[i * kStringLen], kStringLen));
+    };
+    std::vector<SceneWindow> out(count);
+    for (hsize_t i = 0; i < count; ++i) {
+      SceneWindow& w = out[i];
+      w.history = static_cast<int>(H);
+      w.horizon = static_cast<int>(L);
+      w.agents = static_cast<int>(N);
+      w.features = static_cast<int>(F);
+      auto slice = [i](const auto& v, hsize_t per) {
+        using T = typename std::decay_t<decltype(v)>::value_type;
+        return std::vector<T>(v.begin() + static_cast<std::ptrdiff_t>(i * per),
+                              v.begin() + static_cast<std::ptrdiff_t>((i + 1) * per));
+      };
+      w.inputs = slice(inputs, H * N * F);
+      w.input_mask = slice(input_mask, H * N);
+      w.history_truth = slice(history_truth, H * N * 2);
+      w.targets = slice(targets, L * N * 2);
+      w.target_mask = slice(target_mask, L * N);
+      w.agent_ids = slice(agent_ids, N);
+      w.agent_mask.resize(N);
+      for (hsize_t n = 0; n < N; ++n) w.agent_mask[n] = w.agent_ids[n] >= 0;
+      w.host_id = host_id[i];
+      w.frame = frame[i];
+      w.time_s = time_s[i];
+      w.noise_scale = noise[i];
+      w.origin_x_m = origin[2 * i];
+      w.origin_y_m = origin[2 * i + 1];
+      w.seed = seed[i];
+      w.scenario = str(scenario, i);
+      w.sensor_profile = str(profile, i);
+      for (float v : w.inputs) {
+        if (!std::isfinite(v))
+          r.fail("window " + std::to_string(first + i) + " has a non-finite input (NaN/inf)");
+      }
+    }
+    return out;
+  }
+};
+
+DatasetReader::DatasetReader(const std::filesystem::path& path, const DatasetReadOptions& options)
+    : impl_(std::make_unique<Impl>(path, options)) {}
+DatasetReader::~DatasetReader() = default;
+const DatasetInfo& DatasetReader::info() const { return impl_->info; }
+std::int64_t DatasetReader::windows() const { return impl_->info.windows; }
+
+std::vector<SceneWindow> DatasetReader::read(std::int64_t first, std::int64_t count) {
+  const std::int64_t W = impl_->info.windows;
+  first = std::clamp<std::int64_t>(first, 0, W);
+  count = std::clamp<std::int64_t>(count, 0, W - first);
+  return impl_->read(static_cast<hsize_t>(first), static_cast<hsize_t>(count));
+}
+
+std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info_out,
+                                     const DatasetReadOptions& options) {
+  DatasetReader reader(path, options);
+  std::vector<SceneWindow> out = reader.read(0, reader.windows());
+  if (info_out) *info_out = reader.info();
   return out;
 }
 

@@ -76,6 +76,30 @@ class DatasetWriter {
 
 DatasetInfo readDatasetInfo(const std::filesystem::path& path,
                             const DatasetReadOptions& options = {});
+// A split file read a slice at a time, so that its size does not bound
+// what can be scored or trained on: memory holds one slice. The file's
+// checksum and every array's shape are checked on opening (and, for a file
+// read without the whole-file checksum, every array's own checksum, in
+// slices); read() gives the windows readDataset() would, to the bit.
+class DatasetReader {
+ public:
+  explicit DatasetReader(const std::filesystem::path& path, const DatasetReadOptions& options = {});
+  ~DatasetReader();
+  DatasetReader(const DatasetReader&) = delete;
+  DatasetReader& operator=(const DatasetReader&) = delete;
+  const DatasetInfo& info() const;
+  std::int64_t windows() const;
+  // Windows [first, first + count), cut to the file's. Reads are fastest in
+  // multiples of kDatasetChunkWindows from a multiple of it (the file's
+  // compressed chunks).
+  std::vector<SceneWindow> read(std::int64_t first, std::int64_t count);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+inline constexpr std::int64_t kDatasetChunkWindows = 256;
+
 // Throws InputError naming the file and what is wrong for a missing,
 // truncated, foreign (not ours), inconsistent or checksum-failing file.
 std::vector<SceneWindow> readDataset(const std::filesystem::path& path, DatasetInfo* info = nullptr,

@@ -322,6 +322,34 @@ TEST(Cli, SlurmWithoutSbatchExitsTwoAndDryRunPrintsTheScripts) {
 
 // Issue inputs: a real NGSIM file with (Vehicle_ID, Frame_ID) rows repeated,
 // and one with a decimal comma in Local_Y, must not be scored.
+// evaluate streams an .h5 split: read 300 windows at a time (slices that
+// cut the file's 256-window chunks and the 128-window batches), it scores
+// exactly what it scores reading the file whole, every figure to the bit.
+TEST(Cli, StreamingEvaluateEqualsTheWholeFileToTheBit) {
+  TempDir dir;
+  const std::string ngsim =
+      quote(std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv");
+  const Result w = iaknn(dir, "ngsim-windows --input " + ngsim + " --out w.h5 --cadence-frames 4");
+  ASSERT_EQ(w.code, 0) << w.err;
+  std::map<std::string, nlohmann::json> models;
+  for (const std::string read : {"1000000", "300"}) {
+    const Result e =
+        iaknn(dir,
+              "evaluate --data w.h5 --model cv --model cv-kf --model iaknn --batch-size 128 "
+              "--read-windows " +
+                  read + " --out e" + read);
+    ASSERT_EQ(e.code, 0) << e.err;
+    auto m = nlohmann::json::parse(readFile(dir / ("e" + read) / "metrics.json"));
+    ASSERT_GT(m["windows"].get<int>(), 2 * 300);
+    for (auto& [name, j] : m["models"].items()) j.erase("timing");
+    models[read] = m["models"];
+  }
+  EXPECT_EQ(models["300"].dump(), models["1000000"].dump());
+  EXPECT_TRUE(models["300"]["cv-kf"]["host"].contains("nll"));
+  const Result bad = iaknn(dir, "evaluate --data w.h5 --model cv --read-windows 0 --out e0");
+  EXPECT_EQ(bad.code, 2);
+}
+
 TEST(Cli, RealNgsimFileWithRepeatedRowsOrAnExtraFieldIsNotScored) {
   TempDir dir;
   const std::string slice =
@@ -455,8 +483,8 @@ TEST(Cli, SumoInputsInAFolderWithXmlSpecialCharactersReadInSumo) {
   TempDir dir;
   const std::string scenario = std::string(IAKNN_TEST_DATA_DIR) + "/lane1-constant.yaml";
   const std::string out = "runs/a&b \"c\" <d> --e' &amp;";
-  const Result r = iaknn(dir, "simulate --scenario " + quote(scenario) + " --out " + quote(out) +
-                                  " --duration 5");
+  const Result r = iaknn(
+      dir, "simulate --scenario " + quote(scenario) + " --out " + quote(out) + " --duration 5");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(std::filesystem::exists(dir / out / "trajectories.csv"));
   // SUMO itself loads the written configuration, whose comment and values
@@ -571,7 +599,8 @@ TEST(Cli, SensorsListsEveryParameterAndResolvesOverrides) {
                            "outlier_sigma_m", "vehicle_scale_max"}) {
     EXPECT_THAT(all.out, HasSubstr(name));
   }
-  const Result one = iaknn(dir, "sensors ngsim-like --noise-scale 2 --set dropout_prob=0.05 --json");
+  const Result one =
+      iaknn(dir, "sensors ngsim-like --noise-scale 2 --set dropout_prob=0.05 --json");
   ASSERT_EQ(one.code, 0) << one.err;
   const auto j = nlohmann::json::parse(one.out);
   ASSERT_EQ(j.size(), 27u);
@@ -599,8 +628,9 @@ TEST(Cli, NoiseResponseRefusesModelsWithoutAFilterAndWritesOneRowPerScale) {
   EXPECT_THAT(bad.err, HasSubstr("cs-lstm checkpoint"));
   EXPECT_FALSE(std::filesystem::exists(dir / "nr-bad" / "noise_response.json"));
   const auto scenario = dir.write("small.yaml", kScenario);
-  const Result r = iaknn(dir, "noise-response --model iaknn --scenario " + quote(scenario.string()) +
-                                  " --noise-scales 0,2 --duration 10 --out nr");
+  const Result r =
+      iaknn(dir, "noise-response --model iaknn --scenario " + quote(scenario.string()) +
+                     " --noise-scales 0,2 --duration 10 --out nr");
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(readFile(dir / "nr" / "noise_response.json"));
   ASSERT_EQ(j["scales"].size(), 2u);

@@ -5,9 +5,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <hdf5.h>
-#include <zlib.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <chrono>
@@ -50,7 +50,8 @@ std::vector<SceneWindow> randomWindows(const WindowSpec& spec, int count, std::u
   for (int i = 0; i < count; ++i) {
     SceneWindow w;
     w.scenario = "scenario-" + std::to_string(i % 3);
-    w.seed = i == 0 ? std::numeric_limits<std::uint64_t>::max() - 7 : 1000 + i;  // full 64-bit range
+    w.seed =
+        i == 0 ? std::numeric_limits<std::uint64_t>::max() - 7 : 1000 + i;  // full 64-bit range
     w.sensor_profile = i % 2 ? "ngsim-like" : "gps";
     w.noise_scale = 0.25 * i;
     w.frame = 600 + 10 * i;
@@ -123,14 +124,42 @@ TEST(Dataset, RoundTripKeepsEveryFieldAndTheAttributes) {
   EXPECT_EQ(info.features, 8 + 2 * 2);
   EXPECT_EQ(info.feature_layout_version, kFeatureLayoutVersion);
   EXPECT_EQ(info.windows, 5);
-  EXPECT_EQ(info.feature_names,
-            (std::vector<std::string>{"px", "py", "vx", "vy", "ax", "ay", "w", "l", "d1", "d2", "e1", "e2"}));
+  EXPECT_EQ(info.feature_names, (std::vector<std::string>{"px", "py", "vx", "vy", "ax", "ay", "w",
+                                                          "l", "d1", "d2", "e1", "e2"}));
   EXPECT_EQ(info.attributes.at("software_version"), "9.9.9-test");
   EXPECT_EQ(info.attributes.at("card"), "{\"a\": 1}");
 
   const DatasetInfo only = readDatasetInfo(path);
   EXPECT_EQ(only.windows, 5);
   EXPECT_EQ(only.feature_names, info.feature_names);
+}
+
+// Streaming: slices of any size and offset give the windows that were
+// written, in order, across the file's 256-window chunks.
+TEST(DatasetReader, SlicesOfAnySizeGiveTheWrittenWindows) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  const auto windows = randomWindows(spec, 1000, 7);
+  const auto path = dir / "windows.h5";
+  writeDataset(path, windows, spec, {{"software_version", "x"}});
+  for (const std::int64_t slice : {std::int64_t{1}, std::int64_t{255}, std::int64_t{256},
+                                   std::int64_t{300}, std::int64_t{4096}}) {
+    SCOPED_TRACE("slice " + std::to_string(slice));
+    DatasetReader reader(path);
+    ASSERT_EQ(reader.windows(), 1000);
+    std::size_t next = 0;
+    for (std::int64_t first = 0; first < reader.windows(); first += slice) {
+      const auto part = reader.read(first, slice);
+      ASSERT_EQ(part.size(), static_cast<std::size_t>(std::min<std::int64_t>(slice, 1000 - first)));
+      for (const auto& w : part) {
+        if (slice == 300 || next % 97 == 0) expectSame(w, windows[next]);
+        ++next;
+      }
+    }
+    EXPECT_EQ(next, windows.size());
+    EXPECT_TRUE(reader.read(1000, 10).empty());  // past the end: nothing
+    EXPECT_EQ(reader.read(995, 10).size(), 5u);
+  }
 }
 
 TEST(Dataset, DefaultSpecFeatureNamesFollowTheLayout) {
@@ -174,7 +203,8 @@ TEST(Dataset, TruncatedFileIsAnInputErrorNamingTheFile) {
   ASSERT_GT(bytes.size(), 10000u);
   for (double keep : {0.5, 0.9, 0.01}) {
     SCOPED_TRACE("keep " + std::to_string(keep));
-    const auto cut = dir.write("cut.h5", bytes.substr(0, static_cast<std::size_t>(bytes.size() * keep)));
+    const auto cut =
+        dir.write("cut.h5", bytes.substr(0, static_cast<std::size_t>(bytes.size() * keep)));
     const std::string msg = inputErrorOf([&] { readDataset(cut); });
     EXPECT_THAT(msg, HasSubstr(cut.string()));
   }
@@ -236,7 +266,8 @@ TEST(DatasetIntegrity, OneFlippedByteInAnArrayIsRefused) {
     const std::string msg = inputErrorOf([&] { readDataset(path); });
     EXPECT_THAT(msg, HasSubstr(path.string()));
     EXPECT_THAT(msg, HasSubstr("checksum mismatch: its contents hash to"));
-    EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }), HasSubstr("checksum mismatch"));
+    EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }),
+                HasSubstr("checksum mismatch"));
     untag(path);  // and with the file's checksum gone, the array's still holds
     EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }),
                 HasSubstr(std::string("checksum mismatch in array '") + array + "'"));
@@ -292,7 +323,8 @@ TEST(DatasetIntegrity, AStrippedChecksumIsRefusedAndAFileWithoutAnyIsReadUnverif
   untag(path);
   EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("carries no checksum"));
   EXPECT_THAT(inputErrorOf([&] { readDataset(path); }), HasSubstr("iaknn verify --upgrade"));
-  EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }), HasSubstr("'targets' has no 'sha256'"));
+  EXPECT_THAT(inputErrorOf([&] { readDataset(path, nullptr, trusting()); }),
+              HasSubstr("'targets' has no 'sha256'"));
   // Without any checksum (h5py output, earlier builds) it is read only when
   // trusted, and says it was not verified.
   strip(nullptr);
@@ -353,7 +385,8 @@ TEST(Dataset, FuzzFindingsAttributesAndShapesAreBoundedByTheFile) {
   TempDir dir;
   const auto wrapped = dir / "wrapped.h5";
   writeHeaderOnly(wrapped, (std::int64_t{1} << 32) + 3, 10);
-  EXPECT_THAT(inputErrorOf([&] { readDataset(wrapped, nullptr, trusting()); }), HasSubstr("attribute 'agents' is 4294967299; allowed: 1 to 64"));
+  EXPECT_THAT(inputErrorOf([&] { readDataset(wrapped, nullptr, trusting()); }),
+              HasSubstr("attribute 'agents' is 4294967299; allowed: 1 to 64"));
   const auto huge = dir / "huge.h5";
   writeHeaderOnly(huge, 3, hsize_t{1} << 36);
   ASSERT_LT(std::filesystem::file_size(huge), 100000u);
@@ -371,7 +404,8 @@ TEST(Dataset, ForeignHdf5FileIsNotAnIaknnDataset) {
     ASSERT_GE(f, 0);
     const hsize_t dims[1] = {4};
     const hid_t space = H5Screate_simple(1, dims, nullptr);
-    const hid_t ds = H5Dcreate2(f, "temperature", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    const hid_t ds = H5Dcreate2(f, "temperature", H5T_NATIVE_DOUBLE, space, H5P_DEFAULT,
+                                H5P_DEFAULT, H5P_DEFAULT);
     const double v[4] = {1, 2, 3, 4};
     ASSERT_GE(H5Dwrite(ds, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v), 0);
     H5Dclose(ds);
@@ -499,7 +533,8 @@ RawArray readRaw(const std::filesystem::path& path, const char* name, hid_t mem_
     EXPECT_GE(H5Dread_chunk(ds, H5P_DEFAULT, offset.data(), &mask, packed.data()), 0);
     uLongf size = static_cast<uLongf>(r.bytes.size() + (1 << 20));
     r.last_chunk.resize(size);
-    EXPECT_EQ(uncompress(r.last_chunk.data(), &size, packed.data(), static_cast<uLong>(stored)), Z_OK);
+    EXPECT_EQ(uncompress(r.last_chunk.data(), &size, packed.data(), static_cast<uLong>(stored)),
+              Z_OK);
     r.last_chunk.resize(size);
   }
   const hid_t attr = H5Aopen(ds, "sha256", H5P_DEFAULT);
@@ -630,7 +665,8 @@ std::map<std::filesystem::path, std::int64_t> mtimesNs(const std::filesystem::pa
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     struct stat st {};
     if (::stat(e.path().c_str(), &st) == 0) {
-      out[e.path().filename()] = static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+      out[e.path().filename()] =
+          static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
     }
   }
   return out;
@@ -638,13 +674,16 @@ std::map<std::filesystem::path, std::int64_t> mtimesNs(const std::filesystem::pa
 
 TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
   TempDir dir;
-  const std::filesystem::path suite = std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "smoke.yaml";
+  const std::filesystem::path suite =
+      std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "smoke.yaml";
   const auto out = dir / "smoke";
-  const std::string cmd = std::string("SUMO_HOME=/usr/share/sumo '") + IAKNN_BINARY + "' generate --suite '" +
-                          suite.string() + "' --out '" + out.string() + "' --jobs 2";
+  const std::string cmd = std::string("SUMO_HOME=/usr/share/sumo '") + IAKNN_BINARY +
+                          "' generate --suite '" + suite.string() + "' --out '" + out.string() +
+                          "' --jobs 2";
   const auto t0 = std::chrono::steady_clock::now();
   const Cmd first = runCmd(cmd);
-  const double first_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double first_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(first.rc, 0) << first.out;
   EXPECT_THAT(first.out, HasSubstr("0 already done"));
 
@@ -653,7 +692,8 @@ TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
   }
   // One file per run, no leftovers (work directories, temp files).
   std::set<std::string> run_files;
-  for (const auto& e : std::filesystem::directory_iterator(out / "runs")) run_files.insert(e.path().filename());
+  for (const auto& e : std::filesystem::directory_iterator(out / "runs"))
+    run_files.insert(e.path().filename());
   EXPECT_EQ(run_files.size(), 3u) << testing::PrintToString(run_files);
 
   // No run (scenario + seed) in two splits.
@@ -683,7 +723,8 @@ TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
     EXPECT_EQ(set.size(), 1u) << split;  // three seeds, one per split
     for (const auto& r : set) {
       const auto [it, fresh] = split_of.emplace(r, split);
-      EXPECT_TRUE(fresh) << r.first << " seed " << r.second << " in " << it->second << " and " << split;
+      EXPECT_TRUE(fresh) << r.first << " seed " << r.second << " in " << it->second << " and "
+                         << split;
     }
   }
   EXPECT_EQ(split_of.size(), 3u);
@@ -696,7 +737,8 @@ TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
     std::int64_t split_total = 0;
     for (const auto& [scenario, by_profile] : by_scenario.items()) {
       for (const auto& [profile, by_scale] : by_profile.items()) {
-        for (const auto& [scale, e] : by_scale.items()) split_total += e["windows"].get<std::int64_t>();
+        for (const auto& [scale, e] : by_scale.items())
+          split_total += e["windows"].get<std::int64_t>();
       }
     }
     EXPECT_EQ(split_total, windows[split]) << split;
@@ -711,7 +753,8 @@ TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
   const auto before = mtimesNs(out / "runs");
   const auto t1 = std::chrono::steady_clock::now();
   const Cmd second = runCmd(cmd);
-  const double second_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  const double second_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   ASSERT_EQ(second.rc, 0) << second.out;
   EXPECT_THAT(second.out, HasSubstr("3 already done"));
   EXPECT_EQ(mtimesNs(out / "runs"), before);
