@@ -11,6 +11,8 @@
 #include "core/build_config.h"
 #include "core/ngsim.h"
 #include "core/units.h"
+#include "sim/net_file.h"
+#include "sim/network.h"
 #include "tests/common/cli.h"
 #include "tests/common/temp_dir.h"
 
@@ -145,6 +147,52 @@ TEST(OwnNetworkTest, ACurvedRoadFromATemporaryFolderRunsAndCvIsExactInTheRoadFra
   const auto suite = iaknn(dir, "suite --suite suites/s.yaml --out suite", env);
   ASSERT_EQ(suite.code, 0) << suite.err;
   EXPECT_THAT(readFile(dir / "suite" / "results.csv"), HasSubstr("scurve-constant"));
+}
+
+// scripts/make-corridor.py (the scale benchmark's roads) writes a folder
+// that `iaknn networks` accepts, and the road frame runs continuously along
+// its 3 km of winding 500 m edges: every lane keeps its lateral place, and
+// road x grows along each lane and across the junctions without a jump.
+TEST(OwnNetworkTest, TheCorridorGeneratorWritesAFolderWithAContinuousRoadFrame) {
+  TempDir dir;
+  const std::string script = std::string(kSourceDir) + "/scripts/make-corridor.py";
+  const auto folder = dir / "c3";
+  ASSERT_EQ(std::system(("python3 " + quote(script) + " --length-km 3 --out " +
+                         quote(folder.string()) + " > /dev/null")
+                            .c_str()),
+            0);
+  const auto r = iaknn(dir, "networks " + quote(folder.string()));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.out, HasSubstr("curved"));
+  const sim::Network n = sim::loadNetwork(folder);
+  ASSERT_EQ(n.reference_path.size(), 6u);
+  EXPECT_FALSE(n.frame->straight());
+  EXPECT_GT(n.frame->line().size(), 100u);  // drawn every 5 m
+  EXPECT_NEAR(n.max_x_m - n.min_x_m, 3000.0, 15.0);
+  for (int id = 1; id <= 5; ++id) {
+    double last_x = -1e300;
+    for (const auto& edge : n.reference_path) {
+      for (const auto& l : n.net->edge(edge)->lanes) {
+        if (n.ngsimLane(edge, l.index) != id) continue;
+        for (const auto& p : l.shape) {
+          const auto rp = n.frame->toRoad(p.x_m, p.y_m);
+          EXPECT_NEAR(rp.y_m, -(id - 0.5) * 3.7, 0.05) << l.id;
+          if (last_x > -1e300) {
+            EXPECT_GT(rp.x_m, last_x - 0.5) << l.id;  // junctions overlap by centimetres
+            EXPECT_LT(rp.x_m - last_x, 6.0) << l.id;  // no gap beyond the 5 m drawing step
+          }
+          last_x = rp.x_m;
+        }
+      }
+    }
+    EXPECT_NEAR(last_x, 3000.0, 15.0) << "lane " << id;
+  }
+  // Bad arguments are refused with the allowed range.
+  const int bad = std::system(("python3 " + quote(script) + " --length-km 0.1 --out " +
+                               quote((dir / "x").string()) + " 2> " + quote((dir / "err").string()))
+                                  .c_str());
+  EXPECT_NE(bad, 0);
+  EXPECT_THAT(readFile(dir / "err"), HasSubstr("--length-km must be 0.5 to 100"));
 }
 
 TEST(OwnNetworkTest, AMissingNetworkFolderIsAClearError) {
