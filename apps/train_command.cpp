@@ -23,6 +23,10 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--threads", o->threads, "Torch threads (0 = all cores; 1 = bit-reproducible)")->check(CLI::Range(0, 256));
   cmd->add_option("--lr", o->lr, "Adam learning rate")->check(CLI::PositiveNumber);
   cmd->add_option("--max-train-windows", o->max_train_windows, "Use at most this many training windows (0 = all)");
+  cmd->add_option("--memory-mb", o->memory_mb,
+                  "Decoded windows held in memory at most (MiB): a larger split is streamed in "
+                  "shuffled blocks")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 24));
   cmd->add_option("--nll-weight", o->nll_weight, "IaKNN: weight of the Gaussian NLL term")->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--control", o->control,
                   "IaKNN filter control U: measured (the paper: measured acceleration held) or none (U = 0)")

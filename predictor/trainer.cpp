@@ -29,12 +29,12 @@ std::string readText(const std::filesystem::path& p) {
   return s.str();
 }
 
-// Per-feature mean and std over observed agent-frames.
-void fitNormalisation(const std::vector<SceneWindow>& train, ModelConfig* cfg) {
-  const int F = cfg->features;
-  std::vector<double> sum(F, 0), sq(F, 0);
-  double n = 0;
-  for (const auto& w : train) {
+// Per-feature mean and std over observed agent-frames, summed window by
+// window (so a streamed split gives the in-memory sums).
+struct NormalisationFit {
+  explicit NormalisationFit(int features) : sum(features, 0), sq(features, 0) {}
+  void add(const SceneWindow& w) {
+    const int F = static_cast<int>(sum.size());
     for (int h = 0; h < w.history; ++h) {
       for (int a = 0; a < w.agents; ++a) {
         if (!w.input_mask[h * w.agents + a]) continue;
@@ -47,15 +47,20 @@ void fitNormalisation(const std::vector<SceneWindow>& train, ModelConfig* cfg) {
       }
     }
   }
-  cfg->feature_mean.assign(F, 0.0f);
-  cfg->feature_std.assign(F, 1.0f);
-  for (int f = 0; f < F && n > 0; ++f) {
-    const double m = sum[f] / n;
-    cfg->feature_mean[f] = static_cast<float>(m);
-    cfg->feature_std[f] =
-        static_cast<float>(std::max(1e-3, std::sqrt(std::max(0.0, sq[f] / n - m * m))));
+  void apply(ModelConfig* cfg) const {
+    const int F = cfg->features;
+    cfg->feature_mean.assign(F, 0.0f);
+    cfg->feature_std.assign(F, 1.0f);
+    for (int f = 0; f < F && n > 0; ++f) {
+      const double m = sum[f] / n;
+      cfg->feature_mean[f] = static_cast<float>(m);
+      cfg->feature_std[f] =
+          static_cast<float>(std::max(1e-3, std::sqrt(std::max(0.0, sq[f] / n - m * m))));
+    }
   }
-}
+  std::vector<double> sum, sq;
+  double n = 0;
+};
 
 std::vector<const SceneWindow*> pointers(const std::vector<SceneWindow>& v) {
   std::vector<const SceneWindow*> p;
@@ -119,46 +124,120 @@ void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& d
   model.eval();
 }
 
-// The training and validation splits of o.data_dir, subsampled
-// deterministically when o.max_train_windows caps them, and the data card.
+// Windows read from a streamed split at a time, and the unit of its
+// shuffled epoch order: whole chunks of the file.
+constexpr std::int64_t kBlockWindows = 16 * kDatasetChunkWindows;
+
+// What one decoded window of the file's shape costs in memory.
+std::int64_t windowBytes(const DatasetInfo& i) {
+  const std::int64_t H = i.history, L = i.horizon, N = i.agents, F = i.features;
+  return static_cast<std::int64_t>(sizeof(SceneWindow)) + 4 * (H * N * F + H * N * 2 + L * N * 2) +
+         H * N + L * N + 9 * N + 128;
+}
+
+// One split of o.data_dir as training reads it: in memory when its windows
+// fit the budget, else streamed from the file a block at a time. A cap
+// keeps the deterministic subsample i * (W / cap), i < cap.
+struct Split {
+  std::unique_ptr<DatasetReader> reader;  // null: in memory
+  std::vector<SceneWindow> windows;       // in memory
+  std::vector<std::int64_t> picked;       // file indices used when capped; empty = all
+  std::int64_t file_windows = 0, size = 0;
+  bool streamed() const { return reader != nullptr; }
+  std::int64_t blocks() const { return (file_windows + kBlockWindows - 1) / kBlockWindows; }
+
+  // The used windows of file block b, in file order.
+  std::vector<SceneWindow> block(std::int64_t b) const {
+    std::vector<SceneWindow> all = reader->read(b * kBlockWindows, kBlockWindows);
+    if (picked.empty()) return all;
+    std::vector<SceneWindow> out;
+    const auto lo = std::lower_bound(picked.begin(), picked.end(), b * kBlockWindows);
+    for (auto it = lo; it != picked.end() && *it < (b + 1) * kBlockWindows; ++it)
+      out.push_back(std::move(all[static_cast<std::size_t>(*it - b * kBlockWindows)]));
+    return out;
+  }
+};
+
+Split openSplit(const std::filesystem::path& path, std::int64_t cap, std::int64_t budget_bytes,
+                DatasetInfo* info) {
+  Split sp;
+  sp.reader = std::make_unique<DatasetReader>(path);
+  if (info) *info = sp.reader->info();
+  sp.file_windows = sp.size = sp.reader->windows();
+  if (cap > 0 && sp.file_windows > cap) {
+    const double stride = static_cast<double>(sp.file_windows) / cap;
+    for (std::int64_t i = 0; i < cap; ++i)
+      sp.picked.push_back(static_cast<std::int64_t>(i * stride));
+    sp.size = cap;
+  }
+  if (sp.size * windowBytes(sp.reader->info()) <= budget_bytes) {
+    for (std::int64_t b = 0; b < sp.blocks(); ++b) {
+      for (auto& w : sp.block(b)) sp.windows.push_back(std::move(w));
+    }
+    sp.reader.reset();
+  }
+  return sp;
+}
+
+// Up to `n` windows spread over the split (used positions j * size / n), in
+// memory whichever way the split is held.
+std::vector<SceneWindow> spreadSample(const Split& sp, std::size_t n) {
+  n = std::min<std::size_t>(n, static_cast<std::size_t>(sp.size));
+  const double stride = static_cast<double>(sp.size) / std::max<std::size_t>(n, 1);
+  std::vector<SceneWindow> out;
+  if (!sp.streamed()) {
+    for (std::size_t j = 0; j < n; ++j)
+      out.push_back(sp.windows[static_cast<std::size_t>(j * stride)]);
+    return out;
+  }
+  std::int64_t position = 0;  // of the block's first used window
+  std::size_t j = 0;
+  for (std::int64_t b = 0; b < sp.blocks() && j < n; ++b) {
+    std::vector<SceneWindow> block = sp.block(b);
+    const auto end = position + static_cast<std::int64_t>(block.size());
+    for (; j < n && static_cast<std::int64_t>(j * stride) < end; ++j)
+      out.push_back(std::move(
+          block[static_cast<std::size_t>(static_cast<std::int64_t>(j * stride) - position)]));
+    position = end;
+  }
+  return out;
+}
+
+// The training and validation splits of o.data_dir and the data card.
 struct Splits {
   DatasetInfo info;
-  std::vector<SceneWindow> train_set, val_set;
+  Split train, val;
   std::string card;
+  std::int64_t budget_windows = 0;  // windows the memory budget holds
 };
 
 Splits readSplits(const TrainOptions& o) {
   Splits sp;
-  DatasetInfo& info = sp.info;
-  std::vector<SceneWindow>& train_set = sp.train_set;
-  std::vector<SceneWindow>& val_set = sp.val_set;
   const std::filesystem::path dir(o.data_dir);
   const auto train_path = dir / "train.h5", val_path = dir / "val.h5";
-  train_set = readDataset(train_path, &info);
-  val_set = readDataset(val_path);
-  if (train_set.empty()) throw InputError("dataset '" + train_path.string() + "' has no windows");
-  if (o.max_train_windows > 0 &&
-      static_cast<std::int64_t>(train_set.size()) > o.max_train_windows) {
-    // A deterministic subsample, spread over the whole split.
-    std::vector<SceneWindow> sub;
-    const double stride = static_cast<double>(train_set.size()) / o.max_train_windows;
-    for (std::int64_t i = 0; i < o.max_train_windows; ++i)
-      sub.push_back(std::move(train_set[static_cast<std::size_t>(i * stride)]));
-    train_set = std::move(sub);
-  }
+  const std::int64_t budget = o.memory_mb * (std::int64_t{1} << 20);
+  // The training split gets the budget; validation what is left of it.
+  sp.train = openSplit(train_path, o.max_train_windows, budget, &sp.info);
+  if (sp.train.size == 0) throw InputError("dataset '" + train_path.string() + "' has no windows");
+  const std::int64_t per_window = windowBytes(sp.info);
+  sp.budget_windows = std::max<std::int64_t>(kBlockWindows, budget / per_window);
+  const std::int64_t left = sp.train.streamed() ? budget / 2 : budget - sp.train.size * per_window;
   // Validation every epoch on a bounded, deterministic subsample when the
   // training set is capped too (keeps an epoch's validation under a minute).
   const std::int64_t max_val =
       o.max_train_windows > 0 ? std::max<std::int64_t>(2000, o.max_train_windows / 3) : 0;
-  if (max_val > 0 && static_cast<std::int64_t>(val_set.size()) > max_val) {
-    std::vector<SceneWindow> sub;
-    const double stride = static_cast<double>(val_set.size()) / max_val;
-    for (std::int64_t i = 0; i < max_val; ++i)
-      sub.push_back(std::move(val_set[static_cast<std::size_t>(i * stride)]));
-    val_set = std::move(sub);
+  sp.val = openSplit(val_path, max_val, std::max<std::int64_t>(left, 0), nullptr);
+  if (sp.train.streamed() || sp.val.streamed()) {
+    std::fprintf(stderr,
+                 "train: %s held in memory up to --memory-mb %lld: training split %s (%lld "
+                 "windows), validation %s (%lld)\n",
+                 dir.c_str(), static_cast<long long>(o.memory_mb),
+                 sp.train.streamed() ? "streamed" : "in memory",
+                 static_cast<long long>(sp.train.size),
+                 sp.val.streamed() ? "streamed" : "in memory", static_cast<long long>(sp.val.size));
   }
   sp.card = std::filesystem::exists(dir / "dataset.json") ? readText(dir / "dataset.json")
-                                                          : info.attributes["card"];
+                                                          : sp.info.attributes["card"];
   return sp;
 }
 
@@ -189,7 +268,14 @@ Checkpoint startCheckpoint(const TrainOptions& o, const Splits& sp) {
     ck.config.filter_steps = o.filter_steps;
     ck.config.encoder_hidden = ck.config.decoder_hidden = o.hidden;
     ck.config.dropout = o.dropout;
-    fitNormalisation(sp.train_set, &ck.config);
+    NormalisationFit fit(info.features);
+    if (sp.train.streamed()) {
+      for (std::int64_t b = 0; b < sp.train.blocks(); ++b)
+        for (const SceneWindow& w : sp.train.block(b)) fit.add(w);
+    } else {
+      for (const SceneWindow& w : sp.train.windows) fit.add(w);
+    }
+    fit.apply(&ck.config);
     validate(ck.config);
     ck.model = makeLearnedModel(ck.config);
   }
@@ -201,39 +287,82 @@ Checkpoint startCheckpoint(const TrainOptions& o, const Splits& sp) {
   return ck;
 }
 
-// One epoch over the shuffled order; returns the summed loss and counts the
-// windows seen.
-double trainEpoch(const TrainOptions& o, LearnedModel& model, torch::optim::Adam& opt,
-                  const std::vector<SceneWindow>& train_set, const std::vector<std::size_t>& order,
-                  const ModelConfig& cfg, int epoch, std::int64_t* seen_out) {
-  model.train();
+// One epoch's training: batches of the windows it is handed, in order.
+struct EpochTrainer {
+  const TrainOptions& o;
+  LearnedModel& model;
+  torch::optim::Adam& opt;
+  const ModelConfig& cfg;
+  int epoch;
+  Progress progress;
   double loss_sum = 0;
   std::int64_t seen = 0;
-  Progress progress(
-      o.model + " epoch " + std::to_string(epoch + 1) + "/" + std::to_string(o.epochs),
-      static_cast<double>(order.size()), "windows");
-  for (std::size_t i = 0; i + 1 < order.size(); i += o.batch_size) {
-    std::vector<const SceneWindow*> b;
-    for (std::size_t j = i; j < std::min(order.size(), i + o.batch_size); ++j)
-      b.push_back(&train_set[order[j]]);
-    if (b.size() < 2) break;  // batch norm needs two
-    const BatchTensors t = toTensors(b, cfg);
-    opt.zero_grad();
-    torch::Tensor loss = model.loss(t, epoch);
-    if (!std::isfinite(loss.item<double>())) {
-      throw RuntimeFailure("training diverged (loss is not finite) at epoch " +
-                           std::to_string(epoch + 1));
-    }
-    loss.backward();
-    torch::nn::utils::clip_grad_norm_(model.parameters(), 5.0);
-    opt.step();
-    loss_sum += loss.item<double>() * b.size();
-    seen += static_cast<std::int64_t>(b.size());
-    progress.update(static_cast<double>(seen));
+
+  EpochTrainer(const TrainOptions& o_, LearnedModel& m, torch::optim::Adam& a, const ModelConfig& c,
+               int e, std::int64_t windows)
+      : o(o_),
+        model(m),
+        opt(a),
+        cfg(c),
+        epoch(e),
+        progress(o_.model + " epoch " + std::to_string(e + 1) + "/" + std::to_string(o_.epochs),
+                 static_cast<double>(windows), "windows") {
+    model.train();
   }
-  progress.finish();
-  *seen_out = seen;
-  return loss_sum;
+
+  void train(const std::vector<const SceneWindow*>& windows) {
+    for (std::size_t i = 0; i + 1 < windows.size(); i += o.batch_size) {
+      const std::vector<const SceneWindow*> b(
+          windows.begin() + i, windows.begin() + std::min(windows.size(), i + o.batch_size));
+      if (b.size() < 2) break;  // batch norm needs two
+      const BatchTensors t = toTensors(b, cfg);
+      opt.zero_grad();
+      torch::Tensor loss = model.loss(t, epoch);
+      if (!std::isfinite(loss.item<double>())) {
+        throw RuntimeFailure("training diverged (loss is not finite) at epoch " +
+                             std::to_string(epoch + 1));
+      }
+      loss.backward();
+      torch::nn::utils::clip_grad_norm_(model.parameters(), 5.0);
+      opt.step();
+      loss_sum += loss.item<double>() * b.size();
+      seen += static_cast<std::int64_t>(b.size());
+      progress.update(static_cast<double>(seen));
+    }
+  }
+};
+
+// A streamed epoch: the blocks in `block_order` (shuffled in place), as
+// many at a time as the budget holds, the windows of those shuffled.
+void trainStreamedEpoch(const Split& train, std::vector<std::int64_t>& block_order,
+                        std::int64_t budget_windows, std::mt19937_64& rng, EpochTrainer& t) {
+  std::shuffle(block_order.begin(), block_order.end(), rng);
+  std::vector<SceneWindow> buffer;
+  for (std::size_t k = 0; k < block_order.size(); ++k) {
+    for (auto& w : train.block(block_order[k])) buffer.push_back(std::move(w));
+    const bool last = k + 1 == block_order.size();
+    if (!last && static_cast<std::int64_t>(buffer.size()) + kBlockWindows <= budget_windows)
+      continue;
+    std::vector<const SceneWindow*> ptrs;
+    for (const auto& w : buffer) ptrs.push_back(&w);
+    std::shuffle(ptrs.begin(), ptrs.end(), rng);
+    t.train(ptrs);
+    buffer.clear();
+  }
+}
+
+// Mean validation loss, a block at a time when the split is streamed.
+double validationLoss(LearnedModel& model, const Split& val, const ModelConfig& cfg, int epoch) {
+  if (!val.streamed()) return evaluateLoss(model, val.windows, cfg, 256, epoch);
+  double total = 0;
+  std::int64_t count = 0;
+  for (std::int64_t b = 0; b < val.blocks(); ++b) {
+    const std::vector<SceneWindow> block = val.block(b);
+    const double loss = evaluateLoss(model, block, cfg, 256, epoch);
+    total += loss * static_cast<double>(block.size());
+    count += static_cast<std::int64_t>(block.size());
+  }
+  return count ? total / count : 0.0;
 }
 
 // What the checkpoint records of its training.
@@ -265,15 +394,17 @@ TrainReport train(const TrainOptions& o) {
     throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: " + allowed + ")");
   }
   Splits sp = readSplits(o);
-  std::vector<SceneWindow>& train_set = sp.train_set;
-  const std::vector<SceneWindow>& val_set = sp.val_set;
   const std::string& card = sp.card;
   TrainReport report;
-  report.train_windows = static_cast<std::int64_t>(train_set.size());
-  report.val_windows = static_cast<std::int64_t>(val_set.size());
+  report.train_windows = sp.train.size;
+  report.val_windows = sp.val.size;
 
   if (o.model == "cv-kf") {
-    const CvKfParams p = CvKalman::fit(pointers(train_set));
+    // Fitted in memory: on a streamed split, the spread subsample the budget holds.
+    const std::vector<SceneWindow> fit_set =
+        sp.train.streamed() ? spreadSample(sp.train, static_cast<std::size_t>(sp.budget_windows))
+                            : std::vector<SceneWindow>{};
+    const CvKfParams p = CvKalman::fit(pointers(sp.train.streamed() ? fit_set : sp.train.windows));
     saveCvKf(o.out, p, card);
     report.epochs_run = 1;
     return report;
@@ -290,8 +421,15 @@ TrainReport train(const TrainOptions& o) {
   torch::optim::Adam opt(model.parameters(), torch::optim::AdamOptions(o.lr).betas({0.9, 0.99}));
 
   std::mt19937_64 rng(o.seed);
-  std::vector<std::size_t> order(train_set.size());
+  // In memory: one order of every window, shuffled again each epoch.
+  // Streamed: an order of the blocks, and a fixed sample for batch norm.
+  std::vector<std::size_t> order(sp.train.windows.size());
   std::iota(order.begin(), order.end(), 0);
+  std::vector<std::int64_t> block_order(static_cast<std::size_t>(sp.train.blocks()));
+  std::iota(block_order.begin(), block_order.end(), 0);
+  const std::vector<SceneWindow> bn_sample = sp.train.streamed() && o.recalibrate_bn
+                                                 ? spreadSample(sp.train, 4096)
+                                                 : std::vector<SceneWindow>{};
   double best = 1e300;
   int since_best = 0;
   std::stringstream best_state;
@@ -300,14 +438,26 @@ TrainReport train(const TrainOptions& o) {
   double train_seconds = 0;
   std::int64_t trained = 0;
   for (int epoch = 0; epoch < o.epochs; ++epoch) {
-    std::shuffle(order.begin(), order.end(), rng);
-    std::int64_t seen = 0;
     const auto t0 = std::chrono::steady_clock::now();
-    const double loss_sum = trainEpoch(o, model, opt, train_set, order, ck.config, epoch, &seen);
+    EpochTrainer t(o, model, opt, ck.config, epoch, sp.train.size);
+    if (sp.train.streamed()) {
+      trainStreamedEpoch(sp.train, block_order, sp.budget_windows, rng, t);
+    } else {
+      std::shuffle(order.begin(), order.end(), rng);
+      std::vector<const SceneWindow*> ptrs;
+      for (std::size_t i : order) ptrs.push_back(&sp.train.windows[i]);
+      t.train(ptrs);
+    }
+    t.progress.finish();
+    const double loss_sum = t.loss_sum;
+    const std::int64_t seen = t.seen;
     train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     trained += seen;
-    if (o.recalibrate_bn) recalibrateBatchNorm(model, train_set, ck.config, 256, 4096);
-    const double val = evaluateLoss(model, val_set, ck.config, 256, epoch);
+    if (o.recalibrate_bn) {
+      recalibrateBatchNorm(model, sp.train.streamed() ? bn_sample : sp.train.windows, ck.config,
+                           256, 4096);
+    }
+    const double val = validationLoss(model, sp.val, ck.config, epoch);
     history.push_back(
         {{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
     std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n",

@@ -19,20 +19,26 @@ struct TrainOptions {
   std::string out;       // checkpoint path
   int epochs = 10;
   std::uint64_t seed = 1;
-  std::string resume;    // checkpoint to continue from
+  std::string resume;  // checkpoint to continue from
   int batch_size = 128;
-  int patience = 3;      // early stopping: epochs without val improvement
-  int threads = 0;       // 0 = all cores; 1 for bit-reproducible runs
+  int patience = 3;  // early stopping: epochs without val improvement
+  int threads = 0;   // 0 = all cores; 1 for bit-reproducible runs
   double lr = 1e-3;
   std::int64_t max_train_windows = 0;  // 0 = all
+  // Windows held in memory at most, in MiB of their decoded size. A split
+  // that fits is read whole and its windows shuffled globally every epoch
+  // (the shipped models' training); a larger one is streamed: each epoch
+  // visits its 4,096-window blocks in a shuffled order, as many at a time as
+  // fit, shuffling the windows of those. Validation streams the same way.
+  std::int64_t memory_mb = 4096;
   double nll_weight = 0.0;
   std::string control = "measured";  // IaKNN filter control: measured | none
   // IaKNN / IaKNN-NoFL architecture and loss (ModelConfig documents them).
   std::string state_correction = "none";
   std::string noise_input = "trajectory";  // IaKNN LSTM_R input (ModelConfig::noise_input)
   double last_step_weight = 0.0;
-  int filter_steps = 0;   // ModelConfig::filter_steps (0 = every history frame)
-  int hidden = 32;        // encoder and decoder LSTM
+  int filter_steps = 0;  // ModelConfig::filter_steps (0 = every history frame)
+  int hidden = 32;       // encoder and decoder LSTM
   double dropout = 0.5;
   // Re-estimate batch-norm statistics with dropout off before every
   // validation (see trainer.cpp); off: the running averages from training.
@@ -59,7 +65,7 @@ TrainReport train(const TrainOptions& options);
 // Re-estimates every batch-norm layer's statistics with dropout off, as the
 // exact average over up to max_windows windows spread over data; leaves the
 // model in eval mode. train() does this before every validation.
-void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& data, const ModelConfig& cfg,
-                          int batch, std::size_t max_windows);
+void recalibrateBatchNorm(LearnedModel& model, const std::vector<SceneWindow>& data,
+                          const ModelConfig& cfg, int batch, std::size_t max_windows);
 
 }  // namespace iaknn::predictor

@@ -35,7 +35,8 @@ std::vector<SceneWindow> motionWindows(int count, std::uint64_t seed) {
     w.agent_ids = {i, 1000 + i, 2000 + i};
     for (int n = 0; n < kN; ++n) {
       const double x0 = 3.7 * (n - 1) + 0.3 * u(rng), y0 = 15.0 * n * u(rng);
-      const double vx = 0.5 * u(rng), vy = 20.0 + 8.0 * u(rng), ax = 0.3 * u(rng), ay = 1.5 * u(rng);
+      const double vx = 0.5 * u(rng), vy = 20.0 + 8.0 * u(rng), ax = 0.3 * u(rng),
+                   ay = 1.5 * u(rng);
       auto at = [&](double t, double p, double v, double a) { return p + v * t + 0.5 * a * t * t; };
       for (int h = 0; h < kH; ++h) {
         const double t = (h - (kH - 1)) * dt;
@@ -146,6 +147,44 @@ TEST(Train, IsDeterministicForASeedOnOneThread) {
   const auto info = nlohmann::json::parse(ck.train_info);
   EXPECT_EQ(info["seed"].get<int>(), 7);
   EXPECT_TRUE(info["recalibrate_bn"].get<bool>());
+}
+
+// A training split larger than --memory-mb is streamed: 5,000 windows in
+// two 4,096-window blocks under a 1 MiB budget. Every window is trained on
+// once an epoch (the reported count), validation streams too, the run is
+// deterministic for its seed, and the model learns.
+TEST(Train, AStreamedSplitTrainsDeterministicallyOnEveryWindow) {
+  test::TempDir dir;
+  WindowSpec spec;
+  spec.history_frames = kH;
+  spec.horizon_frames = kL;
+  spec.agents = kN;
+  writeDataset(dir / "train.h5", motionWindows(5000, 21), spec, {{"software_version", "test"}});
+  writeDataset(dir / "val.h5", motionWindows(1000, 22), spec, {{"software_version", "test"}});
+  auto run = [&](const std::string& name, std::int64_t memory_mb) {
+    TrainOptions o;
+    o.model = "iaknn-nofl";
+    o.data_dir = dir.path().string();
+    o.out = (dir / name).string();
+    o.epochs = 2;
+    o.seed = 3;
+    o.threads = 1;
+    o.batch_size = 250;
+    o.memory_mb = memory_mb;
+    const TrainReport r = train(o);
+    EXPECT_EQ(r.train_windows, 5000);
+    EXPECT_EQ(r.val_windows, 1000);
+    const auto info = nlohmann::json::parse(loadCheckpoint(o.out).train_info);
+    EXPECT_LT(info["history"][1]["train_loss"].get<double>(),
+              info["history"][0]["train_loss"].get<double>());
+    return o.out;
+  };
+  const auto a = run("a.pt", 1), b = run("b.pt", 1), whole = run("whole.pt", 4096);
+  const auto probe = motionWindows(4, 99);
+  const auto pa = makePredictor(a)->predict(pointers(probe));
+  EXPECT_EQ(pa.mean, makePredictor(b)->predict(pointers(probe)).mean);
+  // In memory the windows are shuffled globally: another order, another model.
+  EXPECT_NE(pa.mean, makePredictor(whole)->predict(pointers(probe)).mean);
 }
 
 // The fused filter step (hand-written backward) trains the same IaKNN as
