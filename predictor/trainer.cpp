@@ -351,6 +351,15 @@ void trainStreamedEpoch(const Split& train, std::vector<std::int64_t>& block_ord
   }
 }
 
+// An epoch in memory: every window, `order` shuffled again.
+void trainInMemoryEpoch(const Split& train, std::vector<std::size_t>& order, std::mt19937_64& rng,
+                        EpochTrainer& t) {
+  std::shuffle(order.begin(), order.end(), rng);
+  std::vector<const SceneWindow*> ptrs;
+  for (std::size_t i : order) ptrs.push_back(&train.windows[i]);
+  t.train(ptrs);
+}
+
 // Mean validation loss, a block at a time when the split is streamed.
 double validationLoss(LearnedModel& model, const Split& val, const ModelConfig& cfg, int epoch) {
   if (!val.streamed()) return evaluateLoss(model, val.windows, cfg, 256, epoch);
@@ -443,10 +452,7 @@ TrainReport train(const TrainOptions& o) {
     if (sp.train.streamed()) {
       trainStreamedEpoch(sp.train, block_order, sp.budget_windows, rng, t);
     } else {
-      std::shuffle(order.begin(), order.end(), rng);
-      std::vector<const SceneWindow*> ptrs;
-      for (std::size_t i : order) ptrs.push_back(&sp.train.windows[i]);
-      t.train(ptrs);
+      trainInMemoryEpoch(sp.train, order, rng, t);
     }
     t.progress.finish();
     const double loss_sum = t.loss_sum;
