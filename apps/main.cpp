@@ -7,12 +7,17 @@
 
 #include "apps/commands.h"
 #include "core/error.h"
+#include "core/h5_table.h"
 
 int main(int argc, char** argv) {
   // Keep freed tensor buffers in the heap instead of returning them to the
   // kernel: glibc's default mmap threshold makes every mid-sized torch
   // allocation a fresh mmap + page-fault storm (training 2-3x slower,
   // measured).
+  // No HDF5 clean-up at exit: every file we keep is closed explicitly, and
+  // one that a full disk kept HDF5 from closing (a dataset whose last chunk
+  // could not be written) would crash the library's exit handler.
+  iaknn::skipHdf5ExitCleanup();
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);
@@ -24,22 +29,14 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", [] { return std::string("iaknn"); });
   const std::vector<iaknn::apps::Command> commands = {
-      iaknn::apps::addSimulateCommand(app),
-      iaknn::apps::addGenerateCommand(app),
-      iaknn::apps::addGenerateCellCommand(app),
-      iaknn::apps::addInspectCommand(app),
-      iaknn::apps::addNgsimWindowsCommand(app),
-      iaknn::apps::addTrainCommand(app),
-      iaknn::apps::addEvaluateCommand(app),
-      iaknn::apps::addRunCommand(app),
-      iaknn::apps::addSuiteCommand(app),
-      iaknn::apps::addRenderCommand(app),
-      iaknn::apps::addRealismCommand(app),
-      iaknn::apps::addVerifyCommand(app),
-      iaknn::apps::addCheckModelCommand(app),
-      iaknn::apps::addNetworksCommand(app),
-      iaknn::apps::addSensorsCommand(app),
-      iaknn::apps::addNoiseResponseCommand(app),
+      iaknn::apps::addSimulateCommand(app),     iaknn::apps::addGenerateCommand(app),
+      iaknn::apps::addGenerateCellCommand(app), iaknn::apps::addInspectCommand(app),
+      iaknn::apps::addNgsimWindowsCommand(app), iaknn::apps::addTrainCommand(app),
+      iaknn::apps::addEvaluateCommand(app),     iaknn::apps::addRunCommand(app),
+      iaknn::apps::addSuiteCommand(app),        iaknn::apps::addRenderCommand(app),
+      iaknn::apps::addRealismCommand(app),      iaknn::apps::addVerifyCommand(app),
+      iaknn::apps::addCheckModelCommand(app),   iaknn::apps::addNetworksCommand(app),
+      iaknn::apps::addSensorsCommand(app),      iaknn::apps::addNoiseResponseCommand(app),
       iaknn::apps::addVersionCommand(app),
   };
   try {

@@ -17,3 +17,9 @@ target_link_libraries(render_bench PRIVATE iaknn_eval benchmark::benchmark ${Ope
 add_executable(online_bench online_bench.cpp)
 target_link_libraries(online_bench PRIVATE iaknn_eval iaknn_predictor)
 add_dependencies(online_bench iaknn)
+
+# Scale: cost against the work (vehicles, duration, cells, dataset size,
+# road-path points) and the fitted exponent of each.
+add_executable(scale_bench scale_bench.cpp)
+target_link_libraries(scale_bench PRIVATE iaknn_sim iaknn_core nlohmann_json::nlohmann_json)
+add_dependencies(scale_bench iaknn)

@@ -127,6 +127,8 @@ struct H5TableWriter::Impl {
   }
 };
 
+void skipHdf5ExitCleanup() { H5dont_atexit(); }
+
 H5TableWriter::H5TableWriter(std::filesystem::path path) : impl_(std::make_unique<Impl>()) {
   QuietHdf5 quiet;
   impl_->path = std::move(path);

@@ -17,6 +17,11 @@ enum class H5Type { kFloat32, kFloat64, kInt64, kUInt64, kUInt8 };
 // file is written under a temporary name and renamed by commit(); a writer
 // destroyed without commit() removes it, so no partial file looks complete.
 // HDF5 stays out of this header.
+// Call first in main(): HDF5 installs no exit handler. Every file kept is
+// closed explicitly; one a full disk kept HDF5 from closing would make its
+// exit handler crash (SIGSEGV in H5F__close_cb) after the message.
+void skipHdf5ExitCleanup();
+
 class H5TableWriter {
  public:
   explicit H5TableWriter(std::filesystem::path path);

@@ -118,6 +118,7 @@ std::string writeOnlineRunReport(const std::filesystem::path& dir, const sim::Sc
                                   {"scoring_s", r.times.scoring_s},
                                   {"recording_s", r.times.recording_s},
                                   {"video_s", r.times.video_s},
+                                  {"warmup_done_s", r.times.warmup_done_s},
                                   {"total_s", r.times.total_s}};
   for (std::size_t m = 0; m < r.models.size(); ++m)
     times["model_s"][r.models[m]] = r.times.model_s[m];

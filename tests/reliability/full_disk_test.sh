@@ -63,10 +63,10 @@ done
 grep -m1 "no space left" gen.log
 echo "generate: exit 3, the disk and file named, no split or card written, the finished runs whole"
 
-# run: predictions.h5 (175 kB whole) streams until the disk is full.
+# run: predictions.h5 (a --record full file of ~170 kB) streams until the disk is full.
 leave_free 100
 rc=0
-"$IAKNN" run --scenario "$SCENARIO" --model cv --duration 120 --out disk/run --quiet > run.log 2>&1 || rc=$?
+"$IAKNN" run --scenario "$SCENARIO" --model cv --duration 120 --record full --out disk/run --quiet > run.log 2>&1 || rc=$?
 expect_full run disk/run run.log "$rc"
 for f in predictions.h5 run.json metrics.json; do
   [ ! -e "disk/run/$f" ] || { echo "run: $f exists after a full disk" >&2; exit 1; }
