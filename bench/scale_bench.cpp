@@ -2,7 +2,7 @@
 // with the work, part by part, and the fitted exponent k of cost ∝ work^k
 // (least squares on the logs; k <= 1.1 is linear). Every figure is the
 // median of --repeats runs; each run is a child `iaknn` process, so its peak
-// RSS is its own (wait4's ru_maxrss).
+// RSS is its own (/usr/bin/time's %M).
 //   toroad    RoadFrame::toRoad per point on winding paths of 500 .. 50,000
 //             points, the grid against the scan of every segment;
 //   vehicles  `run` with IaKNN + CV on a corridor from scripts/make-corridor.py
@@ -19,6 +19,7 @@
 // Usage: scale_bench [--parts toroad,vehicles,duration,cells,dataset]
 //                    [--repeats N] [--work DIR] [--quick]
 //   --quick: smaller sizes throughout (a first look in minutes).
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -55,8 +56,14 @@ struct Child {
   double wall_s = 0, rss_mb = 0;
 };
 
-// Runs argv (stdout and stderr to `log`), exits the bench if it fails.
-Child runChild(const std::vector<std::string>& argv, const fs::path& log) {
+// Runs argv (stdout and stderr to `log`) under /usr/bin/time, which reports
+// the child's own peak RSS: a child spawned from this process would count
+// this process's pages too (Linux carries the parent's high-water mark
+// through fork and exec). Exits the bench if it fails.
+Child runChild(const std::vector<std::string>& argv_in, const fs::path& log) {
+  const fs::path rss_file = log.string() + ".rss";
+  std::vector<std::string> argv = {"/usr/bin/time", "-f", "%M", "-o", rss_file.string()};
+  argv.insert(argv.end(), argv_in.begin(), argv_in.end());
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -66,23 +73,25 @@ Child runChild(const std::vector<std::string>& argv, const fs::path& log) {
   args.push_back(nullptr);
   const auto t0 = std::chrono::steady_clock::now();
   pid_t pid = 0;
-  if (posix_spawnp(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) {
-    std::fprintf(stderr, "cannot start %s\n", args[0]);
+  if (posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ) != 0) {
+    std::fprintf(stderr, "cannot start %s (Debian package 'time')\n", args[0]);
     std::exit(1);
   }
   posix_spawn_file_actions_destroy(&fa);
   int status = 0;
-  rusage ru{};
-  wait4(pid, &status, 0, &ru);
+  waitpid(pid, &status, 0);
   Child c;
   c.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  c.rss_mb = ru.ru_maxrss / 1024.0;
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     std::string cmd;
-    for (const auto& a : argv) cmd += a + " ";
+    for (const auto& a : argv_in) cmd += a + " ";
     std::fprintf(stderr, "failed (see %s): %s\n", log.c_str(), cmd.c_str());
     std::exit(1);
   }
+  std::ifstream rss(rss_file);
+  double kb = 0;
+  rss >> kb;
+  c.rss_mb = kb / 1024.0;
   return c;
 }
 
@@ -179,17 +188,20 @@ struct Bench {
     std::printf("  %8s %9s %10s %10s %11s %9s\n", "km", "vehicles", "ms/step", "steps/s",
                 "windows/s", "RSS MB");
     std::vector<double> veh, cost;
-    const std::vector<double> km =
-        quick ? std::vector<double>{2, 6} : std::vector<double>{3.5, 7, 17, 34};
-    for (const double L : km) {
+    // 9,500 veh/h into five lanes runs at about 119 vehicles per km
+    // (measured on 2 and 6 km), so the corridor's length sets the count.
+    const std::vector<double> targets =
+        quick ? std::vector<double>{200, 600} : std::vector<double>{500, 1000, 2500, 5000};
+    for (const double target : targets) {
+      const double L = std::round((target / 119.0 + 0.2) * 10.0) / 10.0;
       const fs::path net = work / ("corridor-" + std::to_string(static_cast<int>(L * 10)));
       runChild({"python3", source + "/scripts/make-corridor.py", "--length-km", std::to_string(L),
                 "--out", net.string()},
                work / "corridor.log");
       // Warm-up: the time the first vehicles need to cross the corridor.
-      const double warmup = std::ceil(L * 1000.0 / 20.0 / 10.0) * 10.0 + 60.0;
+      const double warmup = std::ceil(L * 1000.0 / 22.0 / 10.0) * 10.0 + 60.0;
       const fs::path yaml = work / ("corridor-" + std::to_string(static_cast<int>(L * 10)) + ".yaml");
-      std::ofstream(yaml) << corridorScenario(net, warmup, quick ? 30 : 60);
+      std::ofstream(yaml) << corridorScenario(net, warmup, 30);
       Spread ms, steps, windows, rss, hosts;
       for (int r = 0; r < repeats; ++r) {
         const fs::path out = work / "vehicles-run";
@@ -201,7 +213,7 @@ struct Bench {
         const auto j = readJson(out / "run.json");
         const double recorded_s = j["times"]["total_s"].get<double>() -
                                   j["times"]["warmup_done_s"].get<double>();
-        const double recorded_steps = (quick ? 30 : 60) / 0.1;
+        const double recorded_steps = 30 / 0.1;
         ms.v.push_back(recorded_s / recorded_steps * 1e3);
         steps.v.push_back(recorded_steps / recorded_s);
         windows.v.push_back(j["counts"]["windows"].get<double>() / recorded_s);
@@ -285,7 +297,7 @@ struct Bench {
     std::ofstream(suite) << "name: scale-cells\ndescription: one small cell\nscenarios: ["
                          << source << "/tests/fixtures/lane1-constant.yaml]\nseeds: [1]\n"
                          << "sensor_profiles: [ngsim-like]\nnoise_scales: [1.0]\n"
-                         << "models: [cv]\nduration_s: 10\nwarmup_s: 20\n";
+                         << "models: [cv]\nduration_s: 30\nwarmup_s: 20\n";
     runChild({iaknn, "suite", "--suite", suite.string(), "--out", base.string(), "--jobs", "1"},
              work / "cells.log");
     fs::path cell;

@@ -12,6 +12,7 @@ PACKAGES=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-dev   # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh)
   universal-ctags         # tests/style/check_function_length.py
+  time                    # bench/scale_bench: a child's own peak RSS
   python3-torch python3-h5py   # examples/python: a model of one's own, exported to TorchScript
   slurm-wlm munge              # --slurm, tested on a local single-node cluster
 )
