@@ -11,6 +11,10 @@
 //             queue grows; target >= 10 overall);
 //   fast      IaKNN + CV every 0.1 s, --duration-fast s recorded: real-time
 //             factor after the warm-up (target >= 1, the sensor rate);
+//   versus    `simulate` against the online run with IaKNN + CV every 1 s,
+//             --duration-long s recorded, same scenario and seed: the
+//             ratio of wall times (target <= 1.2) and SUMO's stepping
+//             inside the run;
 //   main      the main job (scripts/main.sh: us101-moderate, IaKNN, CS-LSTM
 //             and CV every 1 s, 180 s, predictions.h5 and trajectories
 //             written): real-time factor (target >= 10) and file size.
@@ -99,7 +103,8 @@ int main(int argc, char** argv) {
       std::printf(
           "Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]\n"
           "                    [--duration-fast S] [--model CKPT] [--threads N] [--repeats N]\n"
-          "                    [--parts overhead,online,long,fast,main] [--parallel-models 0|1]\n");
+          "                    [--parts overhead,versus,online,long,fast,main] [--parallel-models "
+          "0|1]\n");
       return 0;
     }
     if (i + 1 >= argc) {
@@ -171,6 +176,21 @@ int main(int argc, char** argv) {
     }
     o.predictions_path.clear();
     o.trajectories_path.clear();
+    if (part("versus")) {
+      // The loop against SUMO alone: `simulate` and the online run with
+      // IaKNN + CV on the same scenario, seed and --duration-long.
+      sim::Scenario s = base;
+      s.duration_s = duration_long;
+      fig["versus_sim_s"].v.push_back(timeCommand(iaknn_bin + " simulate --scenario " +
+                                                  s.source.string() + " --duration " +
+                                                  std::to_string(duration_long) + " --out " +
+                                                  (dir / "vsim").string() + " > /dev/null 2>&1"));
+      o.cadence_s = 1.0;
+      o.sim.work_dir = dir / "versus";
+      last["versus"] = eval::runOnline(s, {iaknn.get(), cv.get()}, {model, "cv"}, o);
+      fig["versus_run_s"].v.push_back(last["versus"].times.total_s);
+      fig["versus_sumo_s"].v.push_back(last["versus"].times.sumo_s);
+    }
     for (const auto& [key, secs, cadence] :
          {std::tuple<std::string, double, double>{"online", duration, 1.0},
           {"long", duration_long, 1.0},
@@ -220,11 +240,17 @@ int main(int argc, char** argv) {
                 duration_fast);
   row(b, fig["fast_rt"], "");
   row("  after the warm-up alone", fig["fast_after"], "target >= 1");
+  std::snprintf(b, sizeof b, "simulate, %.0f s recorded, s", duration_long);
+  row(b, fig["versus_sim_s"], "");
+  row("  the online run, IaKNN + CV every 1 s, s", fig["versus_run_s"], "");
+  row("    SUMO's stepping inside it, s", fig["versus_sumo_s"], "");
+  row("  ratio online run / simulate", bench::ratios(fig["versus_run_s"].v, fig["versus_sim_s"].v),
+      "target <= 1.2");
   row("main job (us101-moderate, 3 models, 180 s): real-time factor", fig["main_rt"],
       "target >= 10");
   row("  predictions.h5, MB", fig["main_mb"], "target <= 50, lossless");
   std::printf("\nwhere the time went (last repeat):\n");
-  for (const char* k : {"overhead", "online", "long", "fast", "main"}) {
+  for (const char* k : {"overhead", "versus", "online", "long", "fast", "main"}) {
     if (last.count(k)) breakdown(k, last[k]);
   }
   fs::remove_all(dir);

@@ -11,7 +11,7 @@
 //             against the vehicles predicted per step;
 //   duration  `run` of us101-moderate with IaKNN + CV, --record host, for
 //             5 min, 30 min, 2 h: real-time factor, peak RSS, output bytes;
-//   cells     `suite --merge` of 10, 100, 1,000 shards of one small cell
+//   cells     `suite --merge` of 10 .. 10,000 shards of one small cell
 //             (copies of one real cell under distinct keys): time, peak RSS;
 //   dataset   `evaluate` (CV) and `train` (IaKNN, one epoch of 20,000
 //             windows) on .h5 splits of 0.5, 2 and 8 GB, built by repeating
@@ -167,7 +167,8 @@ struct Bench {
             const auto& p = q[static_cast<std::size_t>(i) % q.size()];
             sink += (scan ? f.toRoadByScan(p.x_m, p.y_m) : f.toRoad(p.x_m, p.y_m)).x_m;
           }
-          const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          const double dt =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
           s.v.push_back(dt / points * 1e9 + (sink == 0.12345 ? 1 : 0));
         }
         return s.median();
@@ -183,8 +184,9 @@ struct Bench {
 
   // ---- vehicles ---------------------------------------------------------
   void vehicles() {
-    std::printf("\nvehicles: run, IaKNN + CV every 1 s on every vehicle of a corridor "
-                "(5 lanes, 9,500 veh/h in)\n");
+    std::printf(
+        "\nvehicles: run, IaKNN + CV every 1 s on every vehicle of a corridor "
+        "(5 lanes, 9,500 veh/h in)\n");
     std::printf("  %8s %9s %10s %10s %11s %9s\n", "km", "vehicles", "ms/step", "steps/s",
                 "windows/s", "RSS MB");
     std::vector<double> veh, cost;
@@ -200,19 +202,20 @@ struct Bench {
                work / "corridor.log");
       // Warm-up: the time the first vehicles need to cross the corridor.
       const double warmup = std::ceil(L * 1000.0 / 22.0 / 10.0) * 10.0 + 60.0;
-      const fs::path yaml = work / ("corridor-" + std::to_string(static_cast<int>(L * 10)) + ".yaml");
+      const fs::path yaml =
+          work / ("corridor-" + std::to_string(static_cast<int>(L * 10)) + ".yaml");
       std::ofstream(yaml) << corridorScenario(net, warmup, 30);
       Spread ms, steps, windows, rss, hosts;
       for (int r = 0; r < repeats; ++r) {
         const fs::path out = work / "vehicles-run";
         fs::remove_all(out);
-        const Child c = runChild({iaknn, "run", "--scenario", yaml.string(), "--model", "iaknn",
-                                  "--model", "cv", "--record", "metrics", "--quiet", "--yes",
-                                  "--out", out.string()},
-                                 work / "vehicles.log");
+        const Child c =
+            runChild({iaknn, "run", "--scenario", yaml.string(), "--model", "iaknn", "--model",
+                      "cv", "--record", "metrics", "--quiet", "--yes", "--out", out.string()},
+                     work / "vehicles.log");
         const auto j = readJson(out / "run.json");
-        const double recorded_s = j["times"]["total_s"].get<double>() -
-                                  j["times"]["warmup_done_s"].get<double>();
+        const double recorded_s =
+            j["times"]["total_s"].get<double>() - j["times"]["warmup_done_s"].get<double>();
         const double recorded_steps = 30 / 0.1;
         ms.v.push_back(recorded_s / recorded_steps * 1e3);
         steps.v.push_back(recorded_steps / recorded_s);
@@ -283,8 +286,8 @@ struct Bench {
                   bytes.median());
     }
     printExponent("wall s ~ recorded s", dur, wall, 1.1);
-    std::printf("  peak RSS, longest / shortest: %.2f (goal <= 1.2: %s)\n", rss.back() / rss.front(),
-                rss.back() / rss.front() <= 1.2 ? "met" : "MISSED");
+    std::printf("  peak RSS, longest / shortest: %.2f (goal <= 1.2: %s)\n",
+                rss.back() / rss.front(), rss.back() / rss.front() <= 1.2 ? "met" : "MISSED");
   }
 
   // ---- cells ------------------------------------------------------------
@@ -294,8 +297,8 @@ struct Bench {
     const fs::path base = work / "cell-base";
     fs::remove_all(base);
     const fs::path suite = work / "cell.yaml";
-    std::ofstream(suite) << "name: scale-cells\ndescription: one small cell\nscenarios: ["
-                         << source << "/tests/fixtures/lane1-constant.yaml]\nseeds: [1]\n"
+    std::ofstream(suite) << "name: scale-cells\ndescription: one small cell\nscenarios: [" << source
+                         << "/tests/fixtures/lane1-constant.yaml]\nseeds: [1]\n"
                          << "sensor_profiles: [ngsim-like]\nnoise_scales: [1.0]\n"
                          << "models: [cv]\nduration_s: 30\nwarmup_s: 20\n";
     runChild({iaknn, "suite", "--suite", suite.string(), "--out", base.string(), "--jobs", "1"},
@@ -304,7 +307,7 @@ struct Bench {
     for (const auto& e : fs::directory_iterator(base / "cells"))
       if (e.is_directory()) cell = e.path();
     std::vector<double> n_shards, wall;
-    for (const int n : quick ? std::vector<int>{10, 100} : std::vector<int>{10, 100, 1000}) {
+    for (const int n : quick ? std::vector<int>{10, 100} : std::vector<int>{10, 100, 1000, 10000}) {
       const fs::path shards = work / ("shards-" + std::to_string(n));
       fs::remove_all(shards);
       std::vector<std::string> argv = {iaknn, "suite", "--out", (work / "merged").string(),
@@ -333,8 +336,9 @@ struct Bench {
 
   // ---- dataset ----------------------------------------------------------
   void dataset() {
-    std::printf("\ndataset: evaluate (CV) and train (IaKNN, 1 epoch of 20,000 windows) by file "
-                "size\n");
+    std::printf(
+        "\ndataset: evaluate (CV) and train (IaKNN, 1 epoch of 20,000 windows) by file "
+        "size\n");
     std::printf("  %8s %9s %13s %9s %12s %9s\n", "GB", "windows", "eval win/s", "eval MB",
                 "train win/s", "train MB");
     const fs::path seed_h5 = work / "seed.h5";
@@ -354,7 +358,8 @@ struct Bench {
         for (const char* split : {"train.h5", "val.h5"}) {
           DatasetWriter w(dir / split, spec, {{"software_version", kVersion}});
           const std::int64_t n = std::string(split) == "train.h5" ? W : 2000;
-          for (std::int64_t i = 0; i < n; ++i) w.add(seed[static_cast<std::size_t>(i) % seed.size()]);
+          for (std::int64_t i = 0; i < n; ++i)
+            w.add(seed[static_cast<std::size_t>(i) % seed.size()]);
           w.finish();
         }
       }
@@ -365,10 +370,10 @@ struct Bench {
                                  work / "evaluate.log");
         ew.v.push_back(W / e.wall_s);
         em.v.push_back(e.rss_mb);
-        const Child t = runChild({iaknn, "train", "--model", "iaknn", "--data", dir.string(),
-                                  "--epochs", "1", "--max-train-windows", "20000", "--out",
-                                  (work / "train.pt").string()},
-                                 work / "train.log");
+        const Child t =
+            runChild({iaknn, "train", "--model", "iaknn", "--data", dir.string(), "--epochs", "1",
+                      "--max-train-windows", "20000", "--out", (work / "train.pt").string()},
+                     work / "train.log");
         tw.v.push_back(20000.0 / t.wall_s);
         tm.v.push_back(t.rss_mb);
       }
@@ -419,10 +424,11 @@ int main(int argc, char** argv) {
   fs::create_directories(b.work);
   std::printf("scale_bench: %s, median of %d, work in %s%s\n", kVersion, b.repeats, b.work.c_str(),
               b.quick ? " (quick sizes)" : "");
-  const std::map<std::string, std::function<void()>> run = {
-      {"toroad", [&] { b.toroad(); }},     {"vehicles", [&] { b.vehicles(); }},
-      {"duration", [&] { b.duration(); }}, {"cells", [&] { b.cells(); }},
-      {"dataset", [&] { b.dataset(); }}};
+  const std::map<std::string, std::function<void()>> run = {{"toroad", [&] { b.toroad(); }},
+                                                            {"vehicles", [&] { b.vehicles(); }},
+                                                            {"duration", [&] { b.duration(); }},
+                                                            {"cells", [&] { b.cells(); }},
+                                                            {"dataset", [&] { b.dataset(); }}};
   std::stringstream ss(parts);
   for (std::string p; std::getline(ss, p, ',');) {
     const auto it = run.find(p);

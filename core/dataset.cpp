@@ -347,7 +347,9 @@ constexpr int kDeflateLevel = 4;
 // Rows accumulate per array; each full chunk of kChunkWindows windows goes to
 // a worker thread that hashes and deflates it while the caller produces the
 // next ones (in `generate` the caller is the SUMO thread, and the second core
-// was idle). finish() writes the precompressed chunks with H5Dwrite_chunk:
+// was idle). The compressed chunks wait in a spill file beside the output,
+// so memory holds a few chunks however large the split (a 10 M-window split
+// is ~74 GB compressed). finish() writes them with H5Dwrite_chunk:
 // the streams HDF5's own deflate filter would write (compress2 at the same
 // level over the same chunk, zeros past W in the edge chunk), so any HDF5
 // reader decodes them; only where HDF5 places a few metadata blocks differs
@@ -369,7 +371,14 @@ struct DatasetWriter::Impl {
   // Worker side: each full chunk is hashed (in order: the per-array
   // SHA-256 runs over the rows as they come) and deflated on the worker.
   std::vector<std::unique_ptr<Sha256>> sha;
-  std::vector<std::vector<std::vector<std::uint8_t>>> compressed;  // [array][chunk]
+  struct Spilled {
+    std::uint64_t offset, size;
+  };
+  std::vector<std::vector<Spilled>> compressed;  // [array][chunk] in the spill file
+  std::filesystem::path spill_path;
+  std::FILE* spill = nullptr;
+  std::uint64_t spill_bytes = 0;
+  int spill_errno = 0;  // the first failed spill write's errno; nothing spills after it
   // A bounded queue: a producer faster than deflate waits instead of
   // holding every raw chunk in memory. Declared last: destroyed first, so
   // its tasks finish while what they touch is alive.
@@ -414,10 +423,45 @@ struct DatasetWriter::Impl {
         std::vector<std::uint8_t>& r = (*rows)[i];
         sha[i]->update(r.data(), r.size());
         r.resize(chunk_rows * row_bytes[i], 0);  // edge chunk: zeros past W
-        compressed[i].push_back(deflateChunk(r.data(), r.size(), kDeflateLevel, arrays[i].name));
+        spillChunk(i, deflateChunk(r.data(), r.size(), kDeflateLevel, arrays[i].name));
         std::vector<std::uint8_t>().swap(r);
       }
     });
+  }
+
+  // Worker side, in chunk order.
+  void spillChunk(std::size_t i, const std::vector<std::uint8_t>& bytes) {
+    if (spill_errno != 0) return;
+    if (!spill) {
+      spill_path = path.string() + ".spill-" + std::to_string(::getpid());
+      spill = std::fopen(spill_path.c_str(), "w+b");
+      if (!spill) {
+        spill_errno = errno ? errno : EIO;
+        return;
+      }
+    }
+    if (std::fwrite(bytes.data(), 1, bytes.size(), spill) != bytes.size()) {
+      spill_errno = errno ? errno : EIO;
+      return;
+    }
+    compressed[i].push_back({spill_bytes, bytes.size()});
+    spill_bytes += bytes.size();
+  }
+
+  ~Impl() {
+    try {
+      worker.finish();  // its tasks write the spill file
+    } catch (...) {
+      // reported by finish() already, or the writer is abandoned
+    }
+    closeSpill();
+  }
+  void closeSpill() {
+    if (!spill) return;
+    std::fclose(spill);
+    spill = nullptr;
+    std::error_code ec;
+    std::filesystem::remove(spill_path, ec);
   }
 
   template <class T>
@@ -481,7 +525,13 @@ struct DatasetWriter::Impl {
     // before writing any of it.
     std::uintmax_t needed = kUserBlockBytes;
     for (const auto& chunks : compressed) {
-      for (const auto& c : chunks) needed += c.size();
+      for (const auto& c : chunks) needed += c.size;
+    }
+    if (spill_errno != 0 || (spill && std::fflush(spill) != 0)) {
+      const int err = spill_errno ? spill_errno : errno;
+      const std::filesystem::path partial = spill_path;
+      closeSpill();
+      throwWriteFailure(path, "dataset", err, "cannot keep its compressed chunks", partial, needed);
     }
     requireSpace(path, "dataset", needed);
     try {  // a failed write leaves no temp file behind
@@ -505,6 +555,7 @@ struct DatasetWriter::Impl {
       const hid_t id = file.id;
       file.id = -1;
       check(H5Fclose(id), "close " + tmp.string());
+      closeSpill();
       writeFileChecksum(tmp);  // before the rename: no reader sees the file without it
     } catch (const Hdf5WriteError& e) {
       const std::string message =
@@ -543,9 +594,16 @@ struct DatasetWriter::Impl {
     if (ds < 0) check(-1, std::string("cannot create dataset ") + a.name);
     if (chunked) {
       std::vector<hsize_t> offset(dims.size(), 0);
+      std::vector<std::uint8_t> bytes;
       for (std::size_t c = 0; c < compressed[i].size(); ++c) {
         offset[0] = c * chunk_rows;
-        const auto& bytes = compressed[i][c];
+        const Spilled& at = compressed[i][c];
+        bytes.resize(at.size);
+        if (fseeko(spill, static_cast<off_t>(at.offset), SEEK_SET) != 0 ||
+            std::fread(bytes.data(), 1, bytes.size(), spill) != bytes.size()) {
+          throw RuntimeFailure("dataset '" + path.string() +
+                               "': cannot read back its spill file '" + spill_path.string() + "'");
+        }
         check(H5Dwrite_chunk(ds, H5P_DEFAULT, 0, offset.data(), bytes.size(), bytes.data()),
               a.name);
       }
