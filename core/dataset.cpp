@@ -162,30 +162,6 @@ struct Reader {
     return v;
   }
 
-  template <class T>
-  std::vector<T> array(const char* name, hid_t type, const std::vector<hsize_t>& expect) const {
-    Id ds(open(name));
-    Id space(H5Dget_space(ds), H5Sclose);
-    const int rank = H5Sget_simple_extent_ndims(space);
-    std::vector<hsize_t> dims(rank > 0 ? rank : 0);
-    if (rank > 0) H5Sget_simple_extent_dims(space, dims.data(), nullptr);
-    if (dims != expect) {
-      std::string got, want;
-      for (auto d : dims) got += (got.empty() ? "" : "x") + std::to_string(d);
-      for (auto d : expect) want += (want.empty() ? "" : "x") + std::to_string(d);
-      fail(std::string("dataset '") + name + "' has shape " + got + ", expected " + want);
-    }
-    hsize_t total = 1;
-    for (auto d : dims) total *= d;
-    checkSize(name, total, sizeof(T));
-    std::vector<T> out(total);
-    if (total > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
-      fail(std::string("cannot read dataset '") + name + "' (file truncated or corrupt?)");
-    }
-    verify(ds, name, out.data(), out.size() * sizeof(T));
-    return out;
-  }
-
   // Rows [first, first + count) of an array whose shape was checked (see
   // checkShape), read by hyperslab.
   template <class T>
@@ -272,13 +248,8 @@ struct Reader {
   }
 
   // With the file's integrity promise, every array must carry its checksum
-  // and match it; a file without the promise (h5py, an older build) is read
-  // unverified, which readDataset reports.
-  void verify(hid_t ds, const char* name, const void* data, std::size_t bytes) const {
-    if (!promised) return;
-    expectChecksum(ds, name, sha256Hex(data, bytes));
-  }
-
+  // and match it (verifyStreamed); a file without the promise (h5py, an
+  // older build) is read unverified, which readDataset reports.
   void expectChecksum(hid_t ds, const char* name, const std::string& got) const {
     if (H5Aexists(ds, kArrayChecksumAttr) <= 0)
       fail(std::string("dataset '") + name + "' has no '" + kArrayChecksumAttr +
@@ -294,24 +265,6 @@ struct Reader {
            got.substr(0, 16) + "..., the file records " + want.substr(0, 16) +
            "... (flipped bytes or an edit; the file is refused)");
     }
-  }
-
-  std::vector<std::string> strings(const char* name, hsize_t n) const {
-    Id type(H5Tcopy(H5T_C_S1), H5Tclose);
-    H5Tset_size(type, kStringLen);
-    H5Tset_strpad(type, H5T_STR_NULLPAD);
-    Id ds(open(name));
-    checkSize(name, n, kStringLen);
-    std::vector<char> raw(n * kStringLen + 1, '\0');
-    if (n > 0 && H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0) {
-      fail(std::string("cannot read dataset '") + name + "'");
-    }
-    verify(ds, name, raw.data(), n * kStringLen);
-    std::vector<std::string> out(n);
-    for (hsize_t i = 0; i < n; ++i) {
-      out[i] = std::string(&raw[i * kStringLen], strnlen(&raw[i * kStringLen], kStringLen));
-    }
-    return out;
   }
 };
 
