@@ -4,6 +4,7 @@ add_library(iaknn_core
   dataset.cpp
   chunk_worker.cpp
   h5_table.cpp
+  heap_trim.cpp
   ngsim.cpp
   progress.cpp
   scene_window.cpp

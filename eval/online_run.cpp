@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "core/heap_trim.h"
 #include "core/progress.h"
 #include "eval/online_stages.h"
 #include "predictor/runtime.h"
@@ -38,6 +39,7 @@ struct ModelThread {
   bool parallel;
   Clock::time_point t_start;
   OnlineRunResult& res;
+  HeapTrimmer heap;  // keeps the RSS flat over hours (core/heap_trim.h)
 
   void step(StepItem& it) {
     StageTimes& times = res.times;
@@ -88,6 +90,7 @@ struct ModelThread {
       res.times.scoring_s += since(t0);
     }
     if (feed) video.addPredictions(scorer.lastBatch());
+    heap.maybeTrim();
   }
 };
 
@@ -185,7 +188,7 @@ OnlineRunResult runOnline(const sim::Scenario& scenario,
   // equal a serial loop.
   online::BoundedQueue<StepItem> queue(64);
   ModelThread model_thread{plan,  observation, prediction,        scorer,  recording,
-                           video, queue,       o.parallel_models, t_start, res};
+                           video, queue,       o.parallel_models, t_start, res, HeapTrimmer()};
   SimulationThread sim_thread{scenario,   o,      plan, *simulation,          recording,
                               prediction, queue,  res,  predictor::threads(), {false},
                               0.0,        nullptr};

@@ -21,7 +21,7 @@ function(iaknn_test name)
 endfunction()
 
 iaknn_test(core_tests SOURCES core/ngsim_test.cpp core/atomic_file_test.cpp core/dataset_test.cpp core/checksum_test.cpp
-           core/h5_table_test.cpp
+           core/h5_table_test.cpp core/heap_trim_test.cpp
            LIBS iaknn_core hdf5::hdf5 ZLIB::ZLIB nlohmann_json::nlohmann_json)
 add_dependencies(core_tests iaknn)  # dataset_test runs `iaknn generate`
 iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp
