@@ -100,7 +100,8 @@ void BM_Inference(benchmark::State& st, const std::string& model) {
       benchmark::Counter(static_cast<double>(st.range(0)) * st.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK_CAPTURE(BM_Inference, iaknn, std::string("iaknn"))
-    ->Args({1, 1})->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMillisecond);
+    ->Args({1, 1})->Args({64, 1})->Args({128, 1})->Args({256, 1})->Args({256, 2})->Args({512, 1})->Args({1024, 1})->Args({2400, 1})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Inference, iaknn_trajectory, std::string("iaknn-trajectory"))
     ->Args({256, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Inference, cs_lstm, std::string("cs-lstm"))->Args({256, 2})->Unit(benchmark::kMillisecond);

@@ -18,6 +18,12 @@ class LearnedPredictor : public Predictor {
  public:
   LearnedPredictor(Checkpoint c, std::string name) : c_(std::move(c)), name_(std::move(name)) {}
   std::string name() const override { return name_; }
+  // Windows go through the model kSliceWindows at a time: a forward pass's
+  // working memory grows with its batch, and past a few hundred windows its
+  // speed per window falls (model_bench: 0.85x at 2,400). evaluate's
+  // batches (256) are one slice, so its outputs do not change.
+  static constexpr std::size_t kSliceWindows = 256;
+
   Predictions predict(const std::vector<const SceneWindow*>& batch) override {
     Predictions p;
     p.batch = static_cast<int>(batch.size());
@@ -26,13 +32,17 @@ class LearnedPredictor : public Predictor {
     if (batch.empty()) return p;
     torch::NoGradGuard no_grad;
     c_.model->eval();
-    const BatchTensors t = toTensors(batch, c_.config);
-    const ModelOutput o = c_.model->predict(t);
-    const torch::Tensor mean = o.mean.contiguous();
-    p.mean.assign(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
-    if (o.cov.defined()) {
-      const torch::Tensor cov = o.cov.contiguous();
-      p.cov.assign(cov.data_ptr<float>(), cov.data_ptr<float>() + cov.numel());
+    for (std::size_t i = 0; i < batch.size(); i += kSliceWindows) {
+      const std::vector<const SceneWindow*> slice(
+          batch.begin() + static_cast<std::ptrdiff_t>(i),
+          batch.begin() + static_cast<std::ptrdiff_t>(std::min(batch.size(), i + kSliceWindows)));
+      const ModelOutput o = c_.model->predict(toTensors(slice, c_.config));
+      const torch::Tensor mean = o.mean.contiguous();
+      p.mean.insert(p.mean.end(), mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
+      if (o.cov.defined()) {
+        const torch::Tensor cov = o.cov.contiguous();
+        p.cov.insert(p.cov.end(), cov.data_ptr<float>(), cov.data_ptr<float>() + cov.numel());
+      }
     }
     return p;
   }

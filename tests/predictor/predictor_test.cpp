@@ -536,6 +536,30 @@ TEST_P(ShippedInference, TwoThreadsRepeatTheirBitsAndEqualOneThreadTo1e5) {
   }
 }
 
+// A batch larger than a slice (256 windows) predicts as its slices would on
+// their own, to the bit: the working memory and the speed per window are
+// those of a 256-window batch, and evaluate's --batch beyond 256 changes
+// nothing. A whole-batch pass of 600 windows differs in the last bits (the
+// BLAS blocks by shape), so this fails without the slicing.
+TEST_P(ShippedInference, LargeBatchesPredictAsTheirSlices) {
+  auto model = makePredictor(std::string(kSourceDir) + "/models/" + GetParam() + ".pt");
+  const auto windows = jitteredWindows(600);
+  std::vector<const SceneWindow*> all;
+  for (const auto& w : windows) all.push_back(&w);
+  const Predictions whole = model->predict(all);
+  ASSERT_EQ(whole.batch, 600);
+  std::vector<float> mean, cov;
+  for (std::size_t i = 0; i < all.size(); i += 256) {
+    const std::vector<const SceneWindow*> slice(all.begin() + i,
+                                                all.begin() + std::min(all.size(), i + 256));
+    const Predictions p = model->predict(slice);
+    mean.insert(mean.end(), p.mean.begin(), p.mean.end());
+    cov.insert(cov.end(), p.cov.begin(), p.cov.end());
+  }
+  EXPECT_EQ(whole.mean, mean);
+  EXPECT_EQ(whole.cov, cov);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllShippedModels, ShippedInference,
                          ::testing::Values("iaknn", "iaknn-nofl", "cs-lstm", "s-lstm", "v-lstm"),
                          [](const auto& info) {
