@@ -21,7 +21,7 @@
 // Usage: online_bench [--scenario NAME] [--duration S] [--duration-long S]
 //                     [--duration-fast S] [--model CKPT] [--threads N]
 //                     [--repeats N] [--parts overhead,online,long,fast,main]
-//                     [--parallel-models 0|1]  (1: models in halves, the SUMO
+//                     [--parallel-models 0|1]  (1: models in parts, the SUMO
 //                     thread helping while it would wait, as `iaknn run` does;
 //                     0: every model whole on the model thread)
 #include <malloc.h>

@@ -40,11 +40,12 @@ struct OnlineRunOptions {
   VideoOptions video;
   bool progress = true;
   // Models predict on both threads of the loop: each model that can be
-  // copied (Predictor::clone) predicts every batch in two halves, the
-  // others whole. The model thread runs these tasks, and the SUMO thread
+  // copied (Predictor::clone) predicts every batch in parts (two halves,
+  // or parts of at most 256 windows for a batch over 512), the others
+  // whole. The model thread runs these tasks, and the SUMO thread
   // takes some whenever it would otherwise wait (a full queue, or its
   // simulation over): the models get the second core only while SUMO does
-  // not need it. A half gives the same bits on either thread, so the
+  // not need it. A part gives the same bits on either thread, so the
   // outputs do not depend on who ran what. false: every model, whole, on
   // the model thread; outputs equal the split ones to ~1e-7 relative (a
   // window's prediction moves at that level with the size of its batch).
@@ -74,7 +75,7 @@ struct OnlineRunResult {
   std::vector<Lane> lanes;
   // How run summaries name a lane ("" for the model thread).
   static const char* laneLabel(Lane l) {
-    return l == Lane::kSplit          ? " (in halves, on both threads)"
+    return l == Lane::kSplit          ? " (in parts, on both threads)"
            : l == Lane::kEitherThread ? " (whole, on either thread)"
                                       : "";
   }

@@ -75,48 +75,65 @@ PredictionStage::PredictionStage(const std::vector<predictor::Predictor*>& model
   }
 }
 
+std::vector<std::vector<const SceneWindow*>> PredictionStage::parts(
+    const std::vector<const SceneWindow*>& batch) {
+  // Two halves up to 2 x kPartWindows (the first ceil(B/2)); beyond, as many
+  // parts of at most kPartWindows as it takes, the first ones a window
+  // larger. The parts depend on the batch's size only.
+  const std::size_t B = batch.size();
+  const std::size_t n = std::max<std::size_t>(2, (B + kPartWindows - 1) / kPartWindows);
+  std::vector<std::vector<const SceneWindow*>> out;
+  std::size_t begin = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::size_t size = B / n + (p < B % n ? 1 : 0);
+    out.emplace_back(batch.begin() + static_cast<std::ptrdiff_t>(begin),
+                     batch.begin() + static_cast<std::ptrdiff_t>(begin + size));
+    begin += size;
+  }
+  return out;
+}
+
 std::vector<predictor::Predictions> PredictionStage::predict(
     const std::vector<const SceneWindow*>& batch, double time_s, std::vector<double>& model_s,
     const std::function<void()>& announce) {
   const std::size_t M = models_.size();
   std::vector<predictor::Predictions> preds(M);
-  // Split models: the first ceil(B/2) windows and the rest, part[0] and
-  // part[1], each a task of its own.
-  std::vector<predictor::Predictions> part[2];
-  part[0].resize(M);
-  part[1].resize(M);
-  const std::size_t half = (batch.size() + 1) / 2;
-  const std::vector<const SceneWindow*> halves[2] = {{batch.begin(), batch.begin() + half},
-                                                     {batch.begin() + half, batch.end()}};
-  // Busy time per model and lane; each slot is written by one task.
-  std::vector<double> busy_s[2] = {std::vector<double>(M * 2, 0.0),
-                                   std::vector<double>(M * 2, 0.0)};
-  // First halves and whole models, then the second halves: the model thread
-  // takes from the front and the simulation thread from the back, so when
-  // both work each runs a half of every split model.
+  const std::vector<std::vector<const SceneWindow*>> batch_parts = parts(batch);
+  const std::size_t P = batch_parts.size();
+  // part[p][m]: split model m's predictions of part p.
+  std::vector<std::vector<predictor::Predictions>> part(P,
+                                                        std::vector<predictor::Predictions>(M));
+  // Busy time per lane, model and part; each slot is written by one task.
+  std::vector<double> busy_s[2] = {std::vector<double>(M * P, 0.0),
+                                   std::vector<double>(M * P, 0.0)};
+  // Parts in order, whole models with the first: the model thread takes
+  // from the front and the simulation thread from the back, so when both
+  // work they share every split model's parts.
   std::vector<SharedTasks::Task> tasks;
-  for (int h = 0; h < 2; ++h) {
+  for (std::size_t p = 0; p < P; ++p) {
     for (std::size_t m = 0; m < M; ++m) {
       const bool split = lanes_[m] == OnlineRunResult::Lane::kSplit;
-      if (split ? halves[h].empty() : h == 1) continue;
-      tasks.push_back([&, h, m, split](int lane) {
+      if (split ? batch_parts[p].empty() : p != 0) continue;
+      tasks.push_back([&, p, m, split](int lane) {
         const auto t = Clock::now();
-        // A half runs on the model itself on the model thread and on the
+        // A part runs on the model itself on the model thread and on the
         // copy on the simulation thread; a whole model is one task per
         // batch. So no instance predicts on two threads at once.
         predictor::Predictor* model = lane == 1 && split ? copies_[m].get() : models_[m];
         if (split) {
-          part[h][m] = model->predict(halves[h]);
+          part[p][m] = model->predict(batch_parts[p]);
         } else {
           preds[m] = model->predict(batch);
         }
-        busy_s[lane][m * 2 + h] = since(t);
+        busy_s[lane][m * P + p] = since(t);
       });
     }
   }
   shared_.run(std::move(tasks), announce);
   for (std::size_t m = 0; m < M; ++m) {
-    for (int l = 0; l < 2; ++l) model_s[m] += busy_s[l][m * 2] + busy_s[l][m * 2 + 1];
+    for (int l = 0; l < 2; ++l) {
+      for (std::size_t p = 0; p < P; ++p) model_s[m] += busy_s[l][m * P + p];
+    }
     if (lanes_[m] == OnlineRunResult::Lane::kSplit) merge(m, part, preds[m]);
     for (float v : preds[m].mean) {
       if (!std::isfinite(v)) {
@@ -128,17 +145,19 @@ std::vector<predictor::Predictions> PredictionStage::predict(
   return preds;
 }
 
-void PredictionStage::merge(std::size_t m, std::vector<predictor::Predictions> part[2],
+void PredictionStage::merge(std::size_t m, std::vector<std::vector<predictor::Predictions>>& part,
                             predictor::Predictions& out) const {
   out = std::move(part[0][m]);
-  const predictor::Predictions& q = part[1][m];
-  if (q.batch == 0) return;
-  if (out.horizon != q.horizon || out.agents != q.agents || out.has_cov() != q.has_cov()) {
-    throw RuntimeFailure("model '" + names_[m] + "': its two copies predicted different shapes");
+  for (std::size_t p = 1; p < part.size(); ++p) {
+    const predictor::Predictions& q = part[p][m];
+    if (q.batch == 0) continue;
+    if (out.horizon != q.horizon || out.agents != q.agents || out.has_cov() != q.has_cov()) {
+      throw RuntimeFailure("model '" + names_[m] + "': its two copies predicted different shapes");
+    }
+    out.batch += q.batch;
+    out.mean.insert(out.mean.end(), q.mean.begin(), q.mean.end());
+    out.cov.insert(out.cov.end(), q.cov.begin(), q.cov.end());
   }
-  out.batch += q.batch;
-  out.mean.insert(out.mean.end(), q.mean.begin(), q.mean.end());
-  out.cov.insert(out.cov.end(), q.cov.begin(), q.cov.end());
 }
 
 // ---------------------------------------------------------------------------

@@ -81,9 +81,10 @@ class ObservationStage {
 };
 
 // Prediction: every model on a step's batch. Each model that can be copied
-// predicts in two halves, one on the model itself, one on its copy; these
-// tasks are shared with the simulation thread while it would wait
-// (OnlineRunOptions::parallel_models). A half gives the same bits on either
+// predicts in parts (two halves, or parts of at most kPartWindows for a
+// larger batch), on the model itself on the model thread and on its copy on
+// the simulation thread, which takes parts while it would wait
+// (OnlineRunOptions::parallel_models). A part gives the same bits on either
 // thread.
 class PredictionStage {
  public:
@@ -103,8 +104,16 @@ class PredictionStage {
   }
   void close() { shared_.close(); }
 
+  // A corridor's batch of thousands of windows goes in parts of at most this
+  // size: both threads stay busy to the end of the batch (with two halves,
+  // one thread sat idle while the other finished), and a part's working
+  // memory is that of a small batch. Up to twice the size, two halves.
+  static constexpr std::size_t kPartWindows = 256;
+  static std::vector<std::vector<const SceneWindow*>> parts(
+      const std::vector<const SceneWindow*>& batch);
+
  private:
-  void merge(std::size_t m, std::vector<predictor::Predictions> part[2],
+  void merge(std::size_t m, std::vector<std::vector<predictor::Predictions>>& part,
              predictor::Predictions& out) const;
   std::vector<predictor::Predictor*> models_;
   std::vector<std::string> names_;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -15,12 +16,14 @@
 #include "core/h5_table.h"
 #include "eval/online_run.h"
 #include "eval/online_scorer.h"
+#include "eval/online_stages.h"
 #include "eval/prediction_log.h"
 #include "predictor/predictor.h"
 #include "predictor/runtime.h"
 #include "sim/scenario.h"
 #include "sim/window_builder.h"
 #include "tests/common/temp_dir.h"
+#include "tests/common/windows.h"
 
 namespace iaknn {
 namespace {
@@ -489,6 +492,71 @@ WorldSnapshot snapshot(std::int64_t step, bool with_neighbour) {
     s.vehicles.push_back(n);
   }
   return s;
+}
+
+// A corridor's batch (1,300 hosts) goes in parts of at most 256 windows,
+// their sizes set by the batch's size alone; the merged predictions equal
+// each part predicted on its own, to the bit, on whichever thread it ran.
+TEST(OnlinePredictionStage, LargeBatchesSplitIntoEqualPartsThatMergeInOrder) {
+  using Stage = eval::online::PredictionStage;
+  std::vector<SceneWindow> windows;
+  for (int b = 0; b < 1300; ++b) {
+    SceneWindow w = test::blankWindow(20, 50, 6);
+    for (int n = 0; n < 6; ++n) {
+      w.agent_ids[n] = b * 6 + n;
+      for (int h = 0; h < 20; ++h) {
+        w.input(h, n, kPy) = static_cast<float>(0.37 * b + 2.0 * h + n);
+        w.input(h, n, kVy) = static_cast<float>(10.0 + 0.01 * b + n);
+        w.input(h, n, kPx) = static_cast<float>(3.7 * (n % 3));
+      }
+    }
+    windows.push_back(std::move(w));
+  }
+  std::vector<const SceneWindow*> batch;
+  for (const auto& w : windows) batch.push_back(&w);
+  for (const std::size_t B : {1u, 300u, 512u, 513u, 1300u}) {
+    const std::vector<const SceneWindow*> sub(batch.begin(), batch.begin() + B);
+    const auto parts = Stage::parts(sub);
+    std::size_t expect_parts = B <= 2 * Stage::kPartWindows ? 2 : (B + 255) / 256;
+    ASSERT_EQ(parts.size(), expect_parts) << B;
+    std::size_t next = 0, smallest = B, largest = 0;
+    for (const auto& p : parts) {
+      for (const SceneWindow* w : p) EXPECT_EQ(w, sub[next++]) << B;
+      smallest = std::min(smallest, p.size());
+      largest = std::max(largest, p.size());
+    }
+    EXPECT_EQ(next, B);
+    EXPECT_LE(largest - smallest, 1u) << B;
+    if (B > 2 * Stage::kPartWindows) {
+      EXPECT_LE(largest, Stage::kPartWindows);
+    }
+  }
+
+  auto iaknn = predictor::makePredictor("iaknn");
+  auto cv = predictor::makePredictor("cv");
+  Stage stage({iaknn.get(), cv.get()}, {"iaknn", "cv"}, true);
+  std::vector<double> busy(2, 0.0);
+  // The simulation thread's side: it takes parts from the back meanwhile.
+  std::atomic<bool> done{false};
+  std::thread helper([&] {
+    while (!done) {
+      if (!stage.help()) std::this_thread::yield();
+    }
+  });
+  const auto preds = stage.predict(batch, 1.0, busy, [] {});
+  done = true;
+  helper.join();
+  ASSERT_EQ(preds[0].batch, 1300);
+  std::vector<float> mean, cov;
+  for (const auto& p : Stage::parts(batch)) {
+    const auto q = iaknn->predict(p);
+    mean.insert(mean.end(), q.mean.begin(), q.mean.end());
+    cov.insert(cov.end(), q.cov.begin(), q.cov.end());
+  }
+  EXPECT_EQ(preds[0].mean, mean);
+  EXPECT_EQ(preds[0].cov, cov);
+  EXPECT_EQ(preds[1].mean, cv->predict(batch).mean);
+  EXPECT_GT(busy[0], 0.0);
 }
 
 TEST(OnlineScorerTest, ScoresEachFutureFrameAtItsStepAndCountsAgentsThatLeave) {
