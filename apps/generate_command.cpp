@@ -124,23 +124,20 @@ Job cellJob(const std::string& self, const sim::Suite& suite, const sim::SuiteCe
   return {args, {}, c.key()};
 }
 
-// Merges every cell's windows into the splits and writes them with the
-// card (dataset.json).
-void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
-                 const std::filesystem::path& out, double gen_s) {
-  std::map<std::string, std::vector<SceneWindow>> splits = {
-      {"train", {}}, {"val", {}}, {"test", {}}};
+// The card (dataset.json) from every cell's file header, and the window
+// shape they share.
+nlohmann::json splitCard(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
+                         const std::filesystem::path& out, double gen_s, WindowSpec& spec) {
   nlohmann::json card;
   card["suite"] = suite.name;
   card["suite_file"] = suite.source.string();
   card["software_version"] = kVersion;
   card["generated_s"] = gen_s;
   nlohmann::json counts = nlohmann::json::object();
-  WindowSpec spec;
+  std::map<std::string, std::int64_t> totals = {{"train", 0}, {"val", 0}, {"test", 0}};
   bool have_spec = false;
   for (const auto& c : cells) {
-    DatasetInfo info;
-    auto windows = readDataset(out / "runs" / (c.key() + ".h5"), &info);
+    const DatasetInfo info = readDatasetInfo(out / "runs" / (c.key() + ".h5"));
     if (!have_spec) {
       spec.dt_s = info.dt_s;
       spec.history_frames = info.history;
@@ -154,28 +151,47 @@ void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cel
     nlohmann::json& e =
         counts[c.split][c.scenario][c.sensor_profile][YamlReader::fmt(c.noise_scale)];
     const std::int64_t before = e.contains("windows") ? e["windows"].get<std::int64_t>() : 0;
-    e["windows"] = before + static_cast<std::int64_t>(windows.size());
-    nlohmann::json& seeds = e["seeds"];
-    seeds.push_back(c.seed);
-    auto& dst = splits[c.split];
-    dst.insert(dst.end(), std::make_move_iterator(windows.begin()),
-               std::make_move_iterator(windows.end()));
+    e["windows"] = before + info.windows;
+    e["seeds"].push_back(c.seed);
+    totals[c.split] += info.windows;
   }
   card["counts"] = counts;
-  for (auto& [name, windows] : splits) card["windows"][name] = windows.size();
+  for (const auto& [name, n] : totals) card["windows"][name] = n;
   card["window"] = {{"dt_s", spec.dt_s},
                     {"history_frames", spec.history_frames},
                     {"horizon_frames", spec.horizon_frames},
                     {"agents", spec.agents},
                     {"features", featureNames(spec.agents)}};
+  return card;
+}
+
+// Merges every cell's windows into the splits and writes them with the
+// card. Each split streams its cells' files through one writer a chunk at a
+// time, so that memory holds a chunk, not the split: 10 M windows are about
+// 100 GB unpacked.
+void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
+                 const std::filesystem::path& out, double gen_s) {
+  WindowSpec spec;
+  const nlohmann::json card = splitCard(suite, cells, out, gen_s, spec);
   const std::string card_text = card.dump(2);
-  for (auto& [name, windows] : splits) {
-    writeDataset(out / (name + ".h5"), windows, spec,
-                 {{"software_version", kVersion}, {"card", card_text}, {"suite", suite.name}});
+  constexpr std::int64_t kReadWindows = 16 * kDatasetChunkWindows;
+  for (const std::string name : {"test", "train", "val"}) {
+    DatasetWriter writer(out / (name + ".h5"), spec,
+                         {{"software_version", kVersion}, {"card", card_text}, {"suite", suite.name}});
+    for (const auto& c : cells) {
+      if (c.split != name) continue;
+      DatasetReader reader(out / "runs" / (c.key() + ".h5"));
+      for (std::int64_t first = 0; first < reader.windows(); first += kReadWindows) {
+        for (const SceneWindow& w : reader.read(first, kReadWindows)) writer.add(w);
+      }
+    }
+    writer.finish();
   }
   writeFileAtomically(out / "dataset.json", card_text + "\n");
-  std::printf("wrote %s: train %zu, val %zu, test %zu windows (%.1f s)\n", out.c_str(),
-              splits["train"].size(), splits["val"].size(), splits["test"].size(), gen_s);
+  std::printf("wrote %s: train %lld, val %lld, test %lld windows (%.1f s)\n", out.c_str(),
+              static_cast<long long>(card["windows"]["train"].get<std::int64_t>()),
+              static_cast<long long>(card["windows"]["val"].get<std::int64_t>()),
+              static_cast<long long>(card["windows"]["test"].get<std::int64_t>()), gen_s);
 }
 
 int runGenerate(const GenerateArgs& a) {

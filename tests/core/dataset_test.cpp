@@ -729,6 +729,21 @@ TEST(DatasetGenerate, SmokeSuiteSplitsByRunAndResumes) {
   }
   EXPECT_EQ(split_of.size(), 3u);
 
+  // Each split is its run's file, window for window (the merge streams the
+  // run files through the writer rather than holding the split).
+  for (const auto& e : std::filesystem::directory_iterator(out / "runs")) {
+    const auto run = readDataset(e.path());
+    ASSERT_FALSE(run.empty()) << e.path();
+    const std::string split = split_of.at({run[0].scenario, run[0].seed});
+    const auto merged = readDataset(out / (split + ".h5"));
+    ASSERT_EQ(merged.size(), run.size()) << split;
+    for (std::size_t i = 0; i < run.size(); ++i) {
+      EXPECT_EQ(merged[i].inputs, run[i].inputs) << split << " window " << i;
+      EXPECT_EQ(merged[i].targets, run[i].targets) << split << " window " << i;
+      EXPECT_EQ(merged[i].frame, run[i].frame) << split << " window " << i;
+    }
+  }
+
   // The card's counts add up to the windows in the files.
   const auto card = nlohmann::json::parse(readFile(out / "dataset.json"));
   EXPECT_EQ(card["suite"], "smoke");
