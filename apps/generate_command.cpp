@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -124,26 +125,40 @@ Job cellJob(const std::string& self, const sim::Suite& suite, const sim::SuiteCe
   return {args, {}, c.key()};
 }
 
-// The card (dataset.json) from every cell's file header, and the window
-// shape they share.
-nlohmann::json splitCard(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
-                         const std::filesystem::path& out, double gen_s, WindowSpec& spec) {
+// Merges every cell's windows into the splits and writes them with the
+// card (dataset.json). The cells' files stream through one writer per split
+// a chunk at a time, so that memory holds a chunk, not the split (10 M
+// windows are about 140 GB unpacked), and each file is read (and its
+// checksum checked) once; the card, which counts them, is set last.
+void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
+                 const std::filesystem::path& out, double gen_s) {
   nlohmann::json card;
   card["suite"] = suite.name;
   card["suite_file"] = suite.source.string();
   card["software_version"] = kVersion;
   card["generated_s"] = gen_s;
   nlohmann::json counts = nlohmann::json::object();
-  std::map<std::string, std::int64_t> totals = {{"train", 0}, {"val", 0}, {"test", 0}};
-  bool have_spec = false;
+  std::map<std::string, std::unique_ptr<DatasetWriter>> writers;
+  std::map<std::string, std::int64_t> totals;
+  WindowSpec spec;
+  const auto openWriters = [&] {
+    for (const char* name : {"train", "val", "test"}) {
+      writers[name] = std::make_unique<DatasetWriter>(
+          out / (std::string(name) + ".h5"), spec,
+          std::map<std::string, std::string>{{"software_version", kVersion}, {"suite", suite.name}});
+      totals[name] = 0;
+    }
+  };
+  constexpr std::int64_t kReadWindows = 16 * kDatasetChunkWindows;
   for (const auto& c : cells) {
-    const DatasetInfo info = readDatasetInfo(out / "runs" / (c.key() + ".h5"));
-    if (!have_spec) {
+    DatasetReader reader(out / "runs" / (c.key() + ".h5"));
+    const DatasetInfo& info = reader.info();
+    if (writers.empty()) {
       spec.dt_s = info.dt_s;
       spec.history_frames = info.history;
       spec.horizon_frames = info.horizon;
       spec.agents = info.agents;
-      have_spec = true;
+      openWriters();
     } else if (info.history != spec.history_frames || info.horizon != spec.horizon_frames ||
                info.agents != spec.agents) {
       throw InputError("run " + c.key() + " has a different window shape from the first run");
@@ -151,10 +166,15 @@ nlohmann::json splitCard(const sim::Suite& suite, const std::vector<sim::SuiteCe
     nlohmann::json& e =
         counts[c.split][c.scenario][c.sensor_profile][YamlReader::fmt(c.noise_scale)];
     const std::int64_t before = e.contains("windows") ? e["windows"].get<std::int64_t>() : 0;
-    e["windows"] = before + info.windows;
+    e["windows"] = before + reader.windows();
     e["seeds"].push_back(c.seed);
-    totals[c.split] += info.windows;
+    totals.at(c.split) += reader.windows();
+    DatasetWriter& writer = *writers.at(c.split);
+    for (std::int64_t first = 0; first < reader.windows(); first += kReadWindows) {
+      for (const SceneWindow& w : reader.read(first, kReadWindows)) writer.add(w);
+    }
   }
+  if (writers.empty()) openWriters();  // no cells: empty splits
   card["counts"] = counts;
   for (const auto& [name, n] : totals) card["windows"][name] = n;
   card["window"] = {{"dt_s", spec.dt_s},
@@ -162,36 +182,15 @@ nlohmann::json splitCard(const sim::Suite& suite, const std::vector<sim::SuiteCe
                     {"horizon_frames", spec.horizon_frames},
                     {"agents", spec.agents},
                     {"features", featureNames(spec.agents)}};
-  return card;
-}
-
-// Merges every cell's windows into the splits and writes them with the
-// card. Each split streams its cells' files through one writer a chunk at a
-// time, so that memory holds a chunk, not the split: 10 M windows are about
-// 100 GB unpacked.
-void mergeSplits(const sim::Suite& suite, const std::vector<sim::SuiteCell>& cells,
-                 const std::filesystem::path& out, double gen_s) {
-  WindowSpec spec;
-  const nlohmann::json card = splitCard(suite, cells, out, gen_s, spec);
   const std::string card_text = card.dump(2);
-  constexpr std::int64_t kReadWindows = 16 * kDatasetChunkWindows;
-  for (const std::string name : {"test", "train", "val"}) {
-    DatasetWriter writer(out / (name + ".h5"), spec,
-                         {{"software_version", kVersion}, {"card", card_text}, {"suite", suite.name}});
-    for (const auto& c : cells) {
-      if (c.split != name) continue;
-      DatasetReader reader(out / "runs" / (c.key() + ".h5"));
-      for (std::int64_t first = 0; first < reader.windows(); first += kReadWindows) {
-        for (const SceneWindow& w : reader.read(first, kReadWindows)) writer.add(w);
-      }
-    }
-    writer.finish();
+  for (auto& [name, writer] : writers) {
+    writer->setAttribute("card", card_text);
+    writer->finish();
   }
   writeFileAtomically(out / "dataset.json", card_text + "\n");
   std::printf("wrote %s: train %lld, val %lld, test %lld windows (%.1f s)\n", out.c_str(),
-              static_cast<long long>(card["windows"]["train"].get<std::int64_t>()),
-              static_cast<long long>(card["windows"]["val"].get<std::int64_t>()),
-              static_cast<long long>(card["windows"]["test"].get<std::int64_t>()), gen_s);
+              static_cast<long long>(totals["train"]), static_cast<long long>(totals["val"]),
+              static_cast<long long>(totals["test"]), gen_s);
 }
 
 int runGenerate(const GenerateArgs& a) {

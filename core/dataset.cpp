@@ -587,6 +587,9 @@ DatasetWriter::DatasetWriter(std::filesystem::path path, const WindowSpec& spec,
     : impl_(std::make_unique<Impl>(std::move(path), spec, std::move(attributes))) {}
 DatasetWriter::~DatasetWriter() = default;
 void DatasetWriter::add(const SceneWindow& window) { impl_->add(window); }
+void DatasetWriter::setAttribute(const std::string& key, std::string value) {
+  impl_->attributes[key] = std::move(value);
+}
 void DatasetWriter::finish() { impl_->finish(); }
 std::int64_t DatasetWriter::windows() const { return impl_->windows; }
 

@@ -66,6 +66,9 @@ class DatasetWriter {
   DatasetWriter& operator=(const DatasetWriter&) = delete;
 
   void add(const SceneWindow& window);
+  // Sets or replaces a string attribute; any time before finish(), which
+  // writes them (a card that counts what was added).
+  void setAttribute(const std::string& key, std::string value);
   void finish();
   std::int64_t windows() const;
 
