@@ -85,10 +85,13 @@ int runRealism(RealismArgs a) {
   const eval::RealismOptions options;
   const std::vector<ngsim::Row> real_rows = readNgsimFile(a.real, a.repair);
   if (real_rows.empty()) throw InputError("--real: NGSIM file '" + a.real + "' holds no rows");
-  const eval::RealismStats real = eval::measureRealism(real_rows, options);
-  const eval::RealismStats observed = eval::measureRealism(readPooled(a.observed), options);
+  const eval::RealismStats real =
+      eval::measureRealism(real_rows, options.real_lane_width_ft, options);
+  const eval::RealismStats observed =
+      eval::measureRealism(readPooled(a.observed), options.sim_lane_width_ft, options);
   eval::RealismStats truth;
-  if (!a.truth.empty()) truth = eval::measureRealism(readPooled(a.truth), options);
+  if (!a.truth.empty())
+    truth = eval::measureRealism(readPooled(a.truth), options.sim_lane_width_ft, options);
   const eval::RealismStats* truth_ptr = a.truth.empty() ? nullptr : &truth;
 
   const eval::RealismReport report = eval::compareRealism(real, observed, truth_ptr, options);

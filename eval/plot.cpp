@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <stdexcept>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -56,6 +58,15 @@ void strokeLine(cv::Mat& img, cv::Point a, cv::Point b, const cv::Scalar& col, b
     t = t1;
   }
   phase_px = std::fmod(phase_px + len, kPeriod);
+}
+
+void writePng(const std::filesystem::path& path, const cv::Mat& img) {
+  // Encoded in memory and written through AtomicFile, which names a full
+  // disk and leaves no partial file.
+  std::vector<unsigned char> png;
+  if (!cv::imencode(".png", img, png))
+    throw RuntimeFailure("cannot encode plot '" + path.string() + "'");
+  writeFileAtomically(path, std::string(png.begin(), png.end()));
 }
 
 }  // namespace
@@ -116,6 +127,10 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
         continue;
       }
       const cv::Point p(static_cast<int>(px(s.x[i])), static_cast<int>(py(s.y[i])));
+      if (s.points) {
+        cv::circle(img, p, 1, col, cv::FILLED);
+        continue;
+      }
       if (prev.x >= 0) strokeLine(img, prev, p, col, s.dashed, dash_phase_px);
       if (markers) cv::circle(img, p, 3, col, cv::FILLED, cv::LINE_AA);
       prev = p;
@@ -123,16 +138,99 @@ void writeLinePlot(const std::filesystem::path& path, const std::string& title, 
     if (s.name.empty()) continue;
     const int ly = top + 20 + legend_rows++ * 24;
     double legend_phase_px = 0;
-    strokeLine(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, s.dashed,
-               legend_phase_px);
+    if (s.points) {
+      cv::circle(img, {W - right + 30, ly - 5}, 4, col, cv::FILLED, cv::LINE_AA);
+    } else {
+      strokeLine(img, {W - right + 15, ly - 5}, {W - right + 45, ly - 5}, col, s.dashed,
+                 legend_phase_px);
+    }
     cv::putText(img, s.name, {W - right + 52, ly}, font, 0.5, {20, 20, 20}, 1, cv::LINE_AA);
   }
-  // Encoded in memory and written through AtomicFile, which names a full
-  // disk and leaves no partial file.
-  std::vector<unsigned char> png;
-  if (!cv::imencode(".png", img, png))
-    throw RuntimeFailure("cannot encode plot '" + path.string() + "'");
-  writeFileAtomically(path, std::string(png.begin(), png.end()));
+  writePng(path, img);
+}
+
+namespace {
+
+// JET reversed: lo red, hi blue.
+cv::Vec3b heatColour(double v, double lo, double hi) {
+  static const cv::Mat lut = [] {
+    cv::Mat ramp(1, 256, CV_8UC1), out;
+    for (int i = 0; i < 256; ++i) ramp.at<unsigned char>(0, i) = static_cast<unsigned char>(255 - i);
+    cv::applyColorMap(ramp, out, cv::COLORMAP_JET);
+    return out;
+  }();
+  const double f = hi > lo ? std::clamp((v - lo) / (hi - lo), 0.0, 1.0) : 0.0;
+  return lut.at<cv::Vec3b>(0, static_cast<int>(std::lround(f * 255)));
+}
+
+void drawPanel(cv::Mat& img, const HeatmapPanel& p, int left, int top, int w, int h, double lo,
+               double hi) {
+  const auto font = cv::FONT_HERSHEY_SIMPLEX;
+  for (int y = 0; y < h; ++y) {
+    const int row = std::min(p.rows - 1, (h - 1 - y) * p.rows / h);
+    for (int x = 0; x < w; ++x) {
+      const int col = std::min(p.cols - 1, x * p.cols / w);
+      const double v = p.rows > 0 && p.cols > 0
+                           ? p.values[static_cast<std::size_t>(row) * p.cols + col]
+                           : std::numeric_limits<double>::quiet_NaN();
+      img.at<cv::Vec3b>(top + y, left + x) =
+          std::isfinite(v) ? heatColour(v, lo, hi) : cv::Vec3b(215, 215, 215);
+    }
+  }
+  cv::rectangle(img, {left, top}, {left + w, top + h}, {80, 80, 80}, 1);
+  cv::putText(img, p.name, {left, top - 8}, font, 0.55, {20, 20, 20}, 1, cv::LINE_AA);
+  const double xstep = niceStep(p.x1 - p.x0), ystep = niceStep(p.y1 - p.y0);
+  for (double x = std::ceil(p.x0 / xstep) * xstep; x <= p.x1 + 1e-9; x += xstep) {
+    const int px = left + static_cast<int>((x - p.x0) / (p.x1 - p.x0) * w);
+    cv::line(img, {px, top + h}, {px, top + h + 4}, {60, 60, 60}, 1);
+    cv::putText(img, tick(x), {px - 10, top + h + 18}, font, 0.4, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+  for (double y = std::ceil(p.y0 / ystep) * ystep; y <= p.y1 + 1e-9; y += ystep) {
+    const int py = top + h - static_cast<int>((y - p.y0) / (p.y1 - p.y0) * h);
+    cv::line(img, {left - 4, py}, {left, py}, {60, 60, 60}, 1);
+    cv::putText(img, tick(y), {left - 40, py + 4}, font, 0.4, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+}
+
+}  // namespace
+
+void writeHeatmaps(const std::filesystem::path& path, const std::string& title,
+                   const std::string& x_label, const std::string& y_label,
+                   const std::string& value_label, const std::vector<HeatmapPanel>& panels,
+                   double lo, double hi, int panel_width, int height) {
+  const int left = 60, gap = 70, top = 60, bottom = 50, bar = 90;
+  const int n = static_cast<int>(panels.size());
+  const int W = left + n * panel_width + (n - 1) * gap + bar;
+  cv::Mat img(height, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  const auto font = cv::FONT_HERSHEY_SIMPLEX;
+  const int h = height - top - bottom;
+  for (int i = 0; i < n; ++i) {
+    const HeatmapPanel& p = panels[static_cast<std::size_t>(i)];
+    if (p.values.size() != static_cast<std::size_t>(p.rows) * static_cast<std::size_t>(p.cols) ||
+        !(p.x1 > p.x0) || !(p.y1 > p.y0)) {
+      throw std::invalid_argument("writeHeatmaps: panel '" + p.name +
+                                  "' has values != rows x cols or an empty extent");
+    }
+    drawPanel(img, p, left + i * (panel_width + gap), top, panel_width, h, lo, hi);
+  }
+  cv::putText(img, title, {left, 24}, font, 0.6, {20, 20, 20}, 1, cv::LINE_AA);
+  cv::putText(img, x_label, {left + panel_width / 2 - 30, height - 12}, font, 0.5, {20, 20, 20}, 1,
+              cv::LINE_AA);
+  cv::putText(img, y_label, {6, top - 26}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
+  // Colour bar.
+  const int bx = W - bar + 20, bw = 18;
+  for (int y = 0; y < h; ++y) {
+    const double v = lo + (hi - lo) * (h - 1 - y) / std::max(1, h - 1);
+    cv::line(img, {bx, top + y}, {bx + bw, top + y}, cv::Scalar(heatColour(v, lo, hi)), 1);
+  }
+  cv::rectangle(img, {bx, top}, {bx + bw, top + h}, {80, 80, 80}, 1);
+  const double step = niceStep(hi - lo);
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9; v += step) {
+    const int y = top + h - static_cast<int>((v - lo) / (hi - lo) * h);
+    cv::putText(img, tick(v), {bx + bw + 4, y + 4}, font, 0.4, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+  cv::putText(img, value_label, {bx - 10, top - 10}, font, 0.45, {20, 20, 20}, 1, cv::LINE_AA);
+  writePng(path, img);
 }
 
 }  // namespace iaknn::eval

@@ -1,9 +1,12 @@
 #include "eval/realism.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <map>
+#include <tuple>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -31,29 +34,6 @@ struct RunningStd {
 };
 
 constexpr double kFrameS = 0.1;  // NGSIM's 10 Hz
-
-using Track = std::vector<const ngsim::Row*>;
-
-// Each vehicle's rows split into runs of consecutive frames (step 1).
-std::vector<Track> contiguousRuns(const std::vector<ngsim::Row>& rows) {
-  std::map<std::int64_t, Track> by_vehicle;
-  for (const auto& r : rows) by_vehicle[r.vehicle_id].push_back(&r);
-  std::vector<Track> runs;
-  for (auto& [id, track] : by_vehicle) {
-    std::sort(track.begin(), track.end(),
-              [](const ngsim::Row* a, const ngsim::Row* b) { return a->frame_id < b->frame_id; });
-    Track run;
-    for (const ngsim::Row* r : track) {
-      if (!run.empty() && r->frame_id != run.back()->frame_id + 1) {
-        runs.push_back(std::move(run));
-        run.clear();
-      }
-      run.push_back(r);
-    }
-    if (!run.empty()) runs.push_back(std::move(run));
-  }
-  return runs;
-}
 
 }  // namespace
 
@@ -162,19 +142,7 @@ std::vector<std::string> bandNames(const std::vector<double>& edges) {
 }  // namespace
 
 std::vector<double> savitzkyGolayQuadraticWeights(int window_frames) {
-  if (window_frames < 5 || window_frames % 2 == 0) {
-    throw InputError("Savitzky-Golay window: value '" + std::to_string(window_frames) +
-                     "' is not allowed; allowed: an odd number of frames >= 5");
-  }
-  // Closed form of the centred least-squares quadratic (Savitzky & Golay 1964):
-  // c_j = 3 (3m² + 3m − 1 − 5 j²) / ((2m − 1)(2m + 1)(2m + 3)), j = −m..m.
-  const double m = window_frames / 2;
-  std::vector<double> w;
-  for (int j = -window_frames / 2; j <= window_frames / 2; ++j) {
-    w.push_back(3.0 * (3 * m * m + 3 * m - 1 - 5.0 * j * j) /
-                ((2 * m - 1) * (2 * m + 1) * (2 * m + 3)));
-  }
-  return w;
+  return savitzkyGolayWeights(window_frames, 0);
 }
 
 ResidualAutocorrelation residualAutocorrelation(const std::vector<ngsim::Row>& rows,
@@ -226,6 +194,16 @@ double Distribution::mean() const {
   return s / static_cast<double>(samples.size());
 }
 
+double Distribution::quantile(double p) const {
+  if (samples.empty()) return kNaN;
+  std::vector<double> v = samples;
+  std::sort(v.begin(), v.end());
+  const double pos = std::clamp(p, 0.0, 1.0) * static_cast<double>(v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(std::floor(pos));
+  if (i + 1 >= v.size()) return v.back();
+  return v[i] + (pos - static_cast<double>(i)) * (v[i + 1] - v[i]);
+}
+
 Distribution makeDistribution(std::vector<double> samples, std::vector<double> edges) {
   if (edges.size() < 2 || !std::is_sorted(edges.begin(), edges.end())) {
     throw std::invalid_argument("makeDistribution: edges must be ascending, at least two");
@@ -251,81 +229,84 @@ std::vector<double> speedEdgesMps() { return uniformEdges(0.0, 40.0, 1.0); }
 std::vector<double> accelEdgesMps2() { return uniformEdges(-6.0, 6.0, 0.25); }
 std::vector<double> timeHeadwayEdgesS() { return uniformEdges(0.0, 10.0, 0.25); }
 std::vector<double> laneChangeDurationEdgesS() { return uniformEdges(0.0, 11.0, 0.5); }
+std::vector<double> jerkEdgesMps3() { return uniformEdges(-2.0, 2.0, 0.05); }
+std::vector<double> relativeSpeedEdgesMps() { return uniformEdges(-10.0, 10.0, 0.25); }
+std::vector<double> spaceHeadwayEdgesM() { return uniformEdges(0.0, 120.0, 2.0); }
+std::vector<double> periodEdgesS() { return uniformEdges(0.0, 120.0, 2.0); }
+std::vector<double> amplitudeEdgesMps() { return uniformEdges(0.0, 12.0, 0.25); }
 
-LaneChanges laneChanges(const std::vector<ngsim::Row>& rows, const RealismOptions& options) {
-  using units::feetToMetres;
-  LaneChanges lc;
-  const int half = options.lateral_smoothing_frames / 2;
-  const int side = static_cast<int>(std::lround(options.max_side_s / kFrameS));
-  const double thr = options.lateral_speed_threshold_mps;
-  std::int64_t steps = 0;
-  for (const Track& run : contiguousRuns(rows)) {
-    const int n = static_cast<int>(run.size());
-    if (n < 2) continue;
-    // Lateral speed of step k (frame k−1 → k), k = 1..n−1, and its centred
-    // mean over the steps of this run that exist.
-    std::vector<double> lat(n, 0.0), smooth(n, 0.0);
-    for (int k = 1; k < n; ++k) {
-      lat[k] = feetToMetres(std::abs(run[k]->local_x_ft - run[k - 1]->local_x_ft)) / kFrameS;
-      lc.distance_km +=
-          feetToMetres(std::abs(run[k]->local_y_ft - run[k - 1]->local_y_ft)) / 1000.0;
-      ++steps;
-    }
-    for (int k = 1; k < n; ++k) {
-      double s = 0.0;
-      int c = 0;
-      for (int j = std::max(1, k - half); j <= std::min(n - 1, k + half); ++j, ++c) s += lat[j];
-      smooth[k] = s / c;
-    }
-    for (int k = 1; k < n; ++k) {
-      if (run[k]->lane_id == run[k - 1]->lane_id) continue;
-      ++lc.changes;
-      if (smooth[k] <= thr) {
-        ++lc.without_motion;
-        continue;
-      }
-      int b = k, e = k;
-      while (b - 1 >= 1 && k - (b - 1) <= side && smooth[b - 1] > thr) --b;
-      while (e + 1 <= n - 1 && (e + 1) - k <= side && smooth[e + 1] > thr) ++e;
-      lc.durations_s.push_back((e - b + 1) * kFrameS);
-    }
-  }
-  lc.time_h = static_cast<double>(steps) * kFrameS / 3600.0;
-  lc.per_vehicle_km = lc.distance_km > 0 ? static_cast<double>(lc.changes) / lc.distance_km : kNaN;
-  lc.per_vehicle_h = lc.time_h > 0 ? static_cast<double>(lc.changes) / lc.time_h : kNaN;
-  return lc;
+namespace {
+
+// Band index of speed v on ascending edges (the last band open-ended); −1
+// below the first edge.
+int bandOf(const std::vector<double>& edges, double v) {
+  return static_cast<int>(std::upper_bound(edges.begin(), edges.end(), v) - edges.begin()) - 1;
 }
 
-RealismStats measureRealism(const std::vector<ngsim::Row>& rows, const RealismOptions& options) {
+// The column-level measures: v_Vel, v_Acc, the two headways by v_Vel band
+// and the gap–speed cloud.
+void measureColumns(const std::vector<ngsim::Row>& rows, const RealismOptions& options,
+                    RealismStats* s) {
   using units::feetToMetres;
-  RealismStats s;
-  s.rows = static_cast<std::int64_t>(rows.size());
   std::vector<std::int64_t> ids;
-  std::vector<double> speed, accel, headway;
+  std::vector<double> speed, accel, headway, gap;
   const auto& bands = options.headway_band_edges_mps;
-  std::vector<std::vector<double>> by_band(bands.size());
+  std::vector<std::vector<double>> time_by_band(bands.size()), gap_by_band(bands.size());
   for (const auto& r : rows) {
     ids.push_back(r.vehicle_id);
     const double v = feetToMetres(r.vel_ftps);
     speed.push_back(v);
     accel.push_back(feetToMetres(r.acc_ftps2));
-    // NGSIM writes 0 without a leader and 9999.99 when stopped behind one.
+    const int band = bandOf(bands, v);
+    // NGSIM writes Space_Headway 0 without a leader.
+    if (r.space_headway_ft > 0.0) {
+      const double g = feetToMetres(r.space_headway_ft);
+      gap.push_back(g);
+      if (band >= 0) gap_by_band[static_cast<std::size_t>(band)].push_back(g);
+      if (r.frame_id % 10 == 0) {
+        s->cloud_speed_mps.push_back(v);
+        s->cloud_space_headway_m.push_back(g);
+      }
+    }
+    // Time_Headway 0 without a leader and 9999.99 when stopped behind one.
     if (r.time_headway_s <= 0.0 || r.time_headway_s >= 9999.0) continue;
     headway.push_back(r.time_headway_s);
-    const auto it = std::upper_bound(bands.begin(), bands.end(), v);
-    if (it != bands.begin())
-      by_band[static_cast<std::size_t>(it - bands.begin()) - 1].push_back(r.time_headway_s);
+    if (band >= 0) time_by_band[static_cast<std::size_t>(band)].push_back(r.time_headway_s);
   }
   std::sort(ids.begin(), ids.end());
-  s.vehicles = std::unique(ids.begin(), ids.end()) - ids.begin();
+  s->vehicles = std::unique(ids.begin(), ids.end()) - ids.begin();
+  s->speed_mps = makeDistribution(std::move(speed), speedEdgesMps());
+  s->accel_mps2 = makeDistribution(std::move(accel), accelEdgesMps2());
+  s->time_headway_s = makeDistribution(std::move(headway), timeHeadwayEdgesS());
+  s->space_headway_m = makeDistribution(std::move(gap), spaceHeadwayEdgesM());
+  for (auto& b : time_by_band)
+    s->time_headway_by_band_s.push_back(makeDistribution(std::move(b), timeHeadwayEdgesS()));
+  for (auto& b : gap_by_band)
+    s->space_headway_by_band_m.push_back(makeDistribution(std::move(b), spaceHeadwayEdgesM()));
+}
+
+}  // namespace
+
+RealismStats measureRealism(const std::vector<ngsim::Row>& rows, double lane_width_ft,
+                            const RealismOptions& options) {
+  validate(options.traffic);
+  RealismStats s;
+  s.rows = static_cast<std::int64_t>(rows.size());
+  measureColumns(rows, options, &s);
   s.noise = noiseSignature(rows);
   s.residual = residualAutocorrelation(rows, options);
-  s.speed_mps = makeDistribution(std::move(speed), speedEdgesMps());
-  s.accel_mps2 = makeDistribution(std::move(accel), accelEdgesMps2());
-  s.time_headway_s = makeDistribution(std::move(headway), timeHeadwayEdgesS());
-  for (auto& b : by_band)
-    s.time_headway_by_band_s.push_back(makeDistribution(std::move(b), timeHeadwayEdgesS()));
-  s.lane_changes = laneChanges(rows, options);
+  Kinematics k = smoothedKinematics(rows, options.traffic);
+  s.traffic_speed_mps = makeDistribution(std::move(k.speed_mps), speedEdgesMps());
+  s.traffic_accel_mps2 = makeDistribution(std::move(k.accel_mps2), accelEdgesMps2());
+  s.traffic_jerk_mps3 = makeDistribution(std::move(k.jerk_mps3), jerkEdgesMps3());
+  s.relative_speed_mps =
+      makeDistribution(std::move(k.relative_speed_mps), relativeSpeedEdgesMps());
+  s.stop_and_go = stopAndGo(rows, options.traffic);
+  s.period_s = makeDistribution(s.stop_and_go.period_s, periodEdgesS());
+  s.amplitude_mps = makeDistribution(s.stop_and_go.amplitude_mps, amplitudeEdgesMps());
+  s.map = spaceTimeMap(rows, options.traffic);
+  s.wave = waveSpeed(s.map, options.traffic);
+  s.lane_changes = laneChanges(rows, lane_width_ft, options.traffic);
   s.lane_change_duration_s =
       makeDistribution(s.lane_changes.durations_s, laneChangeDurationEdgesS());
   return s;
@@ -413,8 +394,8 @@ namespace {
 // The statistics in report order, each read the same way from every source.
 struct ScalarSpec {
   std::string name, unit;
-  double (*value)(const RealismStats&);
-  std::int64_t (*n)(const RealismStats&);
+  std::function<double(const RealismStats&)> value;
+  std::function<std::int64_t(const RealismStats&)> n;
 };
 
 const std::vector<ScalarSpec>& scalarSpecs() {
@@ -443,7 +424,45 @@ const std::vector<ScalarSpec>& scalarSpecs() {
       {"lane_change.per_vehicle_h", "1/veh-h",
        [](const RealismStats& s) { return s.lane_changes.per_vehicle_h; },
        [](const RealismStats& s) { return s.lane_changes.changes; }},
+      {"stop_and_go.congested_share", "share",
+       [](const RealismStats& s) {
+         return s.stop_and_go.runs ? static_cast<double>(s.stop_and_go.congested_runs) /
+                                         static_cast<double>(s.stop_and_go.runs)
+                                   : kNaN;
+       },
+       [](const RealismStats& s) { return s.stop_and_go.runs; }},
+      {"stop_and_go.wave_speed_mps", "m/s (< 0 upstream)",
+       [](const RealismStats& s) { return s.wave.speed_mps; },
+       [](const RealismStats& s) { return static_cast<std::int64_t>(s.map.nx) * s.map.nt; }},
   };
+  return specs;
+}
+
+// p10 / p50 / p90 of the time and space headway in each speed band.
+std::vector<ScalarSpec> quantileSpecs(const RealismOptions& options) {
+  std::vector<ScalarSpec> specs;
+  const auto names = bandNames(options.headway_band_edges_mps);
+  using Bands = std::vector<Distribution> RealismStats::*;
+  for (const auto& [prefix, unit, bands] :
+       {std::tuple<std::string, std::string, Bands>{"time_headway_s", "s",
+                                                    &RealismStats::time_headway_by_band_s},
+        std::tuple<std::string, std::string, Bands>{"space_headway_m", "m",
+                                                    &RealismStats::space_headway_by_band_m}}) {
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      for (int p : {10, 50, 90}) {
+        specs.push_back(
+            {prefix + ".speed_" + names[i] + ".p" + std::to_string(p), unit,
+             [bands = bands, i, p](const RealismStats& s) {
+               return i < (s.*bands).size() ? (s.*bands)[i].quantile(p / 100.0) : kNaN;
+             },
+             [bands = bands, i](const RealismStats& s) {
+               return i < (s.*bands).size()
+                          ? static_cast<std::int64_t>((s.*bands)[i].samples.size())
+                          : std::int64_t{0};
+             }});
+      }
+    }
+  }
   return specs;
 }
 
@@ -458,13 +477,38 @@ std::vector<std::pair<std::string, const Distribution*>> distributionsOf(
   for (std::size_t i = 0; i < s.time_headway_by_band_s.size() && i < names.size(); ++i) {
     d.emplace_back("time_headway_s.speed_" + names[i], &s.time_headway_by_band_s[i]);
   }
+  d.emplace_back("space_headway_m", &s.space_headway_m);
+  for (std::size_t i = 0; i < s.space_headway_by_band_m.size() && i < names.size(); ++i) {
+    d.emplace_back("space_headway_m.speed_" + names[i], &s.space_headway_by_band_m[i]);
+  }
+  d.emplace_back("traffic.speed_mps", &s.traffic_speed_mps);
+  d.emplace_back("traffic.accel_mps2", &s.traffic_accel_mps2);
+  d.emplace_back("traffic.jerk_mps3", &s.traffic_jerk_mps3);
+  d.emplace_back("traffic.relative_speed_mps", &s.relative_speed_mps);
+  d.emplace_back("stop_and_go.period_s", &s.period_s);
+  d.emplace_back("stop_and_go.amplitude_mps", &s.amplitude_mps);
   d.emplace_back("lane_change.duration_s", &s.lane_change_duration_s);
   return d;
 }
 
-std::string unitOf(const std::string& distribution) {
-  if (distribution == "speed_mps") return "m/s";
-  if (distribution == "accel_mps2") return "m/s²";
+// The unit of a distribution from the suffix of its own name segment:
+// "traffic.jerk_mps3", "space_headway_m.speed_5_10", "stop_and_go.period_s".
+std::string unitOf(const std::string& name) {
+  std::string seg = name;
+  auto dot = seg.rfind('.');
+  if (dot != std::string::npos && seg.compare(dot + 1, 6, "speed_") == 0 &&
+      dot + 7 < seg.size() && std::isdigit(static_cast<unsigned char>(seg[dot + 7])))
+    seg = seg.substr(0, dot);  // a speed band: the unit is the segment before
+  dot = seg.rfind('.');
+  if (dot != std::string::npos) seg = seg.substr(dot + 1);
+  const auto ends = [&](const std::string& suffix) {
+    return seg.size() >= suffix.size() &&
+           seg.compare(seg.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  if (ends("_mps3")) return "m/s³";
+  if (ends("_mps2")) return "m/s²";
+  if (ends("_mps")) return "m/s";
+  if (ends("_m")) return "m";
   return "s";
 }
 
@@ -491,7 +535,9 @@ RealismReport compareRealism(const RealismStats& real, const RealismStats& obser
                              const RealismStats* truth, const RealismOptions& options) {
   RealismReport report;
   report.has_truth = truth != nullptr;
-  for (const auto& spec : scalarSpecs()) {
+  std::vector<ScalarSpec> scalars = scalarSpecs();
+  for (auto& q : quantileSpecs(options)) scalars.push_back(std::move(q));
+  for (const auto& spec : scalars) {
     StatisticComparison c;
     c.name = spec.name;
     c.unit = spec.unit;
@@ -588,6 +634,12 @@ nlohmann::ordered_json distanceJson(const Distance& d, StatisticKind kind) {
   return {};
 }
 
+std::vector<nlohmann::ordered_json> numbers(const std::vector<double>& v) {
+  std::vector<nlohmann::ordered_json> out;
+  for (double x : v) out.push_back(number(x));
+  return out;
+}
+
 nlohmann::ordered_json histogramJson(const Distribution& d) {
   return {{"n", d.samples.size()}, {"mean", number(d.mean())}, {"edges", d.edges},
           {"counts", d.counts},    {"below", d.below},         {"above", d.above}};
@@ -619,15 +671,51 @@ nlohmann::ordered_json statsJson(const RealismStats& s, const RealismOptions& op
         {"lag_frames_dt_s", kFrameS},
         {"along_acf", along},
         {"across_acf", across}}},
+      {"stop_and_go",
+       {{"runs", s.stop_and_go.runs},
+        {"congested_runs", s.stop_and_go.congested_runs},
+        {"wave_speed_mps", number(s.wave.speed_mps)},
+        {"wave_correlation", number(s.wave.correlation)},
+        {"wave_candidates_mps", s.wave.candidates_mps},
+        {"wave_correlations", numbers(s.wave.correlations)}}},
+      {"space_time_map",
+       {{"cell_m", s.map.cell_m},
+        {"cell_s", s.map.cell_s},
+        {"x0_m", s.map.x0_m},
+        {"t0_s", s.map.t0_s},
+        {"nx", s.map.nx},
+        {"nt", s.map.nt},
+        {"speed_mps_x_major", numbers(s.map.speed_mps)}}},
       {"lane_changes",
        {{"changes", s.lane_changes.changes},
-        {"without_lateral_motion", s.lane_changes.without_motion},
+        {"lane_id_changes", s.lane_changes.lane_id_changes},
         {"distance_km", s.lane_changes.distance_km},
         {"time_h", s.lane_changes.time_h},
         {"per_vehicle_km", number(s.lane_changes.per_vehicle_km)},
         {"per_vehicle_h", number(s.lane_changes.per_vehicle_h)}}},
       {"histograms", hist},
   };
+}
+
+nlohmann::ordered_json trafficOptionsJson(const TrafficOptions& o) {
+  return {{"smoothing_window_frames", o.smoothing_window_frames},
+          {"gap_window_frames", o.gap_window_frames},
+          {"leader_jump_m", o.leader_jump_m},
+          {"congestion_speed_mps", o.congestion_speed_mps},
+          {"min_period_s", o.min_period_s},
+          {"period_step_s", o.period_step_s},
+          {"map_cell_m", o.map_cell_m},
+          {"map_cell_s", o.map_cell_s},
+          {"wave_separations_m", o.wave_separations_m},
+          {"wave_speed_min_mps", o.wave_speed_min_mps},
+          {"wave_speed_max_mps", o.wave_speed_max_mps},
+          {"wave_speed_step_mps", o.wave_speed_step_mps},
+          {"wave_slow_fraction", o.wave_slow_fraction},
+          {"min_wave_pairs", o.min_wave_pairs},
+          {"lane_hysteresis_m", o.lane_hysteresis_m},
+          {"lateral_smoothing_frames", o.lateral_smoothing_frames},
+          {"lateral_speed_threshold_mps", o.lateral_speed_threshold_mps},
+          {"max_side_s", o.max_side_s}};
 }
 
 std::string cell(double v) { return std::isfinite(v) ? fmt("%.4g", v) : "n/a"; }
@@ -681,6 +769,103 @@ Series bars(const std::string& name, const std::vector<double>& x, const std::ve
     s.y.push_back(kNaN);
   }
   return s;
+}
+
+// p10 / p50 / p90 of a headway by speed band, one line per quantile and source.
+void quantilePlot(const std::filesystem::path& path, const std::string& title,
+                  const std::string& y_label, const std::vector<Source>& sources,
+                  std::vector<Distribution> RealismStats::*bands, const RealismOptions& options) {
+  const auto& edges = options.headway_band_edges_mps;
+  std::vector<Series> series;
+  for (const auto& src : sources) {
+    for (int p : {10, 50, 90}) {
+      Series s{p == 50 ? src.name + " p10/p50/p90" : "", {}, {}, p != 50, src.colour};
+      for (std::size_t i = 0; i < (src.stats->*bands).size() && i < edges.size(); ++i) {
+        s.x.push_back(i + 1 < edges.size() ? 0.5 * (edges[i] + edges[i + 1]) : edges[i] + 2.5);
+        s.y.push_back((src.stats->*bands)[i].quantile(p / 100.0));
+      }
+      series.push_back(s);
+    }
+  }
+  writeLinePlot(path, title, "speed band centre [m/s]", y_label, series);
+}
+
+void spaceTimePlot(const std::filesystem::path& path, const std::vector<Source>& sources) {
+  std::vector<HeatmapPanel> panels;
+  double hi = 1.0;
+  for (const auto& src : sources) {
+    const SpaceTimeMap& m = src.stats->map;
+    if (m.nx == 0 || m.nt == 0) continue;
+    for (double v : m.speed_mps) {
+      if (std::isfinite(v)) hi = std::max(hi, v);
+    }
+    // Rows along the road (x major), columns in time: the map's own layout.
+    panels.push_back({src.name, 0.0, m.nt * m.cell_s, m.x0_m, m.x0_m + m.nx * m.cell_m, m.nt, m.nx,
+                      m.speed_mps});
+  }
+  if (panels.empty()) return;
+  writeHeatmaps(path, "space-time speed (mean smoothed speed per cell; grey: no vehicle)",
+                "time [s]", "Local_Y [m]", "m/s", panels, 0.0, std::ceil(hi / 5.0) * 5.0);
+}
+
+void writeTrafficPlots(const std::filesystem::path& dir, const std::vector<Source>& sources,
+                       const RealismOptions& options) {
+  using Pick = const Distribution* (*)(const RealismStats&, std::size_t);
+  const std::vector<std::tuple<std::string, std::string, std::string, Pick>> plots = {
+      {"traffic_speed.png", "speed from smoothed Local_Y", "speed [m/s]",
+       [](const RealismStats& s, std::size_t) { return &s.traffic_speed_mps; }},
+      {"traffic_accel.png", "acceleration from smoothed Local_Y", "acceleration [m/s2]",
+       [](const RealismStats& s, std::size_t) { return &s.traffic_accel_mps2; }},
+      {"jerk.png", "jerk from smoothed Local_Y", "jerk [m/s3]",
+       [](const RealismStats& s, std::size_t) { return &s.traffic_jerk_mps3; }},
+      {"relative_speed.png", "relative speed to the leader (slope of Space_Headway)",
+       "v_leader - v [m/s]",
+       [](const RealismStats& s, std::size_t) { return &s.relative_speed_mps; }},
+      {"space_headway.png", "space headway (Space_Headway, front to front), all speeds",
+       "space headway [m]", [](const RealismStats& s, std::size_t) { return &s.space_headway_m; }},
+      {"stop_and_go_period.png", "dominant period of congested vehicles' speed", "period [s]",
+       [](const RealismStats& s, std::size_t) { return &s.period_s; }},
+      {"stop_and_go_amplitude.png", "speed oscillation amplitude of congested vehicles",
+       "amplitude [m/s]", [](const RealismStats& s, std::size_t) { return &s.amplitude_mps; }},
+  };
+  for (const auto& [file, title, x_label, pick] : plots)
+    densityPlot(dir / file, title, x_label, sources, pick);
+  const auto names = bandNames(options.headway_band_edges_mps);
+  for (std::size_t i = 0; i < sources[0].stats->space_headway_by_band_m.size(); ++i) {
+    std::string label = names[i];
+    std::replace(label.begin(), label.end(), '_', '-');
+    densityPlot(
+        dir / ("space_headway_speed_" + names[i] + ".png"),
+        "space headway at speed " + label + " m/s", "space headway [m]", sources,
+        [](const RealismStats& s, std::size_t b) { return &s.space_headway_by_band_m[b]; }, i);
+  }
+  quantilePlot(dir / "time_headway_quantiles.png", "time headway by speed band",
+               "time headway [s]", sources, &RealismStats::time_headway_by_band_s, options);
+  quantilePlot(dir / "space_headway_quantiles.png", "space headway by speed band",
+               "space headway [m]", sources, &RealismStats::space_headway_by_band_m, options);
+  // The car-following cloud, at most 4,000 points a source.
+  std::vector<Series> cloud;
+  for (const auto& src : sources) {
+    Series s{src.name, {}, {}, false, src.colour, true};
+    const std::size_t n = src.stats->cloud_speed_mps.size(), stride = n / 4000 + 1;
+    for (std::size_t i = 0; i < n; i += stride) {
+      s.x.push_back(src.stats->cloud_speed_mps[i]);
+      s.y.push_back(std::min(src.stats->cloud_space_headway_m[i], 120.0));
+    }
+    cloud.push_back(s);
+  }
+  writeLinePlot(dir / "gap_speed_cloud.png", "space headway against speed (every 10th frame)",
+                "speed (v_Vel) [m/s]", "space headway [m]", cloud);
+  std::vector<Series> wave;
+  for (const auto& src : sources) {
+    Series s{src.name, src.stats->wave.candidates_mps, {}, src.dashed, src.colour};
+    for (double r : src.stats->wave.correlations) s.y.push_back(1.0 + r);
+    wave.push_back(s);
+  }
+  writeLinePlot(dir / "wave_speed.png",
+                "space-time map correlation along upstream waves (peak: wave speed)",
+                "wave speed [m/s]", "1 + correlation", wave);
+  spaceTimePlot(dir / "space_time_speed.png", sources);
 }
 
 void writePlots(const std::filesystem::path& dir, const std::vector<Source>& sources,
@@ -752,7 +937,7 @@ void writePlots(const std::filesystem::path& dir, const std::vector<Source>& sou
         "time headway [s]", sources,
         [](const RealismStats& s, std::size_t b) { return &s.time_headway_by_band_s[b]; }, i);
   }
-  densityPlot(dir / "lane_change_duration.png", "lane-change duration (lateral speed > threshold)",
+  densityPlot(dir / "lane_change_duration.png", "lane-change duration (lateral speed > threshold at a boundary crossing)",
               "duration [s]", sources,
               [](const RealismStats& s, std::size_t) { return &s.lane_change_duration_s; });
   {
@@ -765,6 +950,7 @@ void writePlots(const std::filesystem::path& dir, const std::vector<Source>& sou
     writeLinePlot(dir / "lane_change_rate.png", "lane changes per vehicle-km", "source",
                   "per veh-km", series);
   }
+  writeTrafficPlots(dir, sources, options);
 }
 
 }  // namespace
@@ -799,10 +985,10 @@ std::string writeRealismReport(const std::filesystem::path& dir, const RealismRe
        {{"fit_window_frames", options.fit_window_frames},
         {"min_run_frames", options.min_run_frames},
         {"max_lag_frames", options.max_lag_frames},
-        {"lateral_smoothing_frames", options.lateral_smoothing_frames},
-        {"lateral_speed_threshold_mps", options.lateral_speed_threshold_mps},
-        {"max_side_s", options.max_side_s},
-        {"headway_band_edges_mps", options.headway_band_edges_mps}}},
+        {"headway_band_edges_mps", options.headway_band_edges_mps},
+        {"real_lane_width_ft", options.real_lane_width_ft},
+        {"sim_lane_width_ft", options.sim_lane_width_ft},
+        {"traffic", trafficOptionsJson(options.traffic)}}},
       {"statistics", stats},
       {"sources", sources_json},
   };

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/ngsim.h"
+#include "eval/traffic_realism.h"
 
 namespace iaknn::eval {
 
@@ -41,15 +42,14 @@ struct RealismOptions {
   int fit_window_frames = 31;
   int min_run_frames = 61;
   int max_lag_frames = 30;
-  // Lane-change duration: the interval around the change where the lateral
-  // speed, smoothed with a centred mean, exceeds the threshold; at most
-  // max_side_s on either side of the changing step.
-  int lateral_smoothing_frames = 5;
-  double lateral_speed_threshold_mps = 0.25;
-  double max_side_s = 5.0;
-  // Time-headway speed bands [m/s]: band i is [edges[i], edges[i+1]), the
-  // last one open-ended.
+  // Time-headway and space-headway speed bands [m/s]: band i is
+  // [edges[i], edges[i+1]), the last one open-ended.
   std::vector<double> headway_band_edges_mps = {0.0, 5.0, 10.0, 15.0, 20.0};
+  // Lane boundaries in Local_X: NGSIM US-101 and I-80 have 12 ft lanes; the
+  // shipped SUMO networks 3.70 m ones.
+  double real_lane_width_ft = 12.0;
+  double sim_lane_width_ft = 3.70 / 0.3048;
+  TrafficOptions traffic;
 };
 
 // Autocorrelation of position residuals (value − local quadratic fit), pooled
@@ -82,6 +82,7 @@ struct Distribution {
   std::vector<double> centres() const;
   std::vector<double> density() const;
   double mean() const;
+  double quantile(double p) const;  // linear between order statistics; NaN when empty
 };
 
 // Bins `samples` on `edges` (ascending, at least two).
@@ -92,18 +93,11 @@ std::vector<double> speedEdgesMps();             // 0..40 m/s, 1 m/s bins
 std::vector<double> accelEdgesMps2();            // −6..6 m/s², 0.25 m/s² bins
 std::vector<double> timeHeadwayEdgesS();         // 0..10 s, 0.25 s bins
 std::vector<double> laneChangeDurationEdgesS();  // 0..11 s, 0.5 s bins
-
-struct LaneChanges {
-  std::int64_t changes = 0;         // Lane_ID changes between consecutive frames
-  std::int64_t without_motion = 0;  // ... whose changing step is below the lateral-speed threshold
-  double distance_km = 0.0;         // vehicle-km over consecutive frames (|ΔLocal_Y|)
-  double time_h = 0.0;              // vehicle-hours over consecutive frames
-  double per_vehicle_km = 0.0;
-  double per_vehicle_h = 0.0;
-  std::vector<double> durations_s;  // one per change with lateral motion
-};
-
-LaneChanges laneChanges(const std::vector<ngsim::Row>& rows, const RealismOptions& options = {});
+std::vector<double> jerkEdgesMps3();             // −2..2 m/s³, 0.05 m/s³ bins
+std::vector<double> relativeSpeedEdgesMps();     // −10..10 m/s, 0.25 m/s bins
+std::vector<double> spaceHeadwayEdgesM();        // 0..120 m, 2 m bins
+std::vector<double> periodEdgesS();              // 0..120 s, 2 s bins
+std::vector<double> amplitudeEdgesMps();         // 0..12 m/s, 0.25 m/s bins
 
 // Everything the report compares, measured on one (pooled) file.
 struct RealismStats {
@@ -115,11 +109,24 @@ struct RealismStats {
   Distribution accel_mps2;                           // v_Acc
   Distribution time_headway_s;                       // Time_Headway in (0, 9999)
   std::vector<Distribution> time_headway_by_band_s;  // per RealismOptions::headway_band_edges_mps
+  // Traffic statistics (traffic_realism.h): smoothed Local_Y kinematics,
+  // Space_Headway (front to front) by the same v_Vel bands, stop-and-go
+  // and lane changes.
+  Distribution traffic_speed_mps, traffic_accel_mps2, traffic_jerk_mps3;
+  Distribution relative_speed_mps;
+  Distribution space_headway_m;
+  std::vector<Distribution> space_headway_by_band_m;
+  std::vector<double> cloud_speed_mps, cloud_space_headway_m;  // every 10th frame, for the plot
+  StopAndGo stop_and_go;
+  Distribution period_s, amplitude_mps;
+  SpaceTimeMap map;
+  WaveSpeed wave;
   LaneChanges lane_changes;
   Distribution lane_change_duration_s;
 };
 
-RealismStats measureRealism(const std::vector<ngsim::Row>& rows,
+// lane_width_ft: the site's lanes (RealismOptions' real or sim width).
+RealismStats measureRealism(const std::vector<ngsim::Row>& rows, double lane_width_ft = 12.0,
                             const RealismOptions& options = {});
 
 // Several files as one: vehicles are renumbered so that equal Vehicle_IDs of

@@ -63,6 +63,7 @@ std::vector<ngsim::Row> traffic(std::uint64_t seed, double noise_ft, int vehicle
       const double headway = i == 10 ? 0.0 : (i == 11 ? 9999.99 : 0.8 + 0.2 * i + 0.01 * (k % 7));
       rows.push_back(row(i + 1, 100 + k, x, y, v_ftps + t + 0.5 * noise(rng),
                          1.0 + 3.0 * noise(rng), x < 24.0 ? 2 : 3, headway));
+      if (headway > 0.0 && headway < 9999.0) rows.back().space_headway_ft = headway * v_ftps;
     }
   }
   setTotalFrames(&rows);
@@ -82,6 +83,10 @@ TEST(RealismDistances, IdenticalInputsGiveZeroDistances) {
   ASSERT_GT(report.statistics.size(), 15u);
   for (const auto& s : report.statistics) {
     SCOPED_TRACE(s.name);
+    if (s.name == "stop_and_go.wave_speed_mps") {  // no jam in this sample: no wave
+      EXPECT_TRUE(std::isnan(s.real) && std::isnan(s.observed));
+      continue;
+    }
     EXPECT_GT(s.real_n, 0);
     EXPECT_EQ(s.real_n, s.observed_n);
     for (const Distance* d : {&s.observed_distance, &s.truth_distance}) {
@@ -248,9 +253,10 @@ TEST(RealismResidual, RunsShorterThanSixtyOneFramesAreSkipped) {
 // --- Lane changes ---
 
 // 15 m/s along, and a box of 30 steps at 1 m/s across (frames 80..109)
-// that takes the vehicle over the lane 2/3 boundary at 24 ft. The 5-step
-// centred mean is 2/5 m/s one step outside the box (> 0.25) and 1/5 two
-// steps outside (< 0.25): the change lasts 30 + 2 steps = 3.2 s.
+// that takes the vehicle over the lane 2/3 boundary at 24 ft and 0.75 m
+// (the hysteresis) past it. The 5-step centred mean of the lateral speed is
+// 2/5 m/s one step outside the box (> 0.25) and 1/5 two steps outside
+// (< 0.25): the change lasts 30 + 2 steps = 3.2 s.
 TEST(RealismLaneChanges, KnownLateralProfileGivesDurationAndRate) {
   const double step_ft = metresToFeet(0.1);  // 1 m/s at 10 Hz
   std::vector<ngsim::Row> rows;
@@ -261,9 +267,9 @@ TEST(RealismLaneChanges, KnownLateralProfileGivesDurationAndRate) {
     rows.push_back(
         row(2, k, 30.0, metresToFeet(1.5 * k), metresToFeet(15.0), 0.0, 3));  // no change
   }
-  const LaneChanges lc = laneChanges(rows);
+  const LaneChanges lc = laneChanges(rows, 12.0);
   EXPECT_EQ(lc.changes, 1);
-  EXPECT_EQ(lc.without_motion, 0);
+  EXPECT_EQ(lc.lane_id_changes, 1);
   ASSERT_EQ(lc.durations_s.size(), 1u);
   EXPECT_NEAR(lc.durations_s[0], 3.2, 1e-9);
   // Two vehicles, 199 steps of 1.5 m and 0.1 s each.
@@ -272,23 +278,24 @@ TEST(RealismLaneChanges, KnownLateralProfileGivesDurationAndRate) {
   EXPECT_NEAR(lc.per_vehicle_h, 1.0 / (2 * 199 * 0.1 / 3600.0), 1e-6);
 }
 
-// Weaving for 15 s with the Lane_ID change in the middle: the interval is
-// cut 5 s (50 steps) either side of the changing step, 101 steps. A Lane_ID
-// flicker without lateral motion counts as a change without a duration, and
-// a change across a gap in the frames is no change.
+// Weaving at 0.3 m/s for 18 s from 13 ft, across the 24 ft line only: the
+// interval is cut 5 s (50 steps) either side of the crossing step, 101
+// steps. A Lane_ID flicker without lateral motion is no change (the raw
+// Lane_ID count sees two), and a Lane_ID change across a gap in the frames
+// is neither.
 TEST(RealismLaneChanges, DurationIsCappedAtFiveSecondsEachSide) {
-  const double step_ft = metresToFeet(0.1);
+  const double step_ft = metresToFeet(0.03);
   std::vector<ngsim::Row> rows;
-  double x = 18.0;
-  for (int k = 0; k < 200; ++k) {
-    if (k >= 20 && k < 170) x += step_ft;
-    rows.push_back(row(1, k, x, 5.0 * k, 50.0, 0.0, k < 95 ? 2 : 3));
-    rows.push_back(row(2, k, 18.0, 5.0 * k, 50.0, 0.0, k == 100 ? 3 : 2));  // flicker: two changes
+  double x = 13.0;
+  for (int k = 0; k < 250; ++k) {
+    if (k >= 20 && k < 200) x += step_ft;
+    rows.push_back(row(1, k, x, 5.0 * k, 50.0, 0.0, x < 24.0 ? 2 : 3));
+    rows.push_back(row(2, k, 18.0, 5.0 * k, 50.0, 0.0, k == 100 ? 3 : 2));  // flicker
     if (k != 50) rows.push_back(row(3, k, 18.0, 5.0 * k, 50.0, 0.0, k < 50 ? 1 : 2));  // gap at 50
   }
-  const LaneChanges lc = laneChanges(rows);
-  EXPECT_EQ(lc.changes, 3);
-  EXPECT_EQ(lc.without_motion, 2);
+  const LaneChanges lc = laneChanges(rows, 12.0);
+  EXPECT_EQ(lc.changes, 1);
+  EXPECT_EQ(lc.lane_id_changes, 3);
   ASSERT_EQ(lc.durations_s.size(), 1u);
   EXPECT_NEAR(lc.durations_s[0], 10.1, 1e-9);
 }
@@ -389,7 +396,20 @@ const char* const kPlots[] = {"noise_signature.png",
                               "time_headway_speed_0_5.png",
                               "time_headway_speed_20_up.png",
                               "lane_change_rate.png",
-                              "lane_change_duration.png"};
+                              "lane_change_duration.png",
+                              "traffic_speed.png",
+                              "traffic_accel.png",
+                              "jerk.png",
+                              "relative_speed.png",
+                              "space_headway.png",
+                              "space_headway_speed_5_10.png",
+                              "time_headway_quantiles.png",
+                              "space_headway_quantiles.png",
+                              "gap_speed_cloud.png",
+                              "stop_and_go_period.png",
+                              "stop_and_go_amplitude.png",
+                              "wave_speed.png",
+                              "space_time_speed.png"};
 
 TEST(RealismCli, WritesTableJsonAndPlots) {
   TempDir dir;
