@@ -45,6 +45,7 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
+find_package(NLopt REQUIRED)  # iaknn calibrate: derivative-free search
 find_package(ZLIB REQUIRED)  # deflating dataset chunks off the producer thread
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 content checksums
 # Torch targets are imported here so every directory that links the predictor

@@ -14,6 +14,7 @@ add_executable(iaknn
   noise_response_command.cpp
   ngsim_windows_command.cpp
   realism_command.cpp
+  calibrate_command.cpp
   simulate_command.cpp
   slurm.cpp
   train_command.cpp
@@ -21,4 +22,4 @@ add_executable(iaknn
   version_command.cpp
 )
 target_link_libraries(iaknn PRIVATE iaknn_core iaknn_sim iaknn_predictor iaknn_eval
-                      CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
+                      CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json NLopt::nlopt)

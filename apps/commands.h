@@ -24,6 +24,7 @@ Command addRunCommand(CLI::App& app);
 Command addSuiteCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRealismCommand(CLI::App& app);
+Command addCalibrateCommand(CLI::App& app);
 Command addVerifyCommand(CLI::App& app);
 Command addCheckModelCommand(CLI::App& app);
 Command addNetworksCommand(CLI::App& app);

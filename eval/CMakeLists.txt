@@ -11,6 +11,7 @@ add_library(iaknn_eval
   plot.cpp
   renderer.cpp
   realism.cpp
+  calibration.cpp
   traffic_realism.cpp
   traffic_stats.cpp
   window_scoring.cpp

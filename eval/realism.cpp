@@ -959,8 +959,9 @@ std::string writeRealismReport(const std::filesystem::path& dir, const RealismRe
                                const RealismStats& real, const RealismStats& observed,
                                const RealismStats* truth, const RealismInputs& inputs,
                                const RealismOptions& options) {
-  std::vector<Source> sources = {{"real", &real, false, 0}, {"observed", &observed, false, 1}};
-  if (truth) sources.push_back({"truth", truth, true, 2});
+  std::vector<Source> sources = {{"real", &real, false, 0},
+                                 {inputs.observed_label, &observed, false, 1}};
+  if (truth) sources.push_back({inputs.truth_label, truth, true, 2});
 
   nlohmann::ordered_json stats = nlohmann::ordered_json::array();
   for (const auto& s : report.statistics) {

@@ -177,6 +177,9 @@ struct RealismInputs {
   std::string real;
   std::vector<std::string> observed;
   std::vector<std::string> truth;
+  // Names of the two simulated sources in the plots and the table.
+  std::string observed_label = "observed";
+  std::string truth_label = "truth";
 };
 
 // Writes DIR/realism.json (version, inputs, options, every statistic and the

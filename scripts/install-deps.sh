@@ -9,6 +9,7 @@ PACKAGES=(
   libtorch-dev libopenblas0-openmp
   libopencv-dev libeigen3-dev libhdf5-dev
   libyaml-cpp-dev libexpat1-dev libssl-dev libcli11-dev libspdlog-dev nlohmann-json3-dev
+  libnlopt-cxx-dev             # iaknn calibrate
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-dev   # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh)
   universal-ctags         # tests/style/check_function_length.py

@@ -5,6 +5,7 @@ add_library(iaknn_sim
   road_frame.cpp
   ngsim_replay.cpp
   scenario.cpp
+  calibration_params.cpp
   suite.cpp
   simulation.cpp
   sumo_inputs.cpp

@@ -123,7 +123,8 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     r.checkKeys(
         n, f,
         {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
-         "car_follow_model", "idm_delta", "krauss_sigma", "lc_keep_right", "lc_assertive",
+         "car_follow_model", "idm_delta", "krauss_sigma", "eidm_sigma", "action_step_s",
+         "lc_keep_right", "lc_assertive",
          "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
     DriverParams& d = s.drivers;
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
@@ -137,10 +138,12 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
     if (n["car_follow_model"].IsDefined()) {
       d.car_follow_model =
-          r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "Krauss"});
+          r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "EIDM", "Krauss"});
     }
     d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
     d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
+    d.eidm_sigma = r.optNumber(n, f, "eidm_sigma", d.eidm_sigma, 0.0, 1.0);
+    d.action_step_s = distribution(r, n, f, "action_step_s", d.action_step_s, 0.0, 2.0);
     d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
     d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
@@ -340,6 +343,8 @@ std::string toYaml(const Scenario& s) {
   e << YAML::Key << "car_follow_model" << YAML::Value << d.car_follow_model;
   e << YAML::Key << "idm_delta" << YAML::Value << d.idm_delta;
   e << YAML::Key << "krauss_sigma" << YAML::Value << d.krauss_sigma;
+  e << YAML::Key << "eidm_sigma" << YAML::Value << d.eidm_sigma;
+  dist("action_step_s", d.action_step_s);
   e << YAML::Key << "lc_keep_right" << YAML::Value << d.lc_keep_right;
   e << YAML::Key << "lc_assertive" << YAML::Value << d.lc_assertive;
   e << YAML::Key << "lc_cooperative" << YAML::Value << d.lc_cooperative;

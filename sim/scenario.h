@@ -34,9 +34,15 @@ struct DriverParams {
   Distribution min_gap_m{2.0, 0.3, 1.0, 3.0};
   // IDM for the presets; Krauss with sigma 0 drives exactly at the desired
   // speed on a free road (IDM only approaches it), which tests need.
-  std::string car_follow_model = "IDM";  // IDM | Krauss
-  double idm_delta = 4.0;
+  std::string car_follow_model = "IDM";  // IDM | EIDM | Krauss
+  double idm_delta = 4.0;      // IDM and EIDM
   double krauss_sigma = 0.5;   // driver imperfection, Krauss only
+  // EIDM's estimation and driving errors (its sigmaerror, sigmagap and
+  // sigmaleader, all this value); 0 = none. EIDM only.
+  double eidm_sigma = 0.0;
+  // Reaction time: SUMO's actionStepLength, drawn per driver type and
+  // rounded to a whole number of steps; 0 = every step.
+  Distribution action_step_s{0.0, 0.0, 0.0, 0.0};
   double lc_keep_right = 0.0;  // US freeways: no keep-right rule
   double lc_assertive = 1.5;
   double lc_cooperative = 1.0;

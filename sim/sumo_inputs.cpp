@@ -59,6 +59,24 @@ std::string edgesOf(const RouteSpec& r) {
   return out;
 }
 
+// The car-following model's own vType attributes, and the reaction time.
+std::string carFollowAttributes(const DriverParams& d, double action_step_s, double step_s) {
+  std::string a;
+  if (d.car_follow_model == "Krauss") {
+    a = "sigma=\"" + num(d.krauss_sigma, 3) + "\"";
+  } else {
+    a = "delta=\"" + num(d.idm_delta, 2) + "\"";
+    if (d.car_follow_model == "EIDM" && d.eidm_sigma > 0.0) {
+      const std::string e = num(d.eidm_sigma, 3);
+      a += " sigmaerror=\"" + e + "\" sigmagap=\"" + e + "\" sigmaleader=\"" + e + "\"";
+    }
+  }
+  // SUMO wants a whole number of steps.
+  const double steps = std::round(action_step_s / step_s);
+  if (steps >= 2.0) a += " actionStepLength=\"" + num(steps * step_s, 3) + "\"";
+  return a;
+}
+
 // routes.rou.xml's vehicle types: SUMO gives each vType one length and
 // width, so types_per_class types are sampled per class; heterogeneous
 // drivers come with them. speedFactor is drawn per vehicle by SUMO itself
@@ -81,6 +99,7 @@ void writeVehicleTypes(const Scenario& s, std::mt19937_64& rng, std::ostringstre
         const double decel = draw(rng, d.decel_mps2);
         const double tau = draw(rng, d.headway_s);
         const double min_gap = draw(rng, d.min_gap_m);
+        const double action_step = draw(rng, d.action_step_s);
         r << "    <vType id=\"" << toString(m.vclass) << (is_hov ? "_hov" : "") << "_" << k
           << "\" vClass=\"" << sumoClass(m.vclass, is_hov) << "\" guiShape=\"" << guiShape(m.vclass)
           << "\" probability=\"" << num(share / d.types_per_class, 6) << "\" length=\""
@@ -91,9 +110,7 @@ void writeVehicleTypes(const Scenario& s, std::mt19937_64& rng, std::ostringstre
           << num(d.speed_factor.mean, 3) << "," << num(d.speed_factor.std, 3) << ","
           << num(d.speed_factor.min, 3) << "," << num(d.speed_factor.max, 3)
           << ")\" carFollowModel=\"" << d.car_follow_model << "\" "
-          << (d.car_follow_model == "IDM" ? "delta=\"" + num(d.idm_delta, 2)
-                                          : "sigma=\"" + num(d.krauss_sigma, 3))
-          << "\" laneChangeModel=\"LC2013\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
+          << carFollowAttributes(d, action_step, s.step_length_s) << " laneChangeModel=\"LC2013\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
           << "\" lcAssertive=\"" << num(d.lc_assertive, 3) << "\" lcCooperative=\""
           << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\"" << num(d.lc_speed_gain, 3)
           << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
