@@ -41,6 +41,10 @@ struct CalibrateArgs {
   std::vector<std::string> models;  // empty: the spec's
   double duration_s = -1.0, warmup_s = -1.0;
   std::string algorithm = "sbplx";
+  // Vehicles of the real file kept apart for the final figure: the search
+  // never sees them.
+  double holdout = 0.2;
+  long long holdout_seed = 1;
   bool repair = false;
 };
 
@@ -137,6 +141,7 @@ bool appliesTo(const std::string& name, const std::string& model) {
   if (name == "drivers.krauss_sigma") return model == "Krauss";
   if (name == "drivers.eidm_sigma") return model == "EIDM";
   if (name == "drivers.idm_delta") return model != "Krauss";
+  if (name == "drivers.action_step_s") return model != "EIDM";  // SUMO 1.15 aborts on it
   return true;
 }
 
@@ -161,6 +166,7 @@ class Evaluator {
                            long long seed) const {
     sim::Scenario s = base_;
     s.drivers.car_follow_model = model;
+    if (model == "EIDM") s.drivers.action_step_s = {};  // SUMO 1.15 aborts on EIDM with one
     for (const auto& [name, v] : values) sim::setParameter(s, name, v);
     s.seed = static_cast<std::uint64_t>(seed);
     if (args_.duration_s > 0) s.duration_s = args_.duration_s;
@@ -350,14 +356,20 @@ struct Outcome {
   eval::RealismStats stats;
   eval::RealismReport report;
   eval::CalibrationScore score;
+  eval::CalibrationScore held_score;  // against the held-out vehicles (total NaN: none)
 };
 
 Outcome finalRun(Evaluator& ev, const Evaluation& e, const std::filesystem::path& dir,
-                 const CalibrationSpec& spec) {
+                 const CalibrationSpec& spec, const eval::RealismStats* held) {
   Outcome o{e};
   o.stats = ev.measure(ev.simulate(e.model, e.values, dir));
   o.report = ev.compare(o.stats);
   o.score = eval::scoreCalibration(o.report, spec.weights);
+  o.held_score.total = NAN;
+  if (held) {
+    o.held_score = eval::scoreCalibration(
+        eval::compareRealism(*held, o.stats, nullptr, ev.options()), spec.weights);
+  }
   return o;
 }
 
@@ -390,10 +402,14 @@ void writeSearch(const std::filesystem::path& out, const std::vector<Evaluation>
 }
 
 nlohmann::ordered_json outcomeJson(const Outcome& o) {
-  return {{"car_follow_model", o.evaluation.model},
-          {"values", o.evaluation.values},
-          {"objective", o.score.total},
-          {"by_group", o.score.by_group}};
+  nlohmann::ordered_json j = {{"car_follow_model", o.evaluation.model},
+                              {"values", o.evaluation.values},
+                              {"objective", o.score.total},
+                              {"by_group", o.score.by_group}};
+  if (std::isfinite(o.held_score.total)) {
+    j["held_out"] = {{"objective", o.held_score.total}, {"by_group", o.held_score.by_group}};
+  }
+  return j;
 }
 
 std::string calibrationMarkdown(const CalibrateArgs& a, const Outcome& before,
@@ -407,6 +423,10 @@ std::string calibrationMarkdown(const CalibrateArgs& a, const Outcome& before,
   md += "| car-following model | " + before.evaluation.model + " | " + after.evaluation.model +
         " |\n";
   md += "| objective | " + cell(before.score.total) + " | " + cell(after.score.total) + " |\n";
+  if (std::isfinite(after.held_score.total)) {
+    md += "| objective on the held-out vehicles | " + cell(before.held_score.total) + " | " +
+          cell(after.held_score.total) + " |\n";
+  }
   for (const auto& [g, v] : after.score.by_group) {
     const auto b = before.score.by_group.find(g);
     md += "| " + g + " | " + cell(b == before.score.by_group.end() ? NAN : b->second) + " | " +
@@ -481,6 +501,7 @@ void writeOutputs(const std::filesystem::path& out, const CalibrateArgs& a,
       {"inputs",
        {{"real", a.real}, {"scenario", a.scenario}, {"params", a.params}, {"seeds", a.seeds},
         {"evaluations_per_model", a.evaluations}, {"algorithm", a.algorithm},
+        {"holdout", a.holdout}, {"holdout_seed", a.holdout_seed},
         {"duration_s", calibrated.duration_s}, {"warmup_s", calibrated.warmup_s}}},
       {"bounds", bounds},
       {"weights", spec.weights},
@@ -510,8 +531,19 @@ int runCalibrate(const CalibrateArgs& a) {
   const std::filesystem::path out = makeOutputDir(a.out);
   const std::vector<ngsim::Row> real_rows = readNgsimFile(a.real, a.repair);
   if (real_rows.empty()) throw InputError("--real: NGSIM file '" + a.real + "' holds no rows");
+  const ngsim::VehicleSplit split =
+      ngsim::splitVehicles(real_rows, a.holdout, static_cast<std::uint64_t>(a.holdout_seed));
+  if (split.kept.empty())
+    throw InputError("--holdout " + YamlReader::fmt(a.holdout) + " leaves no vehicle to calibrate on");
   const eval::RealismOptions options;
-  const eval::RealismStats real = eval::measureRealism(real_rows, options.real_lane_width_ft, options);
+  const eval::RealismStats real =
+      eval::measureRealism(split.kept, options.real_lane_width_ft, options);
+  eval::RealismStats held;
+  if (!split.held.empty())
+    held = eval::measureRealism(split.held, options.real_lane_width_ft, options);
+  const eval::RealismStats* held_ptr = split.held.empty() ? nullptr : &held;
+  spdlog::info("calibrate: {} real vehicles, {} of them held out (seed {})",
+               split.held_ids.size() + (real.vehicles), split.held_ids.size(), a.holdout_seed);
   checkReal(a.real, real, spec, options);
 
   Evaluator ev(base, real, spec, a, out);
@@ -531,8 +563,8 @@ int runCalibrate(const CalibrateArgs& a) {
   for (const auto& e : trajectory) {
     if (e.objective < best->objective) best = &e;
   }
-  const Outcome before = finalRun(ev, start, out / "before", spec);
-  const Outcome after = finalRun(ev, *best, out / "after", spec);
+  const Outcome before = finalRun(ev, start, out / "before", spec, held_ptr);
+  const Outcome after = finalRun(ev, *best, out / "after", spec, held_ptr);
   sim::Scenario calibrated = ev.scenarioAt(best->model, best->values, static_cast<long long>(base.seed));
   writeOutputs(out, a, spec, ev, before, after, real, trajectory, calibrated);
   std::printf("\nwrote %s/calibration.md, calibration.json, scenario.yaml, drivers.yaml, "
@@ -564,6 +596,10 @@ Command addCalibrateCommand(CLI::App& app) {
   cmd->add_option("--duration", a->duration_s, "Recorded seconds per run (overrides the scenario)");
   cmd->add_option("--warmup", a->warmup_s, "Warm-up seconds per run (overrides the scenario)");
   cmd->add_option("--algorithm", a->algorithm, "NLopt algorithm: sbplx, neldermead, bobyqa, cobyla");
+  cmd->add_option("--holdout", a->holdout,
+                  "Share of the real vehicles kept apart (never searched on) for the final figure")
+      ->check(CLI::Range(0.0, 0.9));
+  cmd->add_option("--holdout-seed", a->holdout_seed, "Seed of the held-out vehicles' draw");
   addRepairOption(cmd, a->repair);
   return {cmd, [a] { return runCalibrate(*a); }};
 }

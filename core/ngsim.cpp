@@ -1,6 +1,7 @@
 #include "core/ngsim.h"
 
 #include <algorithm>
+#include <random>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
@@ -534,6 +535,31 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
   completeRows(rows, layout.seen, options, info);
   if (info_out) *info_out = std::move(info);
   return rows;
+}
+
+VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std::uint64_t seed) {
+  std::vector<std::int64_t> ids;
+  for (const auto& r : rows) ids.push_back(r.vehicle_id);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  // Fisher–Yates with a fixed generator: std::shuffle's use of the
+  // generator is not specified, so its order could change with the library.
+  std::mt19937_64 rng(seed);
+  for (std::size_t i = ids.size(); i > 1; --i) {
+    const std::size_t j = static_cast<std::size_t>(rng() % i);
+    std::swap(ids[i - 1], ids[j]);
+  }
+  const auto n_held = static_cast<std::size_t>(
+      std::llround(std::clamp(held_share, 0.0, 1.0) * static_cast<double>(ids.size())));
+  VehicleSplit out;
+  out.held_ids.assign(ids.begin(), ids.begin() + static_cast<std::ptrdiff_t>(n_held));
+  std::sort(out.held_ids.begin(), out.held_ids.end());
+  for (const auto& r : rows) {
+    (std::binary_search(out.held_ids.begin(), out.held_ids.end(), r.vehicle_id) ? out.held
+                                                                                 : out.kept)
+        .push_back(r);
+  }
+  return out;
 }
 
 }  // namespace iaknn::ngsim

@@ -95,4 +95,13 @@ inline constexpr double kAccelLimitFtps2 = 11.2;
 // consecutive frames, 0 for a run of one frame. Rows may be in any order.
 void deriveKinematics(std::vector<Row>& rows, bool speed, bool accel);
 
+// Splits rows by vehicle: round(held_share · vehicles) vehicles, drawn by a
+// seeded shuffle of the sorted Vehicle_IDs, go to `held`, the others to
+// `kept`; the same file, share and seed always give the same split.
+struct VehicleSplit {
+  std::vector<Row> kept, held;
+  std::vector<std::int64_t> held_ids;  // sorted
+};
+VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std::uint64_t seed);
+
 }  // namespace iaknn::ngsim

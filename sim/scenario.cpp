@@ -144,6 +144,14 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
     d.eidm_sigma = r.optNumber(n, f, "eidm_sigma", d.eidm_sigma, 0.0, 1.0);
     d.action_step_s = distribution(r, n, f, "action_step_s", d.action_step_s, 0.0, 2.0);
+    // Measured: SUMO 1.15 aborts (an assertion in MSCFModel::applyStartupDelay)
+    // as soon as an EIDM driver has an action step longer than the step.
+    if (d.car_follow_model == "EIDM" && d.action_step_s.max >= 1.5 * s.step_length_s) {
+      r.fail("drivers.action_step_s",
+             "max " + YamlReader::fmt(d.action_step_s.max) +
+                 " s is not allowed with car_follow_model EIDM (SUMO 1.15 aborts on EIDM with an "
+                 "action step); allowed: 0 (every step) with EIDM, or IDM/Krauss");
+    }
     d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
     d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);

@@ -27,11 +27,11 @@ add_dependencies(core_tests iaknn)  # dataset_test runs `iaknn generate`
 iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simulation_test.cpp
            sim/sensor_test.cpp sim/window_builder_test.cpp sim/window_export_test.cpp
            sim/suite_test.cpp sim/ngsim_replay_test.cpp sim/sensor_calibration_test.cpp
-           sim/road_frame_test.cpp sim/network_descriptor_test.cpp
+           sim/road_frame_test.cpp sim/network_descriptor_test.cpp sim/calibration_params_test.cpp
            LIBS iaknn_sim iaknn_eval)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)  # renderer_test decodes what it wrote
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp eval/online_test.cpp
-           eval/metrics_test.cpp eval/realism_test.cpp eval/traffic_realism_test.cpp eval/plot_test.cpp
+           eval/metrics_test.cpp eval/realism_test.cpp eval/traffic_realism_test.cpp eval/calibration_test.cpp eval/plot_test.cpp
            LIBS iaknn_eval ${OpenCV_LIBS})
 add_dependencies(eval_tests iaknn)  # realism_test runs `iaknn realism`
 iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp apps/networks_test.cpp apps/calibrate_test.cpp

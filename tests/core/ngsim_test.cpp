@@ -658,5 +658,31 @@ TEST(NgsimStructure, RealFilesHaveNoRepeatsExtraFieldsOrJumps) {
             11000u);
 }
 
+TEST(NgsimSplit, HeldOutVehiclesAreAWholeSeededShare) {
+  std::vector<Row> rows;
+  for (int id = 1; id <= 40; ++id) {
+    for (int k = 0; k < 3; ++k) {
+      Row r;
+      r.vehicle_id = id * 7;  // ids need not be dense
+      r.frame_id = k;
+      rows.push_back(r);
+    }
+  }
+  const VehicleSplit a = splitVehicles(rows, 0.2, 1);
+  ASSERT_EQ(a.held_ids.size(), 8u);
+  EXPECT_TRUE(std::is_sorted(a.held_ids.begin(), a.held_ids.end()));
+  EXPECT_EQ(a.held.size(), 8u * 3u);  // every row of a held vehicle, and only those
+  EXPECT_EQ(a.kept.size(), 32u * 3u);
+  for (const auto& r : a.held)
+    EXPECT_TRUE(std::binary_search(a.held_ids.begin(), a.held_ids.end(), r.vehicle_id));
+  for (const auto& r : a.kept)
+    EXPECT_FALSE(std::binary_search(a.held_ids.begin(), a.held_ids.end(), r.vehicle_id));
+  // The same seed gives the same vehicles, whatever the row order.
+  std::vector<Row> reversed(rows.rbegin(), rows.rend());
+  EXPECT_EQ(splitVehicles(reversed, 0.2, 1).held_ids, a.held_ids);
+  EXPECT_NE(splitVehicles(rows, 0.2, 2).held_ids, a.held_ids);
+  EXPECT_TRUE(splitVehicles(rows, 0.0, 1).held.empty());
+}
+
 }  // namespace
 }  // namespace iaknn::ngsim

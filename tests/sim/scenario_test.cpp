@@ -74,6 +74,10 @@ void expectSameScenario(const Scenario& a, const Scenario& b) {
   expectSameDistribution(d.headway_s, e.headway_s, "headway_s");
   expectSameDistribution(d.min_gap_m, e.min_gap_m, "min_gap_m");
   EXPECT_EQ(d.idm_delta, e.idm_delta);
+  EXPECT_EQ(d.car_follow_model, e.car_follow_model);
+  EXPECT_EQ(d.krauss_sigma, e.krauss_sigma);
+  EXPECT_EQ(d.eidm_sigma, e.eidm_sigma);
+  expectSameDistribution(d.action_step_s, e.action_step_s, "action_step_s");
   EXPECT_EQ(d.lc_keep_right, e.lc_keep_right);
   EXPECT_EQ(d.lc_assertive, e.lc_assertive);
   EXPECT_EQ(d.lc_cooperative, e.lc_cooperative);

@@ -1,0 +1,91 @@
+// The parameters `iaknn calibrate` searches: set and read back by name on a
+// scenario, the reaction time and EIDM as SUMO receives them.
+#include "sim/calibration_params.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "sim/sumo_inputs.h"
+#include "tests/common/temp_dir.h"
+
+namespace iaknn::sim {
+namespace {
+
+using test::TempDir;
+using ::testing::HasSubstr;
+
+const std::string kBase =
+    "name: t\n"
+    "network: us101\n"
+    "seed: 1\n"
+    "demand: {mainline_vph: 1000}\n";
+
+std::string readAll(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(CalibrationParams, DistributionMeansMoveTheirBoundsAndSpreadsAreTheirOwn) {
+  TempDir dir;
+  Scenario s = loadScenario(dir.write(
+      "a.yaml", kBase + "drivers: {headway_s: {mean: 1.3, std: 0.25, min: 0.8, max: 2.2}}\n"));
+  setParameter(s, "drivers.headway_s", 1.0);
+  EXPECT_DOUBLE_EQ(s.drivers.headway_s.mean, 1.0);
+  EXPECT_NEAR(s.drivers.headway_s.min, 0.5, 1e-12);  // 0.5 below, as before
+  EXPECT_NEAR(s.drivers.headway_s.max, 1.9, 1e-12);
+  EXPECT_DOUBLE_EQ(s.drivers.headway_s.std, 0.25);
+  setParameter(s, "drivers.headway_s", 0.4);  // min clipped to the field's 0.3
+  EXPECT_DOUBLE_EQ(s.drivers.headway_s.min, 0.3);
+  setParameter(s, "drivers.headway_s.std", 0.1);
+  EXPECT_DOUBLE_EQ(s.drivers.headway_s.std, 0.1);
+  EXPECT_DOUBLE_EQ(getParameter(s, "drivers.headway_s"), 0.4);
+  setParameter(s, "bottleneck_speed_mps", 9.0);
+  EXPECT_DOUBLE_EQ(s.bottleneck_speed_mps, 9.0);
+  setParameter(s, "demand.mainline_vph", 8000);
+  EXPECT_DOUBLE_EQ(s.demand.mainline_vph, 8000);
+  // The changed scenario is still a valid file.
+  const Scenario back = loadScenario(dir.write("b.yaml", toYaml(s)));
+  EXPECT_DOUBLE_EQ(back.drivers.headway_s.mean, 0.4);
+  try {
+    setParameter(s, "drivers.patience", 1.0);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("'drivers.patience' is unknown"));
+    EXPECT_THAT(e.what(), HasSubstr("drivers.lc_assertive"));
+  }
+  for (const auto& p : calibrationParameters()) {
+    EXPECT_LT(p.lo, p.hi) << p.name;
+    EXPECT_NO_THROW(getParameter(s, p.name)) << p.name;
+  }
+}
+
+TEST(CalibrationParams, ReactionTimeAndEidmReachSumo) {
+  TempDir dir;
+  Scenario s = loadScenario(dir.write(
+      "a.yaml", kBase + "drivers: {types_per_class: 1, action_step_s: {mean: 0.34, std: 0, min: "
+                        "0.34, max: 0.34}}\n"));
+  std::string routes = readAll(writeSumoInputs(s, dir / "idm").routes_file);
+  EXPECT_THAT(routes, HasSubstr("actionStepLength=\"0.300\""));  // whole steps of 0.1 s
+  EXPECT_THAT(routes, HasSubstr("carFollowModel=\"IDM\" delta=\"4.00\" actionStepLength"));
+
+  Scenario e = loadScenario(dir.write(
+      "e.yaml", kBase + "drivers: {types_per_class: 1, car_follow_model: EIDM, eidm_sigma: 0.2}\n"));
+  routes = readAll(writeSumoInputs(e, dir / "eidm").routes_file);
+  EXPECT_THAT(routes, HasSubstr("carFollowModel=\"EIDM\""));
+  EXPECT_THAT(routes, HasSubstr("sigmaerror=\"0.200\" sigmagap=\"0.200\" sigmaleader=\"0.200\""));
+  EXPECT_THAT(routes, ::testing::Not(HasSubstr("actionStepLength")));
+
+  // SUMO 1.15 aborts on EIDM with an action step: refused, saying so.
+  try {
+    loadScenario(dir.write("bad.yaml", kBase + "drivers: {car_follow_model: EIDM, action_step_s: "
+                                               "{mean: 0.5, std: 0, min: 0.5, max: 0.5}}\n"));
+    FAIL();
+  } catch (const InputError& err) {
+    EXPECT_THAT(err.what(), HasSubstr("drivers.action_step_s"));
+    EXPECT_THAT(err.what(), HasSubstr("EIDM"));
+  }
+}
+
+}  // namespace
+}  // namespace iaknn::sim
