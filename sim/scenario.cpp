@@ -125,7 +125,8 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
         {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
          "car_follow_model", "idm_delta", "krauss_sigma", "eidm_sigma", "action_step_s",
          "lc_keep_right", "lc_assertive",
-         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s"});
+         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s",
+         "lane_change_model", "lateral_resolution_m"});
     DriverParams& d = s.drivers;
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
     if (std::floor(types) != types)
@@ -159,6 +160,12 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
     d.lane_change_duration_s =
         r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
+    if (n["lane_change_model"].IsDefined()) {
+      d.lane_change_model =
+          r.choice(n["lane_change_model"], f + ".lane_change_model", {"LC2013", "SL2015"});
+    }
+    d.lateral_resolution_m =
+        r.optNumber(n, f, "lateral_resolution_m", d.lateral_resolution_m, 0.1, 3.7);
   }
 }
 
@@ -359,6 +366,8 @@ std::string toYaml(const Scenario& s) {
   e << YAML::Key << "lc_speed_gain" << YAML::Value << d.lc_speed_gain;
   e << YAML::Key << "lc_overtake_right" << YAML::Value << d.lc_overtake_right;
   e << YAML::Key << "lane_change_duration_s" << YAML::Value << d.lane_change_duration_s;
+  e << YAML::Key << "lane_change_model" << YAML::Value << d.lane_change_model;
+  e << YAML::Key << "lateral_resolution_m" << YAML::Value << d.lateral_resolution_m;
   e << YAML::EndMap;
   e << YAML::Key << "study_area" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
     << "start_m" << YAML::Value << s.study_area.start_m << YAML::Key << "end_m" << YAML::Value

@@ -50,7 +50,13 @@ struct DriverParams {
   // Without overtaking on the right, drivers pile into the leftmost lane
   // (US practice allows it; measured: 43 % of traffic in lane 1 otherwise).
   double lc_overtake_right = 1.0;
-  double lane_change_duration_s = 3.0;  // NGSIM lane changes take seconds
+  double lane_change_duration_s = 3.0;  // NGSIM lane changes take seconds (LC2013)
+  // LC2013 moves a vehicle across in lane_change_duration_s; SL2015 is
+  // SUMO's sublane model (--lateral-resolution), where vehicles keep a
+  // lateral position of their own within the lane and change at their
+  // maxSpeedLat (lane_change_duration_s is then not used).
+  std::string lane_change_model = "LC2013";  // LC2013 | SL2015
+  double lateral_resolution_m = 0.8;          // SL2015 only
 };
 
 struct Demand {

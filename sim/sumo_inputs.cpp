@@ -110,7 +110,8 @@ void writeVehicleTypes(const Scenario& s, std::mt19937_64& rng, std::ostringstre
           << num(d.speed_factor.mean, 3) << "," << num(d.speed_factor.std, 3) << ","
           << num(d.speed_factor.min, 3) << "," << num(d.speed_factor.max, 3)
           << ")\" carFollowModel=\"" << d.car_follow_model << "\" "
-          << carFollowAttributes(d, action_step, s.step_length_s) << " laneChangeModel=\"LC2013\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
+          << carFollowAttributes(d, action_step, s.step_length_s) << " laneChangeModel=\""
+          << d.lane_change_model << "\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
           << "\" lcAssertive=\"" << num(d.lc_assertive, 3) << "\" lcCooperative=\""
           << num(d.lc_cooperative, 3) << "\" lcSpeedGain=\"" << num(d.lc_speed_gain, 3)
           << "\" lcOvertakeRight=\"" << num(d.lc_overtake_right, 3) << "\"/>\n";
@@ -219,7 +220,12 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
       {"--end", num(in.end_time_s, 1)},
       {"--step-length", num(s.step_length_s, 3)},
       {"--seed", std::to_string(s.seed)},
-      {"--lanechange.duration", num(s.drivers.lane_change_duration_s, 2)},
+      // The sublane model and LC2013's continuous changes exclude each other.
+      s.drivers.lane_change_model == "SL2015"
+          ? std::pair<std::string, std::string>{"--lateral-resolution",
+                                                num(s.drivers.lateral_resolution_m, 2)}
+          : std::pair<std::string, std::string>{"--lanechange.duration",
+                                                num(s.drivers.lane_change_duration_s, 2)},
       {"--collision.action", s.sumo.collision_action},
       {"--time-to-teleport", num(s.sumo.time_to_teleport_s, 1)},
       {"--no-step-log", "true"},

@@ -5,6 +5,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "core/error.h"
 #include "sim/sumo_inputs.h"
 #include "tests/common/temp_dir.h"
@@ -75,6 +77,24 @@ TEST(CalibrationParams, ReactionTimeAndEidmReachSumo) {
   EXPECT_THAT(routes, HasSubstr("carFollowModel=\"EIDM\""));
   EXPECT_THAT(routes, HasSubstr("sigmaerror=\"0.200\" sigmagap=\"0.200\" sigmaleader=\"0.200\""));
   EXPECT_THAT(routes, ::testing::Not(HasSubstr("actionStepLength")));
+
+  // The sublane model replaces LC2013's continuous changes.
+  const auto option = [](const SumoInputs& in, const std::string& key) {
+    for (const auto& [k, v] : in.options) {
+      if (k == key) return v;
+    }
+    return std::string("(absent)");
+  };
+  const SumoInputs lc = writeSumoInputs(e, dir / "lc2013");
+  EXPECT_EQ(option(lc, "--lanechange.duration"), "3.00");
+  EXPECT_EQ(option(lc, "--lateral-resolution"), "(absent)");
+  Scenario sub = loadScenario(dir.write(
+      "s.yaml", kBase + "drivers: {types_per_class: 1, lane_change_model: SL2015, "
+                        "lateral_resolution_m: 0.5}\n"));
+  const SumoInputs sl = writeSumoInputs(sub, dir / "sl2015");
+  EXPECT_EQ(option(sl, "--lateral-resolution"), "0.50");
+  EXPECT_EQ(option(sl, "--lanechange.duration"), "(absent)");
+  EXPECT_THAT(readAll(sl.routes_file), HasSubstr("laneChangeModel=\"SL2015\""));
 
   // SUMO 1.15 aborts on EIDM with an action step: refused, saying so.
   try {

@@ -83,6 +83,8 @@ void expectSameScenario(const Scenario& a, const Scenario& b) {
   EXPECT_EQ(d.lc_cooperative, e.lc_cooperative);
   EXPECT_EQ(d.lc_speed_gain, e.lc_speed_gain);
   EXPECT_EQ(d.lane_change_duration_s, e.lane_change_duration_s);
+  EXPECT_EQ(d.lane_change_model, e.lane_change_model);
+  EXPECT_EQ(d.lateral_resolution_m, e.lateral_resolution_m);
   EXPECT_EQ(a.study_area.start_m, b.study_area.start_m);
   EXPECT_EQ(a.study_area.end_m, b.study_area.end_m);
   EXPECT_EQ(a.sensor.profile, b.sensor.profile);
