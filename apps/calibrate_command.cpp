@@ -156,10 +156,21 @@ struct Evaluation {
 
 class Evaluator {
  public:
+  // real_key: what identifies the real side (its content and held-out draw),
+  // part of every cache key.
   Evaluator(const sim::Scenario& base, const eval::RealismStats& real, const CalibrationSpec& spec,
-            const CalibrateArgs& a, std::filesystem::path out)
+            const CalibrateArgs& a, std::filesystem::path out, std::string real_key)
       : base_(base), real_(real), spec_(spec), args_(a), out_(std::move(out)),
-        self_(selfExecutable()) {}
+        self_(selfExecutable()), real_key_(std::move(real_key)) {}
+
+  // The cache folder of a point: the hash of everything that decides its result.
+  std::filesystem::path dirOf(const std::string& model,
+                              const std::map<std::string, double>& values) const {
+    std::string key_text = std::string(kVersion) + "\n" + real_key_ + "\n";
+    for (long long seed : args_.seeds) key_text += sim::toYaml(scenarioAt(model, values, seed));
+    for (const auto& [g, w] : spec_.weights) key_text += g + "=" + std::to_string(w) + "\n";
+    return out_ / "cache" / Sha256().update(key_text).hex().substr(0, 20);
+  }
 
   // The scenario a point describes (model and values set, one seed).
   sim::Scenario scenarioAt(const std::string& model, const std::map<std::string, double>& values,
@@ -214,11 +225,7 @@ class Evaluator {
 
   Evaluation evaluate(const std::string& model, const std::map<std::string, double>& values) {
     Evaluation e{model, values};
-    std::string key_text = std::string(kVersion) + "\n";
-    for (long long seed : args_.seeds) key_text += sim::toYaml(scenarioAt(model, values, seed));
-    for (const auto& [g, w] : spec_.weights) key_text += g + "=" + std::to_string(w) + "\n";
-    const std::string key = Sha256().update(key_text).hex().substr(0, 20);
-    const auto dir = out_ / "cache" / key;
+    const auto dir = dirOf(model, values);
     const auto result = dir / "result.json";
     if (std::filesystem::exists(result)) {
       const auto j = nlohmann::json::parse(readFile(result));
@@ -256,6 +263,7 @@ class Evaluator {
   const CalibrateArgs& args_;
   std::filesystem::path out_;
   std::string self_;
+  std::string real_key_;
   eval::RealismOptions options_;
 };
 
@@ -359,10 +367,12 @@ struct Outcome {
   eval::CalibrationScore held_score;  // against the held-out vehicles (total NaN: none)
 };
 
-Outcome finalRun(Evaluator& ev, const Evaluation& e, const std::filesystem::path& dir,
-                 const CalibrationSpec& spec, const eval::RealismStats* held) {
+// Simulates a point again (its cached result kept only the distances), in
+// its cache folder, and keeps the trajectories this time.
+Outcome finalRun(Evaluator& ev, const Evaluation& e, const CalibrationSpec& spec,
+                 const eval::RealismStats* held) {
   Outcome o{e};
-  o.stats = ev.measure(ev.simulate(e.model, e.values, dir));
+  o.stats = ev.measure(ev.simulate(e.model, e.values, ev.dirOf(e.model, e.values)));
   o.report = ev.compare(o.stats);
   o.score = eval::scoreCalibration(o.report, spec.weights);
   o.held_score.total = NAN;
@@ -546,7 +556,11 @@ int runCalibrate(const CalibrateArgs& a) {
                split.held_ids.size() + (real.vehicles), split.held_ids.size(), a.holdout_seed);
   checkReal(a.real, real, spec, options);
 
-  Evaluator ev(base, real, spec, a, out);
+  std::ifstream real_file(a.real, std::ios::binary);
+  const std::string real_bytes((std::istreambuf_iterator<char>(real_file)), {});
+  Evaluator ev(base, real, spec, a, out,
+               Sha256().update(real_bytes).hex() + " holdout " + YamlReader::fmt(a.holdout) +
+                   " seed " + std::to_string(a.holdout_seed) + (a.repair ? " repair" : ""));
   std::vector<Evaluation> trajectory;
   Progress progress("calibrate " + base.name,
                     static_cast<double>(a.evaluations * static_cast<int>(spec.models.size())),
@@ -563,8 +577,8 @@ int runCalibrate(const CalibrateArgs& a) {
   for (const auto& e : trajectory) {
     if (e.objective < best->objective) best = &e;
   }
-  const Outcome before = finalRun(ev, start, out / "before", spec, held_ptr);
-  const Outcome after = finalRun(ev, *best, out / "after", spec, held_ptr);
+  const Outcome before = finalRun(ev, start, spec, held_ptr);
+  const Outcome after = finalRun(ev, *best, spec, held_ptr);
   sim::Scenario calibrated = ev.scenarioAt(best->model, best->values, static_cast<long long>(base.seed));
   writeOutputs(out, a, spec, ev, before, after, real, trajectory, calibrated);
   std::printf("\nwrote %s/calibration.md, calibration.json, scenario.yaml, drivers.yaml, "

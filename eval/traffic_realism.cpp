@@ -191,12 +191,17 @@ double dominantPeriod(const std::vector<double>& series, double dt_s, double min
   for (std::size_t k = 0; k < n; ++k) r[k] = series[k] - a - b * static_cast<double>(k) * dt_s;
   double best = kNaN, best_power = -1.0;
   for (double period = min_period_s; period <= length_s + 1e-9; period += step_s) {
+    // Σ r_k e^{iωt_k}, the phasor turned one sample at a time (a rotation,
+    // not two trigonometric calls a sample: this loop is most of `realism`).
     const double w = 2.0 * M_PI / period;
-    double c = 0.0, s = 0.0;
+    const double cw = std::cos(w * dt_s), sw = std::sin(w * dt_s);
+    double c = 0.0, s = 0.0, pc = 1.0, ps = 0.0;
     for (std::size_t k = 0; k < n; ++k) {
-      const double t = static_cast<double>(k) * dt_s;
-      c += r[k] * std::cos(w * t);
-      s += r[k] * std::sin(w * t);
+      c += r[k] * pc;
+      s += r[k] * ps;
+      const double next_c = pc * cw - ps * sw;
+      ps = ps * cw + pc * sw;
+      pc = next_c;
     }
     if (c * c + s * s > best_power) {
       best_power = c * c + s * s;
@@ -220,7 +225,13 @@ StopAndGo stopAndGo(const std::vector<ngsim::Row>& rows, const TrafficOptions& o
     mean /= static_cast<double>(v.size());
     if (mean >= o.congestion_speed_mps) continue;
     ++out.congested_runs;
-    out.period_s.push_back(dominantPeriod(v, kFrameS, o.min_period_s, o.period_step_s));
+    // A W-frame quadratic fit passes little above 1 / (W · 0.1 s) Hz: every
+    // (W / 8)th sample is still twice as dense as that needs (5th at 4 s).
+    const std::size_t every = std::max(1, o.smoothing_window_frames / 8);
+    std::vector<double> decimated;
+    for (std::size_t k = 0; k < v.size(); k += every) decimated.push_back(v[k]);
+    out.period_s.push_back(dominantPeriod(decimated, static_cast<double>(every) * kFrameS,
+                                          o.min_period_s, o.period_step_s));
     // Amplitude of the sinusoid with the detrended series' variance.
     double st = 0, stt = 0, stv = 0, sv = 0;
     const double n = static_cast<double>(v.size());
