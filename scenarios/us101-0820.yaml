@@ -1,0 +1,36 @@
+name: us101-0820
+description: US-101 southbound like NGSIM 8:20-8:35 am (the slowest stop-and-go); the drivers of us101-0750, the bottleneck chosen against the period's speeds
+network: us101
+seed: 106
+duration_s: 300
+warmup_s: 600   # the queue behind the bottleneck fills the study area
+step_length_s: 0.1
+# Demand: the subset's own headways give about 1,800 veh/h a lane
+# (3,600 / mean Time_Headway 2.04 s; mean speed / mean Space_Headway gives
+# 1,900) over the 5 lanes and the auxiliary lane; what SUMO inserts is less
+# (insertion caps near 1,350 veh/h a lane), so the bottleneck sets the state.
+demand:
+  mainline_vph: 9500
+  onramp_vph: 950
+  offramp_share: 0.10
+bottleneck_speed_mps: 9.0   # chosen by hand against the period's speeds (shared/data/ngsim README); mean speed 8.1 m/s at 9.5, 6.5 at 8.5 (seed 1)
+vehicle_mix:   # NGSIM-like sizes; v_Class 2 / 3 / 1
+  car:        {share: 0.95, length_m: {mean: 4.7, std: 0.4, min: 3.8, max: 6.0}, width_m: {mean: 1.85, std: 0.1, min: 1.6, max: 2.1}}
+  truck:      {share: 0.04, length_m: {mean: 13.5, std: 2.5, min: 9.0, max: 18.0}, width_m: {mean: 2.5, std: 0.05, min: 2.4, max: 2.6}, max_speed_mps: 25}
+  motorcycle: {share: 0.01, length_m: {mean: 2.2, std: 0.15, min: 1.9, max: 2.5}, width_m: {mean: 0.8, std: 0.08, min: 0.6, max: 1.0}}
+drivers:   # IDM + LC2013 calibrated on the shared subset (README, Calibration; 3 decimals)
+  types_per_class: 8
+  speed_factor: {mean: 1.0, std: 0.1, min: 0.7, max: 1.3}
+  accel_mps2: {mean: 1.35, std: 0.2, min: 0.95, max: 1.85}
+  decel_mps2: {mean: 2.894, std: 0.4, min: 2.194, max: 3.594}
+  headway_s: {mean: 1.094, std: 0.2, min: 0.744, max: 1.444}
+  min_gap_m: {mean: 2.99, std: 0.2, min: 2.49, max: 3.49}
+  lc_keep_right: 0.0
+  lc_assertive: 3.0
+  lc_cooperative: 1.0
+  lc_speed_gain: 4.0
+  lc_overtake_right: 1.0
+  lane_change_duration_s: 3.0   # NGSIM lane changes take seconds; SUMO's default is one step
+sensor: {profile: ngsim-like, noise_scale: 1.0}
+hosts: {history_s: 2.0, horizon_s: 5.0}
+prediction: {cadence_s: 1.0}
