@@ -50,7 +50,8 @@ TEST(Calibrate, RecoversAHiddenHeadwayAndResumesFromItsCache) {
   write(dir / "spec.yaml", kSpec);
   const std::string cmd = "calibrate --real real/trajectories.csv --scenario " +
                           quote(fixture("calibrate-lane1.yaml")) +
-                          " --params spec.yaml --out cal --evaluations 12 --seeds 1,2 --jobs 2";
+                          " --params spec.yaml --out cal --evaluations 12 --seeds 1,2 --jobs 2"
+                          " --holdout 0";  // every real vehicle: the distances are sampling noise
   const auto r = iaknn(dir, cmd);
   ASSERT_EQ(r.code, 0) << r.err << r.out;
   const auto j = nlohmann::json::parse(readFile(dir / "cal/calibration.json"));
