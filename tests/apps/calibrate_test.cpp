@@ -20,9 +20,7 @@ using test::readFile;
 using test::TempDir;
 using ::testing::HasSubstr;
 
-std::string fixture(const std::string& name) {
-  return (std::filesystem::path(kSourceDir) / "tests" / "fixtures" / name).string();
-}
+std::string fixture(const std::string& name) { return std::string(IAKNN_TEST_DATA_DIR) + "/" + name; }
 
 void write(const std::filesystem::path& p, const std::string& text) { std::ofstream(p) << text; }
 
