@@ -25,7 +25,8 @@ const std::vector<Entry>& entries() {
                    [d](Scenario& s) -> Distribution& { return s.drivers.*d; }});
       v.push_back({{"drivers." + key + ".std", what + " (spread across driver types)", 0.0,
                     hi - lo},
-                   [d](Scenario& s) -> double& { return (s.drivers.*d).std; }});
+                   [d](Scenario& s) -> double& { return (s.drivers.*d).std; },
+                   {}});
     };
     dist("speed_factor", "desired speed / limit", 0.2, 2.0, &DriverParams::speed_factor);
     dist("accel_mps2", "maximum acceleration", 0.1, 6.0, &DriverParams::accel_mps2);
@@ -37,7 +38,8 @@ const std::vector<Entry>& entries() {
     const auto scalar = [&v](const std::string& key, const std::string& what, double lo, double hi,
                              double DriverParams::*f) {
       v.push_back({{"drivers." + key, what, lo, hi},
-                   [f](Scenario& s) -> double& { return s.drivers.*f; }});
+                   [f](Scenario& s) -> double& { return s.drivers.*f; },
+                   {}});
     };
     scalar("idm_delta", "IDM/EIDM acceleration exponent", 1.0, 10.0, &DriverParams::idm_delta);
     scalar("krauss_sigma", "Krauss imperfection", 0.0, 1.0, &DriverParams::krauss_sigma);
@@ -51,11 +53,14 @@ const std::vector<Entry>& entries() {
     scalar("lane_change_duration_s", "lane-change duration", 0.0, 10.0,
            &DriverParams::lane_change_duration_s);
     v.push_back({{"demand.mainline_vph", "mainline demand [veh/h]", 0.0, 18000.0},
-                 [](Scenario& s) -> double& { return s.demand.mainline_vph; }});
+                 [](Scenario& s) -> double& { return s.demand.mainline_vph; },
+                 {}});
     v.push_back({{"demand.onramp_vph", "on-ramp demand [veh/h]", 0.0, 3000.0},
-                 [](Scenario& s) -> double& { return s.demand.onramp_vph; }});
+                 [](Scenario& s) -> double& { return s.demand.onramp_vph; },
+                 {}});
     v.push_back({{"bottleneck_speed_mps", "downstream bottleneck speed [m/s]", 0.0, 40.0},
-                 [](Scenario& s) -> double& { return s.bottleneck_speed_mps; }});
+                 [](Scenario& s) -> double& { return s.bottleneck_speed_mps; },
+                 {}});
     return v;
   }();
   return e;
