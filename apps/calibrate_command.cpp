@@ -224,7 +224,9 @@ class Evaluator {
   }
 
   Evaluation evaluate(const std::string& model, const std::map<std::string, double>& values) {
-    Evaluation e{model, values};
+    Evaluation e;
+    e.model = model;
+    e.values = values;
     const auto dir = dirOf(model, values);
     const auto result = dir / "result.json";
     if (std::filesystem::exists(result)) {
@@ -371,7 +373,8 @@ struct Outcome {
 // its cache folder, and keeps the trajectories this time.
 Outcome finalRun(Evaluator& ev, const Evaluation& e, const CalibrationSpec& spec,
                  const eval::RealismStats* held) {
-  Outcome o{e};
+  Outcome o;
+  o.evaluation = e;
   o.stats = ev.measure(ev.simulate(e.model, e.values, ev.dirOf(e.model, e.values)));
   o.report = ev.compare(o.stats);
   o.score = eval::scoreCalibration(o.report, spec.weights);

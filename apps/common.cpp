@@ -22,7 +22,8 @@ void addRunOptions(CLI::App* cmd, RunArgs& a) {
   cmd->add_option("--model", a.models,
                   "cv, cv-ls, cv-kf, a shipped model (iaknn, iaknn-nofl, cs-lstm, s-lstm, v-lstm), "
                   "a checkpoint "
-                  "path or a TorchScript module (.ts, docs/torchscript.md); repeatable")
+                  "path or a TorchScript module (.ts, docs/torchscript.md); NAME=MODEL names it in "
+                  "the tables; repeatable")
       ->required();
   cmd->add_option("--out", a.out, "Output directory")->required();
   cmd->add_option("--duration", a.duration_s, "Seconds after warm-up (overrides the file)")
@@ -165,7 +166,8 @@ sim::RunCost suiteCost(const sim::Suite& suite) {
   return total;
 }
 
-void checkTorchScriptInChild(const std::string& m) {
+void checkTorchScriptInChild(const std::string& spec) {
+  const std::string m = predictor::splitModelName(spec).second;
   if (!predictor::isTorchScriptPath(m) || !std::filesystem::is_regular_file(m)) return;
   const auto log = std::filesystem::temp_directory_path() /
                    ("iaknn-check-model-" + std::to_string(::getpid()) + "-" +
@@ -200,7 +202,7 @@ std::vector<std::unique_ptr<predictor::Predictor>> loadModels(
       throw InputError(
           "--model: two models are named '" + out.back()->name() + "' (" + m +
           " is the second); give each a distinct name (a TorchScript module's 'model_name' "
-          "attribute or file name)");
+          "attribute or file name, or NAME=MODEL)");
     }
   }
   return out;

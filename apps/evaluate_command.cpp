@@ -199,7 +199,8 @@ Command addEvaluateCommand(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--model", a->models,
                   "Baseline name (cv, cv-ls, cv-kf), shipped model, checkpoint or TorchScript "
-                  "module (.ts); repeatable")
+                  "module (.ts); NAME=MODEL names it in the tables (ft=runs/ft/iaknn.pt); "
+                  "repeatable")
       ->required();
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--batch-size", a->batch, "Windows per forward pass")

@@ -3,6 +3,7 @@
 
 #include "apps/commands.h"
 #include "core/error.h"
+#include "predictor/predictor.h"
 #include "predictor/trainer.h"
 
 namespace iaknn::apps {
@@ -13,11 +14,21 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_option("--model", o->model, "iaknn, iaknn-nofl, v-lstm, s-lstm, cs-lstm or cv-kf")
       ->required()
       ->check(CLI::IsMember({"iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm", "cv-kf"}));
-  cmd->add_option("--data", o->data_dir, "Dataset directory written by `iaknn generate`")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--data", o->data_dir,
+                  "Dataset directory (train.h5, val.h5) written by `iaknn generate` or "
+                  "`iaknn ngsim-windows --split`")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--out", o->out, "Checkpoint to write (.pt; .json for cv-kf)")->required();
   cmd->add_option("--epochs", o->epochs, "Maximum epochs")->check(CLI::Range(1, 10000));
   cmd->add_option("--seed", o->seed, "Seed (weights, shuffling)");
-  cmd->add_option("--resume", o->resume, "Continue from this checkpoint")->check(CLI::ExistingFile);
+  CLI::Option* init =
+      cmd->add_option("--init", o->init,
+                      "Fine-tune: start from this checkpoint's (or shipped model's) weights and "
+                      "configuration, with a new optimiser at --lr for --epochs epochs");
+  cmd->add_option("--resume", o->resume,
+                  "Continue a run from the training state it left, OUT.state (optimiser, generators "
+                  "and early-stopping record kept): after an interruption, or with more --epochs")
+      ->check(CLI::ExistingFile)
+      ->excludes(init);
   cmd->add_option("--batch-size", o->batch_size, "Windows per batch")->check(CLI::Range(2, 65536));
   cmd->add_option("--patience", o->patience, "Early stopping: epochs without improvement")->check(CLI::Range(1, 1000));
   cmd->add_option("--threads", o->threads, "Torch threads (0 = all cores; 1 = bit-reproducible)")->check(CLI::Range(0, 256));
@@ -56,6 +67,7 @@ Command addTrainCommand(CLI::App& app) {
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
                "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {
+            if (!o->init.empty()) o->init = predictor::checkpointPath(o->init);
             const auto r = predictor::train(*o);
             std::printf("%s: %d epochs, best val loss %.4f, %.0f windows/s (%lld train, %lld val windows); wrote %s\n",
                         o->model.c_str(), r.epochs_run, r.best_val_loss, r.windows_per_s,

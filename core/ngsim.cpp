@@ -12,6 +12,7 @@
 #include <map>
 #include <sstream>
 #include <tuple>
+#include <unordered_map>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -537,20 +538,34 @@ std::vector<Row> read(const std::filesystem::path& path, ReadInfo* info_out, con
   return rows;
 }
 
-VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std::uint64_t seed) {
+namespace {
+
+// The sorted Vehicle_IDs in a seeded order. Fisher–Yates with a fixed
+// generator: std::shuffle's use of the generator is not specified, so its
+// order could change with the library.
+std::vector<std::int64_t> shuffledIds(const std::vector<Row>& rows, std::uint64_t seed) {
   std::vector<std::int64_t> ids;
   for (const auto& r : rows) ids.push_back(r.vehicle_id);
   std::sort(ids.begin(), ids.end());
   ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  // Fisher–Yates with a fixed generator: std::shuffle's use of the
-  // generator is not specified, so its order could change with the library.
   std::mt19937_64 rng(seed);
   for (std::size_t i = ids.size(); i > 1; --i) {
     const std::size_t j = static_cast<std::size_t>(rng() % i);
     std::swap(ids[i - 1], ids[j]);
   }
-  const auto n_held = static_cast<std::size_t>(
-      std::llround(std::clamp(held_share, 0.0, 1.0) * static_cast<double>(ids.size())));
+  return ids;
+}
+
+std::size_t shareEnd(double cumulative, std::size_t n) {
+  return static_cast<std::size_t>(
+      std::llround(std::clamp(cumulative, 0.0, 1.0) * static_cast<double>(n)));
+}
+
+}  // namespace
+
+VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std::uint64_t seed) {
+  const std::vector<std::int64_t> ids = shuffledIds(rows, seed);
+  const std::size_t n_held = shareEnd(held_share, ids.size());
   VehicleSplit out;
   out.held_ids.assign(ids.begin(), ids.begin() + static_cast<std::ptrdiff_t>(n_held));
   std::sort(out.held_ids.begin(), out.held_ids.end());
@@ -558,6 +573,75 @@ VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std:
     (std::binary_search(out.held_ids.begin(), out.held_ids.end(), r.vehicle_id) ? out.held
                                                                                  : out.kept)
         .push_back(r);
+  }
+  return out;
+}
+
+std::vector<VehiclePart> partitionVehicles(const std::vector<Row>& rows,
+                                           const std::vector<std::pair<std::string, double>>& shares,
+                                           std::uint64_t seed) {
+  double total = 0.0;
+  for (const auto& [name, share] : shares) {
+    if (!(share > 0.0 && share <= 1.0)) {
+      throw InputError("split share '" + name + "' is " + std::to_string(share) +
+                       "; allowed: a share in (0, 1]");
+    }
+    total += share;
+  }
+  if (total > 1.0 + 1e-9) {
+    throw InputError("split shares sum to " + std::to_string(total) + "; allowed: at most 1");
+  }
+  const std::vector<std::int64_t> ids = shuffledIds(rows, seed);
+  std::vector<VehiclePart> parts;
+  std::unordered_map<std::int64_t, std::size_t> part_of;
+  double cumulative = 0.0;
+  for (const auto& [name, share] : shares) {
+    VehiclePart p;
+    p.name = name;
+    p.share = share;
+    const std::size_t begin = shareEnd(cumulative, ids.size());
+    cumulative += share;
+    const std::size_t end = shareEnd(cumulative, ids.size());
+    p.ids.assign(ids.begin() + static_cast<std::ptrdiff_t>(begin),
+                 ids.begin() + static_cast<std::ptrdiff_t>(end));
+    std::sort(p.ids.begin(), p.ids.end());
+    for (std::int64_t id : p.ids) part_of[id] = parts.size();
+    parts.push_back(std::move(p));
+  }
+  for (const auto& r : rows) {
+    const auto it = part_of.find(r.vehicle_id);
+    if (it != part_of.end()) parts[it->second].rows.push_back(r);
+  }
+  return parts;
+}
+
+std::vector<std::pair<std::string, double>> parseShares(const std::string& text,
+                                                        const std::string& where) {
+  const std::string allowed = "; allowed: NAME=SHARE[,NAME=SHARE...], e.g. train=0.8,val=0.2";
+  std::vector<std::pair<std::string, double>> out;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    const std::string item = text.substr(start, comma - start);
+    const std::size_t eq = item.find('=');
+    if (eq == std::string::npos || eq == 0) throw InputError(where + ": '" + item + "' is not NAME=SHARE" + allowed);
+    const std::string name = item.substr(0, eq), value = item.substr(eq + 1);
+    for (char c : name) {
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-')) {
+        throw InputError(where + ": split name '" + name + "' has '" + std::string(1, c) +
+                         "'; allowed: letters, digits, '_' and '-'");
+      }
+    }
+    for (const auto& [n, v] : out) {
+      if (n == name) throw InputError(where + ": split '" + name + "' is given twice");
+    }
+    char* end = nullptr;
+    const double share = std::strtod(value.c_str(), &end);
+    if (value.empty() || end != value.c_str() + value.size()) {
+      throw InputError(where + ": share '" + value + "' of '" + name + "' is not a number" + allowed);
+    }
+    out.emplace_back(name, share);
+    start = comma + 1;
   }
   return out;
 }

@@ -104,4 +104,27 @@ struct VehicleSplit {
 };
 VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std::uint64_t seed);
 
+// Partitions rows by vehicle into named shares (`iaknn ngsim-windows
+// --split`): the same seeded shuffle of the sorted Vehicle_IDs, cut in the
+// order the shares are listed, share k taking the vehicles from
+// round(C_{k-1} n) to round(C_k n) with C the running sum. So the first
+// share's vehicles are splitVehicles' held-out ones for that share and
+// seed, and a smaller later share holds the first vehicles of a larger one
+// (val=0.2,train=0.08 trains on a tenth of val=0.2,train=0.8's training
+// vehicles). Shares must be in (0, 1] and sum to at most 1 (the rest is
+// unused); InputError otherwise.
+struct VehiclePart {
+  std::string name;
+  double share = 0.0;
+  std::vector<std::int64_t> ids;  // sorted
+  std::vector<Row> rows;
+};
+std::vector<VehiclePart> partitionVehicles(const std::vector<Row>& rows,
+                                           const std::vector<std::pair<std::string, double>>& shares,
+                                           std::uint64_t seed);
+// "train=0.8,val=0.2" -> {{"train", 0.8}, {"val", 0.2}}; names of letters,
+// digits, '_' and '-', each once; InputError naming `where` otherwise.
+std::vector<std::pair<std::string, double>> parseShares(const std::string& text,
+                                                        const std::string& where);
+
 }  // namespace iaknn::ngsim

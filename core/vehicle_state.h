@@ -33,7 +33,16 @@ struct VehicleState {
   VehicleClass vclass = VehicleClass::kCar;
   bool hov = false;
   bool in_study_area = false;
+  // Sensor coverage (sim/sensor.h, stage 7): this vehicle is a neighbour in
+  // the window of a host h only if coverage_draw < h.coverage_level. Truth
+  // and full coverage keep 0 and 1: everyone is visible to everyone.
+  double coverage_draw = 0.0;
+  double coverage_level = 1.0;
 };
+// Whether `v` is visible in the neighbourhood of `host` (coverage).
+inline bool coveredFor(const VehicleState& v, const VehicleState& host) {
+  return v.coverage_draw < host.coverage_level;
+}
 
 struct WorldSnapshot {
   std::int64_t step = 0;

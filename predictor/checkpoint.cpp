@@ -83,12 +83,25 @@ std::string checkTrailer(const std::string& path) {
 
 }  // namespace
 
+torch::Tensor bytesTensor(const std::string& bytes) {
+  torch::Tensor t = torch::empty({static_cast<std::int64_t>(bytes.size())}, torch::kUInt8);
+  std::copy(bytes.begin(), bytes.end(), reinterpret_cast<char*>(t.data_ptr<std::uint8_t>()));
+  return t;
+}
+
+std::string tensorBytes(const torch::Tensor& t) {
+  const torch::Tensor c = t.to(torch::kUInt8).contiguous();
+  const char* p = reinterpret_cast<const char*>(c.data_ptr<std::uint8_t>());
+  return std::string(p, p + c.numel());
+}
+
 void saveCheckpoint(const std::string& path, const Checkpoint& c) {
   torch::serialize::OutputArchive archive;
   c.model->save(archive);
   archive.write("iaknn.config", c10::IValue(toJson(c.config)));
   archive.write("iaknn.data_card", c10::IValue(c.data_card));
   archive.write("iaknn.train_info", c10::IValue(c.train_info));
+  if (!c.train_state.empty()) archive.write("iaknn.train_state", bytesTensor(c.train_state));
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   try {
     archive.save_to(tmp);
@@ -138,6 +151,8 @@ Checkpoint loadCheckpoint(const std::string& path, const LoadOptions& options) {
     }
     if (archive.try_read("iaknn.data_card", v)) c.data_card = v.toStringRef();
     if (archive.try_read("iaknn.train_info", v)) c.train_info = v.toStringRef();
+    torch::Tensor state;
+    if (archive.try_read("iaknn.train_state", state)) c.train_state = tensorBytes(state);
     c.model = makeLearnedModel(c.config);
     // torch's archive replaces a tensor of another shape without a word, so
     // check every parameter and buffer against the configured model.

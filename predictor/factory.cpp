@@ -1,4 +1,5 @@
 // makePredictor: baseline names or checkpoints, behind one interface.
+#include <cctype>
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
@@ -134,7 +135,50 @@ std::vector<float> MeasurementNoiseProbe::positionR(const std::vector<const Scen
   return {r.data_ptr<float>(), r.data_ptr<float>() + r.numel()};
 }
 
+namespace {
+
+// A model under a name of the user's choosing.
+class NamedPredictor : public Predictor {
+ public:
+  NamedPredictor(std::string name, std::unique_ptr<Predictor> inner)
+      : name_(std::move(name)), inner_(std::move(inner)) {}
+  std::string name() const override { return name_; }
+  Predictions predict(const std::vector<const SceneWindow*>& batch) override {
+    return inner_->predict(batch);
+  }
+  std::unique_ptr<Predictor> clone() const override {
+    auto copy = inner_->clone();
+    return copy ? std::make_unique<NamedPredictor>(name_, std::move(copy)) : nullptr;
+  }
+
+ private:
+  std::string name_;
+  std::unique_ptr<Predictor> inner_;
+};
+
+}  // namespace
+
+std::string checkpointPath(const std::string& name_or_path) {
+  return learnedPath(name_or_path).string();
+}
+
+std::pair<std::string, std::string> splitModelName(const std::string& spec) {
+  const auto eq = spec.find('=');
+  if (eq == std::string::npos || eq == 0 || std::filesystem::exists(spec)) return {"", spec};
+  const std::string name = spec.substr(0, eq);
+  for (char c : name) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) {
+      return {"", spec};  // a path with '=' in it, not a name
+    }
+  }
+  return {name, spec.substr(eq + 1)};
+}
+
 std::unique_ptr<Predictor> makePredictor(const std::string& spec) {
+  if (const auto [name, inner] = splitModelName(spec); !name.empty()) {
+    if (inner.empty()) throw InputError("--model: '" + spec + "' names no model after '='");
+    return std::make_unique<NamedPredictor>(name, makePredictor(inner));
+  }
   if (spec == "cv") return std::make_unique<ConstantVelocity>();
   if (spec == "cv-ls") return std::make_unique<LeastSquaresCv>();
   if (spec == "cv-kf") return std::make_unique<CvKalman>();

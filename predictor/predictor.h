@@ -40,7 +40,16 @@ class Predictor {
 // A baseline name that needs no weights (cv, cv-ls, cv-kf), a checkpoint
 // path (.pt written by `iaknn train`) or a TorchScript module (.ts).
 // InputError otherwise, listing names.
+// NAME=SPEC gives the model NAME in tables and reports (a fine-tuned IaKNN
+// beside the shipped one: ft=runs/ft/iaknn.pt), unless SPEC itself is an
+// existing file whose path holds '='.
 std::unique_ptr<Predictor> makePredictor(const std::string& name_or_checkpoint);
+// The checkpoint file a learned model's argument means: a shipped name
+// (iaknn, cs-lstm, ...) is models/NAME.pt (IAKNN_MODEL_DIR overrides the
+// folder); anything else is a path, returned as given.
+std::string checkpointPath(const std::string& name_or_path);
+// {NAME, SPEC} of a NAME=SPEC model argument; {"", spec} for any other.
+std::pair<std::string, std::string> splitModelName(const std::string& spec);
 
 // A user's TorchScript module (.ts / .torchscript, torch.jit.save output),
 // docs/torchscript.md: forward(inputs [B,H,N,F] float32, input_mask [B,H,N]

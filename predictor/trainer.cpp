@@ -6,11 +6,13 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <mutex>
 #include <numeric>
 #include <random>
 #include <sstream>
 
 #include "core/build_config.h"
+#include "core/checksum.h"
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/progress.h"
@@ -241,16 +243,23 @@ Splits readSplits(const TrainOptions& o) {
   return sp;
 }
 
-// The model to train: the checkpoint of --resume, or a new one shaped by the
-// dataset and normalised on its training split.
+// The model to train: the checkpoint of --init or --resume, or a new one
+// shaped by the dataset and normalised on its training split.
 Checkpoint startCheckpoint(const TrainOptions& o, const Splits& sp) {
   const DatasetInfo& info = sp.info;
   Checkpoint ck;
-  if (!o.resume.empty()) {
-    ck = loadCheckpoint(o.resume);
+  const std::string from = !o.resume.empty() ? o.resume : o.init;
+  const std::string flag = !o.resume.empty() ? "--resume" : "--init";
+  if (!from.empty()) {
+    ck = loadCheckpoint(from);
     if (ck.config.model != o.model) {
-      throw InputError("--resume: checkpoint '" + o.resume + "' holds a " + ck.config.model +
+      throw InputError(flag + ": checkpoint '" + from + "' holds a " + ck.config.model +
                        ", not a " + o.model);
+    }
+    if (!o.resume.empty() && ck.train_state.empty()) {
+      throw InputError("--resume: '" + from +
+                       "' is a finished checkpoint, not a training state (<out>.state); to "
+                       "fine-tune from its weights, use --init");
     }
   } else {
     ck.config.model = o.model;
@@ -281,7 +290,7 @@ Checkpoint startCheckpoint(const TrainOptions& o, const Splits& sp) {
   }
   if (ck.config.history != info.history || ck.config.horizon != info.horizon ||
       ck.config.agents != info.agents) {
-    throw InputError("--resume: checkpoint window shape does not match the dataset '" +
+    throw InputError(flag + ": checkpoint window shape does not match the dataset '" +
                      (std::filesystem::path(o.data_dir) / "train.h5").string() + "'");
   }
   return ck;
@@ -293,18 +302,18 @@ struct EpochTrainer {
   LearnedModel& model;
   torch::optim::Adam& opt;
   const ModelConfig& cfg;
-  int epoch;
+  int epoch;  // as the loss sees it (CS-LSTM's schedule goes on after --init)
   Progress progress;
   double loss_sum = 0;
   std::int64_t seen = 0;
 
   EpochTrainer(const TrainOptions& o_, LearnedModel& m, torch::optim::Adam& a, const ModelConfig& c,
-               int e, std::int64_t windows)
+               int e, int loss_e, std::int64_t windows)
       : o(o_),
         model(m),
         opt(a),
         cfg(c),
-        epoch(e),
+        epoch(loss_e),
         progress(o_.model + " epoch " + std::to_string(e + 1) + "/" + std::to_string(o_.epochs),
                  static_cast<double>(windows), "windows") {
     model.train();
@@ -374,12 +383,121 @@ double validationLoss(LearnedModel& model, const Split& val, const ModelConfig& 
   return count ? total / count : 0.0;
 }
 
+// What `<out>.state` holds besides the weights: the optimiser, both random
+// generators, the shuffled orders and the early-stopping record, with the
+// options that must not change between a run and its continuation.
+struct RunState {
+  RunState(const TrainOptions& o, const Splits& sp)
+      : rng(o.seed),
+        fingerprint({{"model", o.model},
+                     {"seed", o.seed},
+                     {"batch_size", o.batch_size},
+                     {"lr", o.lr},
+                     {"max_train_windows", o.max_train_windows},
+                     {"memory_mb", o.memory_mb},
+                     {"recalibrate_bn", o.recalibrate_bn},
+                     {"filter_backward", o.filter_backward},
+                     {"train_windows", sp.train.size},
+                     {"val_windows", sp.val.size},
+                     {"data_card_sha256", Sha256().update(sp.card).hex()}}) {}
+
+  std::mt19937_64 rng;
+  std::vector<std::size_t> order;
+  std::vector<std::int64_t> block_order;
+  nlohmann::json fingerprint;
+  int epochs_done = 0;
+  int loss_epoch_offset = 0;
+  double best = 1e300;
+  int since_best = 0;
+  bool stopped = false;
+  std::string best_weights;  // a torch archive of the best weights so far
+  nlohmann::json history = nlohmann::json::array();
+  double train_seconds = 0;
+  std::int64_t trained = 0;
+  nlohmann::json start = nlohmann::json::object();  // how the run began (--init)
+
+  std::string save(torch::optim::Adam& opt) const {
+    torch::serialize::OutputArchive a, optimiser;
+    opt.save(optimiser);
+    a.write("optimiser", optimiser);
+    std::stringstream rng_text;
+    rng_text << rng;
+    a.write("rng", c10::IValue(rng_text.str()));
+    a.write("torch_rng", at::detail::getDefaultCPUGenerator().get_state());
+    std::vector<std::int64_t> o64(order.begin(), order.end());
+    a.write("order", torch::tensor(o64, torch::kInt64));
+    a.write("block_order", torch::tensor(block_order, torch::kInt64));
+    a.write("best_weights", bytesTensor(best_weights));
+    const nlohmann::json record = {{"fingerprint", fingerprint},   {"epochs_done", epochs_done},
+                                   {"loss_epoch_offset", loss_epoch_offset},
+                                   {"best", best},                 {"since_best", since_best},
+                                   {"stopped", stopped},           {"history", history},
+                                   {"train_seconds", train_seconds}, {"trained", trained},
+                                   {"start", start}};
+    a.write("record", c10::IValue(record.dump()));
+    std::stringstream out;
+    a.save_to(out);
+    return out.str();
+  }
+
+  void restore(const std::string& bytes, torch::optim::Adam& opt, const std::string& path) {
+    torch::serialize::InputArchive a, optimiser;
+    try {
+      std::stringstream in(bytes);
+      a.load_from(in);
+    } catch (const c10::Error& e) {
+      throw InputError("--resume: training state in '" + path +
+                       "' cannot be read: " + e.what_without_backtrace());
+    }
+    c10::IValue v;
+    a.read("record", v);
+    const nlohmann::json record = nlohmann::json::parse(v.toStringRef());
+    for (const auto& [key, value] : fingerprint.items()) {
+      const auto& was = record.at("fingerprint").at(key);
+      if (was != value) {
+        throw InputError("--resume: '" + path + "' was trained with " + key + " " + was.dump() +
+                         "; this run has " + value.dump() + " (continue with the same options and data)");
+      }
+    }
+    a.read("optimiser", optimiser);
+    opt.load(optimiser);
+    a.read("rng", v);
+    std::stringstream rng_text(v.toStringRef());
+    rng_text >> rng;
+    // A fresh tensor per read: read() into a defined tensor keeps its dtype.
+    torch::Tensor t;
+    a.read("torch_rng", t);
+    at::Generator generator = at::detail::getDefaultCPUGenerator();  // a handle to the default
+    std::lock_guard<std::mutex> lock(generator.mutex());
+    generator.set_state(t);
+    t = torch::Tensor();
+    a.read("order", t);
+    order.assign(t.data_ptr<std::int64_t>(), t.data_ptr<std::int64_t>() + t.numel());
+    t = torch::Tensor();
+    a.read("block_order", t);
+    block_order.assign(t.data_ptr<std::int64_t>(), t.data_ptr<std::int64_t>() + t.numel());
+    t = torch::Tensor();
+    a.read("best_weights", t);
+    best_weights = tensorBytes(t);
+    epochs_done = record.at("epochs_done");
+    loss_epoch_offset = record.at("loss_epoch_offset");
+    best = record.at("best");
+    since_best = record.at("since_best");
+    stopped = record.at("stopped");
+    history = record.at("history");
+    train_seconds = record.at("train_seconds");
+    trained = record.at("trained");
+    start = record.at("start");
+  }
+};
+
 // What the checkpoint records of its training.
 std::string trainInfo(const TrainOptions& o, const TrainReport& report,
                       const nlohmann::json& history, double best,
-                      std::chrono::steady_clock::time_point t_start) {
+                      std::chrono::steady_clock::time_point t_start, const nlohmann::json& start) {
   return nlohmann::json(
              {{"seed", o.seed},
+              {"start", start},
               {"epochs_run", report.epochs_run},
               {"batch_size", o.batch_size},
               {"lr", o.lr},
@@ -423,74 +541,100 @@ TrainReport train(const TrainOptions& o) {
   torch::manual_seed(o.seed);
   Checkpoint ck = startCheckpoint(o, sp);
   ck.data_card = card;
+  const std::string state_text = ck.train_state;
+  ck.train_state.clear();
   LearnedModel& model = *ck.model;
   for (const auto& m : model.modules()) {
     if (auto* f = m->as<FilterLayerImpl>()) f->options.fused_training(o.filter_backward == "fused");
   }
   torch::optim::Adam opt(model.parameters(), torch::optim::AdamOptions(o.lr).betas({0.9, 0.99}));
 
-  std::mt19937_64 rng(o.seed);
+  RunState st(o, sp);
   // In memory: one order of every window, shuffled again each epoch.
   // Streamed: an order of the blocks, and a fixed sample for batch norm.
-  std::vector<std::size_t> order(sp.train.windows.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::vector<std::int64_t> block_order(static_cast<std::size_t>(sp.train.blocks()));
-  std::iota(block_order.begin(), block_order.end(), 0);
+  st.order.resize(sp.train.windows.size());
+  std::iota(st.order.begin(), st.order.end(), 0);
+  st.block_order.resize(static_cast<std::size_t>(sp.train.blocks()));
+  std::iota(st.block_order.begin(), st.block_order.end(), 0);
+  if (!o.resume.empty()) {
+    st.restore(state_text, opt, o.resume);
+  } else if (!o.init.empty()) {
+    // CS-LSTM's loss schedule (MSE, then NLL) goes on where its run left it.
+    const auto info = nlohmann::json::parse(ck.train_info.empty() ? "{}" : ck.train_info);
+    const int before = info.contains("start") ? info["start"].value("loss_epoch_offset", 0) : 0;
+    st.loss_epoch_offset = before + info.value("epochs_run", 0);
+    st.start = {{"init", o.init},
+                {"init_checksum", ck.checksum},
+                {"init_epochs_run", info.value("epochs_run", 0)},
+                {"init_seed", info.value("seed", nlohmann::json())}};
+  }
   const std::vector<SceneWindow> bn_sample = sp.train.streamed() && o.recalibrate_bn
                                                  ? spreadSample(sp.train, 4096)
                                                  : std::vector<SceneWindow>{};
-  double best = 1e300;
-  int since_best = 0;
-  std::stringstream best_state;
-  nlohmann::json history = nlohmann::json::array();
   const auto t_start = std::chrono::steady_clock::now();
-  double train_seconds = 0;
-  std::int64_t trained = 0;
-  for (int epoch = 0; epoch < o.epochs; ++epoch) {
+  if (st.stopped || st.epochs_done >= o.epochs) {
+    std::fprintf(stderr, "%s: the run in '%s' ended at epoch %d (%s); nothing to train\n",
+                 o.model.c_str(), o.resume.c_str(), st.epochs_done,
+                 st.stopped ? "early stopping" : "its last epoch");
+  }
+  for (int epoch = st.epochs_done; epoch < o.epochs && !st.stopped; ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
-    EpochTrainer t(o, model, opt, ck.config, epoch, sp.train.size);
+    const int loss_epoch = epoch + st.loss_epoch_offset;
+    EpochTrainer t(o, model, opt, ck.config, epoch, loss_epoch, sp.train.size);
     if (sp.train.streamed()) {
-      trainStreamedEpoch(sp.train, block_order, sp.budget_windows, rng, t);
+      trainStreamedEpoch(sp.train, st.block_order, sp.budget_windows, st.rng, t);
     } else {
-      trainInMemoryEpoch(sp.train, order, rng, t);
+      trainInMemoryEpoch(sp.train, st.order, st.rng, t);
     }
     t.progress.finish();
     const double loss_sum = t.loss_sum;
     const std::int64_t seen = t.seen;
-    train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    trained += seen;
+    st.train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    st.trained += seen;
     if (o.recalibrate_bn) {
       recalibrateBatchNorm(model, sp.train.streamed() ? bn_sample : sp.train.windows, ck.config,
                            256, 4096);
     }
-    const double val = validationLoss(model, sp.val, ck.config, epoch);
-    history.push_back(
+    const double val = validationLoss(model, sp.val, ck.config, loss_epoch);
+    st.history.push_back(
         {{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
     std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n",
                  o.model.c_str(), epoch + 1, seen ? loss_sum / seen : 0.0, val,
-                 trained / std::max(1e-9, train_seconds));
-    report.epochs_run = epoch + 1;
+                 st.trained / std::max(1e-9, st.train_seconds));
+    st.epochs_done = epoch + 1;
     // CS-LSTM switches loss (MSE -> NLL): restart the early-stopping record.
-    if (o.model == "cs-lstm" && epoch == 2) best = 1e300;
-    if (val < best) {
-      best = val;
-      since_best = 0;
-      best_state.str("");
+    if (o.model == "cs-lstm" && loss_epoch == 2) st.best = 1e300;
+    if (val < st.best) {
+      st.best = val;
+      st.since_best = 0;
+      std::stringstream best_state;
       torch::serialize::OutputArchive a;
       model.save(a);
       a.save_to(best_state);
-    } else if (++since_best >= o.patience) {
-      break;
+      st.best_weights = best_state.str();
+    } else if (++st.since_best >= o.patience) {
+      st.stopped = true;
     }
+    // The state after every epoch: what --resume continues from.
+    Checkpoint state = ck;
+    state.train_state = st.save(opt);
+    saveCheckpoint(o.out + ".state", state);
   }
-  if (best_state.tellp() > 0) {
+  report.epochs_run = st.epochs_done;
+  const double best = st.best;
+  const nlohmann::json& history = st.history;
+  if (!st.best_weights.empty()) {
     torch::serialize::InputArchive a;
+    std::stringstream best_state(st.best_weights);
     a.load_from(best_state);
     model.load(a);
   }
   report.best_val_loss = best;
-  report.windows_per_s = trained / std::max(1e-9, train_seconds);
-  ck.train_info = trainInfo(o, report, history, best, t_start);
+  report.windows_per_s = st.trained / std::max(1e-9, st.train_seconds);
+  nlohmann::json start = st.start;
+  start["loss_epoch_offset"] = st.loss_epoch_offset;
+  if (!o.resume.empty()) start["resumed_from"] = o.resume;
+  ck.train_info = trainInfo(o, report, history, best, t_start, start);
   saveCheckpoint(o.out, ck);
   return report;
 }

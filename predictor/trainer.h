@@ -19,7 +19,15 @@ struct TrainOptions {
   std::string out;       // checkpoint path
   int epochs = 10;
   std::uint64_t seed = 1;
-  std::string resume;  // checkpoint to continue from
+  // Fine-tuning: start from this checkpoint's weights, configuration and
+  // normalisation, with a new optimiser at `lr` and `epochs` epochs of its
+  // own (the architecture options below are the checkpoint's, not these).
+  std::string init;
+  // Continuing: the training state `<out>.state` that every epoch of a run
+  // leaves (weights, optimiser moments, shuffling and dropout generators,
+  // early-stopping record), so that an interrupted run, or a finished one
+  // given more epochs, goes on exactly as one uninterrupted run would.
+  std::string resume;
   int batch_size = 128;
   int patience = 3;  // early stopping: epochs without val improvement
   int threads = 0;   // 0 = all cores; 1 for bit-reproducible runs

@@ -68,14 +68,26 @@ SensorParams ngsimObservationParams() {
 }
 
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
-                                          int cadence_frames, const std::string& name, bool full_horizon) {
+                                          int cadence_frames, const std::string& name, bool full_horizon,
+                                          const std::vector<std::int64_t>* hosts) {
+  const auto listed = [&](std::int64_t id) {
+    return hosts == nullptr || std::binary_search(hosts->begin(), hosts->end(), id);
+  };
   WindowBuilder builder(spec);
   std::vector<SceneWindow> windows;
   const auto cut = [&](std::int64_t step) {
     if (step % std::max(1, cadence_frames) != 0) return;
     for (std::int64_t host : builder.eligibleHosts(step)) {
+      if (!listed(host)) continue;
       auto w = builder.build(host, step);
       if (!w) continue;
+      for (int n = 1; n < spec.agents; ++n) {
+        if (w->agent_ids[n] < 0 || listed(w->agent_ids[n])) continue;
+        for (int k = 0; k < spec.horizon_frames; ++k) {
+          w->target_mask[k * spec.agents + n] = 0;
+          w->target(k, n, 0) = w->target(k, n, 1) = 0.0f;
+        }
+      }
       if (full_horizon) {
         bool full = true;
         for (int k = 0; k < spec.horizon_frames; ++k) full &= w->target_mask[k * spec.agents] != 0;

@@ -28,8 +28,12 @@ std::vector<WorldSnapshot> snapshotsFromNgsim(const std::vector<ngsim::Row>& row
 // The kinematic stage of ngsim-like alone: no added noise.
 SensorParams ngsimObservationParams();
 
+// With hosts, only those Vehicle_IDs (sorted) are hosts, and a neighbour
+// outside them keeps its history but has its future masked, so that no
+// other vehicle's future is trained on or scored.
 std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, const WindowSpec& spec,
                                           int cadence_frames, const std::string& name,
-                                          bool full_horizon = false);
+                                          bool full_horizon = false,
+                                          const std::vector<std::int64_t>* hosts = nullptr);
 
 }  // namespace iaknn::sim

@@ -164,6 +164,10 @@ const std::vector<FieldEntry>& fieldTable() {
       num("outlier_sigma_m", &P::outlier_sigma_m, 0, 1000, "stage 6: outlier size"),
       num("vehicle_scale_max", &P::vehicle_scale_max, 0, 100,
           "noise mix: each vehicle's error times its own factor, uniform in [0, this]; 0 = off"),
+      num("coverage", &P::coverage, 0, 1,
+          "stage 7: share of vehicles a host sees as neighbours, for their whole life"),
+      num("coverage_min", &P::coverage_min, 0, 1,
+          "stage 7 mix: each host's coverage uniform in [this, coverage]; >= coverage = off"),
   };
   return t;
 }
@@ -272,17 +276,36 @@ std::pair<std::string, double> parseSensorSetting(const std::string& text,
 Sensor::Sensor(SensorParams params, double step_s, std::uint64_t seed)
     : params_(params), step_s_(step_s), seed_(seed), rng_(seed ^ 0xD1B54A32D192ED03ULL) {}
 
-double Sensor::vehicleScale(std::int64_t id) const {
-  if (params_.vehicle_scale_max <= 0.0) return 1.0;
-  // SplitMix64 of (seed, id): a stream apart from rng_, so that turning the
-  // mix on leaves every other draw as it was.
-  std::uint64_t z =
-      seed_ ^ (static_cast<std::uint64_t>(id) * 0x9E3779B97F4A7C15ULL) ^ 0x5851F42D4C957F2DULL;
+namespace {
+
+// SplitMix64 of (seed, id, salt) as a uniform in [0, 1): a stream apart
+// from the sensor's generator, so that turning a per-vehicle draw on leaves
+// every other draw as it was.
+double hashUniform(std::uint64_t seed, std::int64_t id, std::uint64_t salt) {
+  std::uint64_t z = seed ^ (static_cast<std::uint64_t>(id) * 0x9E3779B97F4A7C15ULL) ^ salt;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   z ^= z >> 31;
-  const double u = static_cast<double>(z >> 11) * 0x1.0p-53;  // [0, 1)
-  return params_.vehicle_scale_max * u;
+  return static_cast<double>(z >> 11) * 0x1.0p-53;
+}
+
+}  // namespace
+
+double Sensor::vehicleScale(std::int64_t id) const {
+  if (params_.vehicle_scale_max <= 0.0) return 1.0;
+  return params_.vehicle_scale_max * hashUniform(seed_, id, 0x5851F42D4C957F2DULL);
+}
+
+double Sensor::coverageDraw(std::int64_t id) const {
+  return params_.coverage >= 1.0 && params_.coverage_min >= 1.0
+             ? 0.0
+             : hashUniform(seed_, id, 0x2545F4914F6CDD1DULL);
+}
+
+double Sensor::coverageLevel(std::int64_t id) const {
+  const double hi = params_.coverage, lo = std::min(params_.coverage_min, hi);
+  if (lo >= hi) return hi;
+  return lo + (hi - lo) * hashUniform(seed_, id, 0x9FB21C651E98DF25ULL);
 }
 
 namespace {
@@ -333,6 +356,8 @@ void Sensor::stepBias(Track& tr, bool fresh) {
 
 void Sensor::startTrack(Track& tr, std::int64_t id) {
   tr.scale = vehicleScale(id);
+  tr.coverage_draw = coverageDraw(id);
+  tr.coverage_level = coverageLevel(id);
   tr.phase = 2.0 * units::kPi * uniform_(rng_);
   tr.length_err = tr.scale * params_.length_sigma_m * normal_(rng_);
   tr.width_err = tr.scale * params_.width_sigma_m * normal_(rng_);
@@ -495,6 +520,8 @@ WorldSnapshot Sensor::observe(const WorldSnapshot& truth) {
     }
     tr.last_step = truth.step;
     if (d.u_drop < std::min(1.0, tr.scale * p.dropout_prob)) continue;  // missed detection
+    o.coverage_draw = tr.coverage_draw;
+    o.coverage_level = tr.coverage_level;
     obs.vehicles.push_back(std::move(o));
   }
   forgetStale(truth.step);

@@ -76,6 +76,17 @@ struct SensorParams {
   // noise level from clean to vehicle_scale_max times the profile's and the
   // other stages' random numbers are unchanged.
   double vehicle_scale_max = 0.0;
+  // Stage 7: coverage, the vehicles a real subset holds. Each vehicle gets a
+  // draw u uniform in [0, 1), once per vehicle and seed (a hash stream, so
+  // the other stages' draws are unchanged), and is visible as a neighbour of
+  // a host whose coverage level exceeds u: with a level of 0.1, one vehicle
+  // in ten, for its whole life, as in NGSIM's shared subsets. The host
+  // itself is always observed, so coverage thins neighbourhoods without
+  // losing windows. Every host's level is `coverage`; with coverage_min <
+  // coverage (the training mix), each host's level is drawn once, uniform
+  // in [coverage_min, coverage]. Not scaled by noise_scale.
+  double coverage = 1.0;
+  double coverage_min = 1.0;
 };
 
 // Presets: none, gps, ngsim-like (calibrated to real NGSIM US-101),
@@ -140,6 +151,10 @@ class Sensor {
   const SensorParams& params() const { return params_; }
   // The noise factor of a vehicle under vehicle_scale_max (1 when off).
   double vehicleScale(std::int64_t id) const;
+  // Stage 7: a vehicle's coverage draw and its coverage level as a host
+  // (VehicleState::coverage_draw / coverage_level).
+  double coverageDraw(std::int64_t id) const;
+  double coverageLevel(std::int64_t id) const;
   // Observe only vehicles with x_m in [min_x_m, max_x_m] (network frame);
   // the others are left out of the observation and draw no random numbers.
   void restrictTo(double min_x_m, double max_x_m) {
@@ -153,6 +168,7 @@ class Sensor {
   };
   struct Track {
     double scale = 1.0;  // per-vehicle noise factor (vehicle_scale_max)
+    double coverage_draw = 0.0, coverage_level = 1.0;  // stage 7
     double gm_long = 0.0, gm_lat = 0.0;
     double gm_long2 = 0.0, gm_lat2 = 0.0;  // second stage of an order-2 bias
     std::vector<Jitter> jitters;           // active events

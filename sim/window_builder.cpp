@@ -76,7 +76,7 @@ std::vector<std::int64_t> WindowBuilder::selectNeighbours(const Frame& f,
   };
   std::vector<Cand> cands;
   for (const VehicleState& v : f.observed.vehicles) {
-    if (v.id == host.id) continue;
+    if (v.id == host.id || !coveredFor(v, host)) continue;
     const auto [x, y] = centreOf(v);
     const double dlat = -(y - hy);  // + right
     const double dlong = x - hx;

@@ -3,7 +3,9 @@
 # to well past NGSIM's level while the other stages stay at ngsim-like's own
 # values. Levels are multiples of ngsim-like's value of the stage (1 = the
 # calibrated NGSIM level; for kinematics, 0 = exact speeds, 1 = NGSIM's
-# differences over 4 and 2 frames, 2 and 3 = over 2/1 and 1/1 frames).
+# differences over 4 and 2 frames, 2 and 3 = over 2/1 and 1/1 frames;
+# coverage steps down from every vehicle seen to one in ten, and its levels
+# are the coverage itself).
 # One plot per axis (rmse5_sweep_<axis>.png): host RMSE at 5 s against the
 # level, one line per model.
 #   iaknn suite --suite scenarios/suites/stress-stages.yaml --out runs/stress-stages --jobs 2
@@ -45,3 +47,6 @@ sweep:
     level: [0, 1, 10, 100, 500]
     outlier_prob: [0, 0.0001, 0.001, 0.01, 0.05]
     outlier_sigma_m: [0.3, 0.3, 0.3, 0.3, 0.3]
+  coverage:  # share of vehicles a host sees as neighbours (ngsim-like: 1; the real subset's windows: about 0.2)
+    level: [1, 0.5, 0.2, 0.1]
+    coverage: [1, 0.5, 0.2, 0.1]

@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 
 #include "core/build_config.h"
+#include "core/dataset.h"
 #include "core/ngsim.h"
 #include "core/units.h"
 #include "sim/scenario.h"
@@ -320,6 +322,81 @@ TEST(Cli, SlurmWithoutSbatchExitsTwoAndDryRunPrintsTheScripts) {
   EXPECT_THAT(many.err, HasSubstr("more than the suite's 3 cells"));
 }
 
+// ngsim-windows --split: a dataset directory split by vehicle that train
+// reads. No vehicle is in two splits (not as host, not as neighbour); the
+// first split is calibrate's held-out share for the seed; --neighbours all
+// lets the held-out hosts see every vehicle but masks the others' futures.
+// train --init fine-tunes a shipped model on it, and evaluate's NAME=MODEL
+// scores the two side by side.
+TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
+  TempDir dir;
+  const std::string file = std::string(IAKNN_TEST_DATA_DIR) + "/ngsim/us101-0750am-frames1200-1799.csv";
+  const Result w = iaknn(dir, "ngsim-windows --input " + quote(file) +
+                                  " --out real --split val=0.2,train=0.8 --seed 3 --cadence-frames 4");
+  ASSERT_EQ(w.code, 0) << w.err;
+  const auto card = nlohmann::json::parse(readFile(dir / "real" / "dataset.json"));
+  const auto val_ids = card["vehicles"]["val"].get<std::vector<std::int64_t>>();
+  const auto train_ids = card["vehicles"]["train"].get<std::vector<std::int64_t>>();
+  const auto rows = ngsim::read(file);
+  EXPECT_EQ(val_ids, ngsim::splitVehicles(rows, 0.2, 3).held_ids);
+  std::set<std::int64_t> all;
+  for (const auto& r : rows) all.insert(r.vehicle_id);
+  std::set<std::int64_t> both(val_ids.begin(), val_ids.end());
+  both.insert(train_ids.begin(), train_ids.end());
+  EXPECT_EQ(both, all);
+  EXPECT_EQ(val_ids.size() + train_ids.size(), all.size());
+  for (const char* split : {"train", "val"}) {
+    const auto& ids = split == std::string("train") ? train_ids : val_ids;
+    const auto windows = readDataset(dir / "real" / (std::string(split) + ".h5"));
+    ASSERT_EQ(windows.size(), card["windows"][split].get<std::size_t>());
+    for (const SceneWindow& win : windows) {
+      for (std::int64_t id : win.agent_ids) {
+        if (id >= 0) ASSERT_TRUE(std::binary_search(ids.begin(), ids.end(), id)) << split << " " << id;
+      }
+    }
+  }
+  const Result all_n = iaknn(dir, "ngsim-windows --input " + quote(file) +
+                                      " --out held --split val=0.2 --neighbours all --seed 3 "
+                                      "--cadence-frames 4");
+  ASSERT_EQ(all_n.code, 0) << all_n.err;
+  const auto held = readDataset(dir / "held" / "val.h5");
+  ASSERT_EQ(held.size(), card["windows"]["val"].get<std::size_t>());  // the same hosts
+  int outsiders = 0;
+  for (const SceneWindow& win : held) {
+    ASSERT_TRUE(std::binary_search(val_ids.begin(), val_ids.end(), win.host_id));
+    for (int n = 1; n < win.agents; ++n) {
+      if (win.agent_ids[n] < 0 || std::binary_search(val_ids.begin(), val_ids.end(), win.agent_ids[n]))
+        continue;
+      ++outsiders;
+      for (int k = 0; k < win.horizon; ++k) ASSERT_EQ(win.target_mask[k * win.agents + n], 0);
+    }
+  }
+  EXPECT_GT(outsiders, 0);
+  const Result tune = iaknn(dir, "train --model iaknn-nofl --data real --init iaknn-nofl --epochs 1 "
+                                 "--lr 3e-4 --threads 1 --out ft.pt");
+  ASSERT_EQ(tune.code, 0) << tune.err;
+  EXPECT_THAT(tune.out, HasSubstr("wrote ft.pt"));
+  const Result e = iaknn(dir, "evaluate --data held/val.h5 --model cv --model iaknn-nofl "
+                              "--model nofl-ft=ft.pt --out e");
+  ASSERT_EQ(e.code, 0) << e.err;
+  const auto m = nlohmann::json::parse(readFile(dir / "e" / "metrics.json"));
+  ASSERT_TRUE(m["models"].contains("nofl-ft")) << m["models"].dump();
+  ASSERT_TRUE(m["models"].contains("iaknn-nofl-k5"));
+  EXPECT_NE(m["models"]["nofl-ft"]["host"].dump(), m["models"]["iaknn-nofl-k5"]["host"].dump());
+  // Bad input: shares over 1, a share that is not NAME=SHARE, --seed alone,
+  // --resume with a finished checkpoint, two models under one name.
+  for (const std::string bad :
+       {"ngsim-windows --input " + quote(file) + " --out x --split train=0.9,val=0.2",
+        "ngsim-windows --input " + quote(file) + " --out x --split train",
+        "ngsim-windows --input " + quote(file) + " --out x.h5 --seed 2",
+        std::string("train --model iaknn-nofl --data real --resume ft.pt --out y.pt"),
+        std::string("evaluate --data held/val.h5 --model a=cv --model a=cv-ls --out e2")}) {
+    const Result r = iaknn(dir, bad);
+    EXPECT_EQ(r.code, 2) << bad << "\n" << r.err;
+    EXPECT_FALSE(r.err.empty()) << bad;
+  }
+}
+
 // Issue inputs: a real NGSIM file with (Vehicle_ID, Frame_ID) rows repeated,
 // and one with a decimal comma in Local_Y, must not be scored.
 // evaluate streams an .h5 split: read 300 windows at a time (slices that
@@ -603,7 +680,7 @@ TEST(Cli, SensorsListsEveryParameterAndResolvesOverrides) {
       iaknn(dir, "sensors ngsim-like --noise-scale 2 --set dropout_prob=0.05 --json");
   ASSERT_EQ(one.code, 0) << one.err;
   const auto j = nlohmann::json::parse(one.out);
-  ASSERT_EQ(j.size(), 27u);
+  ASSERT_EQ(j.size(), 29u);
   const std::string label = "ngsim-like x2 {dropout_prob=0.05}";
   for (const auto& f : j) {
     if (f["name"] == "dropout_prob") {

@@ -684,5 +684,45 @@ TEST(NgsimSplit, HeldOutVehiclesAreAWholeSeededShare) {
   EXPECT_TRUE(splitVehicles(rows, 0.0, 1).held.empty());
 }
 
+// partitionVehicles: whole vehicles, disjoint, cut from one shuffle in the
+// order listed (the first share is splitVehicles' held-out set; a smaller
+// later share is the start of a larger one), and bad shares refused.
+TEST(NgsimSplit, PartitionsCutOneShuffleInTheOrderListed) {
+  std::vector<Row> rows;
+  for (int id = 1; id <= 50; ++id) {
+    for (int k = 0; k < 2; ++k) {
+      Row r;
+      r.vehicle_id = id;
+      r.frame_id = k;
+      rows.push_back(r);
+    }
+  }
+  const auto full = partitionVehicles(rows, {{"val", 0.2}, {"train", 0.8}}, 4);
+  ASSERT_EQ(full.size(), 2u);
+  EXPECT_EQ(full[0].ids, splitVehicles(rows, 0.2, 4).held_ids);
+  EXPECT_EQ(full[0].ids.size(), 10u);
+  EXPECT_EQ(full[1].ids.size(), 40u);
+  EXPECT_EQ(full[1].rows.size(), 80u);
+  std::vector<std::int64_t> all = full[0].ids;
+  all.insert(all.end(), full[1].ids.begin(), full[1].ids.end());
+  std::sort(all.begin(), all.end());
+  EXPECT_EQ(std::adjacent_find(all.begin(), all.end()), all.end());  // disjoint
+  EXPECT_EQ(all.size(), 50u);
+  const auto tenth = partitionVehicles(rows, {{"val", 0.2}, {"train", 0.08}}, 4);
+  EXPECT_EQ(tenth[0].ids, full[0].ids);
+  EXPECT_EQ(tenth[1].ids.size(), 4u);
+  for (std::int64_t id : tenth[1].ids) {
+    EXPECT_TRUE(std::binary_search(full[1].ids.begin(), full[1].ids.end(), id)) << id;
+  }
+  EXPECT_THROW(partitionVehicles(rows, {{"a", 0.7}, {"b", 0.4}}, 1), InputError);
+  EXPECT_THROW(partitionVehicles(rows, {{"a", 0.0}}, 1), InputError);
+  const auto shares = parseShares("train=0.8,val=0.2", "--split");
+  ASSERT_EQ(shares.size(), 2u);
+  EXPECT_EQ(shares[0], (std::pair<std::string, double>{"train", 0.8}));
+  for (const char* bad : {"train", "train=x", "a/b=0.1", "t=0.1,t=0.2", "=0.5", "train=0.8,"}) {
+    EXPECT_THROW(parseShares(bad, "--split"), InputError) << bad;
+  }
+}
+
 }  // namespace
 }  // namespace iaknn::ngsim

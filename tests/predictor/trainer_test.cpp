@@ -9,6 +9,7 @@
 #include <random>
 
 #include "core/dataset.h"
+#include "core/error.h"
 #include "predictor/checkpoint.h"
 #include "predictor/models.h"
 #include "predictor/predictor.h"
@@ -147,6 +148,134 @@ TEST(Train, IsDeterministicForASeedOnOneThread) {
   const auto info = nlohmann::json::parse(ck.train_info);
   EXPECT_EQ(info["seed"].get<int>(), 7);
   EXPECT_TRUE(info["recalibrate_bn"].get<bool>());
+}
+
+// --resume continues a run from the state its last epoch left: 3 epochs in
+// one go and 1 epoch, then --resume to 3, give the same weights to the bit
+// (optimiser moments, shuffling and dropout generators restored), on an
+// in-memory and a streamed split. A changed option or a finished
+// checkpoint is refused.
+TEST(Train, ResumeContinuesARunExactlyAsIfUninterrupted) {
+  test::TempDir dir, big;
+  writeSplits(dir.path());
+  WindowSpec spec;
+  spec.history_frames = kH;
+  spec.horizon_frames = kL;
+  spec.agents = kN;
+  writeDataset(big / "train.h5", motionWindows(4200, 21), spec, {{"software_version", "test"}});
+  writeDataset(big / "val.h5", motionWindows(50, 22), spec, {{"software_version", "test"}});
+  auto options = [&](const test::TempDir& data, const std::string& model, const std::string& name,
+                     int epochs, std::int64_t memory_mb) {
+    TrainOptions o;
+    o.model = model;
+    o.data_dir = data.path().string();
+    o.out = (data / name).string();
+    o.epochs = epochs;
+    o.seed = 5;
+    o.threads = 1;
+    o.batch_size = model == "iaknn" ? 16 : 500;
+    o.patience = 100;
+    o.memory_mb = memory_mb;
+    o.nll_weight = model == "iaknn" ? 1.0 : 0.0;
+    return o;
+  };
+  const auto probe = motionWindows(4, 99);
+  // In memory (IaKNN, 3 epochs) and streamed in blocks (NoFL under 1 MiB, 2).
+  for (const bool streamed : {false, true}) {
+    SCOPED_TRACE(streamed ? "streamed" : "in memory");
+    const test::TempDir& data = streamed ? big : dir;
+    const std::string model = streamed ? "iaknn-nofl" : "iaknn";
+    const int epochs = streamed ? 2 : 3;
+    const std::int64_t memory_mb = streamed ? 1 : 4096;
+    train(options(data, model, "whole.pt", epochs, memory_mb));
+    train(options(data, model, "part.pt", 1, memory_mb));
+    TrainOptions more = options(data, model, "part.pt", epochs, memory_mb);
+    more.resume = (data / "part.pt.state").string();
+    EXPECT_EQ(train(more).epochs_run, epochs);
+    const auto whole = makePredictor((data / "whole.pt").string())->predict(pointers(probe));
+    const auto part = makePredictor((data / "part.pt").string())->predict(pointers(probe));
+    EXPECT_EQ(whole.mean, part.mean);
+    EXPECT_EQ(whole.cov, part.cov);
+    const auto a = nlohmann::json::parse(loadCheckpoint((data / "whole.pt").string()).train_info);
+    const auto b = nlohmann::json::parse(loadCheckpoint((data / "part.pt").string()).train_info);
+    EXPECT_EQ(a["history"], b["history"]);
+  }
+  auto options_small = [&](const std::string& name, int epochs, std::int64_t memory_mb) {
+    return options(dir, "iaknn", name, epochs, memory_mb);
+  };
+  TrainOptions other = options_small("other.pt", 3, 4096);
+  other.lr = 3e-4;
+  other.resume = (dir / "part.pt.state").string();
+  try {
+    train(other);
+    ADD_FAILURE() << "a changed learning rate was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("lr"), std::string::npos) << e.what();
+  }
+  TrainOptions finished = options_small("f.pt", 3, 4096);
+  finished.resume = (dir / "whole.pt").string();
+  try {
+    train(finished);
+    ADD_FAILURE() << "a finished checkpoint was accepted as a training state";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--init"), std::string::npos) << e.what();
+  }
+}
+
+// --init fine-tunes: the start is the given weights (zero epochs of
+// training would change nothing; a fine-tune at a tiny learning rate stays
+// close to them, far closer than a fresh model), the configuration and
+// normalisation are the checkpoint's even when the options say otherwise,
+// and the checkpoint records where it started. CS-LSTM's loss schedule goes
+// on from the initial run's epochs.
+TEST(Train, InitFineTunesFromTheGivenWeights) {
+  test::TempDir dir;
+  writeSplits(dir.path());
+  TrainOptions base;
+  base.model = "iaknn-nofl";
+  base.data_dir = dir.path().string();
+  base.out = (dir / "base.pt").string();
+  base.epochs = 2;
+  base.seed = 5;
+  base.threads = 1;
+  base.batch_size = 16;
+  base.hidden = 16;
+  train(base);
+  TrainOptions tune = base;
+  tune.out = (dir / "tuned.pt").string();
+  tune.init = base.out;
+  tune.epochs = 1;
+  tune.lr = 1e-7;
+  tune.hidden = 32;  // ignored: the architecture is the checkpoint's
+  tune.seed = 9;
+  train(tune);
+  TrainOptions fresh = tune;
+  fresh.init.clear();
+  fresh.hidden = 16;
+  fresh.out = (dir / "fresh.pt").string();
+  train(fresh);
+  const auto probe = motionWindows(8, 99);
+  const auto pb = makePredictor(base.out)->predict(pointers(probe));
+  const auto pt = makePredictor(tune.out)->predict(pointers(probe));
+  const auto pf = makePredictor(fresh.out)->predict(pointers(probe));
+  double d_tuned = 0, d_fresh = 0;
+  for (std::size_t i = 0; i < pb.mean.size(); ++i) {
+    d_tuned = std::max(d_tuned, double(std::abs(pt.mean[i] - pb.mean[i])));
+    d_fresh = std::max(d_fresh, double(std::abs(pf.mean[i] - pb.mean[i])));
+  }
+  EXPECT_LT(d_tuned, 0.05);
+  EXPECT_GT(d_fresh, 20 * d_tuned);
+  const Checkpoint ck = loadCheckpoint(tune.out);
+  EXPECT_EQ(ck.config.encoder_hidden, 16);
+  EXPECT_EQ(ck.config.feature_mean, loadCheckpoint(base.out).config.feature_mean);
+  const auto info = nlohmann::json::parse(ck.train_info);
+  EXPECT_EQ(info["start"]["init"], base.out);
+  EXPECT_EQ(info["start"]["init_checksum"], loadCheckpoint(base.out).checksum);
+  EXPECT_EQ(info["start"]["loss_epoch_offset"], 2);
+  EXPECT_EQ(info["seed"], 9);
+  TrainOptions wrong = tune;
+  wrong.model = "iaknn";
+  EXPECT_THROW(train(wrong), InputError);
 }
 
 // A training split larger than --memory-mb is streamed: 5,000 windows in

@@ -827,6 +827,73 @@ TEST(Sensor, VehicleScaleMixMultipliesEachVehiclesErrorByItsOwnUniformFactor) {
   EXPECT_NE(Sensor(mix, kDt, 8).vehicleScale(11), factors.vehicleScale(11));
 }
 
+// Stage 7: each vehicle's coverage draw is uniform and fixed for its life,
+// the share of vehicles a host sees is the configured coverage, the mix's
+// host levels are uniform in [coverage_min, coverage], and turning coverage
+// on changes no other stage's numbers.
+TEST(Sensor, CoverageKeepsItsShareOfVehiclesForTheirWholeLife) {
+  SensorParams base;
+  base.white_long_sigma_m = 0.3;
+  base.dropout_prob = 0.05;
+  SensorParams cov = base;
+  cov.coverage = 0.3;
+  constexpr int kVehicles = 2000, kSteps = 30;
+  StraightTraffic traffic(kVehicles);
+  Sensor plain(base, kDt, 7), covered(cov, kDt, 7);
+  std::vector<double> draw(kVehicles, -1.0);
+  for (int k = 0; k < kSteps; ++k) {
+    const WorldSnapshot a = plain.observe(traffic.at(k)), b = covered.observe(traffic.at(k));
+    // Every vehicle is still observed (the host is), at the same positions.
+    ASSERT_EQ(a.vehicles.size(), b.vehicles.size());
+    for (std::size_t i = 0; i < a.vehicles.size(); ++i) {
+      const VehicleState &va = a.vehicles[i], &vb = b.vehicles[i];
+      ASSERT_EQ(va.id, vb.id);
+      ASSERT_EQ(va.x_m, vb.x_m);
+      ASSERT_EQ(va.coverage_draw, 0.0);
+      ASSERT_EQ(va.coverage_level, 1.0);
+      ASSERT_EQ(vb.coverage_level, 0.3);
+      ASSERT_GE(vb.coverage_draw, 0.0);
+      ASSERT_LT(vb.coverage_draw, 1.0);
+      if (draw[vb.id] < 0) draw[vb.id] = vb.coverage_draw;
+      ASSERT_EQ(draw[vb.id], vb.coverage_draw) << "vehicle " << vb.id << " frame " << k;
+    }
+  }
+  // Visible share: binomial, 4 SE.
+  const VehicleState host = covered.observe(traffic.at(kSteps)).vehicles.front();
+  int visible = 0;
+  for (int i = 0; i < kVehicles; ++i) {
+    VehicleState v;
+    v.coverage_draw = draw[i];
+    visible += coveredFor(v, host);
+  }
+  EXPECT_NEAR(visible / double(kVehicles), 0.3, 4 * std::sqrt(0.3 * 0.7 / kVehicles));
+  // Another seed covers other vehicles; the same seed the same ones.
+  EXPECT_EQ(Sensor(cov, kDt, 7).coverageDraw(5), draw[5]);
+  EXPECT_NE(Sensor(cov, kDt, 8).coverageDraw(5), draw[5]);
+
+  // The mix: host levels uniform in [0.1, 1): mean 0.55, SD 0.9/√12.
+  SensorParams mix;
+  mix.coverage = 1.0;
+  mix.coverage_min = 0.1;
+  const Sensor m(mix, kDt, 3);
+  double sum = 0, lo = 1, hi = 0;
+  for (int i = 0; i < kVehicles; ++i) {
+    const double l = m.coverageLevel(i);
+    sum += l;
+    lo = std::min(lo, l);
+    hi = std::max(hi, l);
+  }
+  EXPECT_NEAR(sum / kVehicles, 0.55, 4 * 0.9 / std::sqrt(12.0 * kVehicles));
+  EXPECT_GE(lo, 0.1);
+  EXPECT_LT(hi, 1.0);
+  EXPECT_LT(lo, 0.11);
+  EXPECT_GT(hi, 0.99);
+  // coverage_min above coverage is no mix.
+  mix.coverage = 0.4;
+  mix.coverage_min = 0.9;
+  EXPECT_EQ(Sensor(mix, kDt, 3).coverageLevel(17), 0.4);
+}
+
 TEST(Sensor, SeededAndEachStageDrawsItsOwnNumbers) {
   IAKNN_PART(sameSeed);
   IAKNN_PART(stagesIndependent);

@@ -108,6 +108,12 @@ TEST(Suite, ShippedStressStagesSuiteSweepsEveryNoiseStagePastNgsimsLevel) {
   for (const SweepAxis& a : s.sweep) {
     axes.insert(a.name);
     SCOPED_TRACE(a.name);
+    // Coverage steps down from every vehicle (ngsim-like's value) to one in ten.
+    if (a.name == "coverage") {
+      EXPECT_EQ(a.values[0].front(), ngsim.coverage);
+      EXPECT_LE(a.values[0].back(), 0.1);
+      continue;
+    }
     EXPECT_EQ(a.level.front(), 0.0);  // from nothing ...
     bool has_ngsim = false;
     for (std::size_t l = 0; l < a.levels(); ++l) {
@@ -121,7 +127,8 @@ TEST(Suite, ShippedStressStagesSuiteSweepsEveryNoiseStagePastNgsimsLevel) {
     EXPECT_GE(a.level.back(), 3.0);
   }
   for (const char* stage :
-       {"white", "gauss_markov", "jitter", "time_varying", "kinematics", "dropouts", "outliers"}) {
+       {"white", "gauss_markov", "jitter", "time_varying", "kinematics", "dropouts", "outliers",
+        "coverage"}) {
     EXPECT_TRUE(axes.count(stage)) << stage;
   }
 }

@@ -85,6 +85,35 @@ TEST(WindowBuilder, FewerThanFiveNeighboursArePadded) {
   }
 }
 
+// Coverage: a neighbour whose draw is at or above the host's level is left
+// out, and the next closest covered vehicle takes its slot; the host is in
+// its own window whatever its draw.
+TEST(WindowBuilder, CoverageLeavesOutUncoveredNeighboursButNeverTheHost) {
+  auto covered = [](VehicleState v, double draw, double level) {
+    v.coverage_draw = draw;
+    v.coverage_level = level;
+    return v;
+  };
+  const auto b = staticScene({
+      covered(veh(1, 100, 0), 0.9, 0.5),   // host, itself uncovered for others
+      covered(veh(2, 110, 0), 0.7, 0.5),   // closest ahead, uncovered
+      covered(veh(3, 130, 0), 0.2, 0.5),   // covered
+      covered(veh(4, 95, 3.7), 0.49, 0.5), // covered, just
+      covered(veh(5, 90, -3.7), 0.5, 0.5), // draw == level: uncovered
+  });
+  const auto w = b.build(1, 2);
+  ASSERT_TRUE(w.has_value());
+  EXPECT_EQ(w->agent_ids, (std::vector<std::int64_t>{1, 4, 3, -1, -1, -1}));
+  // Host 3 (level 0.5) does not see host 1 (draw 0.9) either.
+  const auto w3 = b.build(3, 2);
+  ASSERT_TRUE(w3.has_value());
+  EXPECT_EQ(std::count(w3->agent_ids.begin(), w3->agent_ids.end(), 1), 0);
+  // A host with level 1 sees everyone.
+  const auto all = staticScene({covered(veh(1, 100, 0), 0.9, 1.0), covered(veh(2, 110, 0), 0.7, 0.5),
+                                covered(veh(5, 90, -3.7), 0.99, 0.5)});
+  EXPECT_EQ(all.build(1, 2)->agent_ids, (std::vector<std::int64_t>{1, 2, 5, -1, -1, -1}));
+}
+
 void limits() {
   // Same length everywhere, heading 0: centre offsets = bumper offsets.
   const auto b = staticScene({
