@@ -513,6 +513,56 @@ std::string trainInfo(const TrainOptions& o, const TrainReport& report,
       .dump();
 }
 
+// The epochs from st.epochs_done up to o.epochs, or until early stopping,
+// each ending by writing `<out>.state`.
+void runEpochs(const TrainOptions& o, const Splits& sp, const Checkpoint& ck,
+               torch::optim::Adam& opt, RunState& st, const std::vector<SceneWindow>& bn_sample) {
+  LearnedModel& model = *ck.model;
+  for (int epoch = st.epochs_done; epoch < o.epochs && !st.stopped; ++epoch) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const int loss_epoch = epoch + st.loss_epoch_offset;
+    EpochTrainer t(o, model, opt, ck.config, epoch, loss_epoch, sp.train.size);
+    if (sp.train.streamed()) {
+      trainStreamedEpoch(sp.train, st.block_order, sp.budget_windows, st.rng, t);
+    } else {
+      trainInMemoryEpoch(sp.train, st.order, st.rng, t);
+    }
+    t.progress.finish();
+    const double loss_sum = t.loss_sum;
+    const std::int64_t seen = t.seen;
+    st.train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    st.trained += seen;
+    if (o.recalibrate_bn) {
+      recalibrateBatchNorm(model, sp.train.streamed() ? bn_sample : sp.train.windows, ck.config,
+                           256, 4096);
+    }
+    const double val = validationLoss(model, sp.val, ck.config, loss_epoch);
+    st.history.push_back(
+        {{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
+    std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n",
+                 o.model.c_str(), epoch + 1, seen ? loss_sum / seen : 0.0, val,
+                 st.trained / std::max(1e-9, st.train_seconds));
+    st.epochs_done = epoch + 1;
+    // CS-LSTM switches loss (MSE -> NLL): restart the early-stopping record.
+    if (o.model == "cs-lstm" && loss_epoch == 2) st.best = 1e300;
+    if (val < st.best) {
+      st.best = val;
+      st.since_best = 0;
+      std::stringstream best_state;
+      torch::serialize::OutputArchive a;
+      model.save(a);
+      a.save_to(best_state);
+      st.best_weights = best_state.str();
+    } else if (++st.since_best >= o.patience) {
+      st.stopped = true;
+    }
+    // The state after every epoch: what --resume continues from.
+    Checkpoint state = ck;
+    state.train_state = st.save(opt);
+    saveCheckpoint(o.out + ".state", state);
+  }
+}
+
 TrainReport train(const TrainOptions& o) {
   if (std::find(kFilterBackwards.begin(), kFilterBackwards.end(), o.filter_backward) ==
       kFilterBackwards.end()) {
@@ -577,49 +627,7 @@ TrainReport train(const TrainOptions& o) {
                  o.model.c_str(), o.resume.c_str(), st.epochs_done,
                  st.stopped ? "early stopping" : "its last epoch");
   }
-  for (int epoch = st.epochs_done; epoch < o.epochs && !st.stopped; ++epoch) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const int loss_epoch = epoch + st.loss_epoch_offset;
-    EpochTrainer t(o, model, opt, ck.config, epoch, loss_epoch, sp.train.size);
-    if (sp.train.streamed()) {
-      trainStreamedEpoch(sp.train, st.block_order, sp.budget_windows, st.rng, t);
-    } else {
-      trainInMemoryEpoch(sp.train, st.order, st.rng, t);
-    }
-    t.progress.finish();
-    const double loss_sum = t.loss_sum;
-    const std::int64_t seen = t.seen;
-    st.train_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    st.trained += seen;
-    if (o.recalibrate_bn) {
-      recalibrateBatchNorm(model, sp.train.streamed() ? bn_sample : sp.train.windows, ck.config,
-                           256, 4096);
-    }
-    const double val = validationLoss(model, sp.val, ck.config, loss_epoch);
-    st.history.push_back(
-        {{"epoch", epoch + 1}, {"train_loss", seen ? loss_sum / seen : 0.0}, {"val_loss", val}});
-    std::fprintf(stderr, "%s epoch %d: train loss %.4f, val loss %.4f (%.0f windows/s)\n",
-                 o.model.c_str(), epoch + 1, seen ? loss_sum / seen : 0.0, val,
-                 st.trained / std::max(1e-9, st.train_seconds));
-    st.epochs_done = epoch + 1;
-    // CS-LSTM switches loss (MSE -> NLL): restart the early-stopping record.
-    if (o.model == "cs-lstm" && loss_epoch == 2) st.best = 1e300;
-    if (val < st.best) {
-      st.best = val;
-      st.since_best = 0;
-      std::stringstream best_state;
-      torch::serialize::OutputArchive a;
-      model.save(a);
-      a.save_to(best_state);
-      st.best_weights = best_state.str();
-    } else if (++st.since_best >= o.patience) {
-      st.stopped = true;
-    }
-    // The state after every epoch: what --resume continues from.
-    Checkpoint state = ck;
-    state.train_state = st.save(opt);
-    saveCheckpoint(o.out + ".state", state);
-  }
+  runEpochs(o, sp, ck, opt, st, bn_sample);
   report.epochs_run = st.epochs_done;
   const double best = st.best;
   const nlohmann::json& history = st.history;

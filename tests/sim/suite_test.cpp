@@ -100,6 +100,31 @@ TEST(Suite, SweepAxesGiveOneCellPerLevelWithTheirOverrides) {
   EXPECT_EQ(loadSuite(smokeSuite()).cells()[0].key().find('='), std::string::npos);
 }
 
+// Every shipped suite loads and resolves its cells' sensors; the
+// calibrated training mix draws coverage per host in [0.1, 1].
+TEST(Suite, EveryShippedSuiteLoads) {
+  int suites = 0;
+  for (const auto& e :
+       std::filesystem::directory_iterator(std::filesystem::path(kSourceDir) / "scenarios" / "suites")) {
+    if (e.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(e.path().string());
+    const Suite s = loadSuite(e.path());
+    ++suites;
+    for (const SuiteCell& c : s.cells()) {
+      EXPECT_NO_THROW((SensorSpec{c.sensor_profile, c.noise_scale, c.sensor_overrides}.params()));
+    }
+  }
+  EXPECT_GE(suites, 8);
+  const Suite mix =
+      loadSuite(std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "calibrated-mix.yaml");
+  const auto cells = mix.cells();
+  const SuiteCell& c = cells.front();
+  const SensorParams p = SensorSpec{c.sensor_profile, c.noise_scale, c.sensor_overrides}.params();
+  EXPECT_EQ(p.coverage, 1.0);
+  EXPECT_EQ(p.coverage_min, 0.1);
+  EXPECT_EQ(p.vehicle_scale_max, 4.0);
+}
+
 TEST(Suite, ShippedStressStagesSuiteSweepsEveryNoiseStagePastNgsimsLevel) {
   const Suite s =
       loadSuite(std::filesystem::path(kSourceDir) / "scenarios" / "suites" / "stress-stages.yaml");

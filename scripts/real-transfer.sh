@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# The README's "On real traffic" table: every learned model trained on SUMO
+# only (the shipped weights), on real NGSIM only, and on SUMO then
+# fine-tuned on real, scored with CV on real vehicles that none of them saw.
+#
+# The shared US-101 subset is split by vehicle with seed 1: test 20 % (the
+# held-out vehicles of `iaknn calibrate --holdout 0.2 --holdout-seed 1`),
+# val 10 % (early stopping), train 70 %. Training windows hold only their
+# split's vehicles (--neighbours own); the test windows' hosts see every
+# vehicle of the file, as a sensor would, with the other vehicles' futures
+# masked (--neighbours all). Fine-tuning also runs on 10 % and 30 % of the
+# training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7).
+# One thread per training, two side by side; about 45 minutes on 2 cores.
+#   bash scripts/real-transfer.sh            # writes runs/real-transfer
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=${IAKNN:-build/apps/iaknn}
+REAL=${REAL:-../shared/data/ngsim/us101-0750am-subset.csv}
+OUT=${OUT:-runs/real-transfer}
+SEED=${SEED:-1}
+EPOCHS=${EPOCHS:-8}        # real only
+TUNE_EPOCHS=${TUNE_EPOCHS:-4}
+TUNE_LR=${TUNE_LR:-3e-4}
+mkdir -p "$OUT"
+split() {  # dir shares neighbours cadence
+  [ -f "$OUT/$1/dataset.json" ] ||
+    $B ngsim-windows --input "$REAL" --out "$OUT/$1" --split "$2" --neighbours "$3" \
+      --seed "$SEED" --cadence-frames "$4" > "$OUT/$1.log"
+}
+split data "test=0.2,val=0.1,train=0.7" own 2
+split data30 "test=0.2,val=0.1,train=0.21" own 2
+split data10 "test=0.2,val=0.1,train=0.07" own 2
+split held "test=0.2" all 10
+LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1 --filter-steps 5)
+flags() {  # the shipped recipe's flags of a model (scripts/train-models.sh)
+  case $1 in
+    iaknn) echo "${LAYER[*]} --nll-weight 1 --noise-input innovation" ;;
+    iaknn-nofl) echo "${LAYER[*]}" ;;
+    *) echo "" ;;
+  esac
+}
+fit() {  # name model data [flags...]
+  local name=$1 model=$2 data=$3
+  shift 3
+  [ -f "$OUT/$name.pt" ] && return
+  $B train --model "$model" --data "$OUT/$data" --out "$OUT/$name.pt" --seed "$SEED" \
+    --threads 1 --patience 3 "$@" > "$OUT/$name.train.log" 2>&1
+}
+real() { fit "$1-real" "$1" data --epochs "$EPOCHS" $(flags "$1"); }
+tune() { fit "$1-ft$2" "$1" "$3" --init "$1" --epochs "$TUNE_EPOCHS" --lr "$TUNE_LR"; }
+{ real cs-lstm && tune iaknn 10 data10 && tune iaknn 30 data30 && tune iaknn-nofl "" data; } &
+lane=$!
+real iaknn
+real iaknn-nofl
+real s-lstm
+tune iaknn "" data
+tune cs-lstm "" data
+tune s-lstm "" data
+wait "$lane"
+MODELS=(--model cv)
+for m in iaknn iaknn-nofl cs-lstm s-lstm; do
+  MODELS+=(--model "$m=$m" --model "$m-real=$OUT/$m-real.pt" --model "$m-ft=$OUT/$m-ft.pt")
+done
+MODELS+=(--model "iaknn-ft10=$OUT/iaknn-ft10.pt" --model "iaknn-ft30=$OUT/iaknn-ft30.pt")
+$B evaluate --data "$OUT/held/test.h5" --out "$OUT/eval" "${MODELS[@]}"
