@@ -63,3 +63,11 @@ for m in iaknn iaknn-nofl cs-lstm s-lstm; do
 done
 MODELS+=(--model "iaknn-ft10=$OUT/iaknn-ft10.pt" --model "iaknn-ft30=$OUT/iaknn-ft30.pt")
 $B evaluate --data "$OUT/held/test.h5" --out "$OUT/eval" "${MODELS[@]}"
+# One plot per model of RMSE against horizon for the three regimes (and the
+# 10 % / 30 % fine-tunes for IaKNN): $OUT/eval-MODEL/rmse.png.
+for m in iaknn iaknn-nofl cs-lstm s-lstm; do
+  extra=()
+  [ "$m" = iaknn ] && extra=(--model "iaknn-ft10=$OUT/iaknn-ft10.pt" --model "iaknn-ft30=$OUT/iaknn-ft30.pt")
+  $B evaluate --data "$OUT/held/test.h5" --out "$OUT/eval-$m" --model cv --model "$m-sumo=$m" \
+    --model "$m-real=$OUT/$m-real.pt" --model "$m-ft=$OUT/$m-ft.pt" "${extra[@]}" > /dev/null
+done

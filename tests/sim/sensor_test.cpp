@@ -200,8 +200,8 @@ TEST(SensorFields, EveryFieldIsNamedOnceAndRoundTrips) {
   std::set<std::string> names;
   for (const auto& f : fields)
     EXPECT_TRUE(names.insert(f.name).second) << f.name << " listed twice";
-  // One entry per member of SensorParams (22 numbers, 3 integers, 1 flag).
-  EXPECT_EQ(fields.size(), 27u);
+  // One entry per member of SensorParams (25 numbers, 3 integers, 1 flag).
+  EXPECT_EQ(fields.size(), 29u);
   // Each name reaches its own member: give every field a distinct legal
   // value, then read every one back.
   SensorParams p;
