@@ -627,6 +627,22 @@ TrainReport train(const TrainOptions& o) {
                  o.model.c_str(), o.resume.c_str(), st.epochs_done,
                  st.stopped ? "early stopping" : "its last epoch");
   }
+  if (!o.init.empty()) {
+    // A fine-tune's early stopping starts from the initial weights: a run
+    // that never beats them on validation gives them back (epoch 0).
+    if (o.recalibrate_bn) {
+      recalibrateBatchNorm(model, sp.train.streamed() ? bn_sample : sp.train.windows, ck.config,
+                           256, 4096);
+    }
+    st.best = validationLoss(model, sp.val, ck.config, st.loss_epoch_offset);
+    st.history.push_back({{"epoch", 0}, {"val_loss", st.best}});
+    std::fprintf(stderr, "%s epoch 0 (--init): val loss %.4f\n", o.model.c_str(), st.best);
+    std::stringstream initial;
+    torch::serialize::OutputArchive a;
+    model.save(a);
+    a.save_to(initial);
+    st.best_weights = initial.str();
+  }
   runEpochs(o, sp, ck, opt, st, bn_sample);
   report.epochs_run = st.epochs_done;
   const double best = st.best;

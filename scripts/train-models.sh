@@ -20,12 +20,21 @@ EPOCHS=${EPOCHS:-8}
 mkdir -p models
 [ -f "$DATA/train.h5" ] || $B generate --suite "$SUITE" --out "$DATA" --jobs 2
 # RESUME=1 keeps every model whose training log ends by writing its file
-# (training is bit-reproducible, so a finished model would come out the same).
+# (training is bit-reproducible, so a finished model would come out the same)
+# and continues an interrupted one from the state its last epoch left
+# (models/NAME.pt.state, `iaknn train --resume`), appending to its log.
 done_before() { [ -n "${RESUME:-}" ] && tail -n1 "models/$1.train.log" 2>/dev/null | grep -q "wrote models/$1\.$2\$"; }
 train() {  # model epochs [extra flags]
   local m=$1 e=$2
   shift 2
   if done_before "$m" pt; then echo "train-models: $m kept (RESUME)"; return; fi
+  if [ -n "${RESUME:-}" ] && [ -f "models/$m.pt.state" ]; then
+    echo "train-models: $m continues from models/$m.pt.state (RESUME)"
+    $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
+      --threads 1 --max-train-windows "$MAXW" --patience 3 --resume "models/$m.pt.state" "$@" \
+      >> "models/$m.train.log" 2>&1
+    return
+  fi
   $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
     --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
 }

@@ -273,6 +273,20 @@ TEST(Train, InitFineTunesFromTheGivenWeights) {
   EXPECT_EQ(info["start"]["init_checksum"], loadCheckpoint(base.out).checksum);
   EXPECT_EQ(info["start"]["loss_epoch_offset"], 2);
   EXPECT_EQ(info["seed"], 9);
+  EXPECT_EQ(info["history"][0]["epoch"], 0);  // the initial weights, validated
+  // A fine-tune that never beats its start on validation gives the start
+  // back: at a learning rate far too large, every epoch is worse.
+  TrainOptions wild = tune;
+  wild.out = (dir / "wild.pt").string();
+  wild.lr = 0.3;
+  train(wild);
+  const auto wild_info = nlohmann::json::parse(loadCheckpoint(wild.out).train_info);
+  for (std::size_t e = 1; e < wild_info["history"].size(); ++e) {
+    EXPECT_GT(wild_info["history"][e]["val_loss"].get<double>(),
+              wild_info["history"][0]["val_loss"].get<double>());
+  }
+  const auto pw = makePredictor(wild.out)->predict(pointers(probe));
+  for (std::size_t i = 0; i < pb.mean.size(); ++i) ASSERT_NEAR(pw.mean[i], pb.mean[i], 1e-4) << i;
   TrainOptions wrong = tune;
   wrong.model = "iaknn";
   EXPECT_THROW(train(wrong), InputError);
