@@ -10,7 +10,7 @@
 # vehicle of the file, as a sensor would, with the other vehicles' futures
 # masked (--neighbours all). Fine-tuning also runs on 10 % and 30 % of the
 # training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7).
-# One thread per training, two side by side; about 45 minutes on 2 cores.
+# One thread per training, two side by side; about an hour on 2 cores.
 #   bash scripts/real-transfer.sh            # writes runs/real-transfer
 set -euo pipefail
 cd "$(dirname "$0")/.."
