@@ -440,15 +440,23 @@ struct RunState {
     return out.str();
   }
 
+  // InputError naming the file for a state that cannot be read, lacks a
+  // field, or was trained with other options.
   void restore(const std::string& bytes, torch::optim::Adam& opt, const std::string& path) {
-    torch::serialize::InputArchive a, optimiser;
     try {
-      std::stringstream in(bytes);
-      a.load_from(in);
+      restoreFrom(bytes, opt, path);
     } catch (const c10::Error& e) {
       throw InputError("--resume: training state in '" + path +
                        "' cannot be read: " + e.what_without_backtrace());
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError("--resume: training state in '" + path + "' is incomplete: " + e.what());
     }
+  }
+
+  void restoreFrom(const std::string& bytes, torch::optim::Adam& opt, const std::string& path) {
+    torch::serialize::InputArchive a, optimiser;
+    std::stringstream in(bytes);
+    a.load_from(in);
     c10::IValue v;
     a.read("record", v);
     const nlohmann::json record = nlohmann::json::parse(v.toStringRef());

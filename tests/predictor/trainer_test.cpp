@@ -107,13 +107,16 @@ INSTANTIATE_TEST_SUITE_P(AllLearnedModels, LossFalls,
                          ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"));
 
 // Writes train.h5 / val.h5 the way `iaknn generate` does.
-void writeSplits(const std::filesystem::path& dir) {
+void writeSplits(const std::filesystem::path& dir, int train_windows = 48, int val_windows = 16,
+                 std::uint64_t seed = 11) {
   WindowSpec spec;
   spec.history_frames = kH;
   spec.horizon_frames = kL;
   spec.agents = kN;
-  writeDataset(dir / "train.h5", motionWindows(48, 11), spec, {{"software_version", "test"}});
-  writeDataset(dir / "val.h5", motionWindows(16, 12), spec, {{"software_version", "test"}});
+  writeDataset(dir / "train.h5", motionWindows(train_windows, seed), spec,
+               {{"software_version", "test"}});
+  writeDataset(dir / "val.h5", motionWindows(val_windows, seed + 1), spec,
+               {{"software_version", "test"}});
 }
 
 TEST(Train, IsDeterministicForASeedOnOneThread) {
@@ -158,12 +161,7 @@ TEST(Train, IsDeterministicForASeedOnOneThread) {
 TEST(Train, ResumeContinuesARunExactlyAsIfUninterrupted) {
   test::TempDir dir, big;
   writeSplits(dir.path());
-  WindowSpec spec;
-  spec.history_frames = kH;
-  spec.horizon_frames = kL;
-  spec.agents = kN;
-  writeDataset(big / "train.h5", motionWindows(4200, 21), spec, {{"software_version", "test"}});
-  writeDataset(big / "val.h5", motionWindows(50, 22), spec, {{"software_version", "test"}});
+  writeSplits(big.path(), 4200, 50, 21);
   auto options = [&](const test::TempDir& data, const std::string& model, const std::string& name,
                      int epochs, std::int64_t memory_mb) {
     TrainOptions o;
