@@ -588,8 +588,9 @@ std::vector<VehiclePart> partitionVehicles(const std::vector<Row>& rows,
     }
     total += share;
   }
-  if (total > 1.0 + 1e-9) {
-    throw InputError("split shares sum to " + std::to_string(total) + "; allowed: at most 1");
+  if (std::abs(total - 1.0) > 1e-6) {
+    throw InputError("split shares sum to " + std::to_string(total) +
+                     "; allowed: shares that sum to 1 (name the rest, e.g. rest=0.63)");
   }
   const std::vector<std::int64_t> ids = shuffledIds(rows, seed);
   std::vector<VehiclePart> parts;
@@ -604,6 +605,10 @@ std::vector<VehiclePart> partitionVehicles(const std::vector<Row>& rows,
     const std::size_t end = shareEnd(cumulative, ids.size());
     p.ids.assign(ids.begin() + static_cast<std::ptrdiff_t>(begin),
                  ids.begin() + static_cast<std::ptrdiff_t>(end));
+    if (p.ids.empty()) {
+      throw InputError("split '" + name + "' (share " + std::to_string(share) + ") gets none of the " +
+                       std::to_string(ids.size()) + " vehicles; allowed: a share of at least one vehicle");
+    }
     std::sort(p.ids.begin(), p.ids.end());
     for (std::int64_t id : p.ids) part_of[id] = parts.size();
     parts.push_back(std::move(p));

@@ -110,9 +110,9 @@ VehicleSplit splitVehicles(const std::vector<Row>& rows, double held_share, std:
 // round(C_{k-1} n) to round(C_k n) with C the running sum. So the first
 // share's vehicles are splitVehicles' held-out ones for that share and
 // seed, and a smaller later share holds the first vehicles of a larger one
-// (val=0.2,train=0.08 trains on a tenth of val=0.2,train=0.8's training
-// vehicles). Shares must be in (0, 1] and sum to at most 1 (the rest is
-// unused); InputError otherwise.
+// (val=0.2,train=0.08,rest=0.72 trains on a tenth of val=0.2,train=0.8's training
+// vehicles). Shares must be in (0, 1], sum to 1 and give every part at
+// least one vehicle; InputError otherwise.
 struct VehiclePart {
   std::string name;
   double share = 0.0;

@@ -9,7 +9,8 @@
 # split's vehicles (--neighbours own); the test windows' hosts see every
 # vehicle of the file, as a sensor would, with the other vehicles' futures
 # masked (--neighbours all). Fine-tuning also runs on 10 % and 30 % of the
-# training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7).
+# training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7;
+# the rest of each file is written as rest.h5 and not used).
 # One thread per training, two side by side; about an hour on 2 cores.
 #   bash scripts/real-transfer.sh            # writes runs/real-transfer
 set -euo pipefail
@@ -28,9 +29,9 @@ split() {  # dir shares neighbours cadence
       --seed "$SEED" --cadence-frames "$4" > "$OUT/$1.log"
 }
 split data "test=0.2,val=0.1,train=0.7" own 2
-split data30 "test=0.2,val=0.1,train=0.21" own 2
-split data10 "test=0.2,val=0.1,train=0.07" own 2
-split held "test=0.2" all 10
+split data30 "test=0.2,val=0.1,train=0.21,rest=0.49" own 2
+split data10 "test=0.2,val=0.1,train=0.07,rest=0.63" own 2
+split held "test=0.2,rest=0.8" all 10
 LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1 --filter-steps 5)
 flags() {  # the shipped recipe's flags of a model (scripts/train-models.sh)
   case $1 in

@@ -351,13 +351,15 @@ TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
     ASSERT_EQ(windows.size(), card["windows"][split].get<std::size_t>());
     for (const SceneWindow& win : windows) {
       for (std::int64_t id : win.agent_ids) {
-        if (id >= 0) ASSERT_TRUE(std::binary_search(ids.begin(), ids.end(), id)) << split << " " << id;
+        if (id >= 0) {
+          ASSERT_TRUE(std::binary_search(ids.begin(), ids.end(), id)) << split << " " << id;
+        }
       }
     }
   }
   const Result all_n = iaknn(dir, "ngsim-windows --input " + quote(file) +
-                                      " --out held --split val=0.2 --neighbours all --seed 3 "
-                                      "--cadence-frames 4");
+                                      " --out held --split val=0.2,rest=0.8 --neighbours all "
+                                      "--seed 3 --cadence-frames 4");
   ASSERT_EQ(all_n.code, 0) << all_n.err;
   const auto held = readDataset(dir / "held" / "val.h5");
   ASSERT_EQ(held.size(), card["windows"]["val"].get<std::size_t>());  // the same hosts
@@ -383,11 +385,20 @@ TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
   ASSERT_TRUE(m["models"].contains("nofl-ft")) << m["models"].dump();
   ASSERT_TRUE(m["models"].contains("iaknn-nofl-k5"));
   EXPECT_NE(m["models"]["nofl-ft"]["host"].dump(), m["models"]["iaknn-nofl-k5"]["host"].dump());
-  // Bad input: shares over 1, a share that is not NAME=SHARE, --seed alone,
-  // --resume with a finished checkpoint, two models under one name.
-  for (const std::string bad :
+  ASSERT_EQ(iaknn(dir, "ngsim-windows --input " + quote(file) +
+                           " --out short --split train=0.8,val=0.2 --history-frames 10")
+                .code,
+            0);
+  // Bad input: shares over or under 1, a share that is not NAME=SHARE, a
+  // split left empty, --init with a checkpoint of another window shape,
+  // --seed alone, --resume with a finished checkpoint, two models under
+  // one name.
+  for (const std::string& bad :
        {"ngsim-windows --input " + quote(file) + " --out x --split train=0.9,val=0.2",
         "ngsim-windows --input " + quote(file) + " --out x --split train",
+        "ngsim-windows --input " + quote(file) + " --out x --split train=0.5,val=0.3",
+        "ngsim-windows --input " + quote(file) + " --out x --split train=0.999,val=0.001",
+        std::string("train --model iaknn-nofl --data short --init iaknn-nofl --out z.pt"),
         "ngsim-windows --input " + quote(file) + " --out x.h5 --seed 2",
         std::string("train --model iaknn-nofl --data real --resume ft.pt --out y.pt"),
         std::string("evaluate --data held/val.h5 --model a=cv --model a=cv-ls --out e2")}) {

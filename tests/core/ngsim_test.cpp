@@ -708,7 +708,7 @@ TEST(NgsimSplit, PartitionsCutOneShuffleInTheOrderListed) {
   std::sort(all.begin(), all.end());
   EXPECT_EQ(std::adjacent_find(all.begin(), all.end()), all.end());  // disjoint
   EXPECT_EQ(all.size(), 50u);
-  const auto tenth = partitionVehicles(rows, {{"val", 0.2}, {"train", 0.08}}, 4);
+  const auto tenth = partitionVehicles(rows, {{"val", 0.2}, {"train", 0.08}, {"rest", 0.72}}, 4);
   EXPECT_EQ(tenth[0].ids, full[0].ids);
   EXPECT_EQ(tenth[1].ids.size(), 4u);
   for (std::int64_t id : tenth[1].ids) {
@@ -716,6 +716,11 @@ TEST(NgsimSplit, PartitionsCutOneShuffleInTheOrderListed) {
   }
   EXPECT_THROW(partitionVehicles(rows, {{"a", 0.7}, {"b", 0.4}}, 1), InputError);
   EXPECT_THROW(partitionVehicles(rows, {{"a", 0.0}}, 1), InputError);
+  EXPECT_THROW(partitionVehicles(rows, {{"a", 0.5}, {"b", 0.3}}, 1), InputError);  // sums to 0.8
+  // A share too small for one of the 50 vehicles leaves its split empty.
+  EXPECT_THROW(partitionVehicles(rows, {{"a", 0.995}, {"b", 0.005}}, 1), InputError);
+  // Reproducible for a seed.
+  EXPECT_EQ(partitionVehicles(rows, {{"val", 0.2}, {"train", 0.8}}, 4)[1].ids, full[1].ids);
   const auto shares = parseShares("train=0.8,val=0.2", "--split");
   ASSERT_EQ(shares.size(), 2u);
   EXPECT_EQ(shares[0], (std::pair<std::string, double>{"train", 0.8}));

@@ -272,6 +272,16 @@ TEST(Train, InitFineTunesFromTheGivenWeights) {
   EXPECT_EQ(info["start"]["loss_epoch_offset"], 2);
   EXPECT_EQ(info["seed"], 9);
   EXPECT_EQ(info["history"][0]["epoch"], 0);  // the initial weights, validated
+  // Without batch-norm recalibration, that first validation loss is the
+  // checkpoint's own: the one its run recorded for the weights it kept.
+  TrainOptions same = tune;
+  same.out = (dir / "same.pt").string();
+  same.recalibrate_bn = false;
+  train(same);
+  const auto same_info = nlohmann::json::parse(loadCheckpoint(same.out).train_info);
+  const auto base_info = nlohmann::json::parse(loadCheckpoint(base.out).train_info);
+  EXPECT_DOUBLE_EQ(same_info["history"][0]["val_loss"].get<double>(),
+                   base_info["best_val_loss"].get<double>());
   // A fine-tune that never beats its start on validation gives the start
   // back: at a learning rate far too large, every epoch is worse.
   TrainOptions wild = tune;
