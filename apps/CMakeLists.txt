@@ -6,6 +6,7 @@ add_executable(iaknn
   render_command.cpp
   suite_command.cpp
   run_command.cpp
+  drive_command.cpp
   generate_command.cpp
   evaluate_command.cpp
   inspect_command.cpp

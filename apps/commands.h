@@ -21,6 +21,7 @@ Command addTrainCommand(CLI::App& app);
 Command addEvaluateCommand(CLI::App& app);
 Command addVersionCommand(CLI::App& app);
 Command addRunCommand(CLI::App& app);
+Command addDriveCommand(CLI::App& app);
 Command addSuiteCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
 Command addRealismCommand(CLI::App& app);

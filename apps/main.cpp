@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
       iaknn::apps::addGenerateCellCommand(app), iaknn::apps::addInspectCommand(app),
       iaknn::apps::addNgsimWindowsCommand(app), iaknn::apps::addTrainCommand(app),
       iaknn::apps::addEvaluateCommand(app),     iaknn::apps::addRunCommand(app),
+      iaknn::apps::addDriveCommand(app),
       iaknn::apps::addSuiteCommand(app),        iaknn::apps::addRenderCommand(app),
       iaknn::apps::addRealismCommand(app),      iaknn::apps::addCalibrateCommand(app),
       iaknn::apps::addVerifyCommand(app),

@@ -20,6 +20,7 @@
 #include "core/error.h"
 #include "core/progress.h"
 #include "core/yaml_reader.h"
+#include "eval/drive_report.h"
 #include "eval/suite_report.h"
 #include "predictor/predictor.h"
 #include "sim/suite.h"
@@ -134,16 +135,30 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
   return submitSlurm(p, a.slurm);
 }
 
-// The child process that runs one cell of the suite into `dir`.
+// The child process that runs one cell of the suite into `dir`: an
+// `iaknn run`, or for a drive: suite an `iaknn drive`.
 Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite,
             const sim::SuiteCell& c, const std::vector<std::string>& models,
             const std::filesystem::path& dir, const std::filesystem::path& out) {
-  std::vector<std::string> args = cellArgs(self, "run", suite, c, dir);
+  std::vector<std::string> args = cellArgs(self, suite.drive.enabled ? "drive" : "run", suite, c, dir);
   // The suite confirmed its cost.
-  args.insert(args.end(),
-              {"--threads", std::to_string(a.threads), "--quiet", "--record", a.record, "--yes"});
+  args.insert(args.end(), {"--threads", std::to_string(a.threads), "--quiet", "--yes"});
+  if (suite.drive.enabled) {
+    // The closed loop replans at the scenario's ego.replan_s, not at a cadence.
+    const auto it = std::find(args.begin(), args.end(), "--cadence");
+    args.erase(it, it + 2);
+    if (suite.drive.egos > 0) args.insert(args.end(), {"--egos", std::to_string(suite.drive.egos)});
+    if (!suite.drive.planner.empty()) args.insert(args.end(), {"--planner", suite.drive.planner});
+  } else {
+    args.insert(args.end(), {"--record", a.record});
+  }
   for (const auto& m : models) args.insert(args.end(), {"--model", m});
   return {args, out / "cells" / (c.key() + ".log"), c.key()};
+}
+
+// Whether a cell's directory holds a finished run (its last file).
+bool cellDone(const sim::Suite& suite, const std::filesystem::path& dir) {
+  return std::filesystem::exists(dir / (suite.drive.enabled ? "drive.json" : "run.json"));
 }
 
 int runSuite(const SuiteArgs& a) {
@@ -154,8 +169,19 @@ int runSuite(const SuiteArgs& a) {
   if (models.empty()) {
     throw InputError("suite '" + a.suite + "': field 'models' is missing and no --model was given");
   }
-  loadModels(models);  // fail before any run
+  {
+    // Fail before any run (`sumo` is the drive suites' reference, not a model).
+    std::vector<std::string> loadable;
+    for (const auto& m : models) {
+      if (!(suite.drive.enabled && m == "sumo")) loadable.push_back(m);
+    }
+    loadModels(loadable);
+  }
   confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
+  if (a.slurm.enabled && suite.drive.enabled) {
+    throw InputError("suite '" + a.suite + "': --slurm does not run drive: suites yet; run it "
+                     "locally (--jobs, --shard)");
+  }
   if (a.slurm.enabled) return submitSuite(a, suite, models);
   int shard_k = 1, shard_n = 1;
   if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);
@@ -172,8 +198,8 @@ int runSuite(const SuiteArgs& a) {
     ++mine;
     const sim::SuiteCell& c = all[i];
     const auto dir = out / "cells" / c.key();
-    // run.json is written last: its presence marks a finished cell.
-    if (std::filesystem::exists(dir / "run.json")) {
+    // run.json (drive.json) is written last: its presence marks a finished cell.
+    if (cellDone(suite, dir)) {
       ++done_before;
       continue;
     }
@@ -207,13 +233,16 @@ int runSuite(const SuiteArgs& a) {
     spdlog::error("cell {} failed (exit {}){}; log: {}", f.label, f.exit_code,
                   tail.empty() ? "" : ": " + tail, f.log.string());
   }
+  if (suite.drive.enabled) {
+    std::fputs(eval::writeDriveSuiteReport(out, suite.name).c_str(), stdout);
+  }
   std::vector<eval::CellResult> results = finishedCells(out);
   if (!results.empty()) {
     const std::string md = eval::writeSuiteReport(out, suite.name, std::move(results));
     std::fputs(md.c_str(), stdout);
   }
-  std::printf("\n%zu cells run in %.1f s; results: %s/results.md\n", jobs.size() - failures.size(),
-              wall_s, out.c_str());
+  std::printf("\n%zu cells run in %.1f s; results: %s/%s\n", jobs.size() - failures.size(), wall_s,
+              out.c_str(), suite.drive.enabled ? "drive_results.md" : "results.md");
   if (!failures.empty()) {
     throw RuntimeFailure(std::to_string(failures.size()) + " of " + std::to_string(jobs.size()) +
                          " cells failed (first: " + failures.front().label + ", log " +

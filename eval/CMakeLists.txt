@@ -5,6 +5,9 @@ add_library(iaknn_eval
   online_run.cpp
   online_stages.cpp
   online_scorer.cpp
+  drive.cpp
+  drive_report.cpp
+  planner.cpp
   prediction_log.cpp
   run_report.cpp
   suite_report.cpp

@@ -76,6 +76,7 @@ endfunction()
 iaknn_add_network(us101)
 iaknn_add_network(i80)
 iaknn_add_network(lane1)  # tests: one lane, ends 60 m after the study area
+iaknn_add_network(lane2)  # tests: two lanes (closed-loop lane changes)
 iaknn_add_network(curve)  # tests: an S-curve with an on-ramp
 
 add_custom_target(networks ALL DEPENDS ${_iaknn_network_files})

@@ -234,6 +234,58 @@ void readRunSections(const YamlReader& r, const YAML::Node& root, Scenario& s) {
   }
 }
 
+// ego: the closed loop's vehicles (drive).
+void readEgo(const YamlReader& r, const YAML::Node& root, const Network& net, Scenario& s) {
+  if (!root["ego"].IsDefined()) return;
+  const YAML::Node n = root["ego"];
+  r.checkKeys(n, "ego", {"count", "first_depart_s", "interval_s", "route", "planner", "replan_s",
+                         "length_m", "width_m", "params"});
+  EgoConfig& e = s.ego;
+  const double count = r.optNumber(n, "ego", "count", 1.0, 1.0, 1000.0);
+  if (std::floor(count) != count) r.fail("ego.count", "value must be a whole number in [1, 1000]");
+  e.count = static_cast<int>(count);
+  e.first_depart_s = r.optNumber(n, "ego", "first_depart_s", e.first_depart_s, 0.0, 86400.0);
+  e.interval_s = r.optNumber(n, "ego", "interval_s", e.interval_s, s.step_length_s, 3600.0);
+  std::vector<std::string> routes;
+  for (const RouteSpec& rs : net.routes) routes.push_back(rs.id);
+  e.route = n["route"].IsDefined() ? r.choice(n["route"], "ego.route", routes) : routes.at(0);
+  if (n["planner"].IsDefined()) e.planner = r.choice(n["planner"], "ego.planner", plannerNames());
+  e.replan_s = r.optNumber(n, "ego", "replan_s", e.replan_s, s.step_length_s, 5.0);
+  e.length_m = r.optNumber(n, "ego", "length_m", e.length_m, 2.0, 20.0);
+  e.width_m = r.optNumber(n, "ego", "width_m", e.width_m, 1.0, 3.0);
+  if (n["params"].IsDefined()) {
+    const YAML::Node p = n["params"];
+    PlannerParams& q = e.params;
+    r.checkKeys(p, "ego.params",
+                {"time_gap_s", "margin_m", "k_sigma", "accel_max_mps2", "decel_comfort_mps2",
+                 "decel_max_mps2", "speed_gain_s", "jerk_max_mps3", "desired_speed_factor",
+                 "plan_horizon_s",
+                 "lc_gain_mps2", "lc_politeness", "lc_duration_s", "lc_cooldown_s"});
+    const std::string f = "ego.params";
+    q.time_gap_s = r.optNumber(p, f, "time_gap_s", q.time_gap_s, 0.0, 10.0);
+    q.margin_m = r.optNumber(p, f, "margin_m", q.margin_m, 0.0, 50.0);
+    q.k_sigma = r.optNumber(p, f, "k_sigma", q.k_sigma, 0.0, 10.0);
+    q.accel_max_mps2 = r.optNumber(p, f, "accel_max_mps2", q.accel_max_mps2, 0.1, 10.0);
+    q.decel_comfort_mps2 = r.optNumber(p, f, "decel_comfort_mps2", q.decel_comfort_mps2, 0.1, 10.0);
+    q.decel_max_mps2 = r.optNumber(p, f, "decel_max_mps2", q.decel_max_mps2, q.decel_comfort_mps2, 15.0);
+    q.speed_gain_s = r.optNumber(p, f, "speed_gain_s", q.speed_gain_s, 0.1, 30.0);
+    q.jerk_max_mps3 = r.optNumber(p, f, "jerk_max_mps3", q.jerk_max_mps3, 0.1, 1000.0);
+    q.desired_speed_factor =
+        r.optNumber(p, f, "desired_speed_factor", q.desired_speed_factor, 0.1, 2.0);
+    q.plan_horizon_s = r.optNumber(p, f, "plan_horizon_s", q.plan_horizon_s, 0.1, s.hosts.horizon_s);
+    q.lc_gain_mps2 = r.optNumber(p, f, "lc_gain_mps2", q.lc_gain_mps2, 0.0, 10.0);
+    q.lc_politeness = r.optNumber(p, f, "lc_politeness", q.lc_politeness, 0.0, 2.0);
+    q.lc_duration_s = r.optNumber(p, f, "lc_duration_s", q.lc_duration_s, 0.1, s.hosts.horizon_s);
+    q.lc_cooldown_s = r.optNumber(p, f, "lc_cooldown_s", q.lc_cooldown_s, 0.0, 600.0);
+  }
+  const double steps = e.replan_s / s.step_length_s;
+  if (std::abs(steps - std::round(steps)) > 1e-6) {
+    r.fail("ego.replan_s", "value " + YamlReader::fmt(e.replan_s) +
+                               " must be a whole multiple of step_length_s (" +
+                               YamlReader::fmt(s.step_length_s) + ")");
+  }
+}
+
 }  // namespace
 
 Scenario loadScenario(const std::filesystem::path& path) {
@@ -243,7 +295,7 @@ Scenario loadScenario(const std::filesystem::path& path) {
   r.checkKeys(root, "",
               {"name", "description", "network", "seed", "duration_s", "warmup_s", "step_length_s",
                "demand", "bottleneck_speed_mps", "hov_share", "vehicle_mix", "drivers",
-               "study_area", "sensor", "hosts", "prediction", "sumo"});
+               "study_area", "sensor", "hosts", "prediction", "sumo", "ego"});
 
   Scenario s;
   s.source = path;
@@ -289,6 +341,8 @@ Scenario loadScenario(const std::filesystem::path& path) {
   readStudyArea(r, root, net, s);
   readSensor(r, root, s);
   readRunSections(r, root, s);
+  readEgo(r, root, net, s);
+  checkEgoTimes(s);
   // Cross-field checks.
   const double steps = s.prediction.cadence_s / s.step_length_s;
   if (std::abs(steps - std::round(steps)) > 1e-6) {
@@ -297,6 +351,22 @@ Scenario loadScenario(const std::filesystem::path& path) {
                                        YamlReader::fmt(s.step_length_s) + ")");
   }
   return s;
+}
+
+void checkEgoTimes(const Scenario& s) {
+  const EgoConfig& e = s.ego;
+  if (e.count <= 0) return;
+  // Every ego must enter while there is still a whole horizon to drive.
+  const double last_s = e.first_depart_s + (e.count - 1) * e.interval_s;
+  const double latest_s = s.duration_s - s.hosts.history_s - s.hosts.horizon_s;
+  if (last_s > latest_s) {
+    YamlReader(s.source).fail(
+        "ego", "the last of " + std::to_string(e.count) + " egos would depart " +
+                   YamlReader::fmt(last_s) + " s after the warm-up, later than " +
+                   YamlReader::fmt(latest_s) + " s (duration_s " + YamlReader::fmt(s.duration_s) +
+                   " minus a history and a horizon); allowed: fewer egos, an earlier "
+                   "first_depart_s, a shorter interval_s or a longer duration");
+  }
 }
 
 std::filesystem::path resolveScenarioPath(const std::string& name_or_path) {
@@ -316,6 +386,31 @@ std::filesystem::path resolveScenarioPath(const std::string& name_or_path) {
   throw InputError("scenario '" + name_or_path +
                    "' is neither a file nor a preset; presets: " + names);
 }
+
+namespace {
+void writeEgoYaml(YAML::Emitter& e, const EgoConfig& g) {
+  const PlannerParams& p = g.params;
+  e << YAML::Key << "ego" << YAML::Value << YAML::BeginMap;
+  e << YAML::Key << "count" << YAML::Value << g.count << YAML::Key << "first_depart_s"
+    << YAML::Value << g.first_depart_s << YAML::Key << "interval_s" << YAML::Value << g.interval_s
+    << YAML::Key << "route" << YAML::Value << g.route << YAML::Key << "planner" << YAML::Value
+    << g.planner << YAML::Key << "replan_s" << YAML::Value << g.replan_s << YAML::Key
+    << "length_m" << YAML::Value << g.length_m << YAML::Key << "width_m" << YAML::Value
+    << g.width_m;
+  e << YAML::Key << "params" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  const std::pair<const char*, double> fields[] = {
+      {"time_gap_s", p.time_gap_s},         {"margin_m", p.margin_m},
+      {"k_sigma", p.k_sigma},               {"accel_max_mps2", p.accel_max_mps2},
+      {"decel_comfort_mps2", p.decel_comfort_mps2}, {"decel_max_mps2", p.decel_max_mps2},
+      {"speed_gain_s", p.speed_gain_s},     {"jerk_max_mps3", p.jerk_max_mps3},
+      {"desired_speed_factor", p.desired_speed_factor},
+      {"plan_horizon_s", p.plan_horizon_s}, {"lc_gain_mps2", p.lc_gain_mps2},
+      {"lc_politeness", p.lc_politeness},   {"lc_duration_s", p.lc_duration_s},
+      {"lc_cooldown_s", p.lc_cooldown_s}};
+  for (const auto& [k, v] : fields) e << YAML::Key << k << YAML::Value << v;
+  e << YAML::EndMap << YAML::EndMap;
+}
+}  // namespace
 
 std::string toYaml(const Scenario& s) {
   YAML::Emitter e;
@@ -389,6 +484,7 @@ std::string toYaml(const Scenario& s) {
   e << YAML::Key << "sumo" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
     << "collision_action" << YAML::Value << s.sumo.collision_action << YAML::Key
     << "time_to_teleport_s" << YAML::Value << s.sumo.time_to_teleport_s << YAML::EndMap;
+  if (s.ego.count > 0) writeEgoYaml(e, s.ego);
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
 }

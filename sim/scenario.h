@@ -92,6 +92,42 @@ struct SumoConfig {
   double time_to_teleport_s = 300.0;
 };
 
+// Closed loop (`iaknn drive`, eval/drive.h): the planners' parameters.
+// docs/closed-loop.md writes each rule down.
+struct PlannerParams {
+  double time_gap_s = 1.2;          // desired time gap to the predicted leader
+  double margin_m = 2.0;            // plus this standstill margin
+  double k_sigma = 1.0;             // plus k σ of the prediction along the road
+  double accel_max_mps2 = 1.5;      // comfort bounds
+  double decel_comfort_mps2 = 3.0;
+  double decel_max_mps2 = 8.0;      // emergency braking when no comfort action is safe
+  double speed_gain_s = 2.0;        // free road: accel = (desired - v) / this
+  // Acceleration rises at most this fast (comfort); braking is never held back.
+  double jerk_max_mps3 = 2.0;
+  double desired_speed_factor = 1.0;  // of the lane's speed limit
+  double plan_horizon_s = 5.0;      // checked over this much of the prediction
+  // predictive-lc only.
+  double lc_gain_mps2 = 0.3;        // MOBIL threshold on the acceleration gain
+  double lc_politeness = 0.3;       // MOBIL politeness (new follower's braking)
+  double lc_duration_s = 3.0;       // manoeuvre time the target lane is checked over
+  double lc_cooldown_s = 5.0;       // after a change or an abort
+};
+
+struct EgoConfig {
+  int count = 0;                     // 0 = no ego section
+  double first_depart_s = 10.0;      // after the warm-up
+  double interval_s = 10.0;          // between egos
+  std::string route;                 // a route of the network
+  std::string planner = "predictive-acc";  // predictive-acc | predictive-lc | sumo
+  double replan_s = 0.2;             // prediction and planning cadence
+  double length_m = 4.5, width_m = 1.8;
+  PlannerParams params;
+};
+inline const std::vector<std::string>& plannerNames() {
+  static const std::vector<std::string> kNames = {"predictive-acc", "predictive-lc", "sumo"};
+  return kNames;
+}
+
 // A parsed and validated scenario file. Build with loadScenario(); every
 // field has been checked against its allowed range.
 struct Scenario {
@@ -113,12 +149,18 @@ struct Scenario {
   HostSelection hosts;
   PredictionConfig prediction;
   SumoConfig sumo;
+  EgoConfig ego;
 };
 
 // Parses and validates. Throws InputError whose message names the file, the
 // field (a dotted path), the value and what is allowed. Unknown keys are
 // errors.
 Scenario loadScenario(const std::filesystem::path& path);
+
+// InputError (naming the file and the ego field) unless every ego departs
+// while a whole history and horizon of the run remain; loadScenario calls
+// it, and commands again after their overrides (--egos, --duration).
+void checkEgoTimes(const Scenario& s);
 
 // What a run of a scenario will simulate, stated before a huge one starts.
 struct RunCost {

@@ -55,6 +55,22 @@ class Simulation {
   virtual const LaneGeometry& laneGeometry() const = 0;
   virtual void close() = 0;
   virtual Backend backend() const = 0;
+
+  // Closed loop (drive): a vehicle taken over is no longer driven by SUMO's
+  // models. Its speed and lane are what commandSpeed / commandLaneChange
+  // say, with SUMO's safe-speed, acceleration bounds and lane-change safety
+  // checks off (speed mode 0, lane-change mode 0), so a planner's mistakes
+  // are its own. release() hands it back (SUMO's default modes).
+  virtual void takeControl(const std::string& sumo_id) = 0;
+  virtual void release(const std::string& sumo_id) = 0;
+  // Applies from the next step on. Also works on vehicles not taken over:
+  // SUMO then still brakes within the vehicle's limits (tests use it to stop
+  // a leader).
+  virtual void commandSpeed(const std::string& sumo_id, double speed_mps) = 0;
+  // Towards the lane of this index on the vehicle's edge, held for duration_s.
+  virtual void commandLaneChange(const std::string& sumo_id, int lane_index, double duration_s) = 0;
+  // The vehicle's speed limit where it is (lane limit × its speed factor).
+  virtual double allowedSpeed(const std::string& sumo_id) = 0;
 };
 
 std::unique_ptr<Simulation> makeSimulation(const SimulationOptions& options);

@@ -185,7 +185,8 @@ Suite loadSuite(const std::filesystem::path& path) {
   r.checkKeys(
       root, "",
       {"name", "description", "scenarios", "seeds", "sensor_profiles", "noise_scales",
-       "sensor_overrides", "sweep", "duration_s", "warmup_s", "cadence_s", "splits", "models"});
+       "sensor_overrides", "sweep", "duration_s", "warmup_s", "cadence_s", "splits", "models",
+       "drive"});
   Suite s;
   s.source = path;
   for (const char* key : {"name", "scenarios", "seeds"}) {
@@ -233,6 +234,15 @@ Suite loadSuite(const std::filesystem::path& path) {
   s.duration_s = r.optNumber(root, "", "duration_s", 0.0, 0.0, 86400.0);
   s.warmup_s = r.optNumber(root, "", "warmup_s", -1.0, -1.0, 3600.0);
   s.cadence_s = r.optNumber(root, "", "cadence_s", 1.0, 0.1, 60.0);
+  if (root["drive"].IsDefined()) {
+    const YAML::Node n = root["drive"];
+    r.checkKeys(n, "drive", {"egos", "planner"});
+    s.drive.enabled = true;
+    const double egos = r.optNumber(n, "drive", "egos", 0.0, 0.0, 1000.0);
+    if (std::floor(egos) != egos) r.fail("drive.egos", "value must be a whole number in [0, 1000]");
+    s.drive.egos = static_cast<int>(egos);
+    if (n["planner"].IsDefined()) s.drive.planner = r.choice(n["planner"], "drive.planner", plannerNames());
+  }
   if (root["splits"].IsDefined()) {
     const YAML::Node n = root["splits"];
     r.checkKeys(n, "splits", {"train", "val", "test"});

@@ -52,6 +52,13 @@ struct Suite {
   // resolved against the suite file's directory first); unused by generate.
   std::vector<std::string> models;
   double train_share = 0.7, val_share = 0.15, test_share = 0.15;
+  // drive: every cell is an `iaknn drive` closed-loop episode per model
+  // (models may include `sumo`, the reference) instead of an `iaknn run`.
+  struct Drive {
+    bool enabled = false;
+    int egos = 0;         // 0 = each scenario's ego.count (or drive's default)
+    std::string planner;  // empty = each scenario's ego.planner
+  } drive;
 
   // Cells in a fixed order (scenario, seed, profile, scale, sweep axis,
   // level). Splits are by

@@ -4,6 +4,7 @@
 // IAKNN_SUMO_NS and IAKNN_BACKEND_CLASS and includes this file.
 // (Not a header: no include guard on purpose.)
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -140,6 +141,31 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     return true;
   }
 
+  void takeControl(const std::string& id) override {
+    guard("take over", id, [&] {
+      api::Vehicle::setSpeedMode(id, 0);
+      api::Vehicle::setLaneChangeMode(id, 0);
+    });
+  }
+  void release(const std::string& id) override {
+    guard("release", id, [&] {
+      api::Vehicle::setSpeed(id, -1.0);       // back to the car-following model
+      api::Vehicle::setSpeedMode(id, 31);     // SUMO's defaults
+      api::Vehicle::setLaneChangeMode(id, 1621);
+    });
+  }
+  void commandSpeed(const std::string& id, double speed_mps) override {
+    guard("set the speed of", id, [&] { api::Vehicle::setSpeed(id, std::max(0.0, speed_mps)); });
+  }
+  void commandLaneChange(const std::string& id, int lane_index, double duration_s) override {
+    guard("change the lane of", id, [&] { api::Vehicle::changeLane(id, lane_index, duration_s); });
+  }
+  double allowedSpeed(const std::string& id) override {
+    double v = 0.0;
+    guard("read the allowed speed of", id, [&] { v = api::Vehicle::getAllowedSpeed(id); });
+    return v;
+  }
+
   const WorldSnapshot& snapshot() const override { return snapshot_; }
   const LaneGeometry& laneGeometry() const override { return geometry_; }
   Backend backend() const override;
@@ -162,6 +188,16 @@ class IAKNN_BACKEND_CLASS : public Simulation {
     int last_ngsim_lane = 0;
   };
 
+  template <class F>
+  void guard(const char* what, const std::string& id, F&& f) {
+    if (!open_) throw RuntimeFailure(std::string("cannot ") + what + " '" + id + "': SUMO is not running");
+    try {
+      f();
+    } catch (const libsumo::TraCIException& e) {
+      throw RuntimeFailure(std::string("SUMO could not ") + what + " vehicle '" + id + "' at t = " +
+                           std::to_string(snapshot_.time_s) + " s: " + e.what());
+    }
+  }
   void connect(const std::vector<std::string>& args, const std::filesystem::path& dir);
   void afterClose();
 

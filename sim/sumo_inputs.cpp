@@ -154,7 +154,34 @@ void writeFlows(const Scenario& s, const Network& net, double end_time_s, std::o
       << num(vph / 3600.0, 6) << ")\" departLane=\"best\" departPos=\"base\" departSpeed=\""
       << xmlEscape(route->depart_speed) << "\"/>\n";
   }
-  r << "</routes>\n";
+}
+
+// The closed loop's egos (drive): vehicles like any other, of one type with
+// the drivers' mean parameters (what SUMO drives when the planner is
+// `sumo`), entering on their route at the scenario's times.
+void writeEgos(const Scenario& s, const Network& net, std::ostringstream& r) {
+  const EgoConfig& e = s.ego;
+  if (e.count <= 0) return;
+  const DriverParams& d = s.drivers;
+  const PlannerParams& p = e.params;
+  r << "  <vType id=\"ego\" vClass=\"passenger\" color=\"1,0,1\" length=\"" << num(e.length_m, 2)
+    << "\" width=\"" << num(e.width_m, 2) << "\" minGap=\"" << num(d.min_gap_m.mean, 2)
+    << "\" accel=\"" << num(p.accel_max_mps2, 2) << "\" decel=\"" << num(p.decel_comfort_mps2, 2)
+    << "\" emergencyDecel=\"" << num(p.decel_max_mps2, 2) << "\" tau=\"" << num(d.headway_s.mean, 2)
+    << "\" speedFactor=\"" << num(p.desired_speed_factor, 3) << "\" carFollowModel=\""
+    << d.car_follow_model << "\" " << carFollowAttributes(d, 0.0, s.step_length_s)
+    << " laneChangeModel=\"" << d.lane_change_model << "\" lcKeepRight=\"" << num(d.lc_keep_right, 3)
+    << "\"/>\n";
+  std::string depart_speed = "desired";
+  for (const RouteSpec& rs : net.routes) {
+    if (rs.id == e.route) depart_speed = rs.depart_speed;
+  }
+  for (int k = 0; k < e.count; ++k) {
+    r << "  <vehicle id=\"" << egoId(k) << "\" type=\"ego\" route=\"" << xmlEscape(e.route)
+      << "\" depart=\"" << num(s.warmup_s + e.first_depart_s + k * e.interval_s, 2)
+      << "\" departLane=\"best\" departPos=\"base\" departSpeed=\"" << xmlEscape(depart_speed)
+      << "\"/>\n";
+  }
 }
 
 // additional.add.xml: the bottleneck's variable speed sign.
@@ -208,6 +235,8 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
     << ", seed " << s.seed << " -->\n<routes>\n";
   writeVehicleTypes(s, rng, r);
   writeFlows(s, net, in.end_time_s, r);
+  writeEgos(s, net, r);
+  r << "</routes>\n";
   writeFileAtomically(in.routes_file, r.str());
 
   writeFileAtomically(in.additional_file, additionalXml(s, net));
@@ -232,6 +261,8 @@ SumoInputs writeSumoInputs(const Scenario& s, const std::filesystem::path& dir) 
       {"--duration-log.disable", "true"},
       {"--no-warnings", "true"},
   };
+  // Closed loop: a collision is bodies touching, not a gap below minGap.
+  if (s.ego.count > 0) in.options.push_back({"--collision.mingap-factor", "0"});
 
   std::ostringstream c;
   c << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<!-- run: sumo -c "

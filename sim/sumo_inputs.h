@@ -24,6 +24,9 @@ struct SumoInputs {
   std::vector<std::string> args() const;
 };
 
+// SUMO id of the k-th ego of a scenario's ego section.
+inline std::string egoId(int k) { return "ego." + std::to_string(k); }
+
 // Samples the vehicle types from the scenario's seed and writes
 // routes.rou.xml, additional.add.xml and scenario.sumocfg into dir.
 SumoInputs writeSumoInputs(const Scenario& scenario, const std::filesystem::path& dir);

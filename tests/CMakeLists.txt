@@ -32,6 +32,7 @@ iaknn_test(sim_tests SOURCES sim/scenario_test.cpp sim/network_test.cpp sim/simu
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs videoio)  # renderer_test decodes what it wrote
 iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp eval/online_test.cpp
            eval/metrics_test.cpp eval/realism_test.cpp eval/traffic_realism_test.cpp eval/calibration_test.cpp eval/plot_test.cpp
+           eval/planner_test.cpp eval/drive_test.cpp
            LIBS iaknn_eval ${OpenCV_LIBS})
 add_dependencies(eval_tests iaknn)  # realism_test runs `iaknn realism`
 iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp apps/networks_test.cpp apps/calibrate_test.cpp

@@ -87,11 +87,11 @@ TEST(NetworkTable, EveryEdgeMapsItsLanesToDistinctIdsDescendingByIndex) {
 
 TEST(NetworkTable, NamesAndUnknownNetwork) {
   // The catalogue is the folders of networks/ that hold a descriptor.
-  EXPECT_EQ(networkNames(), (std::vector<std::string>{"curve", "i80", "lane1", "us101"}));
+  EXPECT_EQ(networkNames(), (std::vector<std::string>{"curve", "i80", "lane1", "lane2", "us101"}));
   EXPECT_EQ(network("i80").name, "i80");
   const std::string msg = inputErrorOf([] { network("i405"); });
   EXPECT_THAT(msg, HasSubstr("'i405'"));
-  EXPECT_THAT(msg, HasSubstr("curve, i80, lane1, us101"));
+  EXPECT_THAT(msg, HasSubstr("curve, i80, lane1, lane2, us101"));
   EXPECT_THAT(msg, HasSubstr("path of a network folder"));
 }
 

@@ -94,6 +94,18 @@ void expectSameScenario(const Scenario& a, const Scenario& b) {
   EXPECT_EQ(a.prediction.cadence_s, b.prediction.cadence_s);
   EXPECT_EQ(a.sumo.collision_action, b.sumo.collision_action);
   EXPECT_EQ(a.sumo.time_to_teleport_s, b.sumo.time_to_teleport_s);
+  EXPECT_EQ(a.ego.count, b.ego.count);
+  EXPECT_EQ(a.ego.first_depart_s, b.ego.first_depart_s);
+  EXPECT_EQ(a.ego.interval_s, b.ego.interval_s);
+  EXPECT_EQ(a.ego.route, b.ego.route);
+  EXPECT_EQ(a.ego.planner, b.ego.planner);
+  EXPECT_EQ(a.ego.replan_s, b.ego.replan_s);
+  EXPECT_EQ(a.ego.length_m, b.ego.length_m);
+  EXPECT_EQ(a.ego.params.time_gap_s, b.ego.params.time_gap_s);
+  EXPECT_EQ(a.ego.params.k_sigma, b.ego.params.k_sigma);
+  EXPECT_EQ(a.ego.params.decel_max_mps2, b.ego.params.decel_max_mps2);
+  EXPECT_EQ(a.ego.params.lc_politeness, b.ego.params.lc_politeness);
+  EXPECT_EQ(a.ego.params.lc_cooldown_s, b.ego.params.lc_cooldown_s);
 }
 
 // ---- presets ----
@@ -240,6 +252,27 @@ TEST(ScenarioRoundTrip, NonDefaultValuesInEverySectionSurvive) {
   expectSameScenario(a, b);
 }
 
+TEST(ScenarioRoundTrip, TheEgoSectionSurvivesWithItsDefaults) {
+  TempDir dir;
+  const auto f = dir.write("ego.yaml", kMinimal +
+                                           "ego: {count: 20, first_depart_s: 5, interval_s: 3, "
+                                           "route: main_exit, planner: predictive-lc, replan_s: 0.5,\n"
+                                           "      params: {time_gap_s: 1.6, k_sigma: 2, "
+                                           "decel_max_mps2: 9, lc_cooldown_s: 8}}\n");
+  const Scenario a = loadScenario(f);
+  EXPECT_EQ(a.ego.count, 20);
+  EXPECT_EQ(a.ego.route, "main_exit");
+  EXPECT_EQ(a.ego.params.k_sigma, 2.0);
+  EXPECT_EQ(a.ego.params.margin_m, PlannerParams{}.margin_m);  // unset: the default
+  expectSameScenario(a, loadScenario(dir.write("copy.yaml", toYaml(a))));
+  // No section: no egos, and none written back.
+  const Scenario none = loadScenario(dir.write("none.yaml", kMinimal));
+  EXPECT_EQ(none.ego.count, 0);
+  EXPECT_EQ(toYaml(none).find("ego"), std::string::npos);
+  // A section without a route takes the network's first.
+  EXPECT_EQ(loadScenario(dir.write("first.yaml", kMinimal + "ego: {count: 1}\n")).ego.route, "main");
+}
+
 TEST(ScenarioSensor, OverridesAndFullParameterSetsParseAndSurviveToYaml) {
   TempDir dir;
   const Scenario a = loadScenario(
@@ -306,7 +339,7 @@ TEST_P(ScenarioBadField, InputErrorNamesFileFieldAndAllowed) {
 const std::string kTopKeys =
     "name, description, network, seed, duration_s, warmup_s, step_length_s, demand, "
     "bottleneck_speed_mps, hov_share, vehicle_mix, drivers, study_area, sensor, hosts, "
-    "prediction, sumo";
+    "prediction, sumo, ego";
 
 INSTANTIATE_TEST_SUITE_P(
     Scenario, ScenarioBadField,
@@ -343,7 +376,7 @@ INSTANTIATE_TEST_SUITE_P(
                 {"'seed'", "whole number"}},
         BadCase{"bad_network",
                 "name: t\nnetwork: i405\nseed: 1\ndemand: {mainline_vph: 1000}\n",
-                {"'network'", "'i405'", "curve, i80, lane1, us101"}},
+                {"'network'", "'i405'", "curve, i80, lane1, lane2, us101"}},
         BadCase{"bad_sensor_profile",
                 kMinimal + "sensor: {profile: lidar}\n",
                 {"'sensor.profile'", "'lidar'", "none, gps, ngsim-like"}},
@@ -363,6 +396,21 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"bad_collision_action",
                 kMinimal + "sumo: {collision_action: explode}\n",
                 {"'sumo.collision_action'", "none, warn, teleport, remove"}},
+        BadCase{"ego_on_a_route_the_network_lacks",
+                kMinimal + "ego: {count: 2, route: express}\n",
+                {"'ego.route'", "'express'", "allowed values: main"}},
+        BadCase{"ego_planner_that_does_not_exist",
+                kMinimal + "ego: {planner: autopilot}\n",
+                {"'ego.planner'", "'autopilot'", "predictive-acc, predictive-lc, sumo"}},
+        BadCase{"more_egos_than_the_run_has_time_for",
+                kMinimal + "duration_s: 60\nego: {count: 10, interval_s: 10}\n",
+                {"'ego'", "the last of 10 egos would depart 100 s", "fewer egos"}},
+        BadCase{"ego_unknown_planner_parameter",
+                kMinimal + "ego: {params: {time_headway_s: 1}}\n",
+                {"'ego.params.time_headway_s'", "unknown key", "time_gap_s"}},
+        BadCase{"ego_replan_not_multiple",
+                kMinimal + "ego: {replan_s: 0.25}\n",
+                {"'ego.replan_s'", "multiple of step_length_s"}},
         BadCase{"missing_network",
                 "name: t\nseed: 1\ndemand: {mainline_vph: 1000}\n",
                 {"'network'", "is required"}},
