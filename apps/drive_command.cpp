@@ -24,9 +24,12 @@ struct DriveArgs {
   std::string scenario, out, planner, sensor, backend = "libsumo", traci;
   std::vector<std::string> models, sensor_set;
   double duration_s = -1.0, warmup_s = -1.0, noise_scale = -1.0;
+  double ego_interval_s = -1.0, ego_first_s = -1.0;
   long long seed = -1;
   int egos = -1, threads = 1;
   bool quiet = false, yes = false;
+  bool video = false;
+  int video_ego = 0, width_px = 1280, height_px = 720;
 };
 
 int runDrive(const DriveArgs& a) {
@@ -35,6 +38,8 @@ int runDrive(const DriveArgs& a) {
   if (a.warmup_s >= 0) sc.warmup_s = a.warmup_s;
   if (a.seed >= 0) sc.seed = static_cast<std::uint64_t>(a.seed);
   if (a.egos > 0) sc.ego.count = a.egos;
+  if (a.ego_interval_s > 0) sc.ego.interval_s = a.ego_interval_s;
+  if (a.ego_first_s >= 0) sc.ego.first_depart_s = a.ego_first_s;
   // A preset without an ego section: the defaults, on the network's first route.
   if (sc.ego.route.empty()) sc.ego.route = sim::network(sc.network).routes.at(0).id;
   if (sc.ego.count <= 0) {
@@ -53,6 +58,14 @@ int runDrive(const DriveArgs& a) {
   spec.params();
   o.sim = simulationOptions(a.backend, a.traci);
   o.progress = !a.quiet;
+  o.video_ego = a.video_ego;
+  o.render.width_px = a.width_px;
+  o.render.height_px = a.height_px;
+  if (a.video && a.video_ego >= sc.ego.count) {
+    throw InputError("--video-ego " + std::to_string(a.video_ego) + ": the scenario has " +
+                     std::to_string(sc.ego.count) + " egos (0 to " +
+                     std::to_string(sc.ego.count - 1) + ")");
+  }
   predictor::setThreads(a.threads);
   // `sumo` as a model is the reference episode: SUMO drives the egos.
   std::vector<std::string> specs;
@@ -74,18 +87,26 @@ int runDrive(const DriveArgs& a) {
     eval::DriveOptions r = o;
     r.planner = "sumo";
     r.sim.work_dir = out / "sumo";
+    if (a.video) r.video_path = out / "video-sumo.mp4";
     eps.push_back(eval::runDriveEpisode(sc, nullptr, "sumo", r));
   }
   for (auto& m : models) {
     eval::DriveOptions r = o;
     r.planner = planner;
     r.sim.work_dir = out / ("episode-" + std::to_string(eps.size()));
+    if (a.video) r.video_path = out / ("video-" + m->name() + ".mp4");
     eps.push_back(eval::runDriveEpisode(sc, m.get(), m->name(), r));
   }
   const std::string md =
       eval::writeDriveReport(out, sc, o.sensor_profile, o.noise_scale, spec.label(), a.models, eps);
   if (!a.quiet) std::fputs(md.c_str(), stdout);
   std::printf("report: %s (drive.json, drive.png)\n", (out / "drive.md").c_str());
+  for (const auto& ep : eps) {
+    if (!ep.video_path.empty()) {
+      std::printf("video: %s (%lld frames, ego %d)\n", ep.video_path.c_str(),
+                  static_cast<long long>(ep.video_frames), a.video_ego);
+    }
+  }
   return kExitOk;
 }
 
@@ -105,6 +126,11 @@ Command addDriveCommand(CLI::App& app) {
       ->check(CLI::IsMember(sim::plannerNames()));
   cmd->add_option("--out", a->out, "Output directory")->required();
   cmd->add_option("--egos", a->egos, "Number of egos (overrides ego.count)")->check(CLI::Range(1, 1000));
+  cmd->add_option("--ego-interval", a->ego_interval_s, "Seconds between egos (overrides ego.interval_s)")
+      ->check(CLI::Range(0.01, 3600.0));
+  cmd->add_option("--ego-first", a->ego_first_s,
+                  "Seconds after the warm-up when the first ego departs (overrides ego.first_depart_s)")
+      ->check(CLI::Range(0.0, 86400.0));
   cmd->add_option("--duration", a->duration_s, "Seconds after warm-up")->check(CLI::PositiveNumber);
   cmd->add_option("--warmup", a->warmup_s, "Warm-up seconds")->check(CLI::Range(0.0, 3600.0));
   cmd->add_option("--seed", a->seed, "Seed (overrides the file)")->check(CLI::Range(0LL, 4294967295LL));
@@ -115,6 +141,13 @@ Command addDriveCommand(CLI::App& app) {
   cmd->add_option("--backend", a->backend, "libsumo or traci")->check(CLI::IsMember({"libsumo", "traci"}));
   cmd->add_option("--traci-connect", a->traci, "HOST:PORT of a SUMO server");
   cmd->add_option("--threads", a->threads, "Torch threads (0 = all cores)")->check(CLI::Range(0, 256));
+  cmd->add_flag("--video", a->video,
+                "Per episode, a video following one ego (DIR/video-MODEL.mp4): the ego in "
+                "magenta, its planned path, the predictions it acted on");
+  cmd->add_option("--video-ego", a->video_ego, "Which ego the video follows (0 = the first)")
+      ->check(CLI::Range(0, 999));
+  cmd->add_option("--width", a->width_px, "Video width in pixels")->check(CLI::Range(320, 3840));
+  cmd->add_option("--height", a->height_px, "Video height in pixels")->check(CLI::Range(240, 2160));
   cmd->add_flag("--quiet", a->quiet, "Print only the summary line");
   cmd->add_flag("--yes", a->yes, "Run even when the scenario simulates more than 3 h");
   return {cmd, [a] { return runDrive(*a); }};

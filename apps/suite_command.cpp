@@ -149,6 +149,10 @@ Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite
     args.erase(it, it + 2);
     if (suite.drive.egos > 0) args.insert(args.end(), {"--egos", std::to_string(suite.drive.egos)});
     if (!suite.drive.planner.empty()) args.insert(args.end(), {"--planner", suite.drive.planner});
+    if (suite.drive.interval_s > 0)
+      args.insert(args.end(), {"--ego-interval", YamlReader::fmt(suite.drive.interval_s)});
+    if (suite.drive.first_depart_s >= 0)
+      args.insert(args.end(), {"--ego-first", YamlReader::fmt(suite.drive.first_depart_s)});
   } else {
     args.insert(args.end(), {"--record", a.record});
   }

@@ -23,3 +23,8 @@ add_dependencies(online_bench iaknn)
 add_executable(scale_bench scale_bench.cpp)
 target_link_libraries(scale_bench PRIVATE iaknn_sim iaknn_core nlohmann_json::nlohmann_json)
 add_dependencies(scale_bench iaknn)
+
+# Closed loop: `iaknn drive`'s loop with 20 egos and IaKNN, real-time factor.
+add_executable(drive_bench drive_bench.cpp)
+target_link_libraries(drive_bench PRIVATE iaknn_eval iaknn_predictor)
+add_dependencies(drive_bench iaknn)

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -44,6 +45,7 @@ struct EgoRun {
   std::vector<PredictedAgent> agents;  // the latest predictions
   std::int64_t plan_step = -1;         // step they were made at
   LaneChange lc;
+  std::vector<sim::Point2> planned;  // centres over the plan (video)
   double cooldown_until_s = -1e300;
   int last_lane = 0;
   double last_accel = NAN;
@@ -89,6 +91,8 @@ class Episode {
         replan_steps_(std::max<std::int64_t>(1, std::llround(s.ego.replan_s / s.step_length_s))) {
     ep_.model = name;
     ep_.planner = planner_;
+    // An ego must see its own leader, however dense the next lane's queue.
+    builder_.setNeighbours(sim::WindowBuilder::Neighbours::kPlanning);
     if (model_ == nullptr && planner_ != "sumo") {
       throw InputError("planner '" + planner_ + "' needs a predictor (--model)");
     }
@@ -109,6 +113,7 @@ class Episode {
     sim->start(s_);
     lanes_ = carLanes(sim->laneGeometry());
     Progress progress("drive " + ep_.model, s_.warmup_s + s_.duration_s, "sim s");
+    auto t_step = Clock::now();
     while (sim->step()) {
       const WorldSnapshot& truth = sim->snapshot();
       const WorldSnapshot observed = sensor_.observe(truth);
@@ -123,11 +128,26 @@ class Episode {
         measure(e, *v, truth);
         if (planner_ != "sumo") act(*sim, e, *v, truth);
       }
+      if (!o_.video_path.empty()) drawFrame(*sim, truth);
+      int driven = 0;
+      for (const EgoRun& e : egos_) driven += e.m.driven && !e.finished ? 1 : 0;
       release(*sim, truth);
       ++ep_.steps;
+      const auto now = Clock::now();
+      if (driven > 0) {
+        ep_.driving_sim_s += s_.step_length_s;
+        ep_.driving_wall_s += std::chrono::duration<double>(now - t_step).count();
+        ep_.max_driven_at_once = std::max(ep_.max_driven_at_once, driven);
+      }
+      t_step = now;
       if (o_.progress) progress.update(truth.time_s);
     }
     progress.finish();
+    if (video_) {
+      video_->close();
+      ep_.video_path = video_->path().string();
+      ep_.video_frames = video_->frames();
+    }
     sim->close();
     ep_.simulated_s = s_.warmup_s + s_.duration_s;
     for (EgoRun& e : egos_) ep_.egos.push_back(e.m);
@@ -219,7 +239,9 @@ class Episode {
         const auto [x, y] = sim::toNetwork(sx, sy, w.origin_x_m, w.origin_y_m);
         a.x_m.push_back(x);
         a.y_m.push_back(y);
+        // Scene y is along the road, scene x across it.
         a.sigma_x_m.push_back(p.has_cov() ? std::sqrt(std::max(0.0f, p.covAt(b, k, n, 2))) : 0.0);
+        a.sigma_y_m.push_back(p.has_cov() ? std::sqrt(std::max(0.0f, p.covAt(b, k, n, 0))) : 0.0);
       }
       const auto& hs = ep_.neighbours.horizons_s;
       for (std::size_t h = 0; h < hs.size(); ++h) {
@@ -245,6 +267,28 @@ class Episode {
     }
   }
 
+  // Who the ego touched: the nearest other vehicle in SUMO's collision list.
+  static CollisionEvent collisionEvent(const VehicleState& v, const WorldSnapshot& truth) {
+    CollisionEvent c;
+    c.time_s = truth.time_s;
+    c.ego_speed_mps = v.speed_mps;
+    double best = 1e300;
+    for (const VehicleState& o : truth.vehicles) {
+      if (o.id == v.id || std::find(truth.collided.begin(), truth.collided.end(), o.sumo_id) ==
+                              truth.collided.end()) {
+        continue;
+      }
+      const double d = std::hypot(o.x_m - v.x_m, o.y_m - v.y_m);
+      if (d >= best) continue;
+      best = d;
+      c.other = o.sumo_id;
+      c.dx_m = o.x_m - v.x_m;
+      c.dy_m = o.y_m - v.y_m;
+      c.other_speed_mps = o.speed_mps;
+    }
+    return c;
+  }
+
   // The closed-loop metrics of one driven step, from the truth.
   void measure(EgoRun& e, const VehicleState& v, const WorldSnapshot& truth) {
     const double dt = s_.step_length_s;
@@ -253,7 +297,10 @@ class Episode {
     m.distance_m += v.speed_mps * dt;
     const bool colliding =
         std::find(truth.collided.begin(), truth.collided.end(), m.sumo_id) != truth.collided.end();
-    if (colliding && !e.colliding) ++m.collisions;
+    if (colliding && !e.colliding) {
+      ++m.collisions;
+      m.collision_events.push_back(collisionEvent(v, truth));
+    }
     e.colliding = colliding;
     const bool braking = v.accel_mps2 < kHardBrakeMps2;
     if (braking && !e.braking) ++m.hard_brakes;
@@ -318,6 +365,14 @@ class Episode {
     a = std::min(a, e.command_accel + p.jerk_max_mps3 * s_.step_length_s);
     e.command_accel = a;
     sim.commandSpeed(e.m.sumo_id, v.speed_mps + a * s_.step_length_s);
+    if (!o_.video_path.empty()) {
+      e.planned.clear();
+      const double y = e.lc.active ? e.lc.target_y_m : lane_y;
+      const int steps = static_cast<int>(std::lround(p.plan_horizon_s / s_.step_length_s));
+      for (int j = 0; j <= steps; ++j) {
+        e.planned.push_back({cx + travelled(v.speed_mps, a, j * s_.step_length_s, nullptr), y});
+      }
+    }
   }
 
   void startLaneChange(sim::Simulation& sim, EgoRun& e, const VehicleState& v, const PlanInput& in,
@@ -358,6 +413,46 @@ class Episode {
     }
   }
 
+  // One video frame while the followed ego is driven.
+  void drawFrame(const sim::Simulation& sim, const WorldSnapshot& truth) {
+    if (o_.video_ego < 0 || o_.video_ego >= static_cast<int>(egos_.size())) return;
+    const EgoRun& e = egos_[o_.video_ego];
+    if (!e.m.driven || e.finished) return;
+    if (!renderer_) {
+      RenderOptions r = o_.render;
+      r.view = RenderView::kFollow;
+      renderer_ = std::make_unique<Renderer>(sim.laneGeometry(), r);
+      video_ = std::make_unique<VideoWriter>(o_.video_path, r.fps, r.width_px, r.height_px);
+    }
+    RenderFrame f;
+    f.time_s = truth.time_s;
+    f.scenario = s_.name;
+    f.sensor = o_.sensor_profile;
+    f.models = {ep_.model};
+    for (const VehicleState& v : truth.vehicles) {
+      const auto [cx, cy] = sim::centreOf(v);
+      f.vehicles.push_back({v.id, cx, cy, v.heading_rad, v.length_m, v.width_m, v.vclass, v.hov});
+    }
+    f.has_focus = true;
+    RenderFocus& focus = f.focus;
+    focus.host_id = e.m.id;
+    focus.ego = true;
+    focus.planned_path = e.planned;
+    focus.predicted_at_s = e.plan_step >= 0 ? e.plan_step * s_.step_length_s : -1.0;
+    const int offset = static_cast<int>(truth.step - e.plan_step);
+    for (const PredictedAgent& a : e.agents) {
+      focus.neighbour_ids.push_back(a.id);
+      RenderPrediction rp;
+      rp.model = ep_.model;
+      for (int k = std::max(0, offset - 1); k < a.steps(); ++k) {
+        rp.mean.push_back({a.x_m[k], a.y_m[k]});
+        rp.cov.push_back({a.sigma_x_m[k] * a.sigma_x_m[k], 0.0, a.sigma_y_m[k] * a.sigma_y_m[k]});
+      }
+      focus.predictions.push_back(std::move(rp));
+    }
+    video_->write(renderer_->render(f));
+  }
+
   // Egos that leave the study area go back to SUMO.
   void release(sim::Simulation& sim, const WorldSnapshot& truth) {
     for (EgoRun& e : egos_) {
@@ -385,6 +480,8 @@ class Episode {
   std::unordered_map<std::string, std::size_t> by_sumo_;
   std::unordered_map<std::string, std::vector<bool>> lanes_;
   std::multimap<std::int64_t, PendingError> pending_;
+  std::unique_ptr<Renderer> renderer_;
+  std::unique_ptr<VideoWriter> video_;
   DriveEpisode ep_;
 };
 

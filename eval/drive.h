@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/vehicle_state.h"
+#include "eval/renderer.h"
 #include "predictor/predictor.h"
 #include "sim/scenario.h"
 #include "sim/simulation.h"
@@ -26,6 +27,19 @@ struct DriveOptions {
   bool progress = true;
   // Called after every step, before the egos act (tests: stop a leader).
   std::function<void(sim::Simulation&, const WorldSnapshot&)> on_step;
+  // A video following one ego over its driven span: the ego in magenta,
+  // its planned path, and the neighbours' predicted futures it acted on.
+  std::filesystem::path video_path;  // empty: none
+  int video_ego = 0;                 // which ego (0 = the first)
+  RenderOptions render;              // size and fps; the view is kFollow
+};
+
+// A contact SUMO reported: with whom, where the other was relative to the
+// ego (front bumpers, network frame; dx > 0: ahead), and both speeds.
+struct CollisionEvent {
+  double time_s = 0.0;
+  std::string other;  // SUMO id; empty when SUMO listed only the ego
+  double dx_m = 0.0, dy_m = 0.0, ego_speed_mps = 0.0, other_speed_mps = 0.0;
 };
 
 // One ego's episode, over the time it was driven by the planner (for
@@ -38,6 +52,7 @@ struct EgoMetrics {
   double depart_s = -1.0, start_s = -1.0, end_s = -1.0;
   double driven_s = 0.0, distance_m = 0.0;
   int collisions = 0;
+  std::vector<CollisionEvent> collision_events;
   double min_ttc_s = 1e9;        // to the true leader, closing only
   double ttc_below_1_5_s = 0.0;  // time with TTC < 1.5 s
   double min_gap_m = 1e9;        // bumper to bumper, to the true leader
@@ -66,8 +81,13 @@ struct DriveEpisode {
   std::vector<EgoMetrics> egos;
   NeighbourError neighbours;
   std::vector<double> ttc_samples_s;  // per driven step with a closing leader, capped at 10 s
-  std::int64_t steps = 0, predictions = 0;
+  std::int64_t steps = 0, predictions = 0, video_frames = 0;
+  std::string video_path;  // as written (.mp4, or .avi on the MJPG fallback)
   double simulated_s = 0.0, wall_s = 0.0, model_s = 0.0;
+  // Steps with at least one ego driven: their simulated and wall time, and
+  // the most egos driven at once (benchmarks).
+  double driving_sim_s = 0.0, driving_wall_s = 0.0;
+  int max_driven_at_once = 0;
   int collisions() const;
   double drivenS() const;
 };

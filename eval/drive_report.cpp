@@ -215,6 +215,12 @@ json episodeJson(const DriveEpisode& ep) {
                     {"lane_changes_aborted", e.lane_changes_aborted},
                     {"follower_min_accel_mps2", e.follower_min_accel_mps2},
                     {"follower_hard_brake_s", e.follower_hard_brake_s}});
+    json events = json::array();
+    for (const CollisionEvent& c : e.collision_events) {
+      events.push_back({{"time_s", c.time_s}, {"other", c.other}, {"dx_m", c.dx_m}, {"dy_m", c.dy_m},
+                        {"ego_speed_mps", c.ego_speed_mps}, {"other_speed_mps", c.other_speed_mps}});
+    }
+    egos.back()["collision_events"] = events;
   }
   j["per_ego"] = egos;
   return j;

@@ -16,6 +16,7 @@ struct PredictedAgent {
   double length_m = 4.5;
   std::vector<double> x_m, y_m;
   std::vector<double> sigma_x_m;  // σ along the road; 0 without a covariance
+  std::vector<double> sigma_y_m;  // σ across it (drawn in videos)
   int steps() const { return static_cast<int>(x_m.size()); }
 };
 
@@ -34,8 +35,9 @@ struct PlanInput {
   double dt_s = 0.1;
   double desired_speed_mps = 30.0;
   // A vehicle is in a lane when its centre is within this of the lane's
-  // centre line.
-  double lane_half_width_m = 2.0;
+  // centre line: half a 3.7 m lane plus half a car's width, so that a car
+  // whose body crosses the line (cutting in, or straddling it) counts.
+  double lane_half_width_m = 2.75;
 };
 
 // The ego's position after t seconds at constant acceleration a from speed

@@ -442,6 +442,7 @@ void drawDynamic(cv::Mat& img, const Tile& t, const RenderFrame& f) {
   // Truth as a wide band under the predictions: a good prediction lies on
   // it and both stay visible.
   line(focus.truth_future, kTruth, 5);
+  line(focus.planned_path, scalar(Renderer::egoColour()), 3);
   for (std::size_t i = 0; i < focus.predictions.size(); ++i) {
     const RenderPrediction& p = focus.predictions[i];
     const cv::Scalar colour =
@@ -457,7 +458,9 @@ void drawDynamic(cv::Mat& img, const Tile& t, const RenderFrame& f) {
   // The host last, on top of its own predictions: it is what the frame is about.
   if (host != nullptr && visible(*host)) {
     vehicleCorners(t, *host, q);
-    cv::fillConvexPoly(img, q, 4, scalar(Renderer::hostColour()), cv::LINE_8, kShift);
+    cv::fillConvexPoly(img, q, 4,
+                       scalar(focus.ego ? Renderer::egoColour() : Renderer::hostColour()),
+                       cv::LINE_8, kShift);
   }
 }
 
@@ -686,7 +689,7 @@ void drawHud(cv::Mat& img, const RenderFrame& f, const RenderOptions& o) {
   if (!f.scenario.empty()) l1 += "   " + f.scenario;
   if (!f.sensor.empty()) l1 += "   sensor " + f.sensor;
   if (f.has_focus) {
-    l1 += "   host " + std::to_string(f.focus.host_id);
+    l1 += (f.focus.ego ? "   ego " : "   host ") + std::to_string(f.focus.host_id);
     if (f.focus.predicted_at_s >= 0) l1 += fmt("   predicted at t %.1f s", f.focus.predicted_at_s);
   }
   cv::putText(img, l1, {8, 18}, kFont, 0.5, kText, 1, cv::LINE_AA);
@@ -779,6 +782,7 @@ void Renderer::writePng(const RenderFrame& frame, const std::filesystem::path& p
 }
 
 std::array<std::uint8_t, 3> Renderer::hostColour() { return {0, 255, 255}; }  // saturated yellow
+std::array<std::uint8_t, 3> Renderer::egoColour() { return {255, 0, 255}; }   // magenta
 std::array<std::uint8_t, 3> Renderer::roadColour() { return {70, 70, 70}; }
 
 std::array<std::uint8_t, 3> Renderer::classColour(VehicleClass c, bool hov) {

@@ -40,6 +40,11 @@ struct RenderFocus {
   double predicted_at_s = -1.0;                 // time of the predictions shown; < 0 = none yet
   std::vector<RenderPrediction> predictions;    // one per model, same order as RenderFrame::models
   std::vector<sim::Point2> truth_future;        // ground truth after predicted_at_s, known so far
+  // Closed loop (drive): the host is an ego, drawn in egoColour(); its
+  // planned path (centres over the plan), and `predictions` hold the
+  // neighbours' futures it acted on, one per neighbour.
+  bool ego = false;
+  std::vector<sim::Point2> planned_path;
 };
 
 struct ModelRmse {
@@ -105,6 +110,7 @@ class Renderer {
 
   // Colours (BGR) used for the host, road surface and each class/model.
   static std::array<std::uint8_t, 3> hostColour();
+  static std::array<std::uint8_t, 3> egoColour();
   static std::array<std::uint8_t, 3> roadColour();
   static std::array<std::uint8_t, 3> classColour(VehicleClass c, bool hov);
   static std::array<std::uint8_t, 3> modelColour(int index);

@@ -236,7 +236,9 @@ Suite loadSuite(const std::filesystem::path& path) {
   s.cadence_s = r.optNumber(root, "", "cadence_s", 1.0, 0.1, 60.0);
   if (root["drive"].IsDefined()) {
     const YAML::Node n = root["drive"];
-    r.checkKeys(n, "drive", {"egos", "planner"});
+    r.checkKeys(n, "drive", {"egos", "planner", "interval_s", "first_depart_s"});
+    s.drive.interval_s = r.optNumber(n, "drive", "interval_s", -1.0, 0.01, 3600.0);
+    s.drive.first_depart_s = r.optNumber(n, "drive", "first_depart_s", -1.0, 0.0, 86400.0);
     s.drive.enabled = true;
     const double egos = r.optNumber(n, "drive", "egos", 0.0, 0.0, 1000.0);
     if (std::floor(egos) != egos) r.fail("drive.egos", "value must be a whole number in [0, 1000]");

@@ -58,6 +58,7 @@ struct Suite {
     bool enabled = false;
     int egos = 0;         // 0 = each scenario's ego.count (or drive's default)
     std::string planner;  // empty = each scenario's ego.planner
+    double interval_s = -1.0, first_depart_s = -1.0;  // < 0 = each scenario's
   } drive;
 
   // Cells in a fixed order (scenario, seed, profile, scale, sweep axis,

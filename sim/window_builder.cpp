@@ -89,6 +89,21 @@ std::vector<std::int64_t> WindowBuilder::selectNeighbours(const Frame& f,
     const double da = std::abs(a.dlong_m), db = std::abs(b.dlong_m);
     return da != db ? da < db : a.id < b.id;
   });
+  if (rule_ == Neighbours::kPlanning) {
+    // The closest first in each of the planner's roles, in this order.
+    const std::pair<int, int> roles[] = {{0, +1}, {-1, +1}, {+1, +1}, {-1, -1}, {+1, -1}};
+    std::vector<Cand> first;
+    for (const auto& [lane, dir] : roles) {
+      for (auto it = cands.begin(); it != cands.end(); ++it) {
+        if (it->lane_offset == lane && (dir > 0 ? it->dlong_m > 0 : it->dlong_m <= 0)) {
+          first.push_back(*it);
+          cands.erase(it);
+          break;
+        }
+      }
+    }
+    cands.insert(cands.begin(), first.begin(), first.end());
+  }
   if (static_cast<int>(cands.size()) > spec_.agents - 1) cands.resize(spec_.agents - 1);
   // ...ordered by lane offset, then longitudinal offset, so a slot has a role.
   std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) {

@@ -40,6 +40,16 @@ class WindowBuilder {
 
   const WindowSpec& spec() const { return spec_; }
 
+  // How the N-1 neighbours are chosen among the candidates (lateral window,
+  // range): kNearest, the paper's and every dataset's, takes the closest
+  // along the road; kPlanning, the closed loop's egos, first takes the
+  // leader in the host's own lane and the leader and follower in each
+  // adjacent lane, then the closest of the rest. In dense traffic the five
+  // closest can all be in a queue beside the host, leaving out the vehicle
+  // it is about to run into.
+  enum class Neighbours { kNearest, kPlanning };
+  void setNeighbours(Neighbours rule) { rule_ = rule; }
+
  private:
   struct Frame {
     WorldSnapshot truth;
@@ -51,6 +61,7 @@ class WindowBuilder {
   std::vector<std::int64_t> selectNeighbours(const Frame& f, const VehicleState& host) const;
 
   WindowSpec spec_;
+  Neighbours rule_ = Neighbours::kNearest;
   std::deque<Frame> frames_;
 };
 

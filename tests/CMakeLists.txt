@@ -35,7 +35,7 @@ iaknn_test(eval_tests SOURCES eval/traffic_stats_test.cpp eval/renderer_test.cpp
            eval/planner_test.cpp eval/drive_test.cpp
            LIBS iaknn_eval ${OpenCV_LIBS})
 add_dependencies(eval_tests iaknn)  # realism_test runs `iaknn realism`
-iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp apps/networks_test.cpp apps/calibrate_test.cpp
+iaknn_test(apps_tests SOURCES apps/cli_test.cpp apps/models_test.cpp apps/run_test.cpp apps/drive_test.cpp apps/networks_test.cpp apps/calibrate_test.cpp
            LIBS iaknn_core iaknn_sim nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 add_dependencies(apps_tests iaknn)
 iaknn_test(predictor_tests SOURCES predictor/fast_math_test.cpp predictor/kernels_test.cpp predictor/layers_test.cpp predictor/predictor_test.cpp predictor/trainer_test.cpp

@@ -456,6 +456,35 @@ TEST(WindowBuilder, NeighboursWithinLimitsOrderedByLaneThenOffset) {
   IAKNN_PART(closestFive);
 }
 
+TEST(WindowBuilder, ThePlanningRuleKeepsTheOwnLaneLeaderThatTheClosestFiveLeaveOut) {
+  // A queue of six in the lane to the right (y = -3.7), within 15 m; the
+  // host's own leader 60 m ahead, one more 40 m ahead on the left.
+  std::vector<VehicleState> vs = {veh(1, 0.0, 0.0)};
+  for (int k = 0; k < 6; ++k) vs.push_back(veh(10 + k, -15.0 + 6.0 * k, -3.7, 5.0));
+  vs.push_back(veh(30, 60.0, 0.0));
+  vs.push_back(veh(40, 40.0, 3.7));
+  WindowBuilder nearest = staticScene(vs);
+  const auto a = nearest.build(1, 2);
+  ASSERT_TRUE(a);
+  const auto& ids_a = a->agent_ids;
+  EXPECT_EQ(std::count(ids_a.begin(), ids_a.end(), 30), 0);  // the closest five: all in the queue
+  EXPECT_EQ(std::count(ids_a.begin(), ids_a.end(), 40), 0);
+  WindowBuilder planning = staticScene(vs);
+  planning.setNeighbours(WindowBuilder::Neighbours::kPlanning);
+  const auto b = planning.build(1, 2);
+  ASSERT_TRUE(b);
+  const auto& ids = b->agent_ids;
+  EXPECT_EQ(std::count(ids.begin(), ids.end(), 30), 1);  // own-lane leader
+  EXPECT_EQ(std::count(ids.begin(), ids.end(), 40), 1);  // left leader
+  // The right lane's leader and follower: the closest ahead (+3 m, id 13)
+  // and behind (-3 m, id 12); the fifth slot is the closest of the rest.
+  EXPECT_EQ(std::count(ids.begin(), ids.end(), 13), 1);
+  EXPECT_EQ(std::count(ids.begin(), ids.end(), 12), 1);
+  EXPECT_EQ(std::count_if(ids.begin() + 1, ids.end(), [](std::int64_t i) { return i >= 10 && i < 16; }), 3);
+  // Slots keep their order: by lane offset (left first), then along the road.
+  EXPECT_EQ(ids[1], 40);
+}
+
 TEST(WindowBuilder, NeighboursBySceneGeometryNotLaneIds) {
   IAKNN_PART(auxiliaryLane);
   IAKNN_PART(laneChangers);
