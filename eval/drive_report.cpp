@@ -263,27 +263,22 @@ std::string writeDriveReport(const std::filesystem::path& dir, const sim::Scenar
   return m.str();
 }
 
-std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::string& suite_name) {
-  // (condition, axis, level or noise scale, model's first appearance, model,
-  // planner) -> sums: tables by condition and axis, rows by level and model.
+namespace {
+
+// A drive suite's cells summed per (condition, axis, level or noise scale,
+// model's first appearance, model, planner): tables by condition and axis,
+// rows by level and model.
+struct DriveGroups {
   using Key = std::tuple<std::string, std::string, double, int, std::string, std::string>;
   std::map<Key, Sums> groups;
   std::map<std::string, int> model_order;
   std::set<std::string> conditions;
   int cells = 0;
-  const auto cells_dir = dir / "cells";
-  std::vector<std::filesystem::path> found;
-  if (std::filesystem::is_directory(cells_dir)) {
-    for (const auto& e : std::filesystem::directory_iterator(cells_dir)) {
-      if (e.is_directory() && std::filesystem::exists(e.path() / "drive.json")) found.push_back(e.path());
-    }
-  }
-  std::sort(found.begin(), found.end());
-  for (const auto& cell : found) {
-    json j;
+
+  void read(const std::filesystem::path& cell) {
     try {
       std::ifstream f(cell / "drive.json");
-      j = json::parse(f);
+      const json j = json::parse(f);
       std::string axis;
       double level = j.at("noise_scale");
       if (std::filesystem::exists(cell / "cell.json")) {
@@ -307,19 +302,71 @@ std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::s
     }
     ++cells;
   }
+
+  // Per axis: collision and TTC plots, one line per model and condition.
+  void plots(const std::filesystem::path& dir) const {
+    std::set<std::string> axes;
+    for (const auto& [key, s] : groups) axes.insert(std::get<1>(key));
+    for (const std::string& axis : axes) {
+      std::vector<Series> coll, ttc;
+      int ci = 0;
+      for (const std::string& condition : conditions) {
+        for (const auto& [model, order] : model_order) {
+          Series a, b;
+          a.name = b.name = conditions.size() > 1 ? model + " (" + condition + ")" : model;
+          a.colour = b.colour = order;
+          a.dashed = b.dashed = ci > 0;
+          for (const auto& [key, s] : groups) {
+            if (std::get<4>(key) != model || std::get<0>(key) != condition || std::get<1>(key) != axis) continue;
+            const json f = s.figures();
+            a.x.push_back(std::get<2>(key));
+            a.y.push_back(100.0 * f["collision_rate"].get<double>());
+            b.x.push_back(std::get<2>(key));
+            b.y.push_back(100.0 * f["ttc_below_1_5_share"].get<double>());
+          }
+          if (a.x.empty()) continue;
+          coll.push_back(std::move(a));
+          ttc.push_back(std::move(b));
+        }
+        ++ci;
+      }
+      const std::string suffix = axis.empty() ? "noise" : "sweep_" + axis;
+      const std::string x_label = axis.empty() ? "sensor noise scale" : axis;
+      writeLinePlot(dir / ("drive_collisions_" + suffix + ".png"), "Closed loop: egos that collided",
+                    x_label, "egos with a collision (%)", coll);
+      writeLinePlot(dir / ("drive_ttc_" + suffix + ".png"),
+                    "Closed loop: driven time with TTC below 1.5 s", x_label,
+                    "share of driven time (%)", ttc);
+    }
+  }
+};
+
+}  // namespace
+
+std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::string& suite_name) {
+  DriveGroups d;
+  const auto cells_dir = dir / "cells";
+  std::vector<std::filesystem::path> found;
+  if (std::filesystem::is_directory(cells_dir)) {
+    for (const auto& e : std::filesystem::directory_iterator(cells_dir)) {
+      if (e.is_directory() && std::filesystem::exists(e.path() / "drive.json")) found.push_back(e.path());
+    }
+  }
+  std::sort(found.begin(), found.end());
+  for (const auto& cell : found) d.read(cell);
   json out;
   out["suite"] = suite_name;
   out["software"] = kVersion;
-  out["cells"] = cells;
+  out["cells"] = d.cells;
   out["groups"] = json::array();
   std::ostringstream md, csv;
-  md << "# Closed-loop suite " << suite_name << "\n\n" << cells
+  md << "# Closed-loop suite " << suite_name << "\n\n" << d.cells
      << " cells; each row sums every seed of its condition and level. Software " << kVersion
      << ".\n";
   csv << "model,planner,condition,axis,level,egos_driven,collisions,collision_rate,ttc_below_1_5_"
          "share,hard_brakes_per_ego_min,progress_mps,rms_jerk_mps3,min_ttc_s,neighbour_rmse_5s_m\n";
   std::string last_table;
-  for (const auto& [key, sums] : groups) {
+  for (const auto& [key, sums] : d.groups) {
     const auto& [condition, axis, level, order, model, planner] = key;
     const json f = sums.figures();
     json g = f;
@@ -345,40 +392,7 @@ std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::s
         << (f["neighbour_rmse_m"]["5s"].is_null() ? "" : f["neighbour_rmse_m"]["5s"].dump())
         << "\n";
   }
-  // Headline plots: per axis, one line per model and condition.
-  std::set<std::string> axes;
-  for (const auto& [key, s] : groups) axes.insert(std::get<1>(key));
-  for (const std::string& axis : axes) {
-    std::vector<Series> coll, ttc;
-    int ci = 0;
-    for (const std::string& condition : conditions) {
-      for (const auto& [model, order] : model_order) {
-        Series a, b;
-        a.name = b.name = conditions.size() > 1 ? model + " (" + condition + ")" : model;
-        a.colour = b.colour = order;
-        a.dashed = b.dashed = ci > 0;
-        for (const auto& [key, s] : groups) {
-          if (std::get<4>(key) != model || std::get<0>(key) != condition || std::get<1>(key) != axis) continue;
-          const json f = s.figures();
-          a.x.push_back(std::get<2>(key));
-          a.y.push_back(100.0 * f["collision_rate"].get<double>());
-          b.x.push_back(std::get<2>(key));
-          b.y.push_back(100.0 * f["ttc_below_1_5_share"].get<double>());
-        }
-        if (a.x.empty()) continue;
-        coll.push_back(std::move(a));
-        ttc.push_back(std::move(b));
-      }
-      ++ci;
-    }
-    const std::string suffix = axis.empty() ? "noise" : "sweep_" + axis;
-    const std::string x_label = axis.empty() ? "sensor noise scale" : axis;
-    writeLinePlot(dir / ("drive_collisions_" + suffix + ".png"),
-                  "Closed loop: egos that collided", x_label, "egos with a collision (%)", coll);
-    writeLinePlot(dir / ("drive_ttc_" + suffix + ".png"),
-                  "Closed loop: driven time with TTC below 1.5 s", x_label, "share of driven time (%)",
-                  ttc);
-  }
+  d.plots(dir);
   writeFileAtomically(dir / "drive_results.csv", csv.str());
   writeFileAtomically(dir / "drive_results.json", out.dump(2) + "\n");
   writeFileAtomically(dir / "drive_results.md", md.str());
