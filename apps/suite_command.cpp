@@ -56,6 +56,7 @@ std::vector<eval::CellResult> finishedCells(const std::filesystem::path& dir) {
 int runMerge(const SuiteArgs& a) {
   const std::filesystem::path out = makeOutputDir(a.out);
   std::map<std::string, eval::CellResult> cells;
+  std::map<std::string, std::vector<std::filesystem::path>> drive_cells;  // key -> its runs
   std::string name;
   for (const auto& d : a.merge) {
     if (!std::filesystem::is_directory(d))
@@ -69,6 +70,13 @@ int runMerge(const SuiteArgs& a) {
       throw InputError("--merge: '" + d + "' holds suite '" + this_name + "', not '" + name + "'");
     }
     name = this_name;
+    const auto cells_dir = std::filesystem::path(d) / "cells";
+    if (std::filesystem::is_directory(cells_dir)) {
+      for (const auto& e : std::filesystem::directory_iterator(cells_dir)) {
+        if (e.is_directory() && std::filesystem::exists(e.path() / "drive.json"))
+          drive_cells[e.path().filename().string()].push_back(e.path());
+      }
+    }
     for (auto& c : finishedCells(d)) {
       auto it = cells.find(c.key);
       if (it == cells.end()) {
@@ -96,14 +104,28 @@ int runMerge(const SuiteArgs& a) {
       }
     }
   }
-  std::vector<eval::CellResult> all;
-  for (auto& [k, c] : cells) all.push_back(std::move(c));
-  const std::string md = eval::writeSuiteReport(out, name, std::move(all));
+  if (!drive_cells.empty()) {
+    // Closed-loop cells: each merged into OUT/cells/KEY, then the suite's tables.
+    for (const auto& [key, runs] : drive_cells) eval::mergeDriveCell(runs, out / "cells" / key);
+    std::fputs(eval::writeDriveSuiteReport(out, name).c_str(), stdout);
+    std::printf("\nmerged %zu closed-loop cells into %s (drive_results.csv, .json, .md, plots)\n",
+                drive_cells.size(), out.c_str());
+  }
+  if (!cells.empty() || drive_cells.empty()) {
+    std::vector<eval::CellResult> all;
+    for (auto& [k, c] : cells) all.push_back(std::move(c));
+    const std::string md = eval::writeSuiteReport(out, name, std::move(all));
+    std::fputs(md.c_str(), stdout);
+    std::printf("\nmerged %zu cells into %s (results.csv, results.json, results.md, plots)\n",
+                cells.size(), out.c_str());
+  }
   writeFileAtomically(out / "suite.name", name + "\n");
-  std::fputs(md.c_str(), stdout);
-  std::printf("\nmerged %zu cells into %s (results.csv, results.json, results.md, plots)\n",
-              cells.size(), out.c_str());
   return kExitOk;
+}
+
+// Whether a cell's directory holds a finished run (its last file).
+bool cellDone(const sim::Suite& suite, const std::filesystem::path& dir) {
+  return std::filesystem::exists(dir / (suite.drive.enabled ? "drive.json" : "run.json"));
 }
 
 // --slurm: shard K of N runs in OUT/shards/K (resuming there); the merge job
@@ -112,11 +134,11 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
                 const std::vector<std::string>& models) {
   const auto all = suite.cells();
   const std::filesystem::path out = std::filesystem::absolute(a.out).lexically_normal();
-  SlurmPlan p = planShards("iaknn-suite-" + suite.name, out, all.size(), "cells", a.slurm, a.shard,
-                           [&](std::size_t i, int k) {
-                             return std::filesystem::exists(out / "shards" / std::to_string(k) /
-                                                            "cells" / all[i].key() / "run.json");
-                           });
+  SlurmPlan p = planShards(
+      "iaknn-suite-" + suite.name, out, all.size(), "cells", a.slurm, a.shard,
+      [&](std::size_t i, int k) {
+        return cellDone(suite, out / "shards" / std::to_string(k) / "cells" / all[i].key());
+      });
   const int n = p.shards;
   const std::string self = selfExecutable();
   p.task_argv = {self,        "suite",
@@ -140,7 +162,8 @@ int submitSuite(const SuiteArgs& a, const sim::Suite& suite,
 Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite,
             const sim::SuiteCell& c, const std::vector<std::string>& models,
             const std::filesystem::path& dir, const std::filesystem::path& out) {
-  std::vector<std::string> args = cellArgs(self, suite.drive.enabled ? "drive" : "run", suite, c, dir);
+  std::vector<std::string> args =
+      cellArgs(self, suite.drive.enabled ? "drive" : "run", suite, c, dir);
   // The suite confirmed its cost.
   args.insert(args.end(), {"--threads", std::to_string(a.threads), "--quiet", "--yes"});
   if (suite.drive.enabled) {
@@ -160,11 +183,6 @@ Job cellJob(const std::string& self, const SuiteArgs& a, const sim::Suite& suite
   return {args, out / "cells" / (c.key() + ".log"), c.key()};
 }
 
-// Whether a cell's directory holds a finished run (its last file).
-bool cellDone(const sim::Suite& suite, const std::filesystem::path& dir) {
-  return std::filesystem::exists(dir / (suite.drive.enabled ? "drive.json" : "run.json"));
-}
-
 int runSuite(const SuiteArgs& a) {
   if (!a.merge.empty()) return runMerge(a);
   if (a.suite.empty()) throw InputError("suite: give --suite FILE (or --merge DIR...)");
@@ -182,10 +200,6 @@ int runSuite(const SuiteArgs& a) {
     loadModels(loadable);
   }
   confirmCost("suite '" + suite.name + "'", suiteCost(suite), a.yes);
-  if (a.slurm.enabled && suite.drive.enabled) {
-    throw InputError("suite '" + a.suite + "': --slurm does not run drive: suites yet; run it "
-                     "locally (--jobs, --shard)");
-  }
   if (a.slurm.enabled) return submitSuite(a, suite, models);
   int shard_k = 1, shard_n = 1;
   if (!a.shard.empty()) std::tie(shard_k, shard_n) = parseShard(a.shard);

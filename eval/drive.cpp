@@ -421,6 +421,7 @@ class Episode {
     if (!renderer_) {
       RenderOptions r = o_.render;
       r.view = RenderView::kFollow;
+      r.closed_loop = true;
       renderer_ = std::make_unique<Renderer>(sim.laneGeometry(), r);
       video_ = std::make_unique<VideoWriter>(o_.video_path, r.fps, r.width_px, r.height_px);
     }

@@ -1,5 +1,7 @@
 #include "eval/drive_report.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -21,6 +23,8 @@ namespace {
 using nlohmann::json;
 
 constexpr double kDtS = 0.1;  // TTC samples are one per driven step
+constexpr int kTtcCurvePoints = 40;
+constexpr double kTtcCurveStepS = 0.25;
 
 json number(double v) { return std::isfinite(v) && std::abs(v) < 1e8 ? json(v) : json(); }
 
@@ -41,12 +45,19 @@ struct Sums {
   std::vector<double> nb_sq = {0, 0, 0}, nb_n = {0, 0, 0};
 
   void add(const Sums& o) {
-    for (auto [a, b] : {std::pair{&egos, o.egos}, {&driven, o.driven}, {&colliding, o.colliding},
-                        {&collisions, o.collisions}, {&hard_brakes, o.hard_brakes},
-                        {&lane_changes, o.lane_changes}, {&aborted, o.aborted},
-                        {&driven_s, o.driven_s}, {&distance_m, o.distance_m},
-                        {&ttc_low_s, o.ttc_low_s}, {&hard_brake_s, o.hard_brake_s},
-                        {&follower_brake_s, o.follower_brake_s}, {&jerk_sq, o.jerk_sq},
+    for (auto [a, b] : {std::pair{&egos, o.egos},
+                        {&driven, o.driven},
+                        {&colliding, o.colliding},
+                        {&collisions, o.collisions},
+                        {&hard_brakes, o.hard_brakes},
+                        {&lane_changes, o.lane_changes},
+                        {&aborted, o.aborted},
+                        {&driven_s, o.driven_s},
+                        {&distance_m, o.distance_m},
+                        {&ttc_low_s, o.ttc_low_s},
+                        {&hard_brake_s, o.hard_brake_s},
+                        {&follower_brake_s, o.follower_brake_s},
+                        {&jerk_sq, o.jerk_sq},
                         {&jerk_n, o.jerk_n}}) {
       *a += b;
     }
@@ -59,13 +70,24 @@ struct Sums {
     }
   }
   json sumsJson() const {
-    return {{"egos", egos},           {"egos_driven", driven},     {"colliding_egos", colliding},
-            {"collisions", collisions}, {"hard_brakes", hard_brakes}, {"lane_changes", lane_changes},
-            {"lane_changes_aborted", aborted}, {"driven_s", driven_s}, {"distance_m", distance_m},
-            {"ttc_below_1_5_s", ttc_low_s}, {"hard_brake_s", hard_brake_s},
-            {"follower_hard_brake_s", follower_brake_s}, {"jerk_sq_sum", jerk_sq},
-            {"jerk_n", jerk_n}, {"min_ttc_s", number(min_ttc_s)}, {"min_gap_m", number(min_gap_m)},
-            {"follower_min_accel_mps2", follower_min_accel}, {"neighbour_sq_sum", nb_sq},
+    return {{"egos", egos},
+            {"egos_driven", driven},
+            {"colliding_egos", colliding},
+            {"collisions", collisions},
+            {"hard_brakes", hard_brakes},
+            {"lane_changes", lane_changes},
+            {"lane_changes_aborted", aborted},
+            {"driven_s", driven_s},
+            {"distance_m", distance_m},
+            {"ttc_below_1_5_s", ttc_low_s},
+            {"hard_brake_s", hard_brake_s},
+            {"follower_hard_brake_s", follower_brake_s},
+            {"jerk_sq_sum", jerk_sq},
+            {"jerk_n", jerk_n},
+            {"min_ttc_s", number(min_ttc_s)},
+            {"min_gap_m", number(min_gap_m)},
+            {"follower_min_accel_mps2", follower_min_accel},
+            {"neighbour_sq_sum", nb_sq},
             {"neighbour_n", nb_n}};
   }
   static Sums fromJson(const json& j) {
@@ -154,34 +176,77 @@ std::string row(const std::string& model, const std::string& planner, const json
   const auto& r = f["neighbour_rmse_m"];
   std::ostringstream m;
   m << "| " << model << " | " << planner << " | " << fmt(f["egos_driven"], "%.0f") << "/"
-    << fmt(f["egos"], "%.0f") << " | " << fmt(f["collisions"], "%.0f") << " | " << fmt(f["collision_rate"], "%.0f %%", 100.0) << " | "
-    << fmt(f["min_ttc_s"], "%.2f") << " | " << fmt(f["ttc_below_1_5_share"], "%.2f %%", 100.0)
-    << " | " << fmt(f["hard_brakes_per_ego_min"], "%.2f") << " | " << fmt(f["progress_mps"], "%.2f")
-    << " | " << fmt(f["rms_jerk_mps3"], "%.2f") << " | " << fmt(f["lane_changes"], "%.0f") << " ("
-    << fmt(f["lane_changes_aborted"], "%.0f") << ") | " << fmt(f["follower_min_accel_mps2"], "%.2f") << " | "
-    << fmt(r["1s"], "%.2f") << " / " << fmt(r["3s"], "%.2f") << " / " << fmt(r["5s"], "%.2f")
-    << " |\n";
+    << fmt(f["egos"], "%.0f") << " | " << fmt(f["collisions"], "%.0f") << " | "
+    << fmt(f["collision_rate"], "%.0f %%", 100.0) << " | " << fmt(f["min_ttc_s"], "%.2f") << " | "
+    << fmt(f["ttc_below_1_5_share"], "%.2f %%", 100.0) << " | "
+    << fmt(f["hard_brakes_per_ego_min"], "%.2f") << " | " << fmt(f["progress_mps"], "%.2f") << " | "
+    << fmt(f["rms_jerk_mps3"], "%.2f") << " | " << fmt(f["lane_changes"], "%.0f") << " ("
+    << fmt(f["lane_changes_aborted"], "%.0f") << ") | " << fmt(f["follower_min_accel_mps2"], "%.2f")
+    << " | " << fmt(r["1s"], "%.2f") << " / " << fmt(r["3s"], "%.2f") << " / "
+    << fmt(r["5s"], "%.2f") << " |\n";
   return m.str();
 }
 
-// The share of driven time below each TTC, one line per episode.
-void ttcPlot(const std::filesystem::path& path, const std::vector<DriveEpisode>& eps) {
+// The share of driven time (%) below TTC x = 0, 0.25, ... 10 s: kept in
+// drive.json, so that a merged cell redraws its plot.
+json ttcShareCurve(const DriveEpisode& ep) {
+  std::vector<double> t = ep.ttc_samples_s;
+  std::sort(t.begin(), t.end());
+  const double steps = ep.drivenS() / kDtS;
+  json y = json::array();
+  for (int i = 0; i <= kTtcCurvePoints; ++i) {
+    const auto n = std::upper_bound(t.begin(), t.end(), i * kTtcCurveStepS) - t.begin();
+    y.push_back(steps > 0 ? json(100.0 * static_cast<double>(n) / steps) : json());
+  }
+  return y;
+}
+
+// drive.png: the share of driven time below each TTC, one line per episode
+// (an episode from a drive.json without the curve is left out).
+void ttcPlot(const std::filesystem::path& path, const json& episodes) {
   std::vector<Series> series;
-  for (const auto& ep : eps) {
+  for (const auto& ep : episodes) {
+    if (!ep.contains("ttc_share_pct")) continue;
     Series s;
-    s.name = ep.model;
-    std::vector<double> t = ep.ttc_samples_s;
-    std::sort(t.begin(), t.end());
-    const double steps = ep.drivenS() / kDtS;
-    for (double x = 0.0; x <= 10.0 + 1e-9; x += 0.25) {
-      const auto n = std::upper_bound(t.begin(), t.end(), x) - t.begin();
-      s.x.push_back(x);
-      s.y.push_back(steps > 0 ? 100.0 * static_cast<double>(n) / steps : NAN);
+    s.name = ep.at("model").get<std::string>();
+    const json& y = ep.at("ttc_share_pct");
+    for (std::size_t i = 0; i < y.size(); ++i) {
+      s.x.push_back(static_cast<double>(i) * kTtcCurveStepS);
+      s.y.push_back(y[i].is_null() ? NAN : y[i].get<double>());
     }
     series.push_back(std::move(s));
   }
   writeLinePlot(path, "Closed loop: driven time closing on the leader below a TTC",
                 "time to collision (s)", "share of driven time (%)", series);
+}
+
+// Writes DIR/drive.png, drive.md, then drive.json from drive.json's content.
+std::string renderDriveReport(const std::filesystem::path& dir, const json& j) {
+  std::ostringstream m;
+  m << "# Closed loop: " << j.at("scenario_name").get<std::string>() << ", seed "
+    << j.at("seed").dump() << "\n\nSensor " << j.at("sensor").get<std::string>();
+  if (j.contains("ego")) {
+    const json& e = j["ego"];
+    m << "; " << e.at("count").dump() << " egos from " << e.at("first_depart_s").dump()
+      << " s after the warm-up, every " << e.at("interval_s").dump() << " s, on route `"
+      << e.at("route").get<std::string>() << "`; replanning every " << e.at("replan_s").dump()
+      << " s";
+  }
+  m << ". Software " << j.at("software").get<std::string>() << ".\n\n"
+    << kTableHead << " real time |\n"
+    << kTableRule << "---|\n";
+  for (const auto& e : j.at("episodes")) {
+    std::string r = row(e.at("model"), e.at("planner"), e);
+    r.pop_back();
+    m << r << " " << fmt(e["real_time_factor"], "%.1f×") << " |\n";
+  }
+  m << "\nTTC is to the true leader in the ego's lane, while closing; a collision is SUMO's "
+       "(bodies touching; nobody teleports). `drive.png`: the share of driven time below each "
+       "TTC. Definitions: docs/closed-loop.md.\n";
+  ttcPlot(dir / "drive.png", j.at("episodes"));
+  writeFileAtomically(dir / "drive.md", m.str());
+  writeFileAtomically(dir / "drive.json", j.dump(2) + "\n");
+  return m.str();
 }
 
 }  // namespace
@@ -196,6 +261,7 @@ json episodeJson(const DriveEpisode& ep) {
   j["wall_s"] = ep.wall_s;
   j["model_s"] = ep.model_s;
   j["real_time_factor"] = ep.wall_s > 0 ? ep.simulated_s / ep.wall_s : 0.0;
+  j["ttc_share_pct"] = ttcShareCurve(ep);
   json egos = json::array();
   for (const EgoMetrics& e : ep.egos) {
     egos.push_back({{"id", e.sumo_id},
@@ -217,8 +283,12 @@ json episodeJson(const DriveEpisode& ep) {
                     {"follower_hard_brake_s", e.follower_hard_brake_s}});
     json events = json::array();
     for (const CollisionEvent& c : e.collision_events) {
-      events.push_back({{"time_s", c.time_s}, {"other", c.other}, {"dx_m", c.dx_m}, {"dy_m", c.dy_m},
-                        {"ego_speed_mps", c.ego_speed_mps}, {"other_speed_mps", c.other_speed_mps}});
+      events.push_back({{"time_s", c.time_s},
+                        {"other", c.other},
+                        {"dx_m", c.dx_m},
+                        {"dy_m", c.dy_m},
+                        {"ego_speed_mps", c.ego_speed_mps},
+                        {"other_speed_mps", c.other_speed_mps}});
     }
     egos.back()["collision_events"] = events;
   }
@@ -240,27 +310,72 @@ std::string writeDriveReport(const std::filesystem::path& dir, const sim::Scenar
   j["noise_scale"] = noise_scale;
   j["sensor"] = sensor_label;
   j["models"] = model_specs;
+  j["ego"] = {{"count", sc.ego.count},
+              {"first_depart_s", sc.ego.first_depart_s},
+              {"interval_s", sc.ego.interval_s},
+              {"route", sc.ego.route},
+              {"replan_s", sc.ego.replan_s}};
   j["episodes"] = json::array();
-  std::ostringstream m;
-  m << "# Closed loop: " << sc.name << ", seed " << sc.seed << "\n\n"
-    << "Sensor " << sensor_label << "; " << sc.ego.count << " egos from " << sc.ego.first_depart_s
-    << " s after the warm-up, every " << sc.ego.interval_s << " s, on route `" << sc.ego.route
-    << "`; replanning every " << sc.ego.replan_s << " s. Software " << kVersion << ".\n\n"
-    << kTableHead << " real time |\n" << kTableRule << "---|\n";
-  for (const auto& ep : eps) {
-    json e = episodeJson(ep);
-    std::string r = row(ep.model, ep.planner, e);
-    r.pop_back();
-    m << r << " " << fmt(e["real_time_factor"], "%.1f×") << " |\n";
-    j["episodes"].push_back(std::move(e));
+  for (const auto& ep : eps) j["episodes"].push_back(episodeJson(ep));
+  return renderDriveReport(dir, j);
+}
+
+void mergeDriveCell(const std::vector<std::filesystem::path>& cells,
+                    const std::filesystem::path& dest) {
+  json merged;
+  std::filesystem::path first;
+  for (const auto& cell : cells) {
+    const auto file = cell / "drive.json";
+    json j;
+    try {
+      std::ifstream f(file);
+      j = json::parse(f);
+      if (merged.is_null()) {
+        merged = std::move(j);
+        first = file;
+        continue;
+      }
+      // The same run of the cell meets the same traffic: one scenario (with
+      // its seed), one sensor, one noise scale.
+      for (const char* k : {"scenario", "seed", "sensor", "sensor_profile", "noise_scale"}) {
+        if (j.at(k) != merged.at(k)) {
+          throw InputError("--merge: " + file.string() + ": field '" + k + "' differs from " +
+                           first.string() + "; not the same run of the cell, cannot merge");
+        }
+      }
+      for (auto& ep : j.at("episodes")) {
+        const std::string model = ep.at("model");
+        bool have = false;
+        for (const auto& e : merged["episodes"]) have = have || e.at("model") == model;
+        if (have) {
+          spdlog::warn("cell {}: model {} is in more than one directory; keeping the first",
+                       cell.filename().string(), model);
+          continue;
+        }
+        merged["episodes"].push_back(std::move(ep));
+      }
+      for (const auto& m : j.value("models", json::array())) {
+        auto& have = merged["models"];
+        if (std::find(have.begin(), have.end(), m) == have.end()) have.push_back(m);
+      }
+    } catch (const json::exception& e) {
+      throw InputError(file.string() + ": not a drive report (" + e.what() + ")");
+    }
   }
-  m << "\nTTC is to the true leader in the ego's lane, while closing; a collision is SUMO's "
-       "(bodies touching; nobody teleports). `drive.png`: the share of driven time below each "
-       "TTC. Definitions: docs/closed-loop.md.\n";
-  ttcPlot(dir / "drive.png", eps);
-  writeFileAtomically(dir / "drive.md", m.str());
-  writeFileAtomically(dir / "drive.json", j.dump(2) + "\n");
-  return m.str();
+  if (merged.is_null()) return;
+  std::filesystem::create_directories(dest);
+  const auto cell_json = cells.front() / "cell.json";
+  if (std::filesystem::exists(cell_json)) {
+    std::ifstream f(cell_json);
+    std::ostringstream text;
+    text << f.rdbuf();
+    writeFileAtomically(dest / "cell.json", text.str());
+  }
+  try {
+    renderDriveReport(dest, merged);
+  } catch (const json::exception& e) {
+    throw InputError(first.string() + ": not a drive report (" + e.what() + ")");
+  }
 }
 
 namespace {
@@ -317,7 +432,9 @@ struct DriveGroups {
           a.colour = b.colour = order;
           a.dashed = b.dashed = ci > 0;
           for (const auto& [key, s] : groups) {
-            if (std::get<4>(key) != model || std::get<0>(key) != condition || std::get<1>(key) != axis) continue;
+            if (std::get<4>(key) != model || std::get<0>(key) != condition ||
+                std::get<1>(key) != axis)
+              continue;
             const json f = s.figures();
             a.x.push_back(std::get<2>(key));
             a.y.push_back(100.0 * f["collision_rate"].get<double>());
@@ -332,8 +449,8 @@ struct DriveGroups {
       }
       const std::string suffix = axis.empty() ? "noise" : "sweep_" + axis;
       const std::string x_label = axis.empty() ? "sensor noise scale" : axis;
-      writeLinePlot(dir / ("drive_collisions_" + suffix + ".png"), "Closed loop: egos that collided",
-                    x_label, "egos with a collision (%)", coll);
+      writeLinePlot(dir / ("drive_collisions_" + suffix + ".png"),
+                    "Closed loop: egos that collided", x_label, "egos with a collision (%)", coll);
       writeLinePlot(dir / ("drive_ttc_" + suffix + ".png"),
                     "Closed loop: driven time with TTC below 1.5 s", x_label,
                     "share of driven time (%)", ttc);
@@ -349,7 +466,8 @@ std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::s
   std::vector<std::filesystem::path> found;
   if (std::filesystem::is_directory(cells_dir)) {
     for (const auto& e : std::filesystem::directory_iterator(cells_dir)) {
-      if (e.is_directory() && std::filesystem::exists(e.path() / "drive.json")) found.push_back(e.path());
+      if (e.is_directory() && std::filesystem::exists(e.path() / "drive.json"))
+        found.push_back(e.path());
     }
   }
   std::sort(found.begin(), found.end());
@@ -360,9 +478,9 @@ std::string writeDriveSuiteReport(const std::filesystem::path& dir, const std::s
   out["cells"] = d.cells;
   out["groups"] = json::array();
   std::ostringstream md, csv;
-  md << "# Closed-loop suite " << suite_name << "\n\n" << d.cells
-     << " cells; each row sums every seed of its condition and level. Software " << kVersion
-     << ".\n";
+  md << "# Closed-loop suite " << suite_name << "\n\n"
+     << d.cells << " cells; each row sums every seed of its condition and level. Software "
+     << kVersion << ".\n";
   csv << "model,planner,condition,axis,level,egos_driven,collisions,collision_rate,ttc_below_1_5_"
          "share,hard_brakes_per_ego_min,progress_mps,rms_jerk_mps3,min_ttc_s,neighbour_rmse_5s_m\n";
   std::string last_table;

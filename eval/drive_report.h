@@ -3,10 +3,9 @@
 // and drive.png for one run (an episode per model), and the suite's merged
 // closed-loop tables and stress plots.
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "eval/drive.h"
 #include "sim/scenario.h"
@@ -25,6 +24,14 @@ std::string writeDriveReport(const std::filesystem::path& dir, const sim::Scenar
                              const std::string& sensor_label,
                              const std::vector<std::string>& model_specs,
                              const std::vector<DriveEpisode>& episodes);
+
+// One suite cell run in several suite directories (CELLS: their cells/KEY),
+// merged into DEST: drive.json with every model's episode (a model in
+// several is taken from the first, with a warning), drive.md and drive.png
+// redrawn, cell.json copied. Cells that are not the same run of the cell
+// (scenario, seed, sensor or noise differ) are refused with InputError.
+void mergeDriveCell(const std::vector<std::filesystem::path>& cells,
+                    const std::filesystem::path& dest);
 
 // A suite of drive cells (DIR/cells/*/drive.json): per model × condition ×
 // noise scale (× sweep axis and level), summed over seeds:

@@ -517,14 +517,22 @@ void validate(const RenderOptions& o) {
 }
 
 // The static legend row: vehicles, observations, truth, the HOV lane.
-cv::Mat legendBand(int W, bool any_hov) {
+cv::Mat legendBand(int W, bool any_hov, bool closed_loop) {
   cv::Mat b(kLegendPx, W, CV_8UC3, kBackground);
   const int y = kLegendPx - 9;
   const auto box = [](const Bgr& c) {
     return [c](cv::Mat& m, cv::Rect r) { cv::rectangle(m, r, scalar(c), cv::FILLED); };
   };
   int x = 8;
-  x = legendItem(b, x, y, "host", box(Renderer::hostColour()));
+  if (closed_loop) {
+    x = legendItem(b, x, y, "ego", box(Renderer::egoColour()));
+    x = legendItem(b, x, y, "planned path", [](cv::Mat& m, cv::Rect r) {
+      cv::line(m, {r.x, r.y + 5}, {r.x + r.width, r.y + 5}, scalar(Renderer::egoColour()), 3,
+               cv::LINE_AA);
+    });
+  } else {
+    x = legendItem(b, x, y, "host", box(Renderer::hostColour()));
+  }
   x = legendItem(b, x, y, "neighbour", [](cv::Mat& m, cv::Rect r) {
     cv::rectangle(m, r, scalar(Renderer::classColour(VehicleClass::kCar, false)), cv::FILLED);
     cv::rectangle(m, r, kNeighbour, 2);
@@ -650,7 +658,7 @@ Renderer::Renderer(const sim::LaneGeometry& lanes, RenderOptions options)
     impl_->tiles = stripTiles(lanes, o, &impl_->tile_len_m);
   }
 
-  impl_->legend_band = legendBand(W, impl_->road.any_hov);
+  impl_->legend_band = legendBand(W, impl_->road.any_hov, o.closed_loop);
 
   impl_->fixed_background = cv::Mat(H, W, CV_8UC3, kBackground);
   for (const Tile& t : impl_->tiles) {

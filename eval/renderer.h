@@ -81,6 +81,9 @@ struct RenderOptions {
   // Map view: the network's road frame (road -> SUMO coordinates); the view
   // shows [view_start_m, view_end_m] of road as it lies, north up.
   std::shared_ptr<const sim::RoadFrame> road_frame;
+  // Closed loop (drive): the legend names the ego and its planned path
+  // instead of the host.
+  bool closed_loop = false;
 };
 
 // A covariance (σxx, σxy, σyy) in the road frame at road point p, in SUMO's

@@ -1,6 +1,8 @@
 // End-to-end tests of `iaknn drive` and of a suite's drive: cells.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
@@ -63,7 +65,8 @@ TEST(DriveCommandTest, BadPlannerRouteAndEgoCountsExitTwoWithAMessage) {
   auto r = iaknn(dir, "drive --scenario " + s + " --model cv --planner autopilot --out o");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("predictive-acc"));
-  const auto bad = dir.write("bad.yaml", readFile(fixture("lane1-ego.yaml")) + "  route: express\n");
+  const auto bad =
+      dir.write("bad.yaml", readFile(fixture("lane1-ego.yaml")) + "  route: express\n");
   r = iaknn(dir, "drive --scenario bad.yaml --model cv --out o");
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("'ego.route'"));
@@ -110,6 +113,92 @@ TEST(DriveCommandTest, ADriveSuiteRunsOneEpisodePerModelPerCellAndSumsThem) {
   const auto again = iaknn(dir, "suite --suite s.yaml --out out --jobs 2");
   ASSERT_EQ(again.code, 0) << again.err;
   EXPECT_THAT(again.err + again.out, HasSubstr("4 already done"));
+}
+
+// The closed-loop table of a drive suite's output, by condition, axis,
+// level and model (a merge may list the models in another order).
+std::map<std::string, nlohmann::json> driveGroups(const std::filesystem::path& out) {
+  std::map<std::string, nlohmann::json> g;
+  for (const auto& row : nlohmann::json::parse(readFile(out / "drive_results.json"))["groups"]) {
+    g[row["condition"].get<std::string>() + "/" + row["axis"].get<std::string>() + "/" +
+      row["level"].dump() + "/" + row["model"].get<std::string>()] = row;
+  }
+  return g;
+}
+
+const char* kDriveSuite =
+    "name: ds\nscenarios: [{F}]\nseeds: [1, 2]\nnoise_scales: [0, 1]\nmodels: [cv, sumo]\n"
+    "drive: {egos: 2}\n";
+
+std::string driveSuite() {
+  std::string s = kDriveSuite;
+  s.replace(s.find("{F}"), 3, fixture("lane1-ego.yaml"));
+  return s;
+}
+
+// Shards and single models run apart merge into the tables of one run:
+// every cell gets both models' episodes, its report is redrawn.
+TEST(DriveCommandTest, MergedShardsAndModelsEqualOneRun) {
+  TempDir dir;
+  dir.write("s.yaml", driveSuite());
+  for (const char* args : {"--out one", "--out a --shard 1/2 --model cv",
+                           "--out b --shard 2/2 --model cv", "--out c --model sumo"}) {
+    const auto r = iaknn(dir, std::string("suite --suite s.yaml --jobs 2 ") + args);
+    ASSERT_EQ(r.code, 0) << args << "\n" << r.err;
+  }
+  const auto m = iaknn(dir, "suite --merge a b c --out m");
+  ASSERT_EQ(m.code, 0) << m.err;
+  EXPECT_THAT(m.out, HasSubstr("merged 4 closed-loop cells"));
+  EXPECT_EQ(driveGroups(dir / "m"), driveGroups(dir / "one"));
+  EXPECT_EQ(nlohmann::json::parse(readFile(dir / "m" / "drive_results.json"))["cells"], 4);
+  const auto cell = dir / "m" / "cells" / "lane1-ego-s2-ngsim-like-x0.00";
+  const auto j = nlohmann::json::parse(readFile(cell / "drive.json"));
+  ASSERT_EQ(j["episodes"].size(), 2u);
+  EXPECT_EQ(j["episodes"][0]["model"], "cv");
+  EXPECT_EQ(j["episodes"][1]["model"], "sumo");
+  const std::string md = readFile(cell / "drive.md");
+  EXPECT_THAT(md, HasSubstr("| cv | predictive-acc |"));
+  EXPECT_THAT(md, HasSubstr("| sumo | sumo |"));
+  EXPECT_THAT(md, HasSubstr("2 egos from"));
+  EXPECT_TRUE(std::filesystem::exists(cell / "drive.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "m" / "drive_collisions_noise.png"));
+
+  // A cell that met other traffic (here another seed) is not the same run.
+  const auto other = dir / "c" / "cells" / "lane1-ego-s2-ngsim-like-x0.00" / "drive.json";
+  auto o = nlohmann::json::parse(readFile(other));
+  o["seed"] = 99;
+  dir.write("c/cells/lane1-ego-s2-ngsim-like-x0.00/drive.json", o.dump());
+  const auto bad = iaknn(dir, "suite --merge a b c --out m2");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("field 'seed' differs"));
+  EXPECT_THAT(bad.err, HasSubstr("c/cells/lane1-ego-s2-ngsim-like-x0.00/drive.json"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "m2" / "drive_results.json"));
+}
+
+// --slurm for a drive suite: the array's tasks run the cells as drive
+// episodes, the merge job writes the closed-loop tables of one run.
+TEST(DriveCommandTest, ADriveSuiteRunsUnderSlurmAsOneRunDoes) {
+  TempDir dir;
+  dir.write("s.yaml", driveSuite());
+  std::filesystem::create_directories(dir / "bin");
+  const auto sbatch = dir.write("bin/sbatch", "#!/bin/bash\necho 4242\n");
+  std::filesystem::permissions(sbatch, std::filesystem::perms::owner_all);
+  const std::string env = "PATH=" + (dir / "bin").string() + ":/usr/bin:/bin";
+  auto r = iaknn(dir, "suite --suite s.yaml --out one --jobs 2");
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = iaknn(dir, "suite --suite s.yaml --out sl --slurm --shards 2 --yes", env);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto slurm = dir / "sl" / "slurm";
+  for (const auto& [script, id] :
+       {std::pair<std::string, std::string>{"task.sh", "1"}, {"task.sh", "2"}, {"merge.sh", ""}}) {
+    const auto log = dir / (script + id + ".log");
+    const std::string cmd = "cd / && env SUMO_HOME=/usr/share/sumo SLURM_ARRAY_TASK_ID=" + id +
+                            " bash " + quote((slurm / script).string()) + " > " +
+                            quote(log.string()) + " 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << script << id << ":\n" << readFile(log);
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir / "sl" / "shards" / "2" / "drive_results.json"));
+  EXPECT_EQ(driveGroups(dir / "sl"), driveGroups(dir / "one"));
 }
 
 }  // namespace

@@ -149,7 +149,9 @@ TEST(FrameBuilderTest, TheAutomaticFocusIsAHostInsideTheFixedView) {
   };
   // A at 10 m + 5 m per step, B at 40 m + 1 m, C at 5 m from step 30 on.
   const auto x = [](char id, std::int64_t step) {
-    return id == 'A' ? 10.0 + 5.0 * (step - 10) : id == 'B' ? 40.0 + (step - 10) : 5.0 + (step - 30);
+    return id == 'A'   ? 10.0 + 5.0 * (step - 10)
+           : id == 'B' ? 40.0 + (step - 10)
+                       : 5.0 + (step - 30);
   };
   for (const bool bounded : {true, false}) {
     SCOPED_TRACE(bounded ? "fixed view 0-100 m" : "unbounded");
@@ -309,7 +311,8 @@ TEST(RendererTest, FixedViewOfTheCurveFollowsTheRoad) {
   const sim::LaneGeometry geo = builtLanes("curve");
   bool curved = false;
   for (const auto& l : geo.lanes) {
-    for (std::size_t i = 1; i < l.shape.size(); ++i) curved = curved || l.shape[i].y_m > 100.0;  // network frame
+    for (std::size_t i = 1; i < l.shape.size(); ++i)
+      curved = curved || l.shape[i].y_m > 100.0;  // network frame
   }
   ASSERT_TRUE(curved);
   RenderOptions o;
@@ -322,7 +325,8 @@ TEST(RendererTest, FixedViewOfTheCurveFollowsTheRoad) {
   for (double x = 10; x < 795; x += 15) {
     for (int lane = 1; lane <= 3; ++lane) {
       if (std::abs(x - 400) < 5 || std::abs(x - 600) < 5) continue;  // the cars
-      EXPECT_COLOUR(img.at(r.toPixel(f, x, ly(lane))), Renderer::roadColour()) << "x " << x << " lane " << lane;
+      EXPECT_COLOUR(img.at(r.toPixel(f, x, ly(lane))), Renderer::roadColour())
+          << "x " << x << " lane " << lane;
     }
     // The verge right of the road: beyond the acceleration lane until it
     // has ended (x = 146 m, its junction to 154 m).
@@ -438,6 +442,38 @@ int chromaticPixels(const Image& img, int row0, int row1) {
     }
   }
   return n;
+}
+
+// Closed loop: the ego is drawn in its own colour, with its planned path,
+// and the legend names both instead of the host.
+TEST(RendererTest, EgoAndItsPlannedPathAreDrawnAndInTheLegend) {
+  RenderOptions o;
+  o.height_px = 300;
+  o.view_end_m = 200;
+  Renderer host_view(straightRoad(3, 0, 200), o);
+  o.closed_loop = true;
+  Renderer ego_view(straightRoad(3, 0, 200), o);
+  RenderFrame f = frameWithHost(1, {vehicle(1, 100, laneY(3, 1))});
+  const auto egoPixels = [&](const Image& img, int row0, int row1) {
+    int n = 0;
+    for (int row = row0; row < row1; ++row) {
+      for (int col = 0; col < img.w; ++col) n += img.at(col, row) == Renderer::egoColour();
+    }
+    return n;
+  };
+  const int legend_top = o.height_px - 46;
+  const Image host_img = renderOf(host_view, f);
+  EXPECT_EQ(egoPixels(host_img, legend_top, o.height_px), 0);
+  EXPECT_COLOUR(host_img.at(host_view.toPixel(f, 100, laneY(3, 1))), Renderer::hostColour());
+  f.focus.ego = true;
+  f.focus.planned_path = {{100, laneY(3, 1)}, {130, laneY(3, 2)}, {160, laneY(3, 2)}};
+  const Image ego_img = renderOf(ego_view, f);
+  // The legend's ego box (20 x 10 px) and path line.
+  EXPECT_GT(egoPixels(ego_img, legend_top, o.height_px), 200);
+  EXPECT_COLOUR(ego_img.at(ego_view.toPixel(f, 100, laneY(3, 1))), Renderer::egoColour());
+  // The path, in the left lane 45 m ahead where no vehicle is.
+  EXPECT_LT(ego_img.nearest(ego_view.toPixel(f, 145, laneY(3, 2)), Renderer::egoColour()), 40);
+  EXPECT_GT(host_img.nearest(host_view.toPixel(f, 145, laneY(3, 2)), Renderer::egoColour()), 40);
 }
 
 TEST(RendererTest, HovLaneGetsItsOwnMarking) {
