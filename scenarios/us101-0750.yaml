@@ -13,7 +13,7 @@ demand:
   mainline_vph: 9500
   onramp_vph: 950
   offramp_share: 0.10
-bottleneck_speed_mps: 13.5   # downstream speed drop; measured (seed 1): 13 gives 10.3 m/s, 14 gives 13.7 with half the vehicles free
+bottleneck_speed_mps: 12.0   # downstream speed drop, set by hand on seeds 1-4 (README, Calibration): at 12.5 seeds 3 and 4 ran free
 vehicle_mix:   # NGSIM-like sizes; v_Class 2 / 3 / 1
   car:        {share: 0.95, length_m: {mean: 4.7, std: 0.4, min: 3.8, max: 6.0}, width_m: {mean: 1.85, std: 0.1, min: 1.6, max: 2.1}}
   truck:      {share: 0.04, length_m: {mean: 13.5, std: 2.5, min: 9.0, max: 18.0}, width_m: {mean: 2.5, std: 0.05, min: 2.4, max: 2.6}, max_speed_mps: 25}
@@ -21,10 +21,10 @@ vehicle_mix:   # NGSIM-like sizes; v_Class 2 / 3 / 1
 drivers:   # IDM + LC2013 calibrated on the shared subset (README, Calibration; 3 decimals)
   types_per_class: 8
   speed_factor: {mean: 1.0, std: 0.1, min: 0.7, max: 1.3}
-  accel_mps2: {mean: 1.35, std: 0.2, min: 0.95, max: 1.85}
+  accel_mps2: {mean: 1.541, std: 0.2, min: 1.141, max: 2.041}
   decel_mps2: {mean: 2.894, std: 0.4, min: 2.194, max: 3.594}
-  headway_s: {mean: 1.094, std: 0.2, min: 0.744, max: 1.444}
-  min_gap_m: {mean: 2.99, std: 0.2, min: 2.49, max: 3.49}
+  headway_s: {mean: 1.044, std: 0.555, min: 0.35, max: 1.95}
+  min_gap_m: {mean: 3.053, std: 0.2, min: 2.553, max: 3.553}
   lc_keep_right: 0.0
   lc_assertive: 3.0
   lc_cooperative: 1.0

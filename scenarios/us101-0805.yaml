@@ -1,5 +1,5 @@
 name: us101-0805
-description: US-101 southbound like NGSIM 8:05-8:20 am (stop-and-go); the drivers of us101-0750, the bottleneck chosen against the period's speeds
+description: US-101 southbound like NGSIM 8:05-8:20 am (stop-and-go); the drivers us101-0750 had before its headway spread was calibrated, the bottleneck chosen against the period's speeds
 network: us101
 seed: 105
 duration_s: 300

@@ -1,5 +1,5 @@
 name: us101-0820
-description: US-101 southbound like NGSIM 8:20-8:35 am (the slowest stop-and-go); the drivers of us101-0750, the bottleneck chosen against the period's speeds
+description: US-101 southbound like NGSIM 8:20-8:35 am (the slowest stop-and-go); the drivers us101-0750 had before its headway spread was calibrated, the bottleneck chosen against the period's speeds
 network: us101
 seed: 106
 duration_s: 300
