@@ -64,6 +64,10 @@ Command addTrainCommand(CLI::App& app) {
          "IaKNN: the filter step's training backward, fused (one kernel, 1.3x faster; the shipped "
          "weights) or reference (autograd through the tensor algebra; equal to float rounding)")
       ->check(CLI::IsMember(predictor::kFilterBackwards));
+  cmd->add_option("--target", o->target,
+                  "What the loss compares with: truth (the simulated ground truth) or observed (the "
+                  "future as the sensor reported it, as in a real file)")
+      ->check(CLI::IsMember(predictor::kTrainTargets));
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
                "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {

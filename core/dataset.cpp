@@ -316,6 +316,12 @@ struct DatasetWriter::Impl {
   std::vector<std::size_t> row_bytes;  // bytes per window, per array
   std::int64_t windows = 0;
   bool finished = false;
+  // targets_observed is written when the windows carry it (all or none:
+  // the first window decides), so a file upgraded from one without it does
+  // not claim the truth as what the sensor saw.
+  static constexpr std::size_t kObserved = 14;
+  bool with_observed = false;
+  bool written(std::size_t i) const { return i != kObserved || with_observed; }
 
   // Caller side: the rows of the chunk being filled.
   std::vector<std::vector<std::uint8_t>> pending;
@@ -356,7 +362,8 @@ struct DatasetWriter::Impl {
               {"origin", H5Type::kFloat64, {2}},
               {"seed", H5Type::kUInt64, {}},
               {"scenario", H5Type::kUInt8, {}, true},
-              {"sensor_profile", H5Type::kUInt8, {}, true}};
+              {"sensor_profile", H5Type::kUInt8, {}, true},
+              {"targets_observed", H5Type::kFloat32, {L, N, 2}}};
     for (const auto& a : arrays) {
       std::size_t n = elemBytes(a);
       for (auto d : a.tail) n *= d;
@@ -373,6 +380,7 @@ struct DatasetWriter::Impl {
     pending_rows = 0;
     worker.post([this, rows, chunk_rows] {
       for (std::size_t i = 0; i < arrays.size(); ++i) {
+        if (!written(i)) continue;
         std::vector<std::uint8_t>& r = (*rows)[i];
         sha[i]->update(r.data(), r.size());
         r.resize(chunk_rows * row_bytes[i], 0);  // edge chunk: zeros past W
@@ -438,8 +446,13 @@ struct DatasetWriter::Impl {
         w.agents != static_cast<int>(N) || w.features != static_cast<int>(F) ||
         w.inputs.size() != H * N * F || w.input_mask.size() != H * N ||
         w.history_truth.size() != H * N * 2 || w.targets.size() != L * N * 2 ||
-        w.target_mask.size() != L * N || w.agent_ids.size() != N) {
+        w.target_mask.size() != L * N || w.agent_ids.size() != N ||
+        (!w.targets_observed.empty() && w.targets_observed.size() != L * N * 2)) {
       throw RuntimeFailure("writeDataset: a window's shape does not match the WindowSpec");
+    }
+    if (windows == 0) with_observed = !w.targets_observed.empty();
+    if (with_observed == w.targets_observed.empty()) {
+      throw RuntimeFailure("writeDataset: some windows carry targets_observed and others do not");
     }
     if (pending_rows == 0) {
       for (std::size_t i = 0; i < arrays.size(); ++i)
@@ -460,6 +473,7 @@ struct DatasetWriter::Impl {
     put(11, w.seed);
     putString(12, w.scenario);
     putString(13, w.sensor_profile);
+    if (with_observed) put(kObserved, w.targets_observed.data(), w.targets_observed.size());
     ++windows;
     if (++pending_rows == kChunkWindows) submit(kChunkWindows);
   }
@@ -502,7 +516,8 @@ struct DatasetWriter::Impl {
         const std::filesystem::path& tmp;
         ~Abandon() { h5::closeAbandoned(file, tmp); }
       } abandon{file, tmp};
-      for (std::size_t i = 0; i < arrays.size(); ++i) writeArray(file, i, W, chunk_rows);
+      for (std::size_t i = 0; i < arrays.size(); ++i)
+        if (written(i)) writeArray(file, i, W, chunk_rows);
       writeAttributes(file);
       check(H5Fflush(file, H5F_SCOPE_GLOBAL), "flush " + tmp.string());
       const hid_t id = file.id;
@@ -697,6 +712,7 @@ struct DatasetReader::Impl {
   Reader r;
   DatasetInfo info;
   Id string_type;
+  bool has_observed = false;  // targets_observed (files since it was added)
 
   Impl(std::filesystem::path p, const DatasetReadOptions& options)
       : path(std::move(p)), file(-1, H5Fclose), r{path, -1, false, false, 0} {
@@ -735,7 +751,10 @@ struct DatasetReader::Impl {
                                        {"seed", {W}, H5T_NATIVE_UINT64, 8},
                                        {"scenario", {W}, string_type, kStringLen},
                                        {"sensor_profile", {W}, string_type, kStringLen}};
-    for (const Shape& a : shapes) {
+    std::vector<Shape> present = shapes;
+    has_observed = H5Lexists(file, "targets_observed", H5P_DEFAULT) > 0;
+    if (has_observed) present.push_back({"targets_observed", {W, L, N, 2}, H5T_NATIVE_FLOAT, 4});
+    for (const Shape& a : present) {
       r.checkShape(a.name, a.dims, a.bytes);
       std::size_t row = a.bytes;
       for (std::size_t d = 1; d < a.dims.size(); ++d) row *= a.dims[d];
@@ -763,6 +782,9 @@ struct DatasetReader::Impl {
     const auto seed = r.rows<std::uint64_t>("seed", H5T_NATIVE_UINT64, 1, first, count);
     const auto scenario = r.rows<char>("scenario", string_type, kStringLen, first, count);
     const auto profile = r.rows<char>("sensor_profile", string_type, kStringLen, first, count);
+    const auto observed =
+        has_observed ? r.rows<float>("targets_observed", H5T_NATIVE_FLOAT, L * N * 2, first, count)
+                     : std::vector<float>{};
     const auto str = [](const std::vector<char>& raw, hsize_t i) {
       return std::string(&raw[i * kStringLen], strnlen(&raw[i * kStringLen], kStringLen));
     };
@@ -783,6 +805,7 @@ struct DatasetReader::Impl {
       w.history_truth = slice(history_truth, H * N * 2);
       w.targets = slice(targets, L * N * 2);
       w.target_mask = slice(target_mask, L * N);
+      if (has_observed) w.targets_observed = slice(observed, L * N * 2);
       w.agent_ids = slice(agent_ids, N);
       w.agent_mask.resize(N);
       for (hsize_t n = 0; n < N; ++n) w.agent_mask[n] = w.agent_ids[n] >= 0;

@@ -17,6 +17,9 @@ namespace iaknn {
 //   history_truth float32 [W, H, N, 2]   ground truth over the history
 //   targets       float32 [W, L, N, 2]   ground-truth future positions
 //   target_mask   uint8   [W, L, N]
+//   targets_observed float32 [W, L, N, 2]  the future as the sensor reported
+//                 it (the truth where it reported nothing; a copy of targets
+//                 for real data); optional on read, absent in older files
 //   agent_ids     int64   [W, N]         -1 = padding
 //   host_id, frame int64 [W]; time_s float64 [W]; seed uint64 [W];
 //   noise_scale float64 [W]; origin float64 [W, 2] (network frame)

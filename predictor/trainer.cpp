@@ -141,6 +141,8 @@ std::int64_t windowBytes(const DatasetInfo& i) {
 // fit the budget, else streamed from the file a block at a time. A cap
 // keeps the deterministic subsample i * (W / cap), i < cap.
 struct Split {
+  std::filesystem::path path;
+  bool observed = false;                  // TrainOptions::target == "observed"
   std::unique_ptr<DatasetReader> reader;  // null: in memory
   std::vector<SceneWindow> windows;       // in memory
   std::vector<std::int64_t> picked;       // file indices used when capped; empty = all
@@ -151,6 +153,7 @@ struct Split {
   // The used windows of file block b, in file order.
   std::vector<SceneWindow> block(std::int64_t b) const {
     std::vector<SceneWindow> all = reader->read(b * kBlockWindows, kBlockWindows);
+    for (SceneWindow& w : all) useTarget(w);
     if (picked.empty()) return all;
     std::vector<SceneWindow> out;
     const auto lo = std::lower_bound(picked.begin(), picked.end(), b * kBlockWindows);
@@ -158,11 +161,37 @@ struct Split {
       out.push_back(std::move(all[static_cast<std::size_t>(*it - b * kBlockWindows)]));
     return out;
   }
+
+  // The loss reads targets and history_truth: with observed targets both
+  // become what the sensor reported (the observed history is the input's
+  // px, py wherever the agent was seen).
+  void useTarget(SceneWindow& w) const {
+    if (!observed) {
+      std::vector<float>().swap(w.targets_observed);
+      return;
+    }
+    if (w.targets_observed.empty()) {
+      throw InputError("dataset '" + path.string() +
+                       "' holds no targets_observed (written before they were added); "
+                       "regenerate it, or train with --target truth");
+    }
+    w.targets = std::move(w.targets_observed);
+    std::vector<float>().swap(w.targets_observed);
+    for (int h = 0; h < w.history; ++h) {
+      for (int n = 0; n < w.agents; ++n) {
+        if (!w.input_mask[h * w.agents + n]) continue;
+        w.history_truth[(h * w.agents + n) * 2] = w.input(h, n, kPx);
+        w.history_truth[(h * w.agents + n) * 2 + 1] = w.input(h, n, kPy);
+      }
+    }
+  }
 };
 
-Split openSplit(const std::filesystem::path& path, std::int64_t cap, std::int64_t budget_bytes,
-                DatasetInfo* info) {
+Split openSplit(const std::filesystem::path& path, bool observed, std::int64_t cap,
+                std::int64_t budget_bytes, DatasetInfo* info) {
   Split sp;
+  sp.path = path;
+  sp.observed = observed;
   sp.reader = std::make_unique<DatasetReader>(path);
   if (info) *info = sp.reader->info();
   sp.file_windows = sp.size = sp.reader->windows();
@@ -219,7 +248,8 @@ Splits readSplits(const TrainOptions& o) {
   const auto train_path = dir / "train.h5", val_path = dir / "val.h5";
   const std::int64_t budget = o.memory_mb * (std::int64_t{1} << 20);
   // The training split gets the budget; validation what is left of it.
-  sp.train = openSplit(train_path, o.max_train_windows, budget, &sp.info);
+  const bool observed = o.target == "observed";
+  sp.train = openSplit(train_path, observed, o.max_train_windows, budget, &sp.info);
   if (sp.train.size == 0) throw InputError("dataset '" + train_path.string() + "' has no windows");
   const std::int64_t per_window = windowBytes(sp.info);
   sp.budget_windows = std::max<std::int64_t>(kBlockWindows, budget / per_window);
@@ -228,7 +258,7 @@ Splits readSplits(const TrainOptions& o) {
   // training set is capped too (keeps an epoch's validation under a minute).
   const std::int64_t max_val =
       o.max_train_windows > 0 ? std::max<std::int64_t>(2000, o.max_train_windows / 3) : 0;
-  sp.val = openSplit(val_path, max_val, std::max<std::int64_t>(left, 0), nullptr);
+  sp.val = openSplit(val_path, observed, max_val, std::max<std::int64_t>(left, 0), nullptr);
   if (sp.train.streamed() || sp.val.streamed()) {
     std::fprintf(stderr,
                  "train: %s held in memory up to --memory-mb %lld: training split %s (%lld "
@@ -397,6 +427,7 @@ struct RunState {
                      {"memory_mb", o.memory_mb},
                      {"recalibrate_bn", o.recalibrate_bn},
                      {"filter_backward", o.filter_backward},
+                     {"target", o.target},
                      {"train_windows", sp.train.size},
                      {"val_windows", sp.val.size},
                      {"data_card_sha256", Sha256().update(sp.card).hex()}}) {}
@@ -512,6 +543,7 @@ std::string trainInfo(const TrainOptions& o, const TrainReport& report,
               {"threads", threads()},
               {"recalibrate_bn", o.recalibrate_bn},
               {"filter_backward", o.filter_backward},
+              {"target", o.target},
               {"history", history},
               {"best_val_loss", best},
               {"train_windows", report.train_windows},
@@ -571,13 +603,19 @@ void runEpochs(const TrainOptions& o, const Splits& sp, const Checkpoint& ck,
   }
 }
 
+namespace {
+void requireOneOf(const char* field, const std::string& value,
+                  const std::vector<std::string>& allowed) {
+  if (std::find(allowed.begin(), allowed.end(), value) != allowed.end()) return;
+  std::string list;
+  for (const auto& v : allowed) list += (list.empty() ? "" : ", ") + v;
+  throw InputError(std::string(field) + ": '" + value + "' (allowed: " + list + ")");
+}
+}  // namespace
+
 TrainReport train(const TrainOptions& o) {
-  if (std::find(kFilterBackwards.begin(), kFilterBackwards.end(), o.filter_backward) ==
-      kFilterBackwards.end()) {
-    std::string allowed;
-    for (const auto& v : kFilterBackwards) allowed += (allowed.empty() ? "" : ", ") + v;
-    throw InputError("filter_backward: '" + o.filter_backward + "' (allowed: " + allowed + ")");
-  }
+  requireOneOf("filter_backward", o.filter_backward, kFilterBackwards);
+  requireOneOf("target", o.target, kTrainTargets);
   Splits sp = readSplits(o);
   const std::string& card = sp.card;
   TrainReport report;

@@ -56,8 +56,14 @@ struct TrainOptions {
   // "reference" (autograd through the tensor algebra, the check on it). The
   // two agree to float rounding, not to the bit. Allowed: kFilterBackwards.
   std::string filter_backward = "fused";
+  // What the loss compares predictions with: "truth" (the simulated ground
+  // truth) or "observed" (the future as the sensor reported it, and the
+  // observed history for IaKNN's filter steps: what a real file's targets
+  // are). Allowed: kTrainTargets. Real windows hold one and the same.
+  std::string target = "truth";
 };
 inline const std::vector<std::string> kFilterBackwards = {"fused", "reference"};
+inline const std::vector<std::string> kTrainTargets = {"truth", "observed"};
 
 struct TrainReport {
   int epochs_run = 0;

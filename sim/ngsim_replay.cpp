@@ -86,6 +86,8 @@ std::vector<SceneWindow> windowsFromNgsim(const std::vector<ngsim::Row>& rows, c
         for (int k = 0; k < spec.horizon_frames; ++k) {
           w->target_mask[k * spec.agents + n] = 0;
           w->target(k, n, 0) = w->target(k, n, 1) = 0.0f;
+          w->targets_observed[(k * spec.agents + n) * 2] = 0.0f;
+          w->targets_observed[(k * spec.agents + n) * 2 + 1] = 0.0f;
         }
       }
       if (full_horizon) {

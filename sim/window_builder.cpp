@@ -141,6 +141,7 @@ std::optional<SceneWindow> WindowBuilder::build(std::int64_t host_id, std::int64
   w.history_truth.assign(static_cast<std::size_t>(H) * N * 2, 0.0f);
   w.targets.assign(static_cast<std::size_t>(L) * N * 2, 0.0f);
   w.target_mask.assign(static_cast<std::size_t>(L) * N, 0);
+  w.targets_observed.assign(static_cast<std::size_t>(L) * N * 2, 0.0f);
 
   w.agent_ids[0] = host_id;
   const auto neighbours = selectNeighbours(*last, host);
@@ -204,6 +205,15 @@ std::optional<SceneWindow> WindowBuilder::build(std::int64_t host_id, std::int64
       w.target(k, n, 0) = static_cast<float>(p->first);
       w.target(k, n, 1) = static_cast<float>(p->second);
       w.target_mask[k * N + n] = 1;
+      // What the sensor will report there (the truth where it reports nothing).
+      float* o = &w.targets_observed[(k * N + n) * 2];
+      o[0] = w.target(k, n, 0);
+      o[1] = w.target(k, n, 1);
+      const Frame* f = frameAt(step + 1 + k);
+      const auto oit = f->observed_index.find(w.agent_ids[n]);
+      if (oit == f->observed_index.end()) continue;
+      const auto [cx, cy] = centreOf(f->observed.vehicles[oit->second]);
+      toScene(cx, cy, w.origin_x_m, w.origin_y_m, &o[0], &o[1]);
     }
   }
   return w;

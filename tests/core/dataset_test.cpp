@@ -70,6 +70,7 @@ std::vector<SceneWindow> randomWindows(const WindowSpec& spec, int count, std::u
     for (int k = 0; k < H * N * 2; ++k) w.history_truth.push_back(u(rng));
     for (int k = 0; k < L * N * 2; ++k) w.targets.push_back(u(rng));
     for (int k = 0; k < L * N; ++k) w.target_mask.push_back(static_cast<std::uint8_t>(rng() % 2));
+    for (int k = 0; k < L * N * 2; ++k) w.targets_observed.push_back(u(rng));
     out.push_back(std::move(w));
   }
   return out;
@@ -96,6 +97,7 @@ void expectSame(const SceneWindow& a, const SceneWindow& b) {
   EXPECT_EQ(a.history_truth, b.history_truth);
   EXPECT_EQ(a.targets, b.targets);
   EXPECT_EQ(a.target_mask, b.target_mask);
+  EXPECT_EQ(a.targets_observed, b.targets_observed);
 }
 
 TEST(Dataset, RoundTripKeepsEveryFieldAndTheAttributes) {
@@ -173,6 +175,28 @@ TEST(Dataset, DefaultSpecFeatureNamesFollowTheLayout) {
   EXPECT_EQ(names[kFirstDistance + 4], "d5");
   EXPECT_EQ(names[kFirstDistance + 5], "e1");
   EXPECT_EQ(names[17], "e5");
+}
+
+TEST(Dataset, ObservedTargetsAreWrittenWhenEveryWindowCarriesThemAndOnlyThen) {
+  TempDir dir;
+  const WindowSpec spec = tinySpec();
+  auto windows = randomWindows(spec, 3);
+  for (auto& w : windows) w.targets_observed.clear();  // as a file from before they existed
+  writeDataset(dir / "without.h5", windows, spec, {});
+  const auto back = readDataset(dir / "without.h5");
+  ASSERT_EQ(back.size(), 3u);
+  for (std::size_t i = 0; i < back.size(); ++i) {
+    SCOPED_TRACE(i);
+    expectSame(back[i], windows[i]);  // targets_observed stays empty: no truth passed off as seen
+  }
+  windows[1].targets_observed = windows[1].targets;
+  try {
+    writeDataset(dir / "mixed.h5", windows, spec, {});
+    FAIL() << "a file of windows with and without observed targets was written";
+  } catch (const RuntimeFailure& e) {
+    EXPECT_NE(std::string(e.what()).find("targets_observed"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "mixed.h5"));
 }
 
 TEST(Dataset, EmptyDatasetRoundTrips) {

@@ -300,6 +300,81 @@ TEST(Train, InitFineTunesFromTheGivenWeights) {
   EXPECT_THROW(train(wrong), InputError);
 }
 
+// --target observed trains against what the sensor reported: the same run
+// as on a file whose truth is those reports (future and history alike),
+// and not the run against the truth.
+TEST(Train, ObservedTargetsTrainAsIfTheReportsWereTheTruth) {
+  WindowSpec spec;
+  spec.history_frames = kH;
+  spec.horizon_frames = kL;
+  spec.agents = kN;
+  const auto reported = [](std::vector<SceneWindow> ws) {
+    for (SceneWindow& w : ws) {
+      w.targets_observed = w.targets;
+      for (std::size_t i = 1; i < w.targets_observed.size(); i += 2) w.targets_observed[i] += 0.7f;
+    }
+    return ws;
+  };
+  const auto asTruth = [](std::vector<SceneWindow> ws) {
+    for (SceneWindow& w : ws) {
+      w.targets = w.targets_observed;
+      w.targets_observed.clear();
+      for (int h = 0; h < w.history; ++h) {
+        for (int n = 0; n < w.agents; ++n) {
+          if (!w.input_mask[h * w.agents + n]) continue;
+          w.history_truth[(h * w.agents + n) * 2] = w.input(h, n, kPx);
+          w.history_truth[(h * w.agents + n) * 2 + 1] = w.input(h, n, kPy);
+        }
+      }
+    }
+    return ws;
+  };
+  test::TempDir dir;
+  const std::filesystem::path seen = dir / "seen", truth = dir / "truth", old = dir / "old";
+  for (const auto& d : {seen, truth, old}) std::filesystem::create_directories(d);
+  const auto train_w = reported(motionWindows(48, 11)), val_w = reported(motionWindows(16, 12));
+  writeDataset(seen / "train.h5", train_w, spec, {});
+  writeDataset(seen / "val.h5", val_w, spec, {});
+  writeDataset(truth / "train.h5", asTruth(train_w), spec, {});
+  writeDataset(truth / "val.h5", asTruth(val_w), spec, {});
+  writeSplits(old);
+  TrainOptions o;
+  o.model = "iaknn-nofl";
+  o.epochs = 2;
+  o.threads = 1;
+  o.batch_size = 16;
+  o.hidden = 16;
+  const auto run = [&](const std::filesystem::path& data, const std::string& target) {
+    TrainOptions r = o;
+    r.data_dir = data.string();
+    r.target = target;
+    r.out = (dir / (data.filename().string() + "-" + target + ".pt")).string();
+    train(r);
+    return nlohmann::json::parse(loadCheckpoint(r.out).train_info);
+  };
+  const auto observed = run(seen, "observed");
+  const auto as_truth = run(truth, "truth");
+  const auto against_truth = run(seen, "truth");
+  EXPECT_EQ(observed["target"], "observed");
+  ASSERT_EQ(observed["history"].size(), as_truth["history"].size());
+  for (std::size_t e = 0; e < observed["history"].size(); ++e) {
+    EXPECT_EQ(observed["history"][e]["val_loss"], as_truth["history"][e]["val_loss"]) << e;
+    EXPECT_EQ(observed["history"][e]["train_loss"], as_truth["history"][e]["train_loss"]) << e;
+  }
+  EXPECT_NE(observed["history"][0]["val_loss"], against_truth["history"][0]["val_loss"]);
+  // A file from before targets_observed existed is refused, by name.
+  TrainOptions r = o;
+  r.data_dir = old.string();
+  r.target = "observed";
+  r.out = (dir / "old.pt").string();
+  const std::string message = test::inputErrorOf([&] { train(r); });
+  EXPECT_NE(message.find("targets_observed"), std::string::npos) << message;
+  EXPECT_NE(message.find((old / "train.h5").string()), std::string::npos) << message;
+  r.target = "future";
+  EXPECT_NE(test::inputErrorOf([&] { train(r); }).find("allowed: truth, observed"),
+            std::string::npos);
+}
+
 // A training split larger than --memory-mb is streamed: 5,000 windows in
 // two 4,096-window blocks under a 1 MiB budget. Every window is trained on
 // once an epoch (the reported count), validation streams too, the run is

@@ -427,6 +427,47 @@ TEST_F(TinyScene, HistoryTruthAndTargetsComeFromTheTruthInTheObservedOriginsFram
   EXPECT_FALSE(b.truthInScene(*w, 1, 4).has_value());
 }
 
+TEST_F(TinyScene, ObservedTargetsAreWhatTheSensorReportsAndTheTruthWhereItReportsNothing) {
+  // The sensor reports the future 0.5 m behind and 0.25 m left of the
+  // truth (network frame), and misses vehicle 3 at step 3.
+  const auto t = truth();
+  const auto o = observed();
+  auto seen = [&](int k, bool drop3) {
+    std::vector<VehicleState> vs;
+    for (VehicleState v : t[k].vehicles) {
+      if (drop3 && v.id == 3) continue;
+      v.x_m -= 0.5;
+      v.y_m += 0.25;
+      vs.push_back(v);
+    }
+    return snap(k, vs);
+  };
+  WindowBuilder b(spec);
+  b.push(t[0], o[0]);
+  b.push(t[1], o[1]);
+  b.push(t[2], seen(2, false));
+  b.push(t[3], seen(3, true));
+  const auto w = b.build(1, 1);
+  ASSERT_TRUE(w.has_value());
+  ASSERT_EQ(w->targets_observed.size(), w->targets.size());
+  auto obs = [&](int k, int n, int a) { return w->targets_observed[(k * 3 + n) * 2 + a]; };
+  // Scene x is to the right of travel (network −y), scene y along it.
+  for (int n = 0; n < 3; ++n) {
+    EXPECT_NEAR(obs(0, n, 0), w->target(0, n, 0) - 0.25, 1e-5) << n;
+    EXPECT_NEAR(obs(0, n, 1), w->target(0, n, 1) - 0.5, 1e-5) << n;
+  }
+  EXPECT_NEAR(obs(1, 0, 0), -0.2 - 0.25, 1e-5);
+  EXPECT_NEAR(obs(1, 0, 1), 4.0 - 0.5, 1e-5);
+  EXPECT_EQ(obs(1, 2, 0), w->target(1, 2, 0));  // missed: the truth
+  EXPECT_EQ(obs(1, 2, 1), w->target(1, 2, 1));
+  EXPECT_EQ(obs(1, 1, 0), 0.0f);  // vanished: masked in both
+  EXPECT_EQ(obs(1, 1, 1), 0.0f);
+  // With the truth as the observation, both are one and the same.
+  const auto same = pushed(4).build(1, 1);
+  ASSERT_TRUE(same.has_value());
+  EXPECT_EQ(same->targets_observed, same->targets);
+}
+
 TEST_F(TinyScene, OnlineWindowHasNoTargetsYetButTheSameInputs) {
   const auto online = pushed(2).build(1, 1);
   const auto exported = pushed(4).build(1, 1);
