@@ -3,7 +3,8 @@
 # the default suite's three US-101 levels (mild, moderate, congested: trained
 # without them, IaKNN was 9 % worse at 5 s on the eval suite, which uses
 # them) and the three I-80 presets, seeds 11-15, 90 s after each preset's
-# warm-up at a 2 s cadence, split by run. Seen through ngsim-like with the two mixes:
+# warm-up at a 3 s cadence (about as many windows as the
+# six-preset default-vehicle-mix.yaml at 2 s), split by run. Seen through ngsim-like with the two mixes:
 # every vehicle's error times its own factor in [0, 4] (as
 # default-vehicle-mix.yaml), and every host's coverage drawn uniformly in
 # [0.1, 1] (sensor stage 7), so that windows hold from one neighbour in ten
@@ -18,5 +19,5 @@ sensor_profiles: [ngsim-like]
 noise_scales: [1.0]
 sensor_overrides: {vehicle_scale_max: 4, coverage: 1, coverage_min: 0.1}
 duration_s: 90
-cadence_s: 2.0
+cadence_s: 3.0
 splits: {train: 0.6, val: 0.2, test: 0.2}
