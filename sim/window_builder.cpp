@@ -197,6 +197,12 @@ std::optional<SceneWindow> WindowBuilder::build(std::int64_t host_id, std::int64
       }
     }
   }
+  fillTargets(w, step);
+  return w;
+}
+
+void WindowBuilder::fillTargets(SceneWindow& w, std::int64_t step) const {
+  const int L = w.horizon, N = w.agents;
   for (int k = 0; k < L; ++k) {
     for (int n = 0; n < N; ++n) {
       if (!w.agent_mask[n]) continue;
@@ -216,7 +222,6 @@ std::optional<SceneWindow> WindowBuilder::build(std::int64_t host_id, std::int64
       toScene(cx, cy, w.origin_x_m, w.origin_y_m, &o[0], &o[1]);
     }
   }
-  return w;
 }
 
 std::optional<std::pair<double, double>> WindowBuilder::truthInScene(const SceneWindow& w,

@@ -59,6 +59,9 @@ class WindowBuilder {
   };
   const Frame* frameAt(std::int64_t step) const;
   std::vector<std::int64_t> selectNeighbours(const Frame& f, const VehicleState& host) const;
+  // The future of every agent of w after `step`: truth, mask and what the
+  // sensor reported.
+  void fillTargets(SceneWindow& w, std::int64_t step) const;
 
   WindowSpec spec_;
   Neighbours rule_ = Neighbours::kNearest;
