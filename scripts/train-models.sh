@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Reproduces the shipped weights in models/: generates the default suite
-# seen through the per-vehicle noise mix (default-vehicle-mix.yaml: every
-# vehicle's ngsim-like error scaled by its own factor in [0, 4]), trains
-# every model on all of its training windows, one thread each
+# Reproduces the shipped weights in models/: generates the calibrated
+# training mix (calibrated-mix.yaml: the three calibrated US-101 periods and
+# the default suite's six presets, every vehicle's ngsim-like error scaled
+# by its own factor in [0, 4], every host's coverage drawn in [0.1, 1]),
+# trains every model on all of its training windows against the future as
+# the sensor reported it (--target observed: what a real file's targets
+# are; docs/models.md, "Where the first second goes"), one thread each
 # (bit-reproducible for the seed; two trainings run side by side on a
 # 2-core machine), fits CV-KF, evaluates all of them on the mix's test
 # split into models/eval-test, and writes models/manifest.json (command,
@@ -12,8 +15,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=${IAKNN:-build/apps/iaknn}  # IAKNN: another binary (a copy, so a rebuild cannot change it mid-run)
-DATA=${DATA:-runs/data-vmix}
-SUITE=${SUITE:-scenarios/suites/default-vehicle-mix.yaml}
+DATA=${DATA:-runs/data-cmix}
+SUITE=${SUITE:-scenarios/suites/calibrated-mix.yaml}
+TARGET=${TARGET:-observed}  # what the learned models' loss compares with: observed | truth
 SEED=${SEED:-1}
 MAXW=${MAXW:-0}          # training windows per model (deterministic subsample of train.h5; 0 = all)
 EPOCHS=${EPOCHS:-8}
@@ -31,12 +35,14 @@ train() {  # model epochs [extra flags]
   if [ -n "${RESUME:-}" ] && [ -f "models/$m.pt.state" ]; then
     echo "train-models: $m continues from models/$m.pt.state (RESUME)"
     $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
-      --threads 1 --max-train-windows "$MAXW" --patience 3 --resume "models/$m.pt.state" "$@" \
+      --threads 1 --max-train-windows "$MAXW" --patience 3 --target "$TARGET" \
+      --resume "models/$m.pt.state" "$@" \
       >> "models/$m.train.log" 2>&1
     return
   fi
   $B train --model "$m" --data "$DATA" --out "models/$m.pt" --seed "$SEED" --epochs "$e" \
-    --threads 1 --max-train-windows "$MAXW" --patience 3 "$@" > "models/$m.train.log" 2>&1
+    --threads 1 --max-train-windows "$MAXW" --patience 3 --target "$TARGET" "$@" \
+    > "models/$m.train.log" 2>&1
 }
 # IaKNN and its no-filter variant share the interaction layer (learned
 # start-state correction, dropout 0.2), the last-step loss weight, and
@@ -57,7 +63,7 @@ manifest() {  # JSON of what this script made, written last (atomically)
   local sep="" f
   {
     printf '{\n  "command": "bash scripts/train-models.sh",\n  "seed": %s,\n' "$SEED"
-    printf '  "max_train_windows": %s,\n  "epochs": %s,\n' "$MAXW" "$EPOCHS"
+    printf '  "max_train_windows": %s,\n  "epochs": %s,\n  "target": "%s",\n' "$MAXW" "$EPOCHS" "$TARGET"
     printf '  "software_version": "%s",\n' "$($B version | head -n1)"
     printf '  "data": {"dir": "%s", "card_sha256": "%s", "card": %s},\n' "$DATA" \
       "$(sha256sum "$DATA/dataset.json" | cut -d' ' -f1)" "$(tr -d '\n' < "$DATA/dataset.json")"
