@@ -3,6 +3,7 @@
 // real NGSIM, and are what scripts/train-models.sh wrote.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -63,9 +64,13 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
   // The models that integrate the measured start state (IaKNN, IaKNN-NoFL)
   // once failed on real NGSIM: trained on much rougher observations, their
   // learned correction moved a clean real start state, 1.5 times CV's error
-  // at 1 s and worse than CV at 5 s. At 1 s the error is mostly the start
-  // state, so that is where this shows first. Real windows: one minute of
-  // the US-101 subset (tests/fixtures/ngsim).
+  // at 1 s and worse than CV at 5 s. Later, trained against the simulated
+  // truth, they still moved it by 0.25-0.35 m (CV: 0.09 m one frame on),
+  // 1.25 and 1.02 times CV at 1 s here (5.1 and 5.4 times one frame on).
+  // Trained against what a sensor reports they hold it: within 1.5 times
+  // CV one frame on and 1.05 times at 1 s (IaKNN on held-out vehicles:
+  // below CV at 1 s). Real windows: one minute of the US-101 subset
+  // (tests/fixtures/ngsim).
   const fs::path root(iaknn::kSourceDir);
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-real-test-" + std::to_string(::getpid()));
   const std::string slice = (root / "tests/fixtures/ngsim/us101-0750am-frames1200-1799.csv").string();
@@ -77,9 +82,14 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_GT(j["windows"].get<int>(), 500);
   const auto host = [&](const std::string& m, const char* h) { return j["models"][m]["host"]["rmse_m"][h].get<double>(); };
+  const auto first_frame = [&](const std::string& m) {
+    const auto& a = j["models"][m]["accumulator"]["host"];
+    return std::sqrt(a["sq"][0].get<double>() / a["n"][0].get<double>());
+  };
   for (const std::string m : {"iaknn-k5", "iaknn-nofl-k5"}) {
     SCOPED_TRACE(m);
-    EXPECT_LT(host(m, "1"), 1.3 * host("cv", "1"));
+    EXPECT_LT(first_frame(m), 1.5 * first_frame("cv"));
+    EXPECT_LT(host(m, "1"), 1.05 * host("cv", "1"));
     EXPECT_LT(host(m, "5"), host("cv", "5"));
   }
   fs::remove_all(tmp);
@@ -146,8 +156,9 @@ TEST(ShippedModels, ManifestAndTrainingLogsAgreeWithTheFiles) {
   const auto m = nlohmann::json::parse(in);
   EXPECT_EQ(m["command"], "bash scripts/train-models.sh");
   EXPECT_TRUE(m["seed"].is_number_integer());
-  EXPECT_EQ(m["data"]["card"]["suite"], "default-vehicle-mix");
+  EXPECT_EQ(m["data"]["card"]["suite"], "calibrated-mix");
   EXPECT_EQ(m["max_train_windows"], 0);
+  EXPECT_EQ(m["target"], "observed");
   const std::string all =
       "(" + std::to_string(m["data"]["card"]["windows"]["train"].get<int>()) + " train, ";
   ASSERT_EQ(m["models"].size(), 6u);
