@@ -55,8 +55,10 @@ struct SceneWindow {
   std::vector<float> history_truth;       // [H][N][2]
   std::vector<float> targets;             // [L][N][2]
   std::vector<std::uint8_t> target_mask;  // [L][N]
-  // The same future as the sensor reported it ([L][N][2]; empty: as
-  // targets, e.g. real data, whose only positions are measured ones).
+  // The same future as the sensor reported it ([L][N][2]; the truth where
+  // it reported nothing, a copy of targets for real data, whose only
+  // positions are measured ones; empty when read from a file written
+  // before the array existed).
   // Training against it (train --target observed) makes a model predict
   // what a sensor will report, which is what a real file scores.
   std::vector<float> targets_observed;
