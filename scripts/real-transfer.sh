@@ -11,7 +11,7 @@
 # masked (--neighbours all). Fine-tuning also runs on 10 % and 30 % of the
 # training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7;
 # the rest of each file is written as rest.h5 and not used).
-# One thread per training, two side by side; about an hour on 2 cores.
+# One thread per training, two side by side; 30 min on 2 cores (an hour with other work beside it).
 #   bash scripts/real-transfer.sh            # writes runs/real-transfer
 set -euo pipefail
 cd "$(dirname "$0")/.."
