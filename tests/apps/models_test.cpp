@@ -52,10 +52,11 @@ TEST(ShippedModels, EveryLearnedModelBeatsConstantVelocityAtFiveSeconds) {
     EXPECT_LT(r, cv) << name << " RMSE@5s " << r << " vs CV " << cv;
   }
   // CV-KF is fitted to the training split, the noise mix: one constant-
-  // velocity filter for noise from x0 to x4 smooths more than x1 readings
-  // need (q = 0.01 m²/s³, r = 0.01 m², rv = 0.01 m²/s²), so on this x1 run it
-  // is a little worse than CV (measured 1.06x; 1.05x on the x1 validation
-  // split). Fitted at x1 it was CV itself, within 1 %; see the README.
+  // velocity filter for noise from x0 to x4 (q = 3 m²/s³, r = 0.3 m²,
+  // rv = 1 m²/s² on the calibrated mix against observed targets) is not
+  // tuned to x1 readings, so on this x1 run it is a little worse than CV
+  // (measured 1.02x; fitted on the earlier mix 1.06x, at x1 alone CV itself
+  // within 1 %).
   EXPECT_LT(j["models"]["cv-kf"]["host"]["rmse_m"]["5"].get<double>(), 1.10 * cv);
   fs::remove_all(tmp);
 }
@@ -106,11 +107,11 @@ TEST(ShippedModels, IaknnExpectsMoreMeasurementNoiseFromNoisierInput) {
   // One us101-moderate run (seed 31, unseen in training), the same traffic
   // and sensor seed observed at noise scales 0, 1 and 4: the shipped IaKNN's
   // median host R at the last filter step must grow with the scale, and by
-  // at least 50 % from x0 to x4 (measured: 144 %). The bar is set to tell an
-  // adaptive model from what came before: IaKNN trained at x1 alone grew R
-  // by 42 % here, and IaKNN whose LSTM_R reads only the predicted
-  // trajectories T, as in the paper, by 0.8 % (README, "Does the filter
-  // adapt").
+  // at least 50 % from x0 to x4 (measured: 80 %; 144 % with the weights
+  // trained against the truth). The bar is set to tell an adaptive model
+  // from what came before: IaKNN trained at x1 alone grew R by 42 % here,
+  // and IaKNN whose LSTM_R reads only the predicted trajectories T, as in
+  // the paper, by 0.8 % (docs/models.md, "Does the filter adapt").
   const fs::path root(iaknn::kSourceDir);
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-nr-test-" + std::to_string(::getpid()));
   const std::string cmd = std::string(IAKNN_BINARY) + " noise-response --model " +
@@ -155,7 +156,8 @@ std::string lastLine(const fs::path& file) {
 TEST(ShippedModels, ManifestAndTrainingLogsAgreeWithTheFiles) {
   // Every shipped checkpoint is what scripts/train-models.sh wrote: its hash
   // is the manifest's, and its training log ends by writing that very file.
-  // Every model saw the same data: all training windows of the noise mix.
+  // Every model saw the same data: all training windows of the calibrated
+  // mix, against observed targets.
   const fs::path root(iaknn::kSourceDir);
   std::ifstream in(root / "models" / "manifest.json");
   ASSERT_TRUE(in) << "models/manifest.json is missing";
