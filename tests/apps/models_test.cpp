@@ -70,9 +70,9 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
   // 1.25 and 1.02 times CV at 1 s here (5.1 and 5.4 times one frame on).
   // Trained against what a sensor reports, IaKNN holds it: 1.4 times CV
   // one frame on and 1.01 times at 1 s (on held-out vehicles: below CV at
-  // 1 s). IaKNN-NoFL, without the filter that weighs the measurement, holds
-  // it less well (2.4 and 1.06 times), so its bars are looser, still below
-  // what it did trained against the truth. Real windows: one minute of the
+  // 1 s). IaKNN-NoFL holds it less well (2.4 and 1.06 times; why is not
+  // known), so its bars are looser, still below what it did trained
+  // against the truth. Real windows: one minute of the
   // US-101 subset (tests/fixtures/ngsim).
   const fs::path root(iaknn::kSourceDir);
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-real-test-" + std::to_string(::getpid()));
