@@ -35,6 +35,8 @@ const std::vector<Entry>& entries() {
     dist("min_gap_m", "standstill gap", 0.5, 10.0, &DriverParams::min_gap_m);
     dist("action_step_s", "reaction time (actionStepLength)", 0.0, 2.0,
          &DriverParams::action_step_s);
+    dist("lane_change_duration_s", "lane-change duration (LC2013)", 0.0, 10.0,
+         &DriverParams::lane_change_duration_s);
     const auto scalar = [&v](const std::string& key, const std::string& what, double lo, double hi,
                              double DriverParams::*f) {
       v.push_back({{"drivers." + key, what, lo, hi},
@@ -48,10 +50,9 @@ const std::vector<Entry>& entries() {
     scalar("lc_assertive", "LC2013 lcAssertive", 0.1, 10.0, &DriverParams::lc_assertive);
     scalar("lc_cooperative", "LC2013 lcCooperative", 0.0, 1.0, &DriverParams::lc_cooperative);
     scalar("lc_speed_gain", "LC2013 lcSpeedGain", 0.0, 10.0, &DriverParams::lc_speed_gain);
+    scalar("lc_strategic", "LC2013 lcStrategic", 0.0, 100.0, &DriverParams::lc_strategic);
     scalar("lc_overtake_right", "LC2013 lcOvertakeRight", 0.0, 1.0,
            &DriverParams::lc_overtake_right);
-    scalar("lane_change_duration_s", "lane-change duration", 0.0, 10.0,
-           &DriverParams::lane_change_duration_s);
     v.push_back({{"demand.mainline_vph", "mainline demand [veh/h]", 0.0, 18000.0},
                  [](Scenario& s) -> double& { return s.demand.mainline_vph; },
                  {}});

@@ -35,6 +35,25 @@ Distribution distribution(const YamlReader& r, const YAML::Node& parent, const s
   return d;
 }
 
+// A number (every driver the same) or a distribution across driver types.
+void readLaneChangeDuration(const YamlReader& r, const YAML::Node& n, const std::string& f,
+                            DriverParams& d) {
+  const std::string key = "lane_change_duration_s";
+  if (!n[key].IsDefined()) return;
+  if (!n[key].IsMap()) {
+    const double v = r.optNumber(n, f, key, d.lane_change_duration_s.mean, 0.0, 10.0);
+    d.lane_change_duration_s = {v, 0.0, v, v};
+    return;
+  }
+  d.lane_change_duration_s = distribution(r, n, f, key, d.lane_change_duration_s, 0.0, 10.0);
+  // Each type's lateral speed is lane width / its draw.
+  if (d.lane_change_duration_s.std > 0.0 && d.lane_change_duration_s.min <= 0.0) {
+    r.fail(YamlReader::sub(f, key) + ".min",
+           "must be above 0 with a spread (a type's lateral speed is lane width / its "
+           "duration); allowed: (0, 10]");
+  }
+}
+
 VehicleClassMix defaultMix(VehicleClass c) {
   // NGSIM-like sizes (US-101/I-80 v_length, v_Width distributions).
   switch (c) {
@@ -120,13 +139,13 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
   if (root["drivers"].IsDefined()) {
     const YAML::Node n = root["drivers"];
     const std::string f = "drivers";
-    r.checkKeys(
-        n, f,
-        {"types_per_class", "speed_factor", "accel_mps2", "decel_mps2", "headway_s", "min_gap_m",
-         "car_follow_model", "idm_delta", "krauss_sigma", "eidm_sigma", "action_step_s",
-         "lc_keep_right", "lc_assertive",
-         "lc_cooperative", "lc_speed_gain", "lc_overtake_right", "lane_change_duration_s",
-         "lane_change_model", "lateral_resolution_m"});
+    r.checkKeys(n, f, {"types_per_class",   "speed_factor",        "accel_mps2",
+                       "decel_mps2",        "headway_s",           "min_gap_m",
+                       "car_follow_model",  "idm_delta",           "krauss_sigma",
+                       "eidm_sigma",        "action_step_s",       "lc_keep_right",
+                       "lc_assertive",      "lc_cooperative",      "lc_speed_gain",
+                       "lc_strategic",      "lc_overtake_right",   "lane_change_duration_s",
+                       "lane_change_model", "lateral_resolution_m"});
     DriverParams& d = s.drivers;
     const double types = r.optNumber(n, f, "types_per_class", d.types_per_class, 1, 64);
     if (std::floor(types) != types)
@@ -157,12 +176,17 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
     d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
     d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
+    d.lc_strategic = r.optNumber(n, f, "lc_strategic", d.lc_strategic, 0.0, 100.0);
     d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
-    d.lane_change_duration_s =
-        r.optNumber(n, f, "lane_change_duration_s", d.lane_change_duration_s, 0.0, 10.0);
+    readLaneChangeDuration(r, n, f, d);
     if (n["lane_change_model"].IsDefined()) {
       d.lane_change_model =
           r.choice(n["lane_change_model"], f + ".lane_change_model", {"LC2013", "SL2015"});
+    }
+    if (d.lane_change_model == "SL2015" && d.lane_change_duration_s.std > 0.0) {
+      r.fail("drivers.lane_change_duration_s.std",
+             "is not used with lane_change_model SL2015 (vehicles change at their maxSpeedLat); "
+             "allowed: 0, or lane_change_model LC2013");
     }
     d.lateral_resolution_m =
         r.optNumber(n, f, "lateral_resolution_m", d.lateral_resolution_m, 0.1, 3.7);
@@ -459,8 +483,13 @@ std::string toYaml(const Scenario& s) {
   e << YAML::Key << "lc_assertive" << YAML::Value << d.lc_assertive;
   e << YAML::Key << "lc_cooperative" << YAML::Value << d.lc_cooperative;
   e << YAML::Key << "lc_speed_gain" << YAML::Value << d.lc_speed_gain;
+  e << YAML::Key << "lc_strategic" << YAML::Value << d.lc_strategic;
   e << YAML::Key << "lc_overtake_right" << YAML::Value << d.lc_overtake_right;
-  e << YAML::Key << "lane_change_duration_s" << YAML::Value << d.lane_change_duration_s;
+  if (d.lane_change_duration_s.std > 0.0) {
+    dist("lane_change_duration_s", d.lane_change_duration_s);
+  } else {
+    e << YAML::Key << "lane_change_duration_s" << YAML::Value << d.lane_change_duration_s.mean;
+  }
   e << YAML::Key << "lane_change_model" << YAML::Value << d.lane_change_model;
   e << YAML::Key << "lateral_resolution_m" << YAML::Value << d.lateral_resolution_m;
   e << YAML::EndMap;

@@ -47,10 +47,16 @@ struct DriverParams {
   double lc_assertive = 1.5;
   double lc_cooperative = 1.0;
   double lc_speed_gain = 1.0;
+  // LC2013 lcStrategic: higher changes lanes for the route earlier (ramp
+  // vehicles merge, exiting ones move right, sooner).
+  double lc_strategic = 1.0;
   // Without overtaking on the right, drivers pile into the leftmost lane
   // (US practice allows it; measured: 43 % of traffic in lane 1 otherwise).
   double lc_overtake_right = 1.0;
-  double lane_change_duration_s = 3.0;  // NGSIM lane changes take seconds (LC2013)
+  // NGSIM lane changes take seconds (LC2013). Its mean is SUMO's global
+  // --lanechange.duration; with a spread, each driver type crosses in its own
+  // draw (a vType maxSpeedLat of lane width / duration), as real drivers do.
+  Distribution lane_change_duration_s{3.0, 0.0, 3.0, 3.0};
   // LC2013 moves a vehicle across in lane_change_duration_s; SL2015 is
   // SUMO's sublane model (--lateral-resolution), where vehicles keep a
   // lateral position of their own within the lane and change at their

@@ -5,7 +5,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "sim/sumo_inputs.h"
@@ -104,6 +107,58 @@ TEST(CalibrationParams, ReactionTimeAndEidmReachSumo) {
   } catch (const InputError& err) {
     EXPECT_THAT(err.what(), HasSubstr("drivers.action_step_s"));
     EXPECT_THAT(err.what(), HasSubstr("EIDM"));
+  }
+}
+
+// Every maxSpeedLat="V" of a routes file, in order.
+std::vector<double> lateralSpeeds(const std::string& routes) {
+  std::vector<double> v;
+  const std::string key = "maxSpeedLat=\"";
+  for (auto p = routes.find(key); p != std::string::npos; p = routes.find(key, p + 1))
+    v.push_back(std::stod(routes.substr(p + key.size())));
+  return v;
+}
+
+// The vType lines with their maxSpeedLat taken out.
+std::string withoutLateralSpeeds(std::string routes) {
+  const std::string key = " maxSpeedLat=\"";
+  for (auto p = routes.find(key); p != std::string::npos; p = routes.find(key)) {
+    routes.erase(p, routes.find('"', p + key.size()) + 1 - p);
+  }
+  return routes;
+}
+
+TEST(CalibrationParams, LaneChangeDurationSpreadReachesSumoAsEachTypesLateralSpeed) {
+  TempDir dir;
+  const std::string types = "drivers: {types_per_class: 6, lane_change_duration_s: ";
+  const Scenario one = loadScenario(dir.write("one.yaml", kBase + types + "2.2}\n"));
+  const Scenario spread = loadScenario(
+      dir.write("spread.yaml", kBase + types + "{mean: 2.2, std: 1.2, min: 0.8, max: 6.0}}\n"));
+  const SumoInputs a = writeSumoInputs(one, dir / "one");
+  const SumoInputs b = writeSumoInputs(spread, dir / "spread");
+  const std::string ra = readAll(a.routes_file), rb = readAll(b.routes_file);
+  EXPECT_TRUE(lateralSpeeds(ra).empty());  // one duration: SUMO's global option only
+  const std::vector<double> v = lateralSpeeds(rb);
+  ASSERT_EQ(v.size(), 18u);  // 6 types for each of the 3 classes
+  // us101's 3.70 m lanes crossed in 0.8 .. 6 s.
+  double lo = 1e9, hi = 0.0;
+  for (double x : v) {
+    EXPECT_GE(x, 3.70 / 6.0 - 1e-3);
+    EXPECT_LE(x, 3.70 / 0.8 + 1e-3);
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
+  }
+  EXPECT_GT(hi / lo, 1.3);  // the types differ
+  // Its own random stream: every other draw of the types is unchanged (the
+  // header comment names the scenario file, so it is left out).
+  const auto body = [](const std::string& r) { return r.substr(r.find("<routes>")); };
+  EXPECT_EQ(body(withoutLateralSpeeds(rb)), body(ra));
+  for (const SumoInputs* in : {&a, &b}) {
+    for (const auto& [k, val] : in->options) {
+      if (k == "--lanechange.duration") {
+        EXPECT_EQ(val, "2.20");
+      }
+    }
   }
 }
 

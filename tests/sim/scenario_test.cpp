@@ -82,7 +82,9 @@ void expectSameScenario(const Scenario& a, const Scenario& b) {
   EXPECT_EQ(d.lc_assertive, e.lc_assertive);
   EXPECT_EQ(d.lc_cooperative, e.lc_cooperative);
   EXPECT_EQ(d.lc_speed_gain, e.lc_speed_gain);
-  EXPECT_EQ(d.lane_change_duration_s, e.lane_change_duration_s);
+  EXPECT_EQ(d.lc_strategic, e.lc_strategic);
+  expectSameDistribution(d.lane_change_duration_s, e.lane_change_duration_s,
+                         "lane_change_duration_s");
   EXPECT_EQ(d.lane_change_model, e.lane_change_model);
   EXPECT_EQ(d.lateral_resolution_m, e.lateral_resolution_m);
   EXPECT_EQ(a.study_area.start_m, b.study_area.start_m);
@@ -154,7 +156,7 @@ TEST(ScenarioPresets, Us101ModerateHasTheDocumentedValues) {
   EXPECT_EQ(s.vehicle_mix[1].length_m.max, 18.0);
   EXPECT_EQ(s.vehicle_mix[2].vclass, VehicleClass::kMotorcycle);
   EXPECT_EQ(s.drivers.lc_overtake_right, 1.0);
-  EXPECT_EQ(s.drivers.lane_change_duration_s, 3.0);
+  EXPECT_EQ(s.drivers.lane_change_duration_s.mean, 3.0);
   EXPECT_EQ(s.sensor.profile, "ngsim-like");
   // Study area defaults to the network's.
   EXPECT_EQ(s.study_area.start_m, network("us101").study_start_m);
@@ -315,6 +317,25 @@ TEST(ScenarioDistribution, MeanAboveDefaultMaxWidensTheRange) {
   EXPECT_EQ(s.drivers.accel_mps2.min, 0.8);
 }
 
+TEST(ScenarioDistribution, LaneChangeDurationIsANumberOrASpreadAcrossTypes) {
+  TempDir dir;
+  const Scenario one =
+      loadScenario(dir.write("one.yaml", kMinimal + "drivers: {lane_change_duration_s: 2.5}\n"));
+  EXPECT_EQ(one.drivers.lane_change_duration_s.mean, 2.5);
+  EXPECT_EQ(one.drivers.lane_change_duration_s.std, 0.0);
+  // A number stays a number in the resolved YAML, as before the spread existed.
+  EXPECT_NE(toYaml(one).find("lane_change_duration_s: 2.5"), std::string::npos);
+  const Scenario spread = loadScenario(
+      dir.write("spread.yaml", kMinimal + "drivers: {lane_change_duration_s: {mean: 2.2, std: 1.2, "
+                                          "min: 0.8, max: 6}}\n"));
+  EXPECT_EQ(spread.drivers.lane_change_duration_s.std, 1.2);
+  EXPECT_EQ(spread.drivers.lane_change_duration_s.min, 0.8);
+  const Scenario back = loadScenario(dir.write("back.yaml", toYaml(spread)));
+  EXPECT_EQ(back.drivers.lane_change_duration_s.mean, 2.2);
+  EXPECT_EQ(back.drivers.lane_change_duration_s.std, 1.2);
+  EXPECT_EQ(back.drivers.lane_change_duration_s.max, 6.0);
+}
+
 // ---- errors: each kind names the file, the dotted field and what is allowed ----
 
 struct BadCase {
@@ -445,6 +466,13 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"cadence_below_step",
                 kMinimal + "step_length_s: 0.5\nprediction: {cadence_s: 0.1}\n",
                 {"'prediction.cadence_s'", "[0.5, 60]"}},
+        BadCase{"lane_change_spread_down_to_zero",
+                kMinimal + "drivers: {lane_change_duration_s: {mean: 2, std: 1, min: 0}}\n",
+                {"'drivers.lane_change_duration_s.min'", "above 0 with a spread", "(0, 10]"}},
+        BadCase{"lane_change_spread_with_the_sublane_model",
+                kMinimal + "drivers: {lane_change_model: SL2015, lane_change_duration_s: {mean: 2, "
+                           "std: 1, min: 1, max: 4}}\n",
+                {"'drivers.lane_change_duration_s.std'", "SL2015", "allowed: 0"}},
         BadCase{"fractional_types_per_class",
                 kMinimal + "drivers: {types_per_class: 2.5}\n",
                 {"'drivers.types_per_class'", "whole number in [1, 64]"}},

@@ -204,7 +204,7 @@ TEST_P(SimulationKinematics, LateralMotionIsGradualAndLaneChangesHappen) {
   EXPECT_GT(lane_changes, 5);
   // With lanechange.duration 3 s a 3.7 m change moves ~0.12 m per 0.1 s step;
   // ramps add at most v sin(7 deg) dt ~ 0.25 m.
-  EXPECT_GT(max_dy, 3.7 * dt / scenario_.drivers.lane_change_duration_s * 0.5);
+  EXPECT_GT(max_dy, 3.7 * dt / scenario_.drivers.lane_change_duration_s.mean * 0.5);
 }
 
 TEST_P(SimulationKinematics, StableIdsAreUniqueSortedAndNeverReused) {
