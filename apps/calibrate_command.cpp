@@ -3,6 +3,7 @@
 // statistics. The search is NLopt's (derivative-free); every evaluation is
 // one SUMO run per seed, run as child processes in parallel, cached under
 // OUT/cache by the hash of what it simulates, so a rerun resumes.
+#include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -13,7 +14,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <nlopt.hpp>
-#include <spdlog/spdlog.h>
+#include <optional>
 
 #include "apps/commands.h"
 #include "apps/common.h"
@@ -28,6 +29,7 @@
 #include "eval/calibration.h"
 #include "eval/plot.h"
 #include "eval/realism.h"
+#include "eval/traffic_realism.h"
 #include "sim/calibration_params.h"
 
 namespace iaknn::apps {
@@ -46,6 +48,9 @@ struct CalibrateArgs {
   double holdout = 0.2;
   long long holdout_seed = 1;
   bool repair = false;
+  // like-real: the simulated vehicles cut the way the real file's were
+  // (eval::sampleLikeReal); all: every simulated vehicle.
+  std::string sample = "like-real";
 };
 
 struct Bound {
@@ -158,10 +163,18 @@ class Evaluator {
  public:
   // real_key: what identifies the real side (its content and held-out draw),
   // part of every cache key.
+  // sampling: how the simulated vehicles are cut (null: all of them).
   Evaluator(const sim::Scenario& base, const eval::RealismStats& real, const CalibrationSpec& spec,
-            const CalibrateArgs& a, std::filesystem::path out, std::string real_key)
-      : base_(base), real_(real), spec_(spec), args_(a), out_(std::move(out)),
-        self_(selfExecutable()), real_key_(std::move(real_key)) {}
+            const CalibrateArgs& a, std::filesystem::path out, std::string real_key,
+            std::optional<eval::RealSampling> sampling)
+      : base_(base),
+        real_(real),
+        spec_(spec),
+        args_(a),
+        out_(std::move(out)),
+        self_(selfExecutable()),
+        real_key_(std::move(real_key)),
+        sampling_(std::move(sampling)) {}
 
   // The cache folder of a point: the hash of everything that decides its result.
   std::filesystem::path dirOf(const std::string& model,
@@ -216,7 +229,15 @@ class Evaluator {
   }
 
   eval::RealismStats measure(const std::vector<ngsim::Row>& rows) const {
-    return eval::measureRealism(rows, options_.sim_lane_width_ft, options_);
+    if (!sampling_) return eval::measureRealism(rows, options_.sim_lane_width_ft, options_);
+    const std::vector<ngsim::Row> cut =
+        eval::sampleLikeReal(rows, *sampling_, options_.sim_lane_width_ft);
+    if (cut.empty()) {
+      throw RuntimeFailure("calibrate: no simulated vehicle is cut like the real file's (" +
+                           eval::describe(*sampling_) +
+                           "); pass --sample all to measure every one");
+    }
+    return eval::measureRealism(cut, options_.sim_lane_width_ft, options_);
   }
 
   eval::RealismReport compare(const eval::RealismStats& sim) const {
@@ -252,6 +273,11 @@ class Evaluator {
   }
 
   const eval::RealismOptions& options() const { return options_; }
+  // What the measured simulated vehicles are, in words.
+  std::string sampled() const {
+    return sampling_ ? "those cut like the real file's (" + eval::describe(*sampling_) + ")"
+                     : "all of them";
+  }
 
  private:
   static std::string readFile(const std::filesystem::path& p) {
@@ -267,6 +293,7 @@ class Evaluator {
   std::string self_;
   std::string real_key_;
   eval::RealismOptions options_;
+  std::optional<eval::RealSampling> sampling_;
 };
 
 nlopt::algorithm algorithmOf(const std::string& name) {
@@ -425,13 +452,17 @@ nlohmann::ordered_json outcomeJson(const Outcome& o) {
   return j;
 }
 
-std::string calibrationMarkdown(const CalibrateArgs& a, const Outcome& before,
-                                const Outcome& after, const std::vector<Evaluation>& trajectory) {
+std::string calibrationMarkdown(const CalibrateArgs& a, const Outcome& before, const Outcome& after,
+                                const std::vector<Evaluation>& trajectory,
+                                const std::string& sampled) {
   std::string md = "# Calibration of " + a.scenario + " against " + a.real + "\n\n";
   md += std::to_string(trajectory.size()) + " evaluations (" + a.algorithm + ", seeds";
   for (long long s : a.seeds) md += " " + std::to_string(s);
-  md += "). Objective: the weighted mean over groups of each group's mean distance (KS for "
-        "distributions, |relative difference| for scalars, capped at 2).\n\n";
+  md +=
+      "). Objective: the weighted mean over groups of each group's mean distance (KS for "
+      "distributions, |relative difference| for scalars, capped at 2). Simulated vehicles "
+      "measured: " +
+      sampled + ".\n\n";
   md += "| | before | after |\n|---|---|---|\n";
   md += "| car-following model | " + before.evaluation.model + " | " + after.evaluation.model +
         " |\n";
@@ -509,21 +540,27 @@ void writeOutputs(const std::filesystem::path& out, const CalibrateArgs& a,
   nlohmann::ordered_json search = nlohmann::ordered_json::array();
   for (const auto& e : trajectory)
     search.push_back({{"model", e.model}, {"values", e.values}, {"objective", e.objective}});
-  const nlohmann::ordered_json j = {
-      {"software_version", kVersion},
-      {"inputs",
-       {{"real", a.real}, {"scenario", a.scenario}, {"params", a.params}, {"seeds", a.seeds},
-        {"evaluations_per_model", a.evaluations}, {"algorithm", a.algorithm},
-        {"holdout", a.holdout}, {"holdout_seed", a.holdout_seed},
-        {"duration_s", calibrated.duration_s}, {"warmup_s", calibrated.warmup_s}}},
-      {"bounds", bounds},
-      {"weights", spec.weights},
-      {"before", outcomeJson(before)},
-      {"after", outcomeJson(after)},
-      {"distances", stats},
-      {"search", search}};
+  const nlohmann::ordered_json j = {{"software_version", kVersion},
+                                    {"inputs",
+                                     {{"real", a.real},
+                                      {"scenario", a.scenario},
+                                      {"params", a.params},
+                                      {"seeds", a.seeds},
+                                      {"evaluations_per_model", a.evaluations},
+                                      {"algorithm", a.algorithm},
+                                      {"holdout", a.holdout},
+                                      {"holdout_seed", a.holdout_seed},
+                                      {"sample", a.sample},
+                                      {"duration_s", calibrated.duration_s},
+                                      {"warmup_s", calibrated.warmup_s}}},
+                                    {"bounds", bounds},
+                                    {"weights", spec.weights},
+                                    {"before", outcomeJson(before)},
+                                    {"after", outcomeJson(after)},
+                                    {"distances", stats},
+                                    {"search", search}};
   writeFileAtomically(out / "calibration.json", j.dump(2) + "\n");
-  const std::string md = calibrationMarkdown(a, before, after, trajectory);
+  const std::string md = calibrationMarkdown(a, before, after, trajectory, ev.sampled());
   writeFileAtomically(out / "calibration.md", md);
   std::fputs(md.c_str(), stdout);
 }
@@ -561,9 +598,17 @@ int runCalibrate(const CalibrateArgs& a) {
 
   std::ifstream real_file(a.real, std::ios::binary);
   const std::string real_bytes((std::istreambuf_iterator<char>(real_file)), {});
+  std::optional<eval::RealSampling> sampling;
+  if (a.sample == "like-real") {
+    sampling = eval::realSampling(real_rows, options.real_lane_width_ft);
+    spdlog::info("calibrate: simulated vehicles cut like the real ones: {} (--sample like-real)",
+                 eval::describe(*sampling));
+  }
   Evaluator ev(base, real, spec, a, out,
                Sha256().update(real_bytes).hex() + " holdout " + YamlReader::fmt(a.holdout) +
-                   " seed " + std::to_string(a.holdout_seed) + (a.repair ? " repair" : ""));
+                   " seed " + std::to_string(a.holdout_seed) + (a.repair ? " repair" : "") +
+                   " sample " + a.sample,
+               sampling);
   std::vector<Evaluation> trajectory;
   Progress progress("calibrate " + base.name,
                     static_cast<double>(a.evaluations * static_cast<int>(spec.models.size())),
@@ -618,6 +663,10 @@ Command addCalibrateCommand(CLI::App& app) {
       ->check(CLI::Range(0.0, 0.9));
   cmd->add_option("--holdout-seed", a->holdout_seed, "Seed of the held-out vehicles' draw");
   addRepairOption(cmd, a->repair);
+  cmd->add_option("--sample", a->sample,
+                  "Simulated vehicles to measure: like-real (those cut the way the real file's "
+                  "were: its lanes, the stretch each of its vehicles covers) or all")
+      ->check(CLI::IsMember({"like-real", "all"}));
   return {cmd, [a] { return runCalibrate(*a); }};
 }
 

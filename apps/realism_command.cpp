@@ -2,6 +2,7 @@
 // sensor, and the ground truth behind it) is to a real NGSIM file.
 #include <algorithm>
 #include <cstdio>
+#include <optional>
 
 #include "apps/commands.h"
 #include "apps/common.h"
@@ -19,6 +20,9 @@ struct RealismArgs {
   std::string run;
   std::string out;
   bool repair = false;  // --real: drop exact repeated rows
+  // all: every simulated vehicle (the sensor's signature wants them all);
+  // like-real: those cut the way the real file's vehicles were.
+  std::string sample = "all";
 };
 
 void requireFile(const std::string& flag, const std::string& path) {
@@ -63,10 +67,19 @@ void findRunFiles(const std::string& run, std::vector<std::string>* observed,
   }
 }
 
-std::vector<ngsim::Row> readPooled(const std::vector<std::string>& paths) {
+std::vector<ngsim::Row> readPooled(const std::vector<std::string>& paths,
+                                   const eval::RealSampling* sampling, double lane_width_ft,
+                                   const std::string& flag) {
   std::vector<std::vector<ngsim::Row>> files;
   for (const auto& p : paths) files.push_back(ngsim::read(p));
-  return eval::poolFiles(files);
+  std::vector<ngsim::Row> rows = eval::poolFiles(files);
+  if (!sampling) return rows;
+  rows = eval::sampleLikeReal(rows, *sampling, lane_width_ft);
+  if (rows.empty()) {
+    throw InputError(flag + ": no vehicle of these files is cut like the real file's (" +
+                     eval::describe(*sampling) + "); allowed: --sample all");
+  }
+  return rows;
 }
 
 int runRealism(RealismArgs a) {
@@ -87,11 +100,19 @@ int runRealism(RealismArgs a) {
   if (real_rows.empty()) throw InputError("--real: NGSIM file '" + a.real + "' holds no rows");
   const eval::RealismStats real =
       eval::measureRealism(real_rows, options.real_lane_width_ft, options);
+  std::optional<eval::RealSampling> sampling;
+  if (a.sample == "like-real") {
+    sampling = eval::realSampling(real_rows, options.real_lane_width_ft);
+    std::printf("simulated vehicles cut like the real ones: %s\n\n",
+                eval::describe(*sampling).c_str());
+  }
+  const eval::RealSampling* cut = sampling ? &*sampling : nullptr;
+  const double w = options.sim_lane_width_ft;
   const eval::RealismStats observed =
-      eval::measureRealism(readPooled(a.observed), options.sim_lane_width_ft, options);
+      eval::measureRealism(readPooled(a.observed, cut, w, "--observed"), w, options);
   eval::RealismStats truth;
   if (!a.truth.empty())
-    truth = eval::measureRealism(readPooled(a.truth), options.sim_lane_width_ft, options);
+    truth = eval::measureRealism(readPooled(a.truth, cut, w, "--truth"), w, options);
   const eval::RealismStats* truth_ptr = a.truth.empty() ? nullptr : &truth;
 
   const eval::RealismReport report = eval::compareRealism(real, observed, truth_ptr, options);
@@ -125,6 +146,10 @@ Command addRealismCommand(CLI::App& app) {
   cmd->add_option("--out", a->out, "Output directory (realism.json, realism.md, *.png)")
       ->required();
   addRepairOption(cmd, a->repair);
+  cmd->add_option("--sample", a->sample,
+                  "Simulated vehicles to measure: all, or like-real (those cut the way the real "
+                  "file's were: its lanes, the stretch each of its vehicles covers)")
+      ->check(CLI::IsMember({"all", "like-real"}));
   return {cmd, [a] { return runRealism(*a); }};
 }
 

@@ -422,4 +422,100 @@ LaneChanges laneChanges(const std::vector<ngsim::Row>& rows, double lane_width_f
   return lc;
 }
 
+namespace {
+
+struct Extent {
+  std::int64_t first_frame = 0, last_frame = 0;
+  double first_y_ft = 0.0, last_y_ft = 0.0;
+  bool in_lanes = true;
+};
+
+int laneIndex(double local_x_ft, double lane_width_ft) {
+  return static_cast<int>(std::floor(local_x_ft / lane_width_ft));
+}
+
+// Each vehicle's first and last Local_Y (by frame), and whether every row
+// lies in one of lanes (none given: any lane).
+std::map<std::int64_t, Extent> extents(const std::vector<ngsim::Row>& rows,
+                                       const std::vector<int>* lanes, double lane_width_ft) {
+  std::map<std::int64_t, Extent> out;
+  for (const auto& r : rows) {
+    auto [it, fresh] = out.try_emplace(r.vehicle_id);
+    Extent& e = it->second;
+    if (fresh || r.frame_id < e.first_frame) {
+      e.first_frame = r.frame_id;
+      e.first_y_ft = r.local_y_ft;
+    }
+    if (fresh || r.frame_id > e.last_frame) {
+      e.last_frame = r.frame_id;
+      e.last_y_ft = r.local_y_ft;
+    }
+    if (lanes && std::find(lanes->begin(), lanes->end(), laneIndex(r.local_x_ft, lane_width_ft)) ==
+                     lanes->end())
+      e.in_lanes = false;
+  }
+  return out;
+}
+
+double quantileOf(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+}  // namespace
+
+RealSampling realSampling(const std::vector<ngsim::Row>& real, double lane_width_ft,
+                          const SamplingOptions& o) {
+  if (real.empty()) throw InputError("real sampling: the real file holds no rows");
+  if (!(lane_width_ft > 0)) {
+    throw InputError("real sampling: lane width " + std::to_string(lane_width_ft) +
+                     " ft is not allowed; allowed: > 0");
+  }
+  RealSampling s;
+  std::map<int, std::int64_t> per_lane;
+  for (const auto& r : real) ++per_lane[laneIndex(r.local_x_ft, lane_width_ft)];
+  for (const auto& [lane, n] : per_lane) {
+    if (static_cast<double>(n) >= o.min_lane_share * static_cast<double>(real.size()))
+      s.lanes.push_back(lane);
+  }
+  std::vector<double> starts, ends;
+  for (const auto& [id, e] : extents(real, nullptr, lane_width_ft)) {
+    starts.push_back(e.first_y_ft);
+    ends.push_back(e.last_y_ft);
+  }
+  s.vehicles = static_cast<std::int64_t>(starts.size());
+  s.start_max_ft = quantileOf(starts, o.start_quantile);
+  s.end_min_ft = quantileOf(ends, o.end_quantile);
+  return s;
+}
+
+std::vector<ngsim::Row> sampleLikeReal(const std::vector<ngsim::Row>& rows,
+                                       const RealSampling& sampling, double lane_width_ft) {
+  const auto ext = extents(rows, &sampling.lanes, lane_width_ft);
+  std::vector<ngsim::Row> out;
+  for (const auto& r : rows) {
+    const Extent& e = ext.at(r.vehicle_id);
+    if (e.in_lanes && e.first_y_ft <= sampling.start_max_ft && e.last_y_ft >= sampling.end_min_ft)
+      out.push_back(r);
+  }
+  return out;
+}
+
+std::string describe(const RealSampling& s) {
+  std::string lanes;
+  for (std::size_t i = 0; i < s.lanes.size();) {
+    std::size_t j = i;
+    while (j + 1 < s.lanes.size() && s.lanes[j + 1] == s.lanes[j] + 1) ++j;
+    lanes += (lanes.empty() ? "" : ", ") + std::to_string(s.lanes[i] + 1);
+    if (j > i) lanes += "-" + std::to_string(s.lanes[j] + 1);
+    i = j + 1;
+  }
+  const auto ft = [](double v) { return std::to_string(static_cast<long long>(std::lround(v))); };
+  return "lanes " + lanes + ", Local_Y from <= " + ft(s.start_max_ft) +
+         " ft to >= " + ft(s.end_min_ft) + " ft";
+}
+
 }  // namespace iaknn::eval

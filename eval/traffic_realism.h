@@ -7,6 +7,7 @@
 // statistics", gives the definitions.
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "core/ngsim.h"
@@ -119,5 +120,31 @@ struct LaneChanges {
 };
 LaneChanges laneChanges(const std::vector<ngsim::Row>& rows, double lane_width_ft,
                         const TrafficOptions& options = {});
+
+// How a real file's vehicles were cut out: the lanes they keep to and the
+// stretch of Local_Y each of them covers. The shared US-101 subset holds only
+// vehicles that cross the whole study area in lanes 1–5 (none starts past
+// 13.4 m, ends before 630 m or enters the auxiliary lane), so a simulated
+// file is compared with it like for like by keeping its vehicles cut the
+// same way (README, "Traffic statistics").
+struct RealSampling {
+  std::vector<int> lanes;     // floor(Local_X / lane width) holding >= min_lane_share of rows
+  double start_max_ft = 0.0;  // start_quantile of the vehicles' first Local_Y
+  double end_min_ft = 0.0;    // end_quantile of their last Local_Y
+  std::int64_t vehicles = 0;
+};
+struct SamplingOptions {
+  double min_lane_share = 0.01;
+  double start_quantile = 0.98;  // a few odd vehicles do not widen the cut
+  double end_quantile = 0.02;
+};
+RealSampling realSampling(const std::vector<ngsim::Row>& real, double lane_width_ft,
+                          const SamplingOptions& options = {});
+// The vehicles of rows whose first Local_Y is at most start_max_ft, whose
+// last is at least end_min_ft, and whose every row lies in one of the lanes.
+std::vector<ngsim::Row> sampleLikeReal(const std::vector<ngsim::Row>& rows,
+                                       const RealSampling& sampling, double lane_width_ft);
+// "lanes 1-5, Local_Y from <= 44 ft to >= 2068 ft" (lanes as NGSIM ids).
+std::string describe(const RealSampling& sampling);
 
 }  // namespace iaknn::eval

@@ -66,6 +66,10 @@ TEST(Calibrate, RecoversAHiddenHeadwayAndResumesFromItsCache) {
                         "scenario.yaml", "realism/realism.md", "realism/space_time_speed.png"})
     EXPECT_TRUE(std::filesystem::exists(dir / "cal" / f)) << f;
   EXPECT_THAT(readFile(dir / "cal/drivers.yaml"), HasSubstr("drivers:"));
+  // The simulated vehicles are cut the way the "real" file's were (here:
+  // the same simulation's, so its lane and every stretch).
+  EXPECT_THAT(readFile(dir / "cal/calibration.md"), HasSubstr("cut like the real file's (lanes "));
+  EXPECT_EQ(j.at("inputs").at("sample").get<std::string>(), "like-real");
   // The calibrated scenario runs as it is.
   EXPECT_EQ(iaknn(dir, "simulate --scenario cal/scenario.yaml --out again --duration 5").code, 0);
 
@@ -115,6 +119,9 @@ TEST(Calibrate, BadInputExitsTwoNamingTheProblem) {
   EXPECT_EQ(r.code, 2);
   EXPECT_THAT(r.err, HasSubstr("missing.csv"));
   EXPECT_EQ(iaknn(dir, base + " --algorithm annealing").code, 2);
+  r = iaknn(dir, base + " --sample some");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.err, HasSubstr("like-real"));
 }
 
 }  // namespace

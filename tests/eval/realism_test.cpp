@@ -454,6 +454,42 @@ TEST(RealismCli, PoolsTheCsvFilesOfAGenerateRun) {
   EXPECT_EQ(j.at("sources").at("observed").at("vehicles"), 8);  // ids 1..4 in each file, kept apart
 }
 
+TEST(RealismCli, SampleLikeRealLeavesOutVehiclesInLanesTheRealOnesNeverUse) {
+  TempDir dir;
+  ngsim::writeCsv(dir / "real.csv", traffic(1, 0.3));  // lanes 2 and 3
+  std::vector<ngsim::Row> sim = traffic(2, 0.3);
+  for (const auto& r : traffic(3, 0.3, 1)) {  // one more vehicle, on a ramp far right
+    ngsim::Row o = r;
+    o.vehicle_id = 99;
+    o.local_x_ft += 80.0;
+    sim.push_back(o);
+  }
+  ngsim::writeCsv(dir / "obs.csv", sim);
+  const auto all = iaknn(dir, "realism --real real.csv --observed obs.csv --out all");
+  ASSERT_EQ(all.code, 0) << all.err;
+  const auto cut =
+      iaknn(dir, "realism --real real.csv --observed obs.csv --out cut --sample like-real");
+  ASSERT_EQ(cut.code, 0) << cut.err;
+  EXPECT_NE(cut.out.find("cut like the real ones: lanes 2-3"), std::string::npos) << cut.out;
+  const auto vehicles = [&](const char* rep) {
+    return nlohmann::json::parse(readFile(dir / rep / "realism.json"))
+        .at("sources")
+        .at("observed")
+        .at("vehicles")
+        .get<int>();
+  };
+  EXPECT_EQ(vehicles("all"), 13);
+  // The ramp vehicle goes, and so do the vehicles outside the stretch that
+  // 98 % of the real ones cover (here the real file's own extremes).
+  const auto kept = sampleLikeReal(sim, realSampling(traffic(1, 0.3), 12.0), 3.70 / 0.3048);
+  std::set<std::int64_t> ids;
+  for (const auto& r : kept) ids.insert(r.vehicle_id);
+  EXPECT_EQ(ids.count(99), 0u);
+  EXPECT_GE(ids.size(), 8u);
+  EXPECT_EQ(vehicles("cut"), static_cast<int>(ids.size()));
+  EXPECT_EQ(iaknn(dir, "realism --real real.csv --observed obs.csv --out x --sample most").code, 2);
+}
+
 TEST(RealismCli, BadInputsExitTwoNamingTheFile) {
   TempDir dir;
   ngsim::writeCsv(dir / "obs.csv", traffic(2, 0.3, 2, 20));

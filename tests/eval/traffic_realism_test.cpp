@@ -235,5 +235,53 @@ TEST(TrafficOptionsValidation, NamesTheFieldAndItsAllowedValues) {
   EXPECT_THROW(laneChanges({}, 0.0), InputError);
 }
 
+// A vehicle driving in lane `lane` (0-based, 12 ft lanes) from y0 to y1,
+// 1 m a frame and its last row at y1, with its first `lane_rows` rows in
+// lane `other`.
+std::vector<ngsim::Row> drive(std::int64_t id, int lane, double y0_m, double y1_m, int other = -1,
+                              int lane_rows = 0) {
+  std::vector<ngsim::Row> out;
+  for (int k = 0;; ++k) {
+    const double y = std::min(y0_m + k * 1.0, y1_m);
+    const int l = k < lane_rows ? other : lane;
+    out.push_back(row(id, 100 + k, (l + 0.5) * 12.0 * 0.3048, y));
+    if (y >= y1_m) break;
+  }
+  return out;
+}
+
+TEST(TrafficSampling, KeepsTheVehiclesCutTheWayTheRealOnesWere) {
+  // "Real": 50 vehicles crossing 10 -> 630 m in lanes 0-4, and one that
+  // touches lane 5 for 3 rows (far below 1 % of the rows): lane 5 is not
+  // one of the real file's lanes.
+  std::vector<ngsim::Row> real;
+  for (int v = 0; v < 50; ++v) {
+    for (const auto& r : drive(v + 1, v % 5, 10.0 + 0.05 * v, 630.0)) real.push_back(r);
+  }
+  for (const auto& r : drive(99, 2, 12.0, 632.0, 5, 3)) real.push_back(r);
+  const RealSampling s = realSampling(real, 12.0);
+  EXPECT_EQ(s.lanes, (std::vector<int>{0, 1, 2, 3, 4}));
+  EXPECT_EQ(s.vehicles, 51);
+  // 98th percentile of the 51 starts (10..12.45 m): the 50th, 12.40 m; 2nd
+  // percentile of the ends (630 m but one): 630 m.
+  EXPECT_NEAR(s.start_max_ft, metresToFeet(12.40), 1e-6);
+  EXPECT_NEAR(s.end_min_ft, metresToFeet(630.0), 1e-6);
+  EXPECT_EQ(describe(s).substr(0, 10), "lanes 1-5,");
+
+  // Simulated: only vehicle 1 is cut like the real ones.
+  std::vector<ngsim::Row> sim;
+  for (const auto& part : {drive(1, 3, 0.0, 640.0),          // whole crossing, lane 4
+                           drive(2, 3, 200.0, 640.0),        // on the road when recording began
+                           drive(3, 1, 0.0, 400.0),          // still on it when it ended
+                           drive(4, 5, 0.0, 640.0),          // auxiliary lane
+                           drive(5, 2, 0.0, 640.0, 5, 40)})  // through the auxiliary lane
+    for (const auto& r : part) sim.push_back(r);
+  const std::vector<ngsim::Row> cut = sampleLikeReal(sim, s, 12.0);
+  ASSERT_EQ(cut.size(), drive(1, 3, 0.0, 640.0).size());
+  for (const auto& r : cut) EXPECT_EQ(r.vehicle_id, 1);
+  EXPECT_THROW(realSampling({}, 12.0), InputError);
+  EXPECT_THROW(realSampling(real, 0.0), InputError);
+}
+
 }  // namespace
 }  // namespace iaknn::eval
