@@ -312,26 +312,39 @@ RealismStats measureRealism(const std::vector<ngsim::Row>& rows, double lane_wid
   return s;
 }
 
+// Longer than the longest lag the wave speed looks at (180 m at 1 m/s).
+constexpr std::int64_t kPoolGapFrames = 3000;
+
 std::vector<ngsim::Row> poolFiles(const std::vector<std::vector<ngsim::Row>>& files) {
   std::vector<ngsim::Row> out;
   bool first = true;
-  std::int64_t next_free = 0;  // smallest id above every id given out so far
+  std::int64_t next_free = 0;   // smallest id above every id given out so far
+  std::int64_t next_frame = 0;  // first frame a later file may use
   for (const auto& file : files) {
     if (file.empty()) continue;
     std::int64_t lo = file.front().vehicle_id, hi = lo;
+    std::int64_t f_lo = file.front().frame_id, f_hi = f_lo;
     for (const auto& r : file) {
       lo = std::min(lo, r.vehicle_id);
       hi = std::max(hi, r.vehicle_id);
+      f_lo = std::min(f_lo, r.frame_id);
+      f_hi = std::max(f_hi, r.frame_id);
     }
-    // The first file keeps its ids; later ones start above everything so far.
+    // The first file keeps its ids and frames; later ones start above
+    // everything so far, their frames kPoolGapFrames after the last file's,
+    // so that runs of one scenario do not overlay on the space-time map.
     const std::int64_t shift = first ? 0 : next_free - lo;
+    const std::int64_t frame_shift = first ? 0 : next_frame - f_lo;
     for (ngsim::Row r : file) {
       r.vehicle_id += shift;
       if (r.preceding != 0) r.preceding += shift;
       if (r.following != 0) r.following += shift;
+      r.frame_id += frame_shift;
+      r.global_time_ms += 100 * frame_shift;
       out.push_back(r);
     }
     next_free = std::max(next_free, hi + shift + 1);
+    next_frame = std::max(next_frame, f_hi + frame_shift + 1 + kPoolGapFrames);
     first = false;
   }
   return out;

@@ -130,7 +130,9 @@ RealismStats measureRealism(const std::vector<ngsim::Row>& rows, double lane_wid
                             const RealismOptions& options = {});
 
 // Several files as one: vehicles are renumbered so that equal Vehicle_IDs of
-// different files (different runs) stay different vehicles.
+// different files (different runs) stay different vehicles, and each file's
+// frames follow the previous file's after a gap (300 s), so that runs of one
+// scenario stand apart on the space-time map instead of overlaying.
 std::vector<ngsim::Row> poolFiles(const std::vector<std::vector<ngsim::Row>>& files);
 
 // Distances between two samples (empty sample: NaN).

@@ -378,6 +378,10 @@ TEST(RealismPool, KeepsVehiclesOfDifferentFilesApart) {
   EXPECT_EQ(ids, (std::set<std::int64_t>{3, 4, 6}));
   EXPECT_EQ(pooled[4].preceding, 3);
   EXPECT_EQ(measureRealism(pooled).noise.pairs, 3 * 4);
+  // The second file's frames follow the first's, 3000 frames apart.
+  EXPECT_EQ(pooled[0].frame_id, 0);
+  EXPECT_EQ(pooled[5].frame_id, 4 + 1 + 3000);
+  EXPECT_EQ(pooled[5].global_time_ms - pooled[0].global_time_ms, 100 * 3005);
 }
 
 // --- Command line ---
