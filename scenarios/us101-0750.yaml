@@ -19,6 +19,7 @@ vehicle_mix:   # NGSIM-like sizes; v_Class 2 / 3 / 1
   truck:      {share: 0.04, length_m: {mean: 13.5, std: 2.5, min: 9.0, max: 18.0}, width_m: {mean: 2.5, std: 0.05, min: 2.4, max: 2.6}, max_speed_mps: 25}
   motorcycle: {share: 0.01, length_m: {mean: 2.2, std: 0.15, min: 1.9, max: 2.5}, width_m: {mean: 0.8, std: 0.08, min: 0.6, max: 1.0}}
 drivers:   # IDM + LC2013 calibrated on the shared subset (README, Calibration; 3 decimals)
+  # the lane-change side (lc_assertive, lc_speed_gain, the duration spread) set by hand on seeds 1-8
   types_per_class: 8
   speed_factor: {mean: 1.0, std: 0.1, min: 0.7, max: 1.3}
   accel_mps2: {mean: 1.541, std: 0.2, min: 1.141, max: 2.041}
@@ -26,11 +27,13 @@ drivers:   # IDM + LC2013 calibrated on the shared subset (README, Calibration; 
   headway_s: {mean: 1.044, std: 0.555, min: 0.35, max: 1.95}
   min_gap_m: {mean: 3.053, std: 0.2, min: 2.553, max: 3.553}
   lc_keep_right: 0.0
-  lc_assertive: 3.0
+  lc_assertive: 5.0   # 3 before: 0.54 lane changes per vehicle-km against the real 1.31 (seeds 1-8)
   lc_cooperative: 1.0
-  lc_speed_gain: 4.0
+  lc_speed_gain: 10.0
   lc_overtake_right: 1.0
-  lane_change_duration_s: 3.0   # NGSIM lane changes take seconds; SUMO's default is one step
+  # NGSIM lane changes take 1-6 s; one duration for all (3 s before) is a spike at 3.2 s (KS 0.59);
+  # from 1.5 s, not shorter: quicker changes lift the sensor's d2 Local_X std 26 % above real
+  lane_change_duration_s: {mean: 2.4, std: 1.0, min: 1.5, max: 6.0}
 sensor: {profile: ngsim-like, noise_scale: 1.0}
 hosts: {history_s: 2.0, horizon_s: 5.0}
 prediction: {cadence_s: 1.0}
