@@ -4,15 +4,16 @@
 #include <cmath>
 #include <map>
 #include <string>
+#include <utility>
 
 #include "core/error.h"
 #include "core/units.h"
+#include "eval/realism.h"
 
 namespace iaknn::eval {
 namespace {
 
 constexpr double kFrameS = 0.1;  // NGSIM's 10 Hz
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 void require(bool ok, const std::string& field, const std::string& allowed, double value) {
   if (ok) return;
@@ -457,12 +458,11 @@ std::map<std::int64_t, Extent> extents(const std::vector<ngsim::Row>& rows,
   return out;
 }
 
+// Distribution's own quantile (linear between order statistics).
 double quantileOf(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  const double pos = p * static_cast<double>(v.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(pos));
-  const std::size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+  Distribution d;
+  d.samples = std::move(v);
+  return d.quantile(p);
 }
 
 }  // namespace
