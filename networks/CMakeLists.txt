@@ -74,6 +74,7 @@ function(iaknn_add_network name)
 endfunction()
 
 iaknn_add_network(us101)
+iaknn_add_network(us101-weave)  # us101 with its bottleneck inside the study area (us101-0750)
 iaknn_add_network(i80)
 iaknn_add_network(lane1)  # tests: one lane, ends 60 m after the study area
 iaknn_add_network(lane2)  # tests: two lanes (closed-loop lane changes)

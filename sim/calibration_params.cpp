@@ -59,7 +59,7 @@ const std::vector<Entry>& entries() {
     v.push_back({{"demand.onramp_vph", "on-ramp demand [veh/h]", 0.0, 3000.0},
                  [](Scenario& s) -> double& { return s.demand.onramp_vph; },
                  {}});
-    v.push_back({{"bottleneck_speed_mps", "downstream bottleneck speed [m/s]", 0.0, 40.0},
+    v.push_back({{"bottleneck_speed_mps", "the bottleneck edge's speed [m/s]", 0.0, 40.0},
                  [](Scenario& s) -> double& { return s.bottleneck_speed_mps; },
                  {}});
     return v;

@@ -199,7 +199,8 @@ TEST(NetworkDescriptor, AScenarioNamesANetworkByPathRelativeToItself) {
   dir.write("scenarios/bad2.yaml",
             "name: s\nnetwork: weave\nseed: 1\ndemand: {mainline_vph: 3000}\n");
   EXPECT_THAT(inputErrorOf([&] { loadScenario(dir / "scenarios" / "bad2.yaml"); }),
-              HasSubstr("unknown network 'weave'; allowed: curve, i80, lane1, lane2, us101, or the path "
+              HasSubstr("unknown network 'weave'; allowed: curve, i80, lane1, lane2, us101, "
+                        "us101-weave, or the path "
                         "of a network folder"));
 }
 

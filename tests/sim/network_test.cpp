@@ -49,6 +49,32 @@ TEST(NetworkTable, Us101LaneMapping) {
   EXPECT_EQ(n.study_end_m, 640.0);
 }
 
+// us101 with its study edge cut in three around the bottleneck: the same
+// lanes and NGSIM ids along the whole study area, the bottleneck inside it.
+TEST(NetworkTable, Us101WeaveKeepsUs101sLanesWithTheBottleneckInTheStudyArea) {
+  const Network& weave = network("us101-weave");
+  const Network& plain = network("us101");
+  for (const char* edge : {"study", "weave", "study2"}) {
+    SCOPED_TRACE(edge);
+    EXPECT_EQ(weave.ngsim_lanes.at(edge), plain.ngsim_lanes.at("study"));
+  }
+  for (const char* edge : {"up", "down", "bneck", "exit", "onramp", "offramp"}) {
+    EXPECT_EQ(weave.ngsim_lanes.at(edge), plain.ngsim_lanes.at(edge)) << edge;
+  }
+  EXPECT_EQ(weave.bottleneck_edge, "weave");
+  EXPECT_EQ(plain.bottleneck_edge, "bneck");
+  // Drawn along x from the origin, so the net's x is road x.
+  const NetEdge* bottleneck = weave.net->edge("weave");
+  ASSERT_NE(bottleneck, nullptr);
+  for (const NetLane& lane : bottleneck->lanes) {
+    EXPECT_NEAR(lane.shape.front().x_m, 300.0, 1e-6);
+    EXPECT_NEAR(lane.shape.back().x_m, 360.0, 1e-6);
+  }
+  EXPECT_EQ(weave.mainline_lanes, plain.mainline_lanes);
+  EXPECT_EQ(weave.study_start_m, plain.study_start_m);
+  EXPECT_EQ(weave.study_end_m, plain.study_end_m);
+}
+
 TEST(NetworkTable, I80LaneMapping) {
   const Network& n = network("i80");
   EXPECT_EQ(n.ngsimLane("study_merge", 0), 7);  // merge lane
@@ -87,11 +113,12 @@ TEST(NetworkTable, EveryEdgeMapsItsLanesToDistinctIdsDescendingByIndex) {
 
 TEST(NetworkTable, NamesAndUnknownNetwork) {
   // The catalogue is the folders of networks/ that hold a descriptor.
-  EXPECT_EQ(networkNames(), (std::vector<std::string>{"curve", "i80", "lane1", "lane2", "us101"}));
+  EXPECT_EQ(networkNames(),
+            (std::vector<std::string>{"curve", "i80", "lane1", "lane2", "us101", "us101-weave"}));
   EXPECT_EQ(network("i80").name, "i80");
   const std::string msg = inputErrorOf([] { network("i405"); });
   EXPECT_THAT(msg, HasSubstr("'i405'"));
-  EXPECT_THAT(msg, HasSubstr("curve, i80, lane1, lane2, us101"));
+  EXPECT_THAT(msg, HasSubstr("curve, i80, lane1, lane2, us101, us101-weave"));
   EXPECT_THAT(msg, HasSubstr("path of a network folder"));
 }
 
@@ -223,7 +250,8 @@ TEST_P(NetworkGeometry, NgsimIdsIncreaseFromLeftToRightOnEveryEdge) {
   EXPECT_TRUE(saw_lane1);
 }
 
-INSTANTIATE_TEST_SUITE_P(Networks, NetworkGeometry, ::testing::Values("us101", "i80", "curve"));
+INSTANTIATE_TEST_SUITE_P(Networks, NetworkGeometry,
+                         ::testing::Values("us101", "us101-weave", "i80", "curve"));
 
 TEST(NetworkGeometryI80, HovLaneIsNgsimLaneOneAndExcludesPassengerCars) {
   TempDir dir;

@@ -397,7 +397,7 @@ INSTANTIATE_TEST_SUITE_P(
                 {"'seed'", "whole number"}},
         BadCase{"bad_network",
                 "name: t\nnetwork: i405\nseed: 1\ndemand: {mainline_vph: 1000}\n",
-                {"'network'", "'i405'", "curve, i80, lane1, lane2, us101"}},
+                {"'network'", "'i405'", "curve, i80, lane1, lane2, us101, us101-weave"}},
         BadCase{"bad_sensor_profile",
                 kMinimal + "sensor: {profile: lidar}\n",
                 {"'sensor.profile'", "'lidar'", "none, gps, ngsim-like"}},
