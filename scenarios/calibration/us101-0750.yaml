@@ -1,6 +1,6 @@
 # What `iaknn calibrate` searches for us101-0750 against the shared US-101
 # subset (README, "Calibration"). The traffic state (the bottleneck speed,
-# 600 s warm-up) is set by hand around the search: with the bottleneck
+# the on-ramp demand, 600 s warm-up) is set by hand around the search: with the bottleneck
 # among its parameters the search spent its evaluations on the drivers'
 # fine detail while half the study area ran free. The headway spread is
 # searched: SUMO's short headways were too long at every speed with the
