@@ -303,6 +303,43 @@ TEST_P(SimulationKinematics, DepartedAndArrivedEventsMatchTheVehicleSets) {
 
 INSTANTIATE_TEST_SUITE_P(Networks, SimulationKinematics, ::testing::Values("us101", "i80"));
 
+// ---- the shipped presets' traffic ----
+
+// The real 7:50 am vehicles crawl at about 11 m/s over the first 300 m of
+// the study area and leave at 19 m/s (the shared subset: 10.1-11.5 m/s in
+// every 80 m up to 320 m, 17.8-19.4 beyond 480 m). With its bottleneck
+// downstream, us101-0750 had the opposite shape (17-18 m/s at 160-320 m,
+// 11.5 at the end); on us101-weave it has the real one.
+TEST(SimulationPresets, Us101_0750QueuesOverTheFirstHalfAndSpeedsUpAfterItsBottleneck) {
+  TempDir dir;
+  Scenario s = loadScenario(resolveScenarioPath("us101-0750"));
+  ASSERT_EQ(s.network, "us101-weave");
+  s.duration_s = 60;  // after the preset's 600 s warm-up
+  auto sim = makeSimulation(optionsIn(dir));
+  sim->start(s);
+  double queue_sum = 0, queue_n = 0, exit_sum = 0, exit_n = 0;
+  while (sim->step()) {
+    const WorldSnapshot& snap = sim->snapshot();
+    if (snap.time_s <= s.warmup_s) continue;
+    for (const VehicleState& v : snap.vehicles) {
+      if (!v.in_study_area || v.ngsim_lane < 1 || v.ngsim_lane > 5) continue;
+      if (v.x_m < 300.0) {
+        queue_sum += v.speed_mps;
+        ++queue_n;
+      } else if (v.x_m >= 480.0) {
+        exit_sum += v.speed_mps;
+        ++exit_n;
+      }
+    }
+  }
+  sim->close();
+  ASSERT_GT(queue_n, 10000);
+  ASSERT_GT(exit_n, 3000);
+  const double queue_mps = queue_sum / queue_n, exit_mps = exit_sum / exit_n;
+  EXPECT_LT(queue_mps, 13.0);
+  EXPECT_GT(exit_mps, queue_mps + 5.0) << "queue " << queue_mps << " m/s";
+}
+
 // ---- determinism ----
 
 TEST(SimulationDeterminism, SameSeedGivesIdenticalSnapshotsInOneProcess) {
