@@ -1,4 +1,5 @@
 // iaknn networks [NAME|PATH]: the catalogue, or what one network holds.
+#include <algorithm>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -133,9 +134,12 @@ Command addNetworksCommand(CLI::App& app) {
           std::printf("%s\n", j.dump(2).c_str());
           return 0;
         }
-        for (const auto& name : sim::networkNames()) {
+        const std::vector<std::string> names = sim::networkNames();
+        int width = 0;  // the longest name sets the column
+        for (const auto& name : names) width = std::max(width, static_cast<int>(name.size()));
+        for (const auto& name : names) {
           const auto& n = sim::network(name);
-          std::printf("%-8s %s\n", n.name.c_str(), n.description.c_str());
+          std::printf("%-*s %s\n", width, n.name.c_str(), n.description.c_str());
         }
         std::printf(
             "\nA scenario names one of these, or a network folder (network: ../my-roads/weave); "

@@ -211,5 +211,25 @@ TEST(OwnNetworkTest, AMissingNetworkFolderIsAClearError) {
   EXPECT_THAT(n.err, HasSubstr("does not exist"));
 }
 
+// The catalogue lists one line a network, its descriptions in one column
+// whatever the length of the names (us101-weave is longer than the rest).
+TEST(NetworkCatalogueTest, TheListingAlignsTheDescriptionsAfterTheLongestName) {
+  TempDir dir;
+  const auto r = iaknn(dir, "networks");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::string line;
+  std::size_t column = 0, listed = 0;
+  for (const std::string& name : sim::networkNames()) {
+    ASSERT_TRUE(std::getline(lines, line));
+    ASSERT_EQ(line.rfind(name + " ", 0), 0u) << line;
+    const std::size_t description = line.find_first_not_of(' ', name.size());
+    if (listed++ == 0) column = description;
+    EXPECT_EQ(description, column) << line;
+    EXPECT_EQ(line.substr(description), sim::network(name).description);
+  }
+  EXPECT_EQ(column, std::string("us101-weave").size() + 1);
+}
+
 }  // namespace
 }  // namespace iaknn
