@@ -320,6 +320,37 @@ std::string writeDriveReport(const std::filesystem::path& dir, const sim::Scenar
   return renderDriveReport(dir, j);
 }
 
+namespace {
+
+// "" when two recorded scenarios simulate the same, else the first line that
+// differs. Both are read back and written again, so a setting that a later
+// version writes out and an earlier one left at the same default (e.g.
+// drivers' lc_strategic) does not count.
+std::string scenarioDifference(const json& a, const std::filesystem::path& a_file, const json& b) {
+  if (!a.is_string() || !b.is_string()) return a == b ? "" : "not both YAML text";
+  std::string ta = a.get<std::string>(), tb = b.get<std::string>();
+  if (ta == tb) return "";
+  try {
+    ta = sim::toYaml(sim::scenarioFromYaml(ta, a_file));
+    tb = sim::toYaml(sim::scenarioFromYaml(tb, a_file));
+  } catch (const InputError&) {
+    // A scenario this version cannot read is compared as text.
+  }
+  std::istringstream la(ta), lb(tb);
+  std::string x, y;
+  while (true) {
+    const bool more_a = static_cast<bool>(std::getline(la, x));
+    const bool more_b = static_cast<bool>(std::getline(lb, y));
+    if (!more_a && !more_b) return "";
+    if (!more_a || !more_b || x != y) {
+      return "'" + (more_a ? x : std::string("(end)")) + "' against '" +
+             (more_b ? y : std::string("(end)")) + "'";
+    }
+  }
+}
+
+}  // namespace
+
 void mergeDriveCell(const std::vector<std::filesystem::path>& cells,
                     const std::filesystem::path& dest) {
   json merged;
@@ -337,7 +368,13 @@ void mergeDriveCell(const std::vector<std::filesystem::path>& cells,
       }
       // The same run of the cell meets the same traffic: one scenario (with
       // its seed), one sensor, one noise scale.
-      for (const char* k : {"scenario", "seed", "sensor", "sensor_profile", "noise_scale"}) {
+      const std::string diff = scenarioDifference(j.at("scenario"), file, merged.at("scenario"));
+      if (!diff.empty()) {
+        throw InputError("--merge: " + file.string() + ": its scenario differs from " +
+                         first.string() + "'s (" + diff +
+                         "); not the same run of the cell, cannot merge");
+      }
+      for (const char* k : {"seed", "sensor", "sensor_profile", "noise_scale"}) {
         if (j.at(k) != merged.at(k)) {
           throw InputError("--merge: " + file.string() + ": field '" + k + "' differs from " +
                            first.string() + "; not the same run of the cell, cannot merge");

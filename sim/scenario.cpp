@@ -312,8 +312,9 @@ void readEgo(const YamlReader& r, const YAML::Node& root, const Network& net, Sc
 
 }  // namespace
 
-Scenario loadScenario(const std::filesystem::path& path) {
-  const YAML::Node root = YamlReader::load(path, "scenario");
+namespace {
+
+Scenario parseScenario(const YAML::Node& root, const std::filesystem::path& path) {
   const YamlReader r(path);
   if (!root.IsMap()) r.fail("(top level)", "a scenario file must be a YAML mapping");
   r.checkKeys(root, "",
@@ -375,6 +376,25 @@ Scenario loadScenario(const std::filesystem::path& path) {
                                        YamlReader::fmt(s.step_length_s) + ")");
   }
   return s;
+}
+
+}  // namespace
+
+Scenario loadScenario(const std::filesystem::path& path) {
+  return parseScenario(YamlReader::load(path, "scenario"), path);
+}
+
+Scenario scenarioFromYaml(const std::string& text, const std::filesystem::path& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(source.string() + ": not valid YAML at line " +
+                     std::to_string(e.mark.line + 1) + ", column " +
+                     std::to_string(e.mark.column + 1) + ": " + e.msg);
+  }
+  YamlReader::rejectDuplicateKeys(root, source, "");
+  return parseScenario(root, source);
 }
 
 void checkEgoTimes(const Scenario& s) {

@@ -162,6 +162,9 @@ struct Scenario {
 // field (a dotted path), the value and what is allowed. Unknown keys are
 // errors.
 Scenario loadScenario(const std::filesystem::path& path);
+// The same from YAML text (toYaml's, recorded in a run's outputs); source
+// names it in messages and anchors a network given as a relative folder.
+Scenario scenarioFromYaml(const std::string& text, const std::filesystem::path& source);
 
 // InputError (naming the file and the ego field) unless every ego departs
 // while a whole history and horizon of the run remain; loadScenario calls

@@ -163,9 +163,32 @@ TEST(DriveCommandTest, MergedShardsAndModelsEqualOneRun) {
   EXPECT_TRUE(std::filesystem::exists(cell / "drive.png"));
   EXPECT_TRUE(std::filesystem::exists(dir / "m" / "drive_collisions_noise.png"));
 
-  // A cell that met other traffic (here another seed) is not the same run.
+  // A scenario recorded by a version that did not write a setting left at
+  // its default (lc_strategic: 1) is the same traffic; another demand is not.
   const auto other = dir / "c" / "cells" / "lane1-ego-s2-ngsim-like-x0.00" / "drive.json";
-  auto o = nlohmann::json::parse(readFile(other));
+  const auto original = readFile(other);
+  auto o = nlohmann::json::parse(original);
+  const std::string text = o["scenario"];
+  const auto at = text.find("lc_strategic: 1\n");
+  ASSERT_NE(at, std::string::npos) << text;
+  const auto line_start = text.rfind('\n', at) + 1;
+  o["scenario"] = text.substr(0, line_start) + text.substr(at + 16);
+  dir.write("c/cells/lane1-ego-s2-ngsim-like-x0.00/drive.json", o.dump());
+  const auto same = iaknn(dir, "suite --merge a b c --out m1");
+  ASSERT_EQ(same.code, 0) << same.err;
+  EXPECT_EQ(driveGroups(dir / "m1"), driveGroups(dir / "one"));
+  auto vph = nlohmann::json::parse(original);
+  std::string t2 = vph["scenario"];
+  t2.replace(t2.find("mainline_vph: 900"), 17, "mainline_vph: 950");
+  vph["scenario"] = t2;
+  dir.write("c/cells/lane1-ego-s2-ngsim-like-x0.00/drive.json", vph.dump());
+  const auto demand = iaknn(dir, "suite --merge a b c --out m3");
+  EXPECT_EQ(demand.code, 2);
+  EXPECT_THAT(demand.err, HasSubstr("its scenario differs"));
+  EXPECT_THAT(demand.err, HasSubstr("'  mainline_vph: 950' against '  mainline_vph: 900'"));
+
+  // A cell that met other traffic (here another seed) is not the same run.
+  o = nlohmann::json::parse(original);
   o["seed"] = 99;
   dir.write("c/cells/lane1-ego-s2-ngsim-like-x0.00/drive.json", o.dump());
   const auto bad = iaknn(dir, "suite --merge a b c --out m2");
