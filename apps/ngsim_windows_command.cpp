@@ -1,11 +1,14 @@
 // iaknn ngsim-windows: real NGSIM trajectories -> windows .h5, through the
 // same window builder as generate and run; with --split, a dataset
 // directory split by vehicle that `iaknn train` reads.
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
+#include <vector>
 
 #include "apps/commands.h"
 #include "apps/common.h"
@@ -22,6 +25,7 @@ namespace {
 
 struct NgsimWindowsArgs {
   std::string input, out, split, neighbours = "own";
+  std::vector<std::string> hide;  // parts only their own hosts see (--neighbours all)
   std::uint64_t seed = 1;
   int cadence_frames = 10;
   int history = 20, horizon = 50;
@@ -47,12 +51,29 @@ std::string fileSha256(const std::string& path) {
 // part's windows are cut from its own rows only, so that no vehicle is in
 // two splits, not even as another host's neighbour; with all, a part's
 // hosts see every vehicle, as a sensor would, and the others' futures are
-// masked. The card (dataset.json) is written last: a directory without one
-// is unfinished.
+// masked; --hide takes some parts' vehicles out of the other parts' view
+// (training hosts that see every vehicle but the held-out ones). The card
+// (dataset.json) is written last: a directory without one is unfinished.
 int writeSplits(const NgsimWindowsArgs& a, const std::vector<ngsim::Row>& rows,
                 const WindowSpec& spec, const std::map<std::string, std::string>& attributes) {
   const auto shares = ngsim::parseShares(a.split, "--split");
+  for (const auto& h : a.hide) {
+    if (a.neighbours != "all") {
+      throw InputError("--hide " + h + ": needs --neighbours all (with own, no part sees another)");
+    }
+    if (std::none_of(shares.begin(), shares.end(), [&](const auto& s) { return s.first == h; })) {
+      std::string names;
+      for (const auto& s : shares) names += (names.empty() ? "" : ", ") + s.first;
+      throw InputError("--hide: '" + h + "' is not a part of --split '" + a.split +
+                       "'; allowed: " + names);
+    }
+  }
   const auto parts = ngsim::partitionVehicles(rows, shares, a.seed);
+  std::set<std::int64_t> hidden_ids;
+  for (const auto& p : parts) {
+    if (std::find(a.hide.begin(), a.hide.end(), p.name) != a.hide.end())
+      hidden_ids.insert(p.ids.begin(), p.ids.end());
+  }
   const std::filesystem::path dir(a.out);
   if (std::filesystem::exists(dir) && !std::filesystem::is_directory(dir)) {
     throw InputError("--out '" + a.out + "' is a file; --split writes a directory");
@@ -65,6 +86,7 @@ int writeSplits(const NgsimWindowsArgs& a, const std::vector<ngsim::Row>& rows,
                          {"split", a.split},
                          {"seed", a.seed},
                          {"neighbours", a.neighbours},
+                         {"hidden", a.hide},
                          {"cadence_frames", a.cadence_frames},
                          {"software_version", kVersion},
                          {"window",
@@ -73,10 +95,17 @@ int writeSplits(const NgsimWindowsArgs& a, const std::vector<ngsim::Row>& rows,
                            {"agents", spec.agents},
                            {"dt_s", spec.dt_s}}}};
   for (const auto& p : parts) {
-    const auto windows =
-        a.neighbours == "own"
-            ? sim::windowsFromNgsim(p.rows, spec, a.cadence_frames, name)
-            : sim::windowsFromNgsim(rows, spec, a.cadence_frames, name, false, &p.ids);
+    const bool sees_hidden =
+        std::find(a.hide.begin(), a.hide.end(), p.name) != a.hide.end() || hidden_ids.empty();
+    std::vector<ngsim::Row> seen;
+    if (!sees_hidden) {
+      for (const auto& r : rows)
+        if (!hidden_ids.count(r.vehicle_id)) seen.push_back(r);
+    }
+    const auto windows = a.neighbours == "own"
+                             ? sim::windowsFromNgsim(p.rows, spec, a.cadence_frames, name)
+                             : sim::windowsFromNgsim(sees_hidden ? rows : seen, spec,
+                                                     a.cadence_frames, name, false, &p.ids);
     auto attrs = attributes;
     attrs["split"] = p.name;
     attrs["split_seed"] = std::to_string(a.seed);
@@ -110,6 +139,11 @@ Command addNgsimWindowsCommand(CLI::App& app) {
                   "see every vehicle; the others' futures are masked: for a held-out part to "
                   "score on full neighbourhoods)")
       ->check(CLI::IsMember({"own", "all"}))
+      ->needs(split);
+  cmd->add_option("--hide", a->hide,
+                  "With --neighbours all: parts whose vehicles only their own hosts see, e.g. "
+                  "test (the other parts' windows hold every vehicle but the held-out ones)")
+      ->delimiter(',')
       ->needs(split);
   cmd->add_option("--cadence-frames", a->cadence_frames, "One window per host every K frames")->check(CLI::Range(1, 1000));
   cmd->add_option("--history-frames", a->history, "History length (frames)")->check(CLI::Range(1, 300));

@@ -5,12 +5,13 @@
 #
 # The shared US-101 subset is split by vehicle with seed 1: test 20 % (the
 # held-out vehicles of `iaknn calibrate --holdout 0.2 --holdout-seed 1`),
-# val 10 % (early stopping), train 70 %. Training windows hold only their
-# split's vehicles (--neighbours own); the test windows' hosts see every
-# vehicle of the file, as a sensor would, with the other vehicles' futures
-# masked (--neighbours all). Fine-tuning also runs on 10 % and 30 % of the
+# val 10 % (early stopping), train 70 %. Every host sees the file's
+# vehicles, as a sensor would, with the other vehicles' futures masked
+# (--neighbours all), but the training and validation hosts never see a
+# test vehicle (--hide test): their windows are as full as the test ones
+# less the held-out fifth. Fine-tuning also runs on 10 % and 30 % of the
 # training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7;
-# the rest of each file is written as rest.h5 and not used).
+# the rest of each file is written as rest.h5, hidden too, and not used).
 # One thread per training, two side by side; 30 min on 2 cores (an hour with other work beside it).
 #   bash scripts/real-transfer.sh            # writes runs/real-transfer
 set -euo pipefail
@@ -23,15 +24,15 @@ EPOCHS=${EPOCHS:-8}        # real only
 TUNE_EPOCHS=${TUNE_EPOCHS:-4}
 TUNE_LR=${TUNE_LR:-3e-4}
 mkdir -p "$OUT"
-split() {  # dir shares neighbours cadence
+split() {  # dir shares cadence [--hide parts]
   [ -f "$OUT/$1/dataset.json" ] ||
-    $B ngsim-windows --input "$REAL" --out "$OUT/$1" --split "$2" --neighbours "$3" \
-      --seed "$SEED" --cadence-frames "$4" > "$OUT/$1.log"
+    $B ngsim-windows --input "$REAL" --out "$OUT/$1" --split "$2" --neighbours all \
+      --seed "$SEED" --cadence-frames "$3" "${@:4}" > "$OUT/$1.log"
 }
-split data "test=0.2,val=0.1,train=0.7" own 2
-split data30 "test=0.2,val=0.1,train=0.21,rest=0.49" own 2
-split data10 "test=0.2,val=0.1,train=0.07,rest=0.63" own 2
-split held "test=0.2,rest=0.8" all 10
+split data "test=0.2,val=0.1,train=0.7" 2 --hide test
+split data30 "test=0.2,val=0.1,train=0.21,rest=0.49" 2 --hide test,rest
+split data10 "test=0.2,val=0.1,train=0.07,rest=0.63" 2 --hide test,rest
+split held "test=0.2,rest=0.8" 10
 LAYER=(--state-correction learned --dropout 0.2 --last-step-weight 1 --filter-steps 5)
 flags() {  # the shipped recipe's flags of a model (scripts/train-models.sh)
   case $1 in

@@ -374,6 +374,27 @@ TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
     }
   }
   EXPECT_GT(outsiders, 0);
+  // --hide val: the training hosts see every vehicle but the held-out ones
+  // (here also the third part's); the held-out hosts see all.
+  const Result hid = iaknn(dir, "ngsim-windows --input " + quote(file) +
+                                    " --out hid --split val=0.2,train=0.5,other=0.3 "
+                                    "--neighbours all --hide val --seed 3 --cadence-frames 4");
+  ASSERT_EQ(hid.code, 0) << hid.err;
+  const auto hid_card = nlohmann::json::parse(readFile(dir / "hid" / "dataset.json"));
+  EXPECT_EQ(hid_card["hidden"], nlohmann::json::array({"val"}));
+  EXPECT_EQ(hid_card["vehicles"]["val"].get<std::vector<std::int64_t>>(), val_ids);
+  const auto hid_train = hid_card["vehicles"]["train"].get<std::vector<std::int64_t>>();
+  const auto other_ids = hid_card["vehicles"]["other"].get<std::vector<std::int64_t>>();
+  int others_seen = 0;
+  for (const SceneWindow& win : readDataset(dir / "hid" / "train.h5")) {
+    ASSERT_TRUE(std::binary_search(hid_train.begin(), hid_train.end(), win.host_id));
+    for (std::int64_t id : win.agent_ids) {
+      ASSERT_FALSE(std::binary_search(val_ids.begin(), val_ids.end(), id)) << id;
+      others_seen += std::binary_search(other_ids.begin(), other_ids.end(), id);
+    }
+  }
+  EXPECT_GT(others_seen, 0);
+  EXPECT_EQ(readFile(dir / "hid" / "val.h5").size(), readFile(dir / "held" / "val.h5").size());
   const Result tune = iaknn(dir, "train --model iaknn-nofl --data real --init iaknn-nofl --epochs 1 "
                                  "--lr 3e-4 --threads 1 --out ft.pt");
   ASSERT_EQ(tune.code, 0) << tune.err;
@@ -391,8 +412,8 @@ TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
             0);
   // Bad input: shares over or under 1, a share that is not NAME=SHARE, a
   // split left empty, --init with a checkpoint of another window shape,
-  // --seed alone, --resume with a finished checkpoint, two models under
-  // one name.
+  // --seed alone, --hide without --neighbours all or of no part, --resume with a finished
+  // checkpoint, two models under one name.
   for (const std::string& bad :
        {"ngsim-windows --input " + quote(file) + " --out x --split train=0.9,val=0.2",
         "ngsim-windows --input " + quote(file) + " --out x --split train",
@@ -400,6 +421,9 @@ TEST(Cli, NgsimWindowsSplitsByVehicleAndTrainFineTunesOnIt) {
         "ngsim-windows --input " + quote(file) + " --out x --split train=0.999,val=0.001",
         std::string("train --model iaknn-nofl --data short --init iaknn-nofl --out z.pt"),
         "ngsim-windows --input " + quote(file) + " --out x.h5 --seed 2",
+        "ngsim-windows --input " + quote(file) + " --out x --split val=0.2,train=0.8 --hide val",
+        "ngsim-windows --input " + quote(file) +
+            " --out x --split val=0.2,train=0.8 --neighbours all --hide test",
         std::string("train --model iaknn-nofl --data real --resume ft.pt --out y.pt"),
         std::string("evaluate --data held/val.h5 --model a=cv --model a=cv-ls --out e2")}) {
     const Result r = iaknn(dir, bad);
