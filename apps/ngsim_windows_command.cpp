@@ -74,6 +74,9 @@ int writeSplits(const NgsimWindowsArgs& a, const std::vector<ngsim::Row>& rows,
     if (std::find(a.hide.begin(), a.hide.end(), p.name) != a.hide.end())
       hidden_ids.insert(p.ids.begin(), p.ids.end());
   }
+  std::vector<ngsim::Row> unhidden;  // what the other parts' hosts see
+  for (const auto& r : rows)
+    if (!hidden_ids.empty() && !hidden_ids.count(r.vehicle_id)) unhidden.push_back(r);
   const std::filesystem::path dir(a.out);
   if (std::filesystem::exists(dir) && !std::filesystem::is_directory(dir)) {
     throw InputError("--out '" + a.out + "' is a file; --split writes a directory");
@@ -96,15 +99,10 @@ int writeSplits(const NgsimWindowsArgs& a, const std::vector<ngsim::Row>& rows,
                            {"dt_s", spec.dt_s}}}};
   for (const auto& p : parts) {
     const bool sees_hidden =
-        std::find(a.hide.begin(), a.hide.end(), p.name) != a.hide.end() || hidden_ids.empty();
-    std::vector<ngsim::Row> seen;
-    if (!sees_hidden) {
-      for (const auto& r : rows)
-        if (!hidden_ids.count(r.vehicle_id)) seen.push_back(r);
-    }
+        hidden_ids.empty() || std::find(a.hide.begin(), a.hide.end(), p.name) != a.hide.end();
     const auto windows = a.neighbours == "own"
                              ? sim::windowsFromNgsim(p.rows, spec, a.cadence_frames, name)
-                             : sim::windowsFromNgsim(sees_hidden ? rows : seen, spec,
+                             : sim::windowsFromNgsim(sees_hidden ? rows : unhidden, spec,
                                                      a.cadence_frames, name, false, &p.ids);
     auto attrs = attributes;
     attrs["split"] = p.name;

@@ -39,11 +39,29 @@ class YamlReader {
     try {
       root = YAML::LoadFile(path.string());
     } catch (const YAML::Exception& e) {
-      throw InputError(path.string() + ": not valid YAML at line " + std::to_string(e.mark.line + 1) +
-                       ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);
+      throw syntaxError(path, e);
     }
     rejectDuplicateKeys(root, path, "");
     return root;
+  }
+
+  // The same for YAML text (a file's content recorded elsewhere); source
+  // names it in messages.
+  static YAML::Node loadText(const std::string& text, const std::filesystem::path& source) {
+    YAML::Node root;
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::Exception& e) {
+      throw syntaxError(source, e);
+    }
+    rejectDuplicateKeys(root, source, "");
+    return root;
+  }
+
+  static InputError syntaxError(const std::filesystem::path& path, const YAML::Exception& e) {
+    return InputError(path.string() + ": not valid YAML at line " +
+                      std::to_string(e.mark.line + 1) + ", column " +
+                      std::to_string(e.mark.column + 1) + ": " + e.msg);
   }
 
   // yaml-cpp keeps both entries of a key given twice in one mapping and

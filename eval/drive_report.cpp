@@ -331,10 +331,12 @@ std::string scenarioDifference(const json& a, const std::filesystem::path& a_fil
   std::string ta = a.get<std::string>(), tb = b.get<std::string>();
   if (ta == tb) return "";
   try {
-    ta = sim::toYaml(sim::scenarioFromYaml(ta, a_file));
-    tb = sim::toYaml(sim::scenarioFromYaml(tb, a_file));
+    std::string ca = sim::toYaml(sim::scenarioFromYaml(ta, a_file));
+    std::string cb = sim::toYaml(sim::scenarioFromYaml(tb, a_file));
+    ta = std::move(ca);
+    tb = std::move(cb);
   } catch (const InputError&) {
-    // A scenario this version cannot read is compared as text.
+    // A scenario this version cannot read: both are compared as text.
   }
   std::istringstream la(ta), lb(tb);
   std::string x, y;

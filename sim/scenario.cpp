@@ -385,16 +385,7 @@ Scenario loadScenario(const std::filesystem::path& path) {
 }
 
 Scenario scenarioFromYaml(const std::string& text, const std::filesystem::path& source) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw InputError(source.string() + ": not valid YAML at line " +
-                     std::to_string(e.mark.line + 1) + ", column " +
-                     std::to_string(e.mark.column + 1) + ": " + e.msg);
-  }
-  YamlReader::rejectDuplicateKeys(root, source, "");
-  return parseScenario(root, source);
+  return parseScenario(YamlReader::loadText(text, source), source);
 }
 
 void checkEgoTimes(const Scenario& s) {
