@@ -68,6 +68,10 @@ Command addTrainCommand(CLI::App& app) {
                   "What the loss compares with: truth (the simulated ground truth) or observed (the "
                   "future as the sensor reported it, as in a real file)")
       ->check(CLI::IsMember(predictor::kTrainTargets));
+  cmd->add_option("--augment", o->augment,
+                  "Training windows: none, or mirror (half of each epoch's windows reflected "
+                  "laterally, drawn from the seed; validation unchanged)")
+      ->check(CLI::IsMember(predictor::kAugments));
   cmd->add_flag("!--no-bn-recalibration", o->recalibrate_bn,
                "Keep the batch-norm running averages from training instead of re-estimating them with dropout off");
   return {cmd, [o] {

@@ -9,4 +9,13 @@ std::vector<std::string> featureNames(int agents) {
   return n;
 }
 
+void mirrorLateral(SceneWindow& w) {
+  for (std::size_t i = 0; i < w.inputs.size(); i += static_cast<std::size_t>(w.features)) {
+    for (int f : {kPx, kVx, kAx}) w.inputs[i + f] = -w.inputs[i + f];
+  }
+  for (auto* xy : {&w.history_truth, &w.targets, &w.targets_observed}) {
+    for (std::size_t i = 0; i < xy->size(); i += 2) (*xy)[i] = -(*xy)[i];
+  }
+}
+
 }  // namespace iaknn

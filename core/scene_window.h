@@ -69,4 +69,10 @@ struct SceneWindow {
   float target(int k, int n, int axis) const { return targets[(k * agents + n) * 2 + axis]; }
 };
 
+// The same scene reflected across the host's line of travel (x -> -x): the
+// lateral position, velocity and acceleration of every agent, in the
+// inputs, the history truth and both futures. Widths, lengths, distances
+// and repulsion terms are unchanged, so is the agents' order (by distance).
+void mirrorLateral(SceneWindow& w);
+
 }  // namespace iaknn

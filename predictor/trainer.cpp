@@ -333,6 +333,7 @@ struct EpochTrainer {
   torch::optim::Adam& opt;
   const ModelConfig& cfg;
   int epoch;  // as the loss sees it (CS-LSTM's schedule goes on after --init)
+  int run_epoch;  // this run's, from 0: with the seed, what mirror draws from
   Progress progress;
   double loss_sum = 0;
   std::int64_t seen = 0;
@@ -344,6 +345,7 @@ struct EpochTrainer {
         opt(a),
         cfg(c),
         epoch(loss_e),
+        run_epoch(e),
         progress(o_.model + " epoch " + std::to_string(e + 1) + "/" + std::to_string(o_.epochs),
                  static_cast<double>(windows), "windows") {
     model.train();
@@ -354,7 +356,7 @@ struct EpochTrainer {
       const std::vector<const SceneWindow*> b(
           windows.begin() + i, windows.begin() + std::min(windows.size(), i + o.batch_size));
       if (b.size() < 2) break;  // batch norm needs two
-      const BatchTensors t = toTensors(b, cfg);
+      const BatchTensors t = toTensors(o.augment == "mirror" ? mirrored(b) : b, cfg);
       opt.zero_grad();
       torch::Tensor loss = model.loss(t, epoch);
       if (!std::isfinite(loss.item<double>())) {
@@ -369,6 +371,31 @@ struct EpochTrainer {
       progress.update(static_cast<double>(seen));
     }
   }
+
+  // The batch with about half its windows reflected, which ones fixed by
+  // (seed, epoch, place in the epoch); the reflected ones are copies.
+  std::vector<const SceneWindow*> mirrored(const std::vector<const SceneWindow*>& b) {
+    copies.clear();
+    copies.reserve(b.size());
+    std::vector<const SceneWindow*> out(b);
+    for (std::size_t j = 0; j < b.size(); ++j) {
+      const std::uint64_t place = static_cast<std::uint64_t>(seen) + j;
+      if ((splitMix(o.seed ^ splitMix((static_cast<std::uint64_t>(run_epoch) << 40) ^ place)) >>
+           63) == 0)
+        continue;
+      copies.push_back(*b[j]);
+      mirrorLateral(copies.back());
+      out[j] = &copies.back();
+    }
+    return out;
+  }
+  static std::uint64_t splitMix(std::uint64_t z) {
+    z += 0x9e3779b97f4a7c15ULL;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  }
+  std::vector<SceneWindow> copies;
 };
 
 // A streamed epoch: the blocks in `block_order` (shuffled in place), as
@@ -428,6 +455,7 @@ struct RunState {
                      {"recalibrate_bn", o.recalibrate_bn},
                      {"filter_backward", o.filter_backward},
                      {"target", o.target},
+                     {"augment", o.augment},
                      {"train_windows", sp.train.size},
                      {"val_windows", sp.val.size},
                      {"data_card_sha256", Sha256().update(sp.card).hex()}}) {}
@@ -491,8 +519,11 @@ struct RunState {
     c10::IValue v;
     a.read("record", v);
     const nlohmann::json record = nlohmann::json::parse(v.toStringRef());
+    const nlohmann::json& recorded = record.at("fingerprint");
     for (const auto& [key, value] : fingerprint.items()) {
-      const auto& was = record.at("fingerprint").at(key);
+      // States written before --augment existed trained without it.
+      const nlohmann::json was =
+          key == "augment" && !recorded.contains(key) ? nlohmann::json("none") : recorded.at(key);
       if (was != value) {
         throw InputError("--resume: '" + path + "' was trained with " + key + " " + was.dump() +
                          "; this run has " + value.dump() + " (continue with the same options and data)");
@@ -544,6 +575,7 @@ std::string trainInfo(const TrainOptions& o, const TrainReport& report,
               {"recalibrate_bn", o.recalibrate_bn},
               {"filter_backward", o.filter_backward},
               {"target", o.target},
+              {"augment", o.augment},
               {"history", history},
               {"best_val_loss", best},
               {"train_windows", report.train_windows},
@@ -616,6 +648,7 @@ void requireOneOf(const char* field, const std::string& value,
 TrainReport train(const TrainOptions& o) {
   requireOneOf("filter_backward", o.filter_backward, kFilterBackwards);
   requireOneOf("target", o.target, kTrainTargets);
+  requireOneOf("augment", o.augment, kAugments);
   Splits sp = readSplits(o);
   const std::string& card = sp.card;
   TrainReport report;

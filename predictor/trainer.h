@@ -61,7 +61,13 @@ struct TrainOptions {
   // observed history for IaKNN's filter steps: what a real file's targets
   // are). Allowed: kTrainTargets. Real windows hold one and the same.
   std::string target = "truth";
+  // Training-window augmentation: "none", or "mirror" (each window of an
+  // epoch reflected laterally, x -> -x, with probability 1/2, drawn from
+  // the seed, the epoch and its place in the epoch: a resumed run draws
+  // the same). Validation windows are never changed. Allowed: kAugments.
+  std::string augment = "none";
 };
+inline const std::vector<std::string> kAugments = {"none", "mirror"};
 inline const std::vector<std::string> kFilterBackwards = {"fused", "reference"};
 inline const std::vector<std::string> kTrainTargets = {"truth", "observed"};
 

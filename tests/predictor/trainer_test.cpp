@@ -175,10 +175,13 @@ TEST(Train, ResumeContinuesARunExactlyAsIfUninterrupted) {
     o.patience = 100;
     o.memory_mb = memory_mb;
     o.nll_weight = model == "iaknn" ? 1.0 : 0.0;
+    // Mirrored windows are drawn from (seed, epoch, place), not a generator.
+    o.augment = model == "iaknn" ? "none" : "mirror";
     return o;
   };
   const auto probe = motionWindows(4, 99);
-  // In memory (IaKNN, 3 epochs) and streamed in blocks (NoFL under 1 MiB, 2).
+  // In memory (IaKNN, 3 epochs) and streamed in blocks (NoFL under 1 MiB,
+  // 2 epochs, --augment mirror).
   for (const bool streamed : {false, true}) {
     SCOPED_TRACE(streamed ? "streamed" : "in memory");
     const test::TempDir& data = streamed ? big : dir;
@@ -218,6 +221,117 @@ TEST(Train, ResumeContinuesARunExactlyAsIfUninterrupted) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("--init"), std::string::npos) << e.what();
   }
+}
+
+// mirrorLateral reflects exactly the lateral quantities, and nothing else.
+TEST(MirrorLateral, NegatesLateralPositionVelocityAndAccelerationOnly) {
+  SceneWindow w = motionWindows(1, 3)[0];
+  w.targets_observed = w.targets;
+  for (std::size_t i = 0; i < w.targets_observed.size(); ++i) w.targets_observed[i] += 0.25f;
+  for (int h = 0; h < kH; ++h) {
+    for (int n = 0; n < kN; ++n) {
+      for (int f = kWidth; f < w.features; ++f) w.input(h, n, f) = 1.0f + f + n;
+    }
+  }
+  SceneWindow m = w;
+  mirrorLateral(m);
+  for (int h = 0; h < kH; ++h) {
+    for (int n = 0; n < kN; ++n) {
+      for (int f = 0; f < w.features; ++f) {
+        const bool lateral = f == kPx || f == kVx || f == kAx;
+        EXPECT_EQ(m.input(h, n, f), lateral ? -w.input(h, n, f) : w.input(h, n, f)) << h << n << f;
+      }
+    }
+  }
+  for (const auto field :
+       {&SceneWindow::history_truth, &SceneWindow::targets, &SceneWindow::targets_observed}) {
+    ASSERT_EQ((m.*field).size(), (w.*field).size());
+    for (std::size_t i = 0; i < (w.*field).size(); ++i) {
+      EXPECT_EQ((m.*field)[i], i % 2 == 0 ? -(w.*field)[i] : (w.*field)[i]) << i;
+    }
+  }
+  mirrorLateral(m);
+  EXPECT_EQ(m.inputs, w.inputs);
+  EXPECT_EQ(m.targets, w.targets);
+}
+
+// --augment mirror: on windows whose histories are mirror-symmetric in
+// distribution but whose futures all drift right (a lateral acceleration
+// the history does not show), a model trained without it learns the drift,
+// and one trained with it learns none (half its windows drift left). The
+// choice is recorded; an unknown one is refused.
+TEST(Train, MirrorAugmentationMakesALateralBiasSymmetric) {
+  constexpr double kDrift = 3.0;  // m/s^2, to the right, future only
+  const auto drifting = [](int count, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::uniform_int_distribution<int> lane(-1, 1);
+    std::vector<SceneWindow> out;
+    for (int i = 0; i < count; ++i) {
+      SceneWindow w = test::blankWindow(kH, kL, kN);
+      w.agent_ids = {i, 1000 + i, 2000 + i};
+      for (int n = 0; n < kN; ++n) {
+        const double x0 = (n == 0 ? 0.0 : 3.7 * lane(rng)) + 0.3 * u(rng);
+        const double y0 = n == 0 ? 0.0 : 20.0 * u(rng), vy = 20.0 + 5.0 * u(rng);
+        for (int h = 0; h < kH; ++h) {
+          const double t = (h - (kH - 1)) * 0.1;
+          w.input(h, n, kPx) = static_cast<float>(x0);
+          w.input(h, n, kPy) = static_cast<float>(y0 + vy * t);
+          w.input(h, n, kVy) = static_cast<float>(vy);
+          w.history_truth[(h * kN + n) * 2] = static_cast<float>(x0);
+          w.history_truth[(h * kN + n) * 2 + 1] = static_cast<float>(y0 + vy * t);
+        }
+        for (int k = 0; k < kL; ++k) {
+          const double t = (k + 1) * 0.1;
+          w.target(k, n, 0) = static_cast<float>(x0 + 0.5 * kDrift * t * t);
+          w.target(k, n, 1) = static_cast<float>(y0 + vy * t);
+        }
+      }
+      out.push_back(std::move(w));
+    }
+    return out;
+  };
+  test::TempDir dir;
+  WindowSpec spec;
+  spec.history_frames = kH;
+  spec.horizon_frames = kL;
+  spec.agents = kN;
+  writeDataset(dir / "train.h5", drifting(400, 31), spec, {{"software_version", "test"}});
+  writeDataset(dir / "val.h5", drifting(50, 32), spec, {{"software_version", "test"}});
+  const auto probe = drifting(64, 33);
+  const double end_m = 0.5 * kDrift * (kL * 0.1) * (kL * 0.1);
+  auto hostEnd = [&](const std::string& augment) {
+    TrainOptions o;
+    o.model = "iaknn-nofl";
+    o.data_dir = dir.path().string();
+    o.out = (dir / (augment + ".pt")).string();
+    o.epochs = 12;
+    o.patience = 100;
+    o.seed = 4;
+    o.threads = 1;
+    o.batch_size = 32;
+    o.hidden = 16;
+    o.dropout = 0.0;
+    o.lr = 3e-3;
+    o.augment = augment;
+    train(o);
+    EXPECT_EQ(nlohmann::json::parse(loadCheckpoint(o.out).train_info)["augment"], augment);
+    const Predictions p = makePredictor(o.out)->predict(pointers(probe));
+    double sum = 0;
+    for (int b = 0; b < p.batch; ++b)
+      sum += p.meanAt(b, kL - 1, 0, 0) - probe[b].input(kH - 1, 0, kPx);
+    return sum / static_cast<double>(probe.size());
+  };
+  const double plain = hostEnd("none"), mirrored = hostEnd("mirror");
+  EXPECT_GT(plain, 0.6 * end_m) << "drift at the horizon " << end_m << " m";
+  EXPECT_LT(std::abs(mirrored), 0.2 * end_m) << "drift at the horizon " << end_m << " m";
+  TrainOptions bad;
+  bad.model = "iaknn-nofl";
+  bad.data_dir = dir.path().string();
+  bad.out = (dir / "bad.pt").string();
+  bad.augment = "flip";
+  EXPECT_NE(test::inputErrorOf([&] { train(bad); }).find("allowed: none, mirror"),
+            std::string::npos);
 }
 
 // --init fine-tunes: the start is the given weights (zero epochs of
