@@ -106,17 +106,21 @@ TEST_P(LossFalls, WithinAFewDozenAdamSteps) {
 INSTANTIATE_TEST_SUITE_P(AllLearnedModels, LossFalls,
                          ::testing::Values("iaknn", "iaknn-nofl", "v-lstm", "s-lstm", "cs-lstm"));
 
-// Writes train.h5 / val.h5 the way `iaknn generate` does.
-void writeSplits(const std::filesystem::path& dir, int train_windows = 48, int val_windows = 16,
-                 std::uint64_t seed = 11) {
+// Writes train.h5 / val.h5 of these windows the way `iaknn generate` does.
+void writeTrainVal(const std::filesystem::path& dir, const std::vector<SceneWindow>& train,
+                   const std::vector<SceneWindow>& val) {
   WindowSpec spec;
   spec.history_frames = kH;
   spec.horizon_frames = kL;
   spec.agents = kN;
-  writeDataset(dir / "train.h5", motionWindows(train_windows, seed), spec,
-               {{"software_version", "test"}});
-  writeDataset(dir / "val.h5", motionWindows(val_windows, seed + 1), spec,
-               {{"software_version", "test"}});
+  writeDataset(dir / "train.h5", train, spec, {{"software_version", "test"}});
+  writeDataset(dir / "val.h5", val, spec, {{"software_version", "test"}});
+}
+
+// ... of motion windows.
+void writeSplits(const std::filesystem::path& dir, int train_windows = 48, int val_windows = 16,
+                 std::uint64_t seed = 11) {
+  writeTrainVal(dir, motionWindows(train_windows, seed), motionWindows(val_windows, seed + 1));
 }
 
 TEST(Train, IsDeterministicForASeedOnOneThread) {
@@ -292,12 +296,7 @@ TEST(Train, MirrorAugmentationMakesALateralBiasSymmetric) {
     return out;
   };
   test::TempDir dir;
-  WindowSpec spec;
-  spec.history_frames = kH;
-  spec.horizon_frames = kL;
-  spec.agents = kN;
-  writeDataset(dir / "train.h5", drifting(400, 31), spec, {{"software_version", "test"}});
-  writeDataset(dir / "val.h5", drifting(50, 32), spec, {{"software_version", "test"}});
+  writeTrainVal(dir.path(), drifting(400, 31), drifting(50, 32));
   const auto probe = drifting(64, 33);
   const double end_m = 0.5 * kDrift * (kL * 0.1) * (kL * 0.1);
   auto hostEnd = [&](const std::string& augment) {
@@ -495,12 +494,7 @@ TEST(Train, ObservedTargetsTrainAsIfTheReportsWereTheTruth) {
 // deterministic for its seed, and the model learns.
 TEST(Train, AStreamedSplitTrainsDeterministicallyOnEveryWindow) {
   test::TempDir dir;
-  WindowSpec spec;
-  spec.history_frames = kH;
-  spec.horizon_frames = kL;
-  spec.agents = kN;
-  writeDataset(dir / "train.h5", motionWindows(5000, 21), spec, {{"software_version", "test"}});
-  writeDataset(dir / "val.h5", motionWindows(1000, 22), spec, {{"software_version", "test"}});
+  writeSplits(dir.path(), 5000, 1000, 21);
   auto run = [&](const std::string& name, std::int64_t memory_mb) {
     TrainOptions o;
     o.model = "iaknn-nofl";
