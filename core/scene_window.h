@@ -72,7 +72,11 @@ struct SceneWindow {
 // The same scene reflected across the host's line of travel (x -> -x): the
 // lateral position, velocity and acceleration of every agent, in the
 // inputs, the history truth and both futures. Widths, lengths, distances
-// and repulsion terms are unchanged, so is the agents' order (by distance).
-void mirrorLateral(SceneWindow& w);
+// and repulsion terms keep their values. The neighbours are re-ordered as
+// the window builder orders them (by lane offset, left first, then along
+// the road), so the right lane's are now first, and each agent's distance
+// and repulsion slots follow the new order. The lane offsets are read off
+// the last frame's x, rounded to lanes of `lane_width_m` (WindowSpec's).
+void mirrorLateral(SceneWindow& w, double lane_width_m = 3.7);
 
 }  // namespace iaknn

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -227,38 +228,6 @@ TEST(Train, ResumeContinuesARunExactlyAsIfUninterrupted) {
   }
 }
 
-// mirrorLateral reflects exactly the lateral quantities, and nothing else.
-TEST(MirrorLateral, NegatesLateralPositionVelocityAndAccelerationOnly) {
-  SceneWindow w = motionWindows(1, 3)[0];
-  w.targets_observed = w.targets;
-  for (std::size_t i = 0; i < w.targets_observed.size(); ++i) w.targets_observed[i] += 0.25f;
-  for (int h = 0; h < kH; ++h) {
-    for (int n = 0; n < kN; ++n) {
-      for (int f = kWidth; f < w.features; ++f) w.input(h, n, f) = 1.0f + f + n;
-    }
-  }
-  SceneWindow m = w;
-  mirrorLateral(m);
-  for (int h = 0; h < kH; ++h) {
-    for (int n = 0; n < kN; ++n) {
-      for (int f = 0; f < w.features; ++f) {
-        const bool lateral = f == kPx || f == kVx || f == kAx;
-        EXPECT_EQ(m.input(h, n, f), lateral ? -w.input(h, n, f) : w.input(h, n, f)) << h << n << f;
-      }
-    }
-  }
-  for (const auto field :
-       {&SceneWindow::history_truth, &SceneWindow::targets, &SceneWindow::targets_observed}) {
-    ASSERT_EQ((m.*field).size(), (w.*field).size());
-    for (std::size_t i = 0; i < (w.*field).size(); ++i) {
-      EXPECT_EQ((m.*field)[i], i % 2 == 0 ? -(w.*field)[i] : (w.*field)[i]) << i;
-    }
-  }
-  mirrorLateral(m);
-  EXPECT_EQ(m.inputs, w.inputs);
-  EXPECT_EQ(m.targets, w.targets);
-}
-
 // --augment mirror: on windows whose histories are mirror-symmetric in
 // distribution but whose futures all drift right (a lateral acceleration
 // the history does not show), a model trained without it learns the drift,
@@ -274,9 +243,13 @@ TEST(Train, MirrorAugmentationMakesALateralBiasSymmetric) {
     for (int i = 0; i < count; ++i) {
       SceneWindow w = test::blankWindow(kH, kL, kN);
       w.agent_ids = {i, 1000 + i, 2000 + i};
+      // Neighbours in the builder's order: by lane, then along the road.
+      std::vector<std::pair<int, double>> at = {{0, 0.0}};
+      for (int n = 1; n < kN; ++n) at.emplace_back(lane(rng), 20.0 * u(rng));
+      std::sort(at.begin() + 1, at.end());
       for (int n = 0; n < kN; ++n) {
-        const double x0 = (n == 0 ? 0.0 : 3.7 * lane(rng)) + 0.3 * u(rng);
-        const double y0 = n == 0 ? 0.0 : 20.0 * u(rng), vy = 20.0 + 5.0 * u(rng);
+        const double x0 = 3.7 * at[n].first + 0.3 * u(rng), y0 = at[n].second;
+        const double vy = 20.0 + 5.0 * u(rng);
         for (int h = 0; h < kH; ++h) {
           const double t = (h - (kH - 1)) * 0.1;
           w.input(h, n, kPx) = static_cast<float>(x0);

@@ -497,6 +497,52 @@ TEST(WindowBuilder, NeighboursWithinLimitsOrderedByLaneThenOffset) {
   IAKNN_PART(closestFive);
 }
 
+// mirrorLateral on a built window is the window the builder makes of the
+// mirrored scene (every y and heading negated about the host's line):
+// the neighbours re-ordered by lane from the other side, their distance
+// and repulsion slots with them, lateral quantities negated, padding last.
+TEST(WindowBuilder, AMirroredWindowIsTheWindowOfTheMirroredScene) {
+  const auto scene = [](double sign) {
+    WindowBuilder b(smallSpec(3, 2, 6));
+    for (int k = 0; k < 5; ++k) {
+      const double t = 0.1 * k;
+      std::vector<VehicleState> vs = {
+          veh(10, 500 + 20 * t, sign * 0.3 * t, 20, sign * 0.015, 4.5, 1.8),  // host, drifting
+          veh(11, 520 + 22 * t, sign * 3.7, 22),                              // left, ahead
+          veh(12, 490 + 18 * t, sign * (3.6 - 0.5 * t), 18, sign * -0.03),    // left, behind
+          veh(13, 530 + 19 * t, sign * 0.1, 19, 0, 5.0),                      // own lane, ahead
+          veh(15, 505 + 21 * t, sign * -3.8, 21, sign * 0.02, 12.0, 2.5),     // right, a truck
+      };
+      for (auto& v : vs) v.accel_mps2 = 0.1 * static_cast<double>(v.id - 12);
+      const WorldSnapshot s = snap(k, vs);
+      b.push(s, s);
+    }
+    return b;
+  };
+  const auto w = scene(1.0).build(10, 2), m = scene(-1.0).build(10, 2);
+  ASSERT_TRUE(w.has_value() && m.has_value());
+  ASSERT_EQ(idsOf(*w), (std::vector<std::int64_t>{10, 12, 11, 13, 15, -1}));
+  ASSERT_EQ(idsOf(*m), (std::vector<std::int64_t>{10, 15, 13, 12, 11, -1}));
+  SceneWindow r = *w;
+  mirrorLateral(r);
+  EXPECT_EQ(r.agent_ids, m->agent_ids);
+  EXPECT_EQ(r.agent_mask, m->agent_mask);
+  EXPECT_EQ(r.input_mask, m->input_mask);
+  EXPECT_EQ(r.target_mask, m->target_mask);
+  const auto near = [](const std::vector<float>& a, const std::vector<float>& b, const char* what) {
+    ASSERT_EQ(a.size(), b.size()) << what;
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-4) << what << " " << i;
+  };
+  near(r.inputs, m->inputs, "inputs");
+  near(r.history_truth, m->history_truth, "history_truth");
+  near(r.targets, m->targets, "targets");
+  near(r.targets_observed, m->targets_observed, "targets_observed");
+  // Twice is the window itself.
+  mirrorLateral(r);
+  EXPECT_EQ(r.agent_ids, w->agent_ids);
+  near(r.inputs, w->inputs, "inputs, mirrored twice");
+}
+
 TEST(WindowBuilder, ThePlanningRuleKeepsTheOwnLaneLeaderThatTheClosestFiveLeaveOut) {
   // A queue of six in the lane to the right (y = -3.7), within 15 m; the
   // host's own leader 60 m ahead, one more 40 m ahead on the left.
