@@ -12,6 +12,9 @@
 # less the held-out fifth. Fine-tuning also runs on 10 % and 30 % of the
 # training vehicles (train=0.07 and 0.21: the first vehicles of train=0.7;
 # the rest of each file is written as rest.h5, hidden too, and not used).
+# Real-only models train on windows half of which are mirrored laterally
+# (train --augment mirror: 3 % better at 5 s for IaKNN on the validation
+# vehicles over three seeds); fine-tunes do not.
 # One thread per training, two side by side; 30 min on 2 cores (an hour with other work beside it).
 #   bash scripts/real-transfer.sh            # writes runs/real-transfer
 set -euo pipefail
@@ -23,6 +26,8 @@ SEED=${SEED:-1}
 EPOCHS=${EPOCHS:-8}        # real only
 TUNE_EPOCHS=${TUNE_EPOCHS:-4}
 TUNE_LR=${TUNE_LR:-3e-4}
+AUGMENT=${AUGMENT:-mirror}          # real only: half the windows reflected laterally
+TUNE_AUGMENT=${TUNE_AUGMENT:-none}  # fine-tuning
 mkdir -p "$OUT"
 split() {  # dir shares cadence [--hide parts]
   [ -f "$OUT/$1/dataset.json" ] ||
@@ -48,8 +53,10 @@ fit() {  # name model data [flags...]
   $B train --model "$model" --data "$OUT/$data" --out "$OUT/$name.pt" --seed "$SEED" \
     --threads 1 --patience 3 "$@" > "$OUT/$name.train.log" 2>&1
 }
-real() { fit "$1-real" "$1" data --epochs "$EPOCHS" $(flags "$1"); }
-tune() { fit "$1-ft$2" "$1" "$3" --init "$1" --epochs "$TUNE_EPOCHS" --lr "$TUNE_LR"; }
+real() { fit "$1-real" "$1" data --epochs "$EPOCHS" --augment "$AUGMENT" $(flags "$1"); }
+tune() {
+  fit "$1-ft$2" "$1" "$3" --init "$1" --epochs "$TUNE_EPOCHS" --lr "$TUNE_LR" --augment "$TUNE_AUGMENT"
+}
 { real cs-lstm && tune iaknn 10 data10 && tune iaknn 30 data30 && tune iaknn-nofl "" data; } &
 lane=$!
 real iaknn
