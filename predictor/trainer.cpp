@@ -5,8 +5,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <random>
 #include <sstream>
@@ -15,6 +15,7 @@
 #include "core/checksum.h"
 #include "core/dataset.h"
 #include "core/error.h"
+#include "core/hash_mix.h"
 #include "core/progress.h"
 #include "predictor/baselines.h"
 #include "predictor/checkpoint.h"
@@ -379,21 +380,18 @@ struct EpochTrainer {
     copies.reserve(b.size());
     std::vector<const SceneWindow*> out(b);
     for (std::size_t j = 0; j < b.size(); ++j) {
-      const std::uint64_t place = static_cast<std::uint64_t>(seen) + j;
-      if ((splitMix(o.seed ^ splitMix((static_cast<std::uint64_t>(run_epoch) << 40) ^ place)) >>
-           63) == 0)
-        continue;
+      if (!reflects(static_cast<std::uint64_t>(seen) + j)) continue;
       copies.push_back(*b[j]);
       mirrorLateral(copies.back());
       out[j] = &copies.back();
     }
     return out;
   }
-  static std::uint64_t splitMix(std::uint64_t z) {
-    z += 0x9e3779b97f4a7c15ULL;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
+  bool reflects(std::uint64_t place) const {
+    constexpr std::uint64_t kGolden = 0x9e3779b97f4a7c15ULL;  // SplitMix64's increment
+    const std::uint64_t key =
+        mix64(((static_cast<std::uint64_t>(run_epoch) << 40) ^ place) + kGolden);
+    return (mix64((o.seed ^ key) + kGolden) >> 63) != 0;
   }
   std::vector<SceneWindow> copies;
 };

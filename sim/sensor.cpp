@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "core/error.h"
+#include "core/hash_mix.h"
 #include "core/units.h"
 #include "sim/scenario.h"
 
@@ -282,10 +283,8 @@ namespace {
 // from the sensor's generator, so that turning a per-vehicle draw on leaves
 // every other draw as it was.
 double hashUniform(std::uint64_t seed, std::int64_t id, std::uint64_t salt) {
-  std::uint64_t z = seed ^ (static_cast<std::uint64_t>(id) * 0x9E3779B97F4A7C15ULL) ^ salt;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  z ^= z >> 31;
+  const std::uint64_t z =
+      mix64(seed ^ (static_cast<std::uint64_t>(id) * 0x9E3779B97F4A7C15ULL) ^ salt);
   return static_cast<double>(z >> 11) * 0x1.0p-53;
 }
 
