@@ -32,7 +32,7 @@ drivers:   # IDM + LC2013 calibrated on the shared subset (README, Calibration; 
   lc_keep_right: 0.0
   lc_assertive: 5.0   # 3 before: 0.54 lane changes per vehicle-km against the real 1.31 (seeds 1-8)
   lc_cooperative: 1.0
-  lc_speed_gain: 10.0
+  lc_speed_gain: 20.0   # 10 before: 1.02 lane changes per vehicle-km against the real 1.31, waves at -4.0 m/s against -5.7 (seeds 1-8)
   lc_overtake_right: 1.0
   # NGSIM lane changes take 1-6 s; one duration for all (3 s before) is a spike at 3.2 s (KS 0.59);
   # from 1.5 s, not shorter: quicker changes lift the sensor's d2 Local_X std 26 % above real

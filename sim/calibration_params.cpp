@@ -49,7 +49,7 @@ const std::vector<Entry>& entries() {
     scalar("lc_keep_right", "LC2013 lcKeepRight", 0.0, 10.0, &DriverParams::lc_keep_right);
     scalar("lc_assertive", "LC2013 lcAssertive", 0.1, 10.0, &DriverParams::lc_assertive);
     scalar("lc_cooperative", "LC2013 lcCooperative", 0.0, 1.0, &DriverParams::lc_cooperative);
-    scalar("lc_speed_gain", "LC2013 lcSpeedGain", 0.0, 10.0, &DriverParams::lc_speed_gain);
+    scalar("lc_speed_gain", "LC2013 lcSpeedGain", 0.0, 100.0, &DriverParams::lc_speed_gain);
     scalar("lc_strategic", "LC2013 lcStrategic", 0.0, 100.0, &DriverParams::lc_strategic);
     scalar("lc_overtake_right", "LC2013 lcOvertakeRight", 0.0, 1.0,
            &DriverParams::lc_overtake_right);

@@ -175,7 +175,7 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
     d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
     d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
-    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 10.0);
+    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 100.0);
     d.lc_strategic = r.optNumber(n, f, "lc_strategic", d.lc_strategic, 0.0, 100.0);
     d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
     readLaneChangeDuration(r, n, f, d);

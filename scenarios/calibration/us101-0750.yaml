@@ -5,7 +5,7 @@
 # fine detail while half the study area ran free. The headway spread is
 # searched: SUMO's short headways were too long at every speed with the
 # narrow spread (std 0.2 s) the presets had first. The lane-change bounds
-# (lc_assertive up to 10, the duration's mean and spread) hold the values
+# (lc_assertive up to 10, lc_speed_gain up to 40, the duration's mean and spread) hold the values
 # the preset's lane-change side was then set to by hand (README).
 parameters:
   drivers.headway_s: {min: 0.6, max: 1.6}
@@ -15,7 +15,7 @@ parameters:
   drivers.decel_mps2: {min: 1.5, max: 4.5}
   drivers.speed_factor.std: {min: 0.02, max: 0.25}
   drivers.lc_assertive: {min: 0.5, max: 10.0}
-  drivers.lc_speed_gain: {min: 0.5, max: 10.0}
+  drivers.lc_speed_gain: {min: 0.5, max: 40.0}
   drivers.lane_change_duration_s: {min: 1.5, max: 3.5}
   drivers.lane_change_duration_s.std: {min: 0.2, max: 2.0}
 car_follow_models: [IDM]

@@ -234,7 +234,7 @@ TEST(ScenarioRoundTrip, NonDefaultValuesInEverySectionSurvive) {
                 "  lc_keep_right: 0.25\n"
                 "  lc_assertive: 2.0\n"
                 "  lc_cooperative: 0.5\n"
-                "  lc_speed_gain: 1.5\n"
+                "  lc_speed_gain: 25\n"
                 "  lane_change_duration_s: 2.5\n"
                 "study_area: {start_m: 10, end_m: 400}\n"
                 "sensor: {profile: gps, noise_scale: 2.5}\n"
@@ -389,6 +389,9 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"nested_out_of_range",
                 kMinimal + "vehicle_mix: {car: {share: 1, width_m: {max: 9}}}\n",
                 {"'vehicle_mix.car.width_m.max'", "'9'", "[0.5, 3.5]"}},
+        BadCase{"lc_speed_gain_out_of_range",  // SUMO takes any; 100 is 10x the presets' largest
+                kMinimal + "drivers: {lc_speed_gain: 150}\n",
+                {"'drivers.lc_speed_gain'", "'150'", "[0, 100]"}},
         BadCase{"negative_seed",
                 "name: t\nnetwork: us101\nseed: -1\ndemand: {mainline_vph: 1}\n",
                 {"'seed'", "[0, 4294967295]"}},
