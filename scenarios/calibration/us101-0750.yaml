@@ -5,8 +5,9 @@
 # fine detail while half the study area ran free. The headway spread is
 # searched: SUMO's short headways were too long at every speed with the
 # narrow spread (std 0.2 s) the presets had first. The lane-change bounds
-# (lc_assertive up to 10, lc_speed_gain up to 40, the duration's mean and spread) hold the values
-# the preset's lane-change side was then set to by hand (README).
+# (lc_assertive up to 10, lc_speed_gain up to 40, the duration's mean and
+# spread) hold the values the preset's lane-change side was then set to by
+# hand (README).
 parameters:
   drivers.headway_s: {min: 0.6, max: 1.6}
   drivers.headway_s.std: {min: 0.1, max: 0.7}

@@ -389,7 +389,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"nested_out_of_range",
                 kMinimal + "vehicle_mix: {car: {share: 1, width_m: {max: 9}}}\n",
                 {"'vehicle_mix.car.width_m.max'", "'9'", "[0.5, 3.5]"}},
-        BadCase{"lc_speed_gain_out_of_range",  // SUMO takes any; 100 is 10x the presets' largest
+        BadCase{"lc_speed_gain_out_of_range",  // SUMO takes any value; 5x the largest preset's
                 kMinimal + "drivers: {lc_speed_gain: 150}\n",
                 {"'drivers.lc_speed_gain'", "'150'", "[0, 100]"}},
         BadCase{"negative_seed",
