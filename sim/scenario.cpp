@@ -6,6 +6,7 @@
 #include <cmath>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include "core/build_config.h"
 #include "core/error.h"
@@ -15,6 +16,38 @@
 #include "sim/sensor.h"
 
 namespace iaknn::sim {
+
+const std::vector<DriverField>& driverFields() {
+  using D = DriverParams;
+  static const std::vector<DriverField> f = {
+      {"speed_factor", "desired speed / limit", 0.2, 2.0, &D::speed_factor},
+      {"accel_mps2", "maximum acceleration", 0.1, 6.0, &D::accel_mps2},
+      {"decel_mps2", "comfortable deceleration", 0.5, 9.0, &D::decel_mps2},
+      {"headway_s", "desired time headway (tau)", 0.3, 4.0, &D::headway_s},
+      {"min_gap_m", "standstill gap", 0.5, 10.0, &D::min_gap_m},
+      {"action_step_s", "reaction time (actionStepLength)", 0.0, 2.0, &D::action_step_s},
+      {"lane_change_duration_s", "lane-change duration (LC2013)", 0.0, 10.0,
+       &D::lane_change_duration_s},
+      {"idm_delta", "IDM/EIDM acceleration exponent", 1.0, 10.0, nullptr, &D::idm_delta},
+      {"krauss_sigma", "Krauss imperfection", 0.0, 1.0, nullptr, &D::krauss_sigma},
+      {"eidm_sigma", "EIDM estimation and driving errors", 0.0, 1.0, nullptr, &D::eidm_sigma},
+      {"lc_keep_right", "LC2013 lcKeepRight", 0.0, 10.0, nullptr, &D::lc_keep_right},
+      {"lc_assertive", "LC2013 lcAssertive", 0.1, 10.0, nullptr, &D::lc_assertive},
+      {"lc_cooperative", "LC2013 lcCooperative", 0.0, 1.0, nullptr, &D::lc_cooperative},
+      {"lc_speed_gain", "LC2013 lcSpeedGain", 0.0, 100.0, nullptr, &D::lc_speed_gain},
+      {"lc_strategic", "LC2013 lcStrategic", 0.0, 100.0, nullptr, &D::lc_strategic},
+      {"lc_overtake_right", "LC2013 lcOvertakeRight", 0.0, 1.0, nullptr, &D::lc_overtake_right},
+  };
+  return f;
+}
+
+const DriverField& driverField(const std::string& key) {
+  for (const auto& f : driverFields()) {
+    if (f.key == key) return f;
+  }
+  throw std::logic_error("no driver field '" + key + "'");
+}
+
 namespace {
 
 Distribution distribution(const YamlReader& r, const YAML::Node& parent, const std::string& field,
@@ -38,14 +71,15 @@ Distribution distribution(const YamlReader& r, const YAML::Node& parent, const s
 // A number (every driver the same) or a distribution across driver types.
 void readLaneChangeDuration(const YamlReader& r, const YAML::Node& n, const std::string& f,
                             DriverParams& d) {
-  const std::string key = "lane_change_duration_s";
+  const DriverField& x = driverField("lane_change_duration_s");
+  const std::string& key = x.key;
   if (!n[key].IsDefined()) return;
   if (!n[key].IsMap()) {
-    const double v = r.optNumber(n, f, key, d.lane_change_duration_s.mean, 0.0, 10.0);
+    const double v = r.optNumber(n, f, key, d.lane_change_duration_s.mean, x.lo, x.hi);
     d.lane_change_duration_s = {v, 0.0, v, v};
     return;
   }
-  d.lane_change_duration_s = distribution(r, n, f, key, d.lane_change_duration_s, 0.0, 10.0);
+  d.lane_change_duration_s = distribution(r, n, f, key, d.lane_change_duration_s, x.lo, x.hi);
   // Each type's lateral speed is lane width / its draw.
   if (d.lane_change_duration_s.std > 0.0 && d.lane_change_duration_s.min <= 0.0) {
     r.fail(YamlReader::sub(f, key) + ".min",
@@ -151,19 +185,18 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
     if (std::floor(types) != types)
       r.fail("drivers.types_per_class", "must be a whole number in [1, 64]");
     d.types_per_class = static_cast<int>(types);
-    d.speed_factor = distribution(r, n, f, "speed_factor", d.speed_factor, 0.2, 2.0);
-    d.accel_mps2 = distribution(r, n, f, "accel_mps2", d.accel_mps2, 0.1, 6.0);
-    d.decel_mps2 = distribution(r, n, f, "decel_mps2", d.decel_mps2, 0.5, 9.0);
-    d.headway_s = distribution(r, n, f, "headway_s", d.headway_s, 0.3, 4.0);
-    d.min_gap_m = distribution(r, n, f, "min_gap_m", d.min_gap_m, 0.5, 10.0);
+    for (const DriverField& x : driverFields()) {
+      if (x.key == "lane_change_duration_s") continue;  // a number or a distribution: below
+      if (x.distribution) {
+        d.*x.distribution = distribution(r, n, f, x.key, d.*x.distribution, x.lo, x.hi);
+      } else {
+        d.*x.scalar = r.optNumber(n, f, x.key, d.*x.scalar, x.lo, x.hi);
+      }
+    }
     if (n["car_follow_model"].IsDefined()) {
       d.car_follow_model =
           r.choice(n["car_follow_model"], f + ".car_follow_model", {"IDM", "EIDM", "Krauss"});
     }
-    d.idm_delta = r.optNumber(n, f, "idm_delta", d.idm_delta, 1.0, 10.0);
-    d.krauss_sigma = r.optNumber(n, f, "krauss_sigma", d.krauss_sigma, 0.0, 1.0);
-    d.eidm_sigma = r.optNumber(n, f, "eidm_sigma", d.eidm_sigma, 0.0, 1.0);
-    d.action_step_s = distribution(r, n, f, "action_step_s", d.action_step_s, 0.0, 2.0);
     // Measured: SUMO 1.15 aborts (an assertion in MSCFModel::applyStartupDelay)
     // as soon as an EIDM driver has an action step longer than the step.
     if (d.car_follow_model == "EIDM" && d.action_step_s.max >= 1.5 * s.step_length_s) {
@@ -172,12 +205,6 @@ void readDrivers(const YamlReader& r, const YAML::Node& root, Scenario& s) {
                  " s is not allowed with car_follow_model EIDM (SUMO 1.15 aborts on EIDM with an "
                  "action step); allowed: 0 (every step) with EIDM, or IDM/Krauss");
     }
-    d.lc_keep_right = r.optNumber(n, f, "lc_keep_right", d.lc_keep_right, 0.0, 10.0);
-    d.lc_assertive = r.optNumber(n, f, "lc_assertive", d.lc_assertive, 0.1, 10.0);
-    d.lc_cooperative = r.optNumber(n, f, "lc_cooperative", d.lc_cooperative, 0.0, 1.0);
-    d.lc_speed_gain = r.optNumber(n, f, "lc_speed_gain", d.lc_speed_gain, 0.0, 100.0);
-    d.lc_strategic = r.optNumber(n, f, "lc_strategic", d.lc_strategic, 0.0, 100.0);
-    d.lc_overtake_right = r.optNumber(n, f, "lc_overtake_right", d.lc_overtake_right, 0.0, 1.0);
     readLaneChangeDuration(r, n, f, d);
     if (n["lane_change_model"].IsDefined()) {
       d.lane_change_model =

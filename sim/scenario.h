@@ -65,6 +65,18 @@ struct DriverParams {
   double lateral_resolution_m = 0.8;          // SL2015 only
 };
 
+// A numeric driver field and the values a scenario file, and `calibrate`,
+// may give it: the one table both read, so their ranges cannot drift.
+struct DriverField {
+  std::string key;   // under drivers:
+  std::string what;  // what it is, for calibrate's parameter list
+  double lo = 0.0, hi = 0.0;
+  Distribution DriverParams::*distribution = nullptr;  // one of the two is set
+  double DriverParams::*scalar = nullptr;
+};
+const std::vector<DriverField>& driverFields();
+const DriverField& driverField(const std::string& key);  // a key of the table
+
 struct Demand {
   double mainline_vph = 0.0;
   double onramp_vph = 0.0;

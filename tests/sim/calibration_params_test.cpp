@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/yaml_reader.h"
 #include "sim/sumo_inputs.h"
 #include "tests/common/temp_dir.h"
 
@@ -63,6 +64,39 @@ TEST(CalibrationParams, DistributionMeansMoveTheirBoundsAndSpreadsAreTheirOwn) {
     EXPECT_LT(p.lo, p.hi) << p.name;
     EXPECT_NO_THROW(getParameter(s, p.name)) << p.name;
   }
+}
+
+// calibrate may set a driver field to any value its parameter's range holds,
+// and to no other, exactly as a scenario file may: one table for both.
+TEST(CalibrationParams, DriverRangesAreTheScenarioFilesOwn) {
+  TempDir dir;
+  int checked = 0;
+  for (const auto& p : calibrationParameters()) {
+    const std::string prefix = "drivers.";
+    if (p.name.rfind(prefix, 0) != 0 || p.name.find(".std") != std::string::npos) continue;
+    const std::string key = p.name.substr(prefix.size());
+    const bool dist = p.description.find("(mean;") != std::string::npos;
+    const auto file = [&](double v) {
+      const std::string x = YamlReader::fmt(v);
+      return dir.write(
+          key + ".yaml",
+          kBase + "drivers: {" + key + ": " +
+              (dist ? "{mean: " + x + ", std: 0, min: " + x + ", max: " + x + "}" : x) + "}\n");
+    };
+    EXPECT_NO_THROW(loadScenario(file(p.lo))) << p.name;
+    EXPECT_NO_THROW(loadScenario(file(p.hi))) << p.name;
+    try {
+      loadScenario(file(p.hi + 1.0));
+      ADD_FAILURE() << p.name << " above " << p.hi << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), HasSubstr(key)) << p.name;
+      EXPECT_THAT(e.what(),
+                  HasSubstr("[" + YamlReader::fmt(p.lo) + ", " + YamlReader::fmt(p.hi) + "]"))
+          << p.name;
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 16);  // every numeric field of DriverParams
 }
 
 TEST(CalibrationParams, ReactionTimeAndEidmReachSumo) {
