@@ -309,12 +309,14 @@ INSTANTIATE_TEST_SUITE_P(Networks, SimulationKinematics, ::testing::Values("us10
 // the study area and leave at 19 m/s (the shared subset: 10.1-11.5 m/s in
 // every 80 m up to 320 m, 17.8-19.4 beyond 480 m). With its bottleneck
 // downstream, us101-0750 had the opposite shape (17-18 m/s at 160-320 m,
-// 11.5 at the end); on us101-weave it has the real one.
+// 11.5 at the end); on us101-weave it has the real one. The preset's whole
+// 300 s: how far upstream the queue reaches grows over the run (with its
+// seed 104 the first 60 s run at 16 m/s before x = 300 m, the 300 s at 12.5).
 TEST(SimulationPresets, Us101_0750QueuesOverTheFirstHalfAndSpeedsUpAfterItsBottleneck) {
   TempDir dir;
-  Scenario s = loadScenario(resolveScenarioPath("us101-0750"));
+  const Scenario s = loadScenario(resolveScenarioPath("us101-0750"));
   ASSERT_EQ(s.network, "us101-weave");
-  s.duration_s = 60;  // after the preset's 600 s warm-up
+  ASSERT_EQ(s.duration_s, 300);
   auto sim = makeSimulation(optionsIn(dir));
   sim->start(s);
   double queue_sum = 0, queue_n = 0, exit_sum = 0, exit_n = 0;
