@@ -85,14 +85,16 @@ TEST(CalibrationParams, DriverRangesAreTheScenarioFilesOwn) {
     };
     EXPECT_NO_THROW(loadScenario(file(p.lo))) << p.name;
     EXPECT_NO_THROW(loadScenario(file(p.hi))) << p.name;
-    try {
-      loadScenario(file(p.hi + 1.0));
-      ADD_FAILURE() << p.name << " above " << p.hi << " was accepted";
-    } catch (const InputError& e) {
-      EXPECT_THAT(e.what(), HasSubstr(key)) << p.name;
-      EXPECT_THAT(e.what(),
-                  HasSubstr("[" + YamlReader::fmt(p.lo) + ", " + YamlReader::fmt(p.hi) + "]"))
-          << p.name;
+    for (const double outside : {p.lo - 1.0, p.hi + 1.0}) {
+      try {
+        loadScenario(file(outside));
+        ADD_FAILURE() << p.name << " = " << outside << " was accepted";
+      } catch (const InputError& e) {
+        EXPECT_THAT(e.what(), HasSubstr(key)) << p.name;
+        EXPECT_THAT(e.what(),
+                    HasSubstr("[" + YamlReader::fmt(p.lo) + ", " + YamlReader::fmt(p.hi) + "]"))
+            << p.name << " = " << outside;
+      }
     }
     ++checked;
   }
