@@ -68,10 +68,10 @@ TEST(ShippedModels, MotionLayerModelsHoldTheirStartStateOnRealNgsim) {
   // at 1 s and worse than CV at 5 s. Later, trained against the simulated
   // truth, they still moved it by 0.25-0.35 m (CV: 0.09 m one frame on),
   // 1.25 and 1.02 times CV at 1 s here (5.1 and 5.4 times one frame on).
-  // Trained against what a sensor reports, IaKNN holds it: 1.2 times CV
-  // one frame on and 1.01 times at 1 s (on held-out vehicles: below CV at
-  // 1 s). IaKNN-NoFL holds it less well (2.3 and 1.05 times; why is not
-  // known), so its bars are looser, still below what it did trained
+  // Trained against what a sensor reports, IaKNN holds it: 1.38 times CV
+  // one frame on and 1.02 times at 1 s (on held-out vehicles: level with
+  // CV at 1 s). IaKNN-NoFL holds it less well (2.49 and 1.097 times; why
+  // is not known), so its bars are looser, still below what it did trained
   // against the truth. Real windows: one minute of the
   // US-101 subset (tests/fixtures/ngsim).
   const fs::path root(iaknn::kSourceDir);
@@ -107,11 +107,12 @@ TEST(ShippedModels, IaknnExpectsMoreMeasurementNoiseFromNoisierInput) {
   // One us101-moderate run (seed 31, unseen in training), the same traffic
   // and sensor seed observed at noise scales 0, 1 and 4: the shipped IaKNN's
   // median host R at the last filter step must grow with the scale, and by
-  // at least 50 % from x0 to x4 (measured: 101 %; 144 % with the weights
-  // trained against the truth). The bar is set to tell an adaptive model
-  // from what came before: IaKNN trained at x1 alone grew R by 42 % here,
-  // and IaKNN whose LSTM_R reads only the predicted trajectories T, as in
-  // the paper, by 0.8 % (docs/models.md, "Does the filter adapt").
+  // at least 50 % from x0 to x4 (measured: 61 %; 101 % with the weights
+  // before, 144 % with those trained against the truth). The bar is set to
+  // tell an adaptive model from what came before: IaKNN trained at x1 alone
+  // grew R by 42 % here, and IaKNN whose LSTM_R reads only the predicted
+  // trajectories T, as in the paper, by 0.8 % (docs/models.md, "Does the
+  // filter adapt").
   const fs::path root(iaknn::kSourceDir);
   const fs::path tmp = fs::temp_directory_path() / ("iaknn-nr-test-" + std::to_string(::getpid()));
   const std::string cmd = std::string(IAKNN_BINARY) + " noise-response --model " +
